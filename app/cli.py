@@ -1,0 +1,104 @@
+"""The ``dynolab`` command: run experiments, serve the lab, manage users."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"dynolab: --set expects KEY=VALUE, got {pair!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _format_table(summary: dict[str, dict[str, float]]) -> str:
+    metrics: list[str] = []
+    for row in summary.values():
+        metrics += [m for m in row if m not in metrics]
+    width = max(len("variant"), *(len(v) for v in summary))
+    cols = [max(12, len(m)) for m in metrics]
+    lines = ["  ".join(["variant".ljust(width)] + [m.rjust(c) for m, c in zip(metrics, cols)])]
+    for variant, row in summary.items():
+        cells = [(f"{row[m]:.6g}" if m in row else "—").rjust(c) for m, c in zip(metrics, cols)]
+        lines.append("  ".join([variant.ljust(width)] + cells))
+    return "\n".join(lines)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    from sim import experiments
+
+    if args.list:
+        for exp in experiments.available():
+            print(f"{exp.name:12s} {exp.title}  [variants: {', '.join(exp.variants)}]")
+        return 0
+    if not args.name:
+        print("dynolab experiment: name an experiment, or --list", file=sys.stderr)
+        return 2
+    try:
+        exp = experiments.get(args.name)
+    except experiments.UnknownExperiment as exc:
+        print(f"dynolab experiment: {exc}", file=sys.stderr)
+        return 2
+    if args.params:
+        print(json.dumps(exp.describe(), indent=2, ensure_ascii=False))
+        return 0
+    try:
+        result = exp.run(_parse_sets(args.set))
+    except experiments.ParameterError as exc:
+        print(f"dynolab experiment {exp.name}: {exc}", file=sys.stderr)
+        return 2
+    print(f"{exp.title} — {exp.name}")
+    print(_format_table(result.summary))
+    if args.csv:
+        out = Path(args.csv)
+        out.mkdir(parents=True, exist_ok=True)
+        for variant, trace in result.traces.items():
+            trace.write_csv(out / f"{variant}.csv")
+        print(f"wrote {len(result.traces)} CSV files to {out}")
+    if args.plot:
+        from .figures import plot_experiment
+
+        plot_experiment(exp, result, Path(args.plot))
+        print(f"wrote figure {args.plot}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dynolab", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    exp = sub.add_parser("experiment", help="run one of the papers' experiments")
+    exp.add_argument("name", nargs="?", help="experiment name (see --list)")
+    exp.add_argument("--list", action="store_true", help="list the experiments")
+    exp.add_argument("--params", action="store_true", help="print every parameter with default and unit as JSON")
+    exp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    exp.add_argument("--csv", metavar="DIR", help="write VARIANT.csv for each variant into DIR")
+    exp.add_argument("--plot", metavar="FILE.png", help="write a figure like the paper's")
+    exp.set_defaults(func=cmd_experiment)
+    _add_server_commands(sub)
+    return parser
+
+
+def _add_server_commands(sub: argparse._SubParsersAction) -> None:
+    try:
+        from .server_cli import add_commands
+    except ImportError:
+        return
+    add_commands(sub)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,13 @@
+"""Discrete-time controllers acting on the rig's measured signals."""
+
+from .acfc import ACFCParams
+from .afc import AFCParams
+from .layout import KINDS, LOOPS
+from .pid import PIDParams
+from .repetitive import RCParams
+from .smc import SMCParams
+from .spalc import SPALCParams
+from .spec import ControllerSpec
+
+__all__ = ["ACFCParams", "AFCParams", "ControllerSpec", "KINDS", "LOOPS", "PIDParams", "RCParams",
+           "SMCParams", "SPALCParams"]

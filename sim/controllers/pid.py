@@ -1,0 +1,53 @@
+"""Discrete PID with the derivative filtered and taken on the measurement.
+
+``u = Kp e + Ki ∫e − Kd·s·N/(s+N)·y``, backward-Euler in the derivative so
+it is stable at any sample period; the integrator stops while the output is
+saturated in the direction the error pushes (anti-windup).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._jit import kernel
+from .layout import C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    kp: float = 12.0
+    ki: float = 4.0
+    kd: float = 4.0
+    derivative_filter_rad_s: float = 20.0
+    u_min_v: float = -10.0
+    u_max_v: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.derivative_filter_rad_s <= 0:
+            raise ValueError("pid.derivative_filter_rad_s must be positive")
+        if not self.u_min_v < self.u_max_v:
+            raise ValueError("pid.u_min_v must be below pid.u_max_v")
+
+
+@kernel
+def clip(u, lo, hi):
+    if u > hi:
+        return hi
+    if u < lo:
+        return lo
+    return u
+
+
+@kernel
+def pid_step(c, s, e, y, feedforward, dt):
+    """One PID update; ``feedforward`` is added before the limits."""
+    if s[S_STARTED] == 0.0:
+        s[S_YPREV] = y
+    n = c[C_DFILT]
+    s[S_DTERM] = (s[S_DTERM] - c[C_KD] * n * (y - s[S_YPREV])) / (1.0 + n * dt)
+    s[S_YPREV] = y
+    raw = c[C_KP] * e + s[S_INTEG] + s[S_DTERM] + feedforward
+    u = clip(raw, c[C_UMIN], c[C_UMAX])
+    if u == raw or (raw > u) != (e > 0.0):
+        s[S_INTEG] += c[C_KI] * e * dt
+    return u

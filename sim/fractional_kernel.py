@@ -1,0 +1,247 @@
+"""The compiled closed loop of the fractional-horsepower rig.
+
+One call advances every session of a batch by ``n_steps`` control periods:
+sample the sensors, run the session's controller on what they report, hold
+the DAC output, apply the load through the brake and step the plant exactly
+(zero-order hold) over the period. Sessions are independent: a session whose
+state stops being finite is frozen and flagged, the others go on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import rig_params as R
+from ._jit import kernel
+from .brake import MODE_PHYSICAL, coil_voltage_for, hysteresis
+from .controllers import layout as C
+from .controllers.acfc import acfc_estimate, acfc_observe
+from .controllers.afc import afc_step
+from .controllers.pid import clip, pid_step
+from .controllers.repetitive import rc_step
+from .controllers.smc import smc_step
+from .controllers.spalc import spalc_step
+from .daq import quantise
+from .encoder import measure_angle
+from .loads import friction, sign, state_load
+from .noise import normal
+from .waveforms import evaluate
+
+X_VAMP = 0
+X_IA = 1
+X_OMEGA = 2
+X_THETA = 3
+X_COIL = 4
+X_BRAKE = 5
+X_PHI = 6
+X_PHIDOT = 7
+X_TACH = 8
+X_STUCK = 9
+X_T = 10
+X_K = 11
+X_UPREV = 12
+X_FAULT = 13
+N_STATES = 14
+
+COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "error", "theta", "omega",
+           "brake_torque", "loadcell_force", "coil_current", "aux1", "aux2")
+N_COLUMNS = len(COLUMNS)
+_DIFF_H = 1.0e-3
+
+
+@kernel
+def _linear_step(p, x, u, t_load):
+    """Free shaft: x ← A_d x + B_d [u, T_load] over one period."""
+    a = R.R_AD
+    b = R.R_BD
+    x0, x1, x2, x3 = x[X_VAMP], x[X_IA], x[X_OMEGA], x[X_THETA]
+    for r in range(4):
+        j = a + 4 * r
+        x[r] = (p[j] * x0 + p[j + 1] * x1 + p[j + 2] * x2 + p[j + 3] * x3
+                + p[b + 2 * r] * u + p[b + 2 * r + 1] * t_load)
+
+
+@kernel
+def _stuck_step(p, x, u):
+    """Held shaft: only the amplifier and the armature current move."""
+    a = R.R_AS
+    v, i = x[X_VAMP], x[X_IA]
+    x[X_VAMP] = p[a] * v + p[a + 1] * i + p[R.R_BS] * u
+    x[X_IA] = p[a + 2] * v + p[a + 3] * i + p[R.R_BS + 1] * u
+    x[X_OMEGA] = 0.0
+
+
+@kernel
+def _plant_step(p, x, u, t_active, brake_nm):
+    """Advance the mechanics; return the torque the brake puts on the rotor
+    (positive resisting positive rotation), which the housing feels back."""
+    if brake_nm <= 0.0:
+        _linear_step(p, x, u, t_active)
+        return t_active
+    kt, damping = p[R.R_KT], p[R.R_DAMPING]
+    omega = x[X_OMEGA]
+    drive = kt * x[X_IA] - damping * omega - t_active
+    if x[X_STUCK] != 0.0:
+        if abs(drive) <= brake_nm:
+            _stuck_step(p, x, u)
+            return drive
+        x[X_STUCK] = 0.0
+    direction = sign(omega) if omega != 0.0 else sign(drive)
+    resist = brake_nm * direction
+    _linear_step(p, x, u, t_active + resist)
+    new = x[X_OMEGA]
+    crossed = direction != 0.0 and sign(new) != direction
+    if crossed or abs(new) < p[R.R_STICK_BAND]:
+        # Karnopp: inside the stick band the brake holds unless the drive
+        # torque exceeds its capacity; without this the sign flips each step.
+        if abs(kt * x[X_IA] - t_active) <= brake_nm:
+            x[X_OMEGA] = 0.0
+            x[X_STUCK] = 1.0
+    return resist
+
+
+@kernel
+def _velocity(p, x, hist, i, k, theta_m, tach_v):
+    source = int(p[R.R_VEL_SOURCE])
+    slot = k % R.MAX_VELOCITY_WINDOW
+    hist[i, slot] = theta_m
+    if source == R.V_TACH:
+        return tach_v
+    if source == R.V_IDEAL:
+        return x[X_OMEGA]
+    window = int(p[R.R_VEL_WINDOW])
+    if k < window:
+        window = k
+    if window == 0:
+        return 0.0
+    past = hist[i, (k - window) % R.MAX_VELOCITY_WINDOW]
+    return (theta_m - past) / (window * p[R.R_DT])
+
+
+@kernel
+def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
+    """Advance all sessions ``n_steps`` periods; write one row per step to out."""
+    n_sessions = x_all.shape[0]
+    for i in range(n_sessions):
+        p = rig[i]
+        c = ctrl[i]
+        x = x_all[i]
+        s = s_all[i]
+        ref_w = waves[i, 0]
+        load_w = waves[i, 1]
+        lrow = loads[i]
+        dt = p[R.R_DT]
+        bits = p[R.R_DAQ_BITS]
+        daq_on = p[R.R_DAQ_ON] != 0.0
+        kind = int(c[C.C_KIND])
+        position_loop = int(c[C.C_LOOP]) == C.LOOP_POSITION
+        for step in range(n_steps):
+            if x[X_FAULT] != 0.0:
+                for col in range(N_COLUMNS):
+                    out[i, step, col] = np.nan
+                continue
+            t = x[X_T]
+            k = int(x[X_K])
+            r = evaluate(ref_w, t)
+            theta_m = measure_angle(x[X_THETA], p[R.R_ENC_RES], p[R.R_ENC_ON] != 0.0)
+            gain = p[R.R_TACH_GAIN]
+            tach_raw = (x[X_TACH] + p[R.R_TACH_NOISE] * normal(rng, i)) * gain
+            tach_v = quantise(tach_raw, p[R.R_TACH_RANGE], bits, daq_on) / gain
+            v_m = _velocity(p, x, hist, i, k, theta_m, tach_v)
+            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD] + p[R.R_LC_NOISE] * normal(rng, i)
+            force_m = quantise(force * p[R.R_LC_GAIN], p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
+
+            y = theta_m if position_loop else v_m
+            e = r - y
+            aux1 = 0.0
+            aux2 = 0.0
+            if kind == C.K_OPEN:
+                u = r
+            elif kind == C.K_PID:
+                u = pid_step(c, s, e, y, 0.0, dt)
+            elif kind == C.K_AFC:
+                ff = afc_step(c, s, -e, t, dt)
+                u = pid_step(c, s, e, y, ff, dt)
+                aux1 = s[C.S_TH1]
+                aux2 = s[C.S_TH2]
+            elif kind == C.K_RC:
+                w = rc_step(c, s, mem[i], k, e)
+                u = pid_step(c, s, e + w, y, 0.0, dt)
+                aux1 = w
+            elif kind == C.K_ACFC:
+                a_hat = acfc_estimate(c, s, v_m)
+                u = pid_step(c, s, e, y, a_hat * sign(v_m), dt)
+                aux1 = a_hat
+                aux2 = s[C.S_Z]
+            elif kind == C.K_SPALC:
+                r_plus = evaluate(ref_w, t + _DIFF_H)
+                r_minus = evaluate(ref_w, t - _DIFF_H)
+                r_dot = (r_plus - r_minus) / (2.0 * _DIFF_H)
+                r_ddot = (r_plus - 2.0 * r + r_minus) / (_DIFF_H * _DIFF_H)
+                if s[C.S_STARTED] == 0.0:
+                    s[C.S_THPREV] = theta_m
+                distance = s[C.S_DIST] + abs(theta_m - s[C.S_THPREV])
+                s[C.S_THPREV] = theta_m
+                accel = spalc_step(c, s, mem[i], theta_m - r, v_m - r_dot, v_m, r_ddot, distance)
+                u = clip(c[C.C_PLANT_M] * accel + v_m / c[C.C_PLANT_K], c[C.C_UMIN], c[C.C_UMAX])
+                aux1 = s[C.S_AHAT]
+                aux2 = distance
+            else:
+                u = clip(smc_step(c, s, theta_m - r, v_m), c[C.C_UMIN], c[C.C_UMAX])
+                aux1 = s[C.S_SURFACE]
+            s[C.S_STARTED] = 1.0
+
+            if p[R.R_DELAY] != 0.0:
+                u_out = x[X_UPREV]
+                x[X_UPREV] = u
+            else:
+                u_out = u
+            dac = p[R.R_DAC_RANGE]
+            u_out = quantise(clip(u_out, -dac, dac), dac, bits, daq_on)
+            if kind == C.K_ACFC:
+                acfc_observe(c, s, v_m, u_out, dt)
+            amp = p[R.R_AMP_LIMIT]
+            u_amp = clip(u_out, -amp, amp)
+
+            d = evaluate(load_w, t) + friction(lrow, v_m) + state_load(lrow, theta_m, v_m)
+            t_wanted = d * p[R.R_VOLT_TO_NM]
+            physical = int(p[R.R_BRAKE_MODE]) == MODE_PHYSICAL
+            if physical:
+                brake_nm = x[X_BRAKE]
+                on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
+                coil_v = coil_voltage_for(t_wanted, p[R.R_BRAKE_K], p[R.R_COIL_R], p[R.R_COIL_LIMIT])
+                pole = p[R.R_COIL_POLE]
+                x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R]
+                x[X_BRAKE] = hysteresis(x[X_BRAKE], p[R.R_BRAKE_K] * abs(x[X_COIL]), p[R.R_HYST_WIDTH])
+            else:
+                on_rotor = _plant_step(p, x, u_amp, t_wanted, 0.0)
+                x[X_COIL] = abs(t_wanted) / p[R.R_BRAKE_K]
+
+            alc = R.R_ALC
+            phi, phidot = x[X_PHI], x[X_PHIDOT]
+            x[X_PHI] = p[alc] * phi + p[alc + 1] * phidot + p[R.R_BLC] * on_rotor
+            x[X_PHIDOT] = p[alc + 2] * phi + p[alc + 3] * phidot + p[R.R_BLC + 1] * on_rotor
+            tp = p[R.R_TACH_POLE]
+            x[X_TACH] = tp * x[X_TACH] + (1.0 - tp) * x[X_OMEGA]
+            x[X_T] = t + dt
+            x[X_K] = k + 1
+            if not (math.isfinite(x[X_OMEGA]) and math.isfinite(x[X_THETA]) and abs(x[X_OMEGA]) < 1.0e6):
+                x[X_FAULT] = 1.0
+
+            o = out[i, step]
+            o[0] = t
+            o[1] = r
+            o[2] = theta_m
+            o[3] = v_m
+            o[4] = u_out
+            o[5] = on_rotor / p[R.R_VOLT_TO_NM]
+            o[6] = e
+            o[7] = x[X_THETA]
+            o[8] = x[X_OMEGA]
+            o[9] = on_rotor
+            o[10] = force_m
+            o[11] = x[X_COIL]
+            o[12] = aux1
+            o[13] = aux2

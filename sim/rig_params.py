@@ -1,0 +1,123 @@
+"""The fractional-horsepower rig's parameters, and their packing for the kernel."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .brake import MODES, BrakeParams
+from .daq import DaqParams
+from .encoder import EncoderParams
+from .loadcell import LoadCellParams
+from .motor import MotorParams, discretise, discretise_stuck
+from .tachometer import TachParams
+
+VELOCITY_SOURCES = ("tach", "encoder", "ideal")
+V_TACH, V_ENCODER, V_IDEAL = range(3)
+MAX_VELOCITY_WINDOW = 64
+
+R_DT = 0
+R_VOLT_TO_NM = 1
+R_AMP_LIMIT = 2
+R_DAQ_BITS = 3
+R_DAQ_ON = 4
+R_DAC_RANGE = 5
+R_TACH_RANGE = 6
+R_LC_RANGE = 7
+R_ENC_RES = 8
+R_ENC_ON = 9
+R_TACH_POLE = 10
+R_TACH_NOISE = 11
+R_TACH_GAIN = 12
+R_VEL_SOURCE = 13
+R_VEL_WINDOW = 14
+R_LC_FORCE_PER_RAD = 15
+R_LC_GAIN = 16
+R_LC_NOISE = 17
+R_LC_ARM = 18
+R_BRAKE_MODE = 19
+R_BRAKE_K = 20
+R_COIL_R = 21
+R_COIL_POLE = 22
+R_COIL_LIMIT = 23
+R_HYST_WIDTH = 24
+R_STICK_BAND = 25
+R_KT = 26
+R_DAMPING = 27
+R_DELAY = 28
+R_AD = 29  # 4×4 free-shaft transition, row-major
+R_BD = R_AD + 16  # 4×2
+R_AS = R_BD + 8  # 2×2 held-shaft transition
+R_BS = R_AS + 4  # 2×1
+R_ALC = R_BS + 2  # 2×2 load-cell transition
+R_BLC = R_ALC + 4  # 2×1
+RIG_LEN = R_BLC + 2
+
+
+@dataclass(frozen=True)
+class FractionalRigParams:
+    """Everything physical about one fractional-horsepower rig (SI units)."""
+
+    motor: MotorParams = MotorParams()
+    brake: BrakeParams = BrakeParams()
+    loadcell: LoadCellParams = LoadCellParams()
+    encoder: EncoderParams = EncoderParams()
+    tach: TachParams = TachParams()
+    daq: DaqParams = DaqParams()
+    sample_period_s: float = 1.0e-3
+    computation_delay: bool = False
+    velocity_source: str = "tach"
+    velocity_window: int = 10
+
+    def __post_init__(self) -> None:
+        if not 1.0e-5 <= self.sample_period_s <= 0.5:
+            raise ValueError(f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
+        if self.velocity_source not in VELOCITY_SOURCES:
+            raise ValueError(f"velocity_source must be one of {', '.join(VELOCITY_SOURCES)}")
+        if not 1 <= self.velocity_window <= MAX_VELOCITY_WINDOW:
+            raise ValueError(f"velocity_window must be 1..{MAX_VELOCITY_WINDOW} samples")
+
+    def pack(self) -> np.ndarray:
+        dt = self.sample_period_s
+        m, b, lc = self.motor, self.brake, self.loadcell
+        row = np.zeros(RIG_LEN)
+        row[R_DT] = dt
+        row[R_VOLT_TO_NM] = m.volt_to_nm
+        row[R_AMP_LIMIT] = m.amplifier_limit_v
+        row[R_DAQ_BITS] = self.daq.bits
+        row[R_DAQ_ON] = float(self.daq.enabled)
+        row[R_DAC_RANGE] = self.daq.dac_range_v
+        row[R_TACH_RANGE] = self.daq.tach_range_v
+        row[R_LC_RANGE] = self.daq.loadcell_range_v
+        row[R_ENC_RES] = self.encoder.resolution_rad
+        row[R_ENC_ON] = float(self.encoder.enabled)
+        row[R_TACH_POLE] = self.tach.pole(dt)
+        row[R_TACH_NOISE] = self.tach.noise_rad_per_s
+        row[R_TACH_GAIN] = self.tach.gain_v_per_rad_s
+        row[R_VEL_SOURCE] = VELOCITY_SOURCES.index(self.velocity_source)
+        row[R_VEL_WINDOW] = self.velocity_window
+        row[R_LC_FORCE_PER_RAD] = lc.force_per_rad
+        row[R_LC_GAIN] = lc.conditioner_v_per_n
+        row[R_LC_NOISE] = lc.noise_n
+        row[R_LC_ARM] = lc.arm_m
+        row[R_BRAKE_MODE] = MODES.index(b.mode)
+        row[R_BRAKE_K] = b.torque_per_amp
+        row[R_COIL_R] = b.coil_resistance_ohm
+        row[R_COIL_POLE] = b.coil_pole(dt)
+        row[R_COIL_LIMIT] = b.coil_limit_v
+        row[R_HYST_WIDTH] = b.hysteresis_width_nm
+        row[R_STICK_BAND] = b.stick_band_rad_s
+        row[R_KT] = m.torque_const_nm_per_a
+        row[R_DAMPING] = m.viscous_nm_s_per_rad
+        row[R_DELAY] = float(self.computation_delay)
+        ad, bd = discretise(*m.state_space(), dt)
+        as_, bs = discretise_stuck(m, dt)
+        alc, blc = lc.discretised(dt)
+        row[R_AD:R_AD + 16] = ad.ravel()
+        row[R_BD:R_BD + 8] = bd.ravel()
+        row[R_AS:R_AS + 4] = as_.ravel()
+        row[R_BS:R_BS + 2] = bs.ravel()
+        row[R_ALC:R_ALC + 4] = alc.ravel()
+        row[R_BLC:R_BLC + 2] = blc.ravel()
+        return row
