@@ -37,7 +37,8 @@ C_SMC_KV = 24
 C_SMC_KC = 25
 C_SMC_KS = 26
 C_SMC_PHI = 27
-CTRL_LEN = 28
+C_DERIV_ON_ERROR = 28
+CTRL_LEN = 29
 
 # State row.
 S_INTEG = 0

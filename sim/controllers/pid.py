@@ -1,8 +1,11 @@
-"""Discrete PID with the derivative filtered and taken on the measurement.
+"""Discrete PID with a filtered derivative, on the measurement by default.
 
 ``u = Kp e + Ki ∫e − Kd·s·N/(s+N)·y``, backward-Euler in the derivative so
 it is stable at any sample period; the integrator stops while the output is
-saturated in the direction the error pushes (anti-windup).
+saturated in the direction the error pushes (anti-windup). On the
+measurement a setpoint step gives no derivative kick; a tracking loop may
+want the derivative on the error instead (``derivative_on="error"``), which
+adds phase lead on the reference path.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .._jit import kernel
-from .layout import C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
+from .layout import C_DERIV_ON_ERROR, C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
 
 
 @dataclass(frozen=True)
@@ -21,8 +24,11 @@ class PIDParams:
     derivative_filter_rad_s: float = 20.0
     u_min_v: float = -10.0
     u_max_v: float = 10.0
+    derivative_on: str = "measurement"
 
     def __post_init__(self) -> None:
+        if self.derivative_on not in ("measurement", "error"):
+            raise ValueError("pid.derivative_on must be 'measurement' or 'error'")
         if self.derivative_filter_rad_s <= 0:
             raise ValueError("pid.derivative_filter_rad_s must be positive")
         if not self.u_min_v < self.u_max_v:
@@ -41,6 +47,8 @@ def clip(u, lo, hi):
 @kernel
 def pid_step(c, s, e, y, feedforward, dt):
     """One PID update; ``feedforward`` is added before the limits."""
+    if c[C_DERIV_ON_ERROR] != 0.0:
+        y = -e
     if s[S_STARTED] == 0.0:
         s[S_YPREV] = y
     n = c[C_DFILT]

@@ -33,10 +33,10 @@ class SPALCParams:
 def _recall(c, s, mem, target):
     """â stored at distance ``target`` (linear in s), 0 before the first cycle."""
     n = int(s[S_SP_N])
-    if n == 0 or target < mem[0]:
+    lo = n - SPALC_RING if n > SPALC_RING else 0
+    if n == 0 or target < mem[2 * (lo % SPALC_RING)]:
         return 0.0
     r = int(s[S_SP_READ])
-    lo = n - SPALC_RING if n > SPALC_RING else 0
     if r < lo:
         r = lo
     while r + 1 < n and mem[2 * ((r + 1) % SPALC_RING)] <= target:

@@ -57,6 +57,7 @@ class ControllerSpec:
         p = self.pid
         row[L.C_KP], row[L.C_KI], row[L.C_KD] = p.kp, p.ki, p.kd
         row[L.C_DFILT], row[L.C_UMIN], row[L.C_UMAX] = p.derivative_filter_rad_s, p.u_min_v, p.u_max_v
+        row[L.C_DERIV_ON_ERROR] = float(p.derivative_on == "error")
         row[L.C_AFC_OMEGA], row[L.C_AFC_GAIN] = self.afc.omega_rad_s, self.afc.gain
         if self.kind == "rc":
             row[L.C_RC_LEN] = self.rc.memory_samples(dt_s)

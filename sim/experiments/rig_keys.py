@@ -19,7 +19,8 @@ from .base import Parameter, Value
 
 
 def rig_parameters(velocity_source: str = "tach", brake_mode: str = "emulated",
-                   amplifier_lag_s: float | None = None, delay: bool = False) -> tuple[Parameter, ...]:
+                   amplifier_lag_s: float | None = None, delay: bool = False,
+                   velocity_window: int = 10) -> tuple[Parameter, ...]:
     lag = MotorParams().amplifier_lag_s if amplifier_lag_s is None else amplifier_lag_s
     return (
         Parameter("brake.mode", brake_mode, "", "emulated: signed load; physical: real brake (resists only, "
@@ -33,7 +34,7 @@ def rig_parameters(velocity_source: str = "tach", brake_mode: str = "emulated",
         Parameter("tach.noise", TachParams().noise_rad_per_s, "rad/s", "tachometer ripple (σ)", minimum=0.0),
         Parameter("velocity.source", velocity_source, "", "what the controller uses as velocity",
                   choices=VELOCITY_SOURCES),
-        Parameter("velocity.window", 10, "samples", "encoder-difference window", minimum=1, maximum=64),
+        Parameter("velocity.window", velocity_window, "samples", "encoder-difference window", minimum=1, maximum=64),
     )
 
 
