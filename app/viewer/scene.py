@@ -1,0 +1,232 @@
+"""The rig drawn in viser: nodes built once, then posed from the newest sample.
+
+World frame: +Z up, the shaft along +X, lengths in metres and roughly to
+scale. Everything that turns with the shaft is a child of ``/rig/shaft``, so
+one orientation message per frame moves the shaft, both encoder and brake
+discs and the pendulum together. The brake housing and its moment arm are
+children of ``/rig/brake``, posed from the load-cell force.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.brake import BrakeParams
+from sim.loadcell import LoadCellParams
+
+SHAFT_HEIGHT_M = 0.12
+# The housing turns a few milliradians at full scale; drawn ×50 it is visible.
+ARM_EXAGGERATION = 50.0
+_LOADCELL = LoadCellParams()
+_BRAKE = BrakeParams()
+ARM_M = _LOADCELL.arm_m
+FULL_SCALE_N = _LOADCELL.full_scale_n
+RATED_COIL_A = _BRAKE.rated_current_a
+# Colours are quantised so a steady current sends no colour messages.
+_COLOUR_LEVELS = 24
+_LABEL_PERIOD_S = 0.2
+
+_COLD = np.array([150, 155, 165])
+_HOT = np.array([235, 70, 20])
+_STEEL = (185, 190, 198)
+_MOTOR = (60, 85, 125)
+_BASE = (70, 72, 78)
+_ACCENT = (250, 250, 250)
+
+
+def about_x(angle_rad: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of a rotation by ``angle_rad`` about +X."""
+    half = 0.5 * angle_rad
+    return (math.cos(half), math.sin(half), 0.0, 0.0)
+
+
+# A cylinder's axis is its local Z: this turns it onto +X.
+_Z_TO_X = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
+
+
+def coil_colour(current_a: float) -> tuple[int, int, int]:
+    """Grey when the coil is off, glowing orange-red at rated current (either polarity)."""
+    level = min(abs(current_a) / RATED_COIL_A, 1.0) if math.isfinite(current_a) else 0.0
+    level = round(level * _COLOUR_LEVELS) / _COLOUR_LEVELS
+    rgb = _COLD + (_HOT - _COLD) * level
+    return (int(rgb[0]), int(rgb[1]), int(rgb[2]))
+
+
+def housing_angle_rad(force_n: float) -> float:
+    """Drawn angle of the brake housing and arm: the true ``φ = F / (k r)``, exaggerated.
+
+    The arm points to −Y (towards the default camera); a positive angle about
+    +X, from a positive force, presses its tip down onto the cell.
+    """
+    if not math.isfinite(force_n):
+        return 0.0
+    return ARM_EXAGGERATION * force_n / _LOADCELL.force_per_rad
+
+
+@dataclass(frozen=True)
+class SceneOptions:
+    """What the emulated load adds to the picture; zero means "not shown"."""
+
+    rig: str = "fractional"
+    pendulum: bool = False
+    pendulum_offset_rad: float = 0.0
+    load_inertia_kg_m2: float = 0.0
+    backlash_rad: float = 0.0
+
+
+def _finite(sample: Mapping[str, float], key: str, default: float = 0.0) -> float:
+    value = sample.get(key, default)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return default
+    return value if math.isfinite(value) else default
+
+
+class RigScene:
+    """Builds the rig under ``/rig`` of a viser scene and poses it from samples.
+
+    ``scene`` is a server's (or a client's) ``SceneApi``. ``update`` is cheap
+    when nothing moved: poses go out every call, colours and labels only
+    when they change.
+    """
+
+    def __init__(self, scene, options: SceneOptions = SceneOptions()):
+        self.scene = scene
+        self.options = options
+        self._colour = coil_colour(0.0)
+        self._label_text = ""
+        self._label_due_s = 0.0
+        self._build()
+
+    def _cylinder_x(self, name: str, radius: float, length: float, colour, x: float, **kw):
+        return self.scene.add_cylinder(name, radius=radius, height=length, color=colour,
+                                       wxyz=_Z_TO_X, position=(x, 0.0, 0.0), **kw)
+
+    def _build(self) -> None:
+        s, h = self.scene, SHAFT_HEIGHT_M
+        s.set_up_direction("+z")
+        s.add_box("/rig/base", color=_BASE, dimensions=(0.62, 0.26, 0.02), position=(0.0, -0.03, 0.01))
+        self._build_motor(h)
+        self.shaft = s.add_frame("/rig/shaft", show_axes=False, position=(0.0, 0.0, h))
+        self._cylinder_x("/rig/shaft/rod", 0.006, 0.52, _STEEL, 0.0)
+        self._build_encoder()
+        self._build_brake(h)
+        self._build_loadcell(h)
+        self._build_loads()
+
+    def _build_motor(self, h: float) -> None:
+        s = self.scene
+        s.add_frame("/rig/motor", show_axes=False, position=(-0.13, 0.0, h))
+        self._cylinder_x("/rig/motor/body", 0.045, 0.13, _MOTOR, 0.0)
+        self._cylinder_x("/rig/motor/endcap", 0.047, 0.012, (40, 45, 55), -0.068)
+        s.add_box("/rig/motor/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
+                  position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
+        s.add_label("/rig/motor/label", "DC motor", position=(0.0, 0.0, 0.06), anchor="bottom-center")
+
+    def _build_encoder(self) -> None:
+        s = self.scene
+        # The disc turns with the shaft; its white index mark and spokes show the angle.
+        self._cylinder_x("/rig/shaft/encoder_disc", 0.035, 0.003, (205, 170, 60), -0.225, opacity=0.9)
+        s.add_box("/rig/shaft/encoder_index", color=_ACCENT, dimensions=(0.0045, 0.006, 0.02),
+                  position=(-0.225, 0.0, 0.024))
+        for k in range(8):
+            a = k * math.pi / 4
+            s.add_box(f"/rig/shaft/encoder_spoke{k}", color=(60, 50, 20), dimensions=(0.004, 0.0025, 0.012),
+                      wxyz=about_x(a), position=(-0.225, -0.015 * math.sin(a), 0.015 * math.cos(a)))
+        s.add_box("/rig/encoder_head", color=(30, 30, 30), dimensions=(0.016, 0.02, 0.018),
+                  position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.043))
+        s.add_label("/rig/encoder_label", "encoder", position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.06),
+                    anchor="bottom-center")
+
+    def _build_brake(self, h: float) -> None:
+        s = self.scene
+        self._cylinder_x("/rig/shaft/brake_rotor", 0.042, 0.01, (120, 120, 130), 0.13)
+        s.add_box("/rig/shaft/brake_rotor_mark", color=_ACCENT, dimensions=(0.011, 0.008, 0.012),
+                  position=(0.13, 0.0, 0.034))
+        s.add_box("/rig/brake_stand", color=_BASE, dimensions=(0.05, 0.08, h - 0.06),
+                  position=(0.13, 0.0, 0.02 + (h - 0.06) / 2))
+        self.brake = s.add_frame("/rig/brake", show_axes=False, position=(0.13, 0.0, h))
+        self.housing = s.add_cylinder("/rig/brake/housing", radius=0.058, height=0.07, color=self._colour,
+                                      wxyz=_Z_TO_X, opacity=0.45, side="double")
+        # The moment arm runs out along −Y to the cell under its tip at r = arm_m.
+        s.add_box("/rig/brake/arm", color=(210, 210, 215), dimensions=(0.014, ARM_M - 0.05, 0.01),
+                  position=(0.0, -0.05 - (ARM_M - 0.05) / 2, 0.0))
+        s.add_box("/rig/brake/arm_tip", color=(230, 120, 30), dimensions=(0.02, 0.012, 0.006),
+                  position=(0.0, -ARM_M, -0.008))
+        s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, -0.02, h + 0.07),
+                    anchor="bottom-center")
+
+    def _build_loadcell(self, h: float) -> None:
+        s = self.scene
+        top = h - 0.011
+        s.add_cylinder("/rig/loadcell", radius=0.011, height=0.03, color=(90, 160, 110),
+                       position=(0.13, -ARM_M, top - 0.015))
+        s.add_box("/rig/loadcell_post", color=_BASE, dimensions=(0.03, 0.03, top - 0.05),
+                  position=(0.13, -ARM_M, 0.02 + (top - 0.05) / 2))
+        # A gauge beside the tip: where the tip would sit at 0, ±½ and ±1 full scale.
+        points, marks = [], []
+        for frac in (-1.0, -0.5, 0.0, 0.5, 1.0):
+            angle = housing_angle_rad(frac * FULL_SCALE_N)
+            y, z = -ARM_M * math.cos(angle), -ARM_M * math.sin(angle)
+            half = 0.012 if frac == 0 else 0.006
+            points.append(((0.145, y, h + z), (0.145, y - half, h + z)))
+            marks.append(frac)
+        colours = np.tile(np.array([[40, 40, 40]], dtype=np.uint8), (len(points), 2, 1))
+        s.add_line_segments("/rig/gauge", np.asarray(points, dtype=np.float32), colours, thickness=0.0015)
+        self.arm_label = s.add_label(
+            "/rig/arm_label", self._arm_text(0.0), position=(0.13, -ARM_M - 0.02, h + 0.035), anchor="bottom-center")
+        s.add_label("/rig/loadcell_label", "load cell (MDB-10)", position=(0.13, -ARM_M - 0.02, 0.03),
+                    anchor="top-center")
+
+    def _build_loads(self) -> None:
+        s, o = self.scene, self.options
+        # The pendulum hangs from the shaft's end and turns with it: drawn angle θ + offset.
+        self.pendulum = s.add_frame("/rig/shaft/pendulum", show_axes=False, position=(0.27, 0.0, 0.0),
+                                    wxyz=about_x(o.pendulum_offset_rad), visible=o.pendulum)
+        s.add_box("/rig/shaft/pendulum/rod", color=(150, 110, 70), dimensions=(0.006, 0.006, 0.085),
+                  position=(0.0, 0.0, -0.0425))
+        s.add_icosphere("/rig/shaft/pendulum/bob", radius=0.016, color=(200, 60, 60), position=(0.0, 0.0, -0.09))
+        radius = 0.03 + 0.25 * o.load_inertia_kg_m2 ** 0.25 if o.load_inertia_kg_m2 > 0 else 0.04
+        self.flywheel = s.add_cylinder("/rig/shaft/flywheel", radius=min(radius, 0.11), height=0.02,
+                                       color=(95, 95, 105), wxyz=_Z_TO_X, position=(0.23, 0.0, 0.0),
+                                       visible=o.load_inertia_kg_m2 > 0)
+        # Backlash: the jaw on the shaft swings inside a slot of width 2α on the coupling.
+        gap = max(o.backlash_rad, 0.0)
+        self.coupling = s.add_frame("/rig/coupling", show_axes=False, position=(0.06, 0.0, SHAFT_HEIGHT_M),
+                                    visible=gap > 0)
+        for side in (-1, 1):
+            a = side * (gap + 0.06)
+            s.add_box(f"/rig/coupling/stop{side:+d}", color=(60, 60, 200), dimensions=(0.012, 0.006, 0.014),
+                      wxyz=about_x(a), position=(0.0, -0.022 * math.sin(a), 0.022 * math.cos(a)))
+        s.add_box("/rig/shaft/jaw", color=(230, 200, 40), dimensions=(0.01, 0.008, 0.02), position=(0.06, 0.0, 0.022),
+                  visible=gap > 0)
+
+    @staticmethod
+    def _arm_text(force_n: float) -> str:
+        return f"arm deflection ×{ARM_EXAGGERATION:g} · {force_n:+.1f} N (full scale ±{FULL_SCALE_N:g} N)"
+
+    def update(self, sample: Mapping[str, float] | None, now_s: float = 0.0) -> None:
+        """Pose the rig from one sample (columns of ``LiveSession.latest()``)."""
+        if sample is None:
+            return
+        theta = _finite(sample, "theta", _finite(sample, "position"))
+        force = _finite(sample, "loadcell_force")
+        self.shaft.wxyz = about_x(theta)
+        self.brake.wxyz = about_x(housing_angle_rad(force))
+        if self.coupling.visible:
+            self.coupling.wxyz = about_x(_finite(sample, "theta_load", theta))
+        colour = coil_colour(_finite(sample, "coil_current"))
+        if colour != self._colour:
+            self.housing.color = colour
+            self._colour = colour
+        if now_s >= self._label_due_s:
+            self._label_due_s = now_s + _LABEL_PERIOD_S
+            text = self._arm_text(force)
+            if text != self._label_text:
+                self.arm_label.text = text
+                self._label_text = text

@@ -1,0 +1,156 @@
+"""View servers: localhost only, sharing refused, posed only while watched, stopped when idle."""
+
+import time
+
+import msgspec
+import numpy as np
+import pytest
+import viser
+import websockets.sync.client as wsc
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+
+from app.viewer import proxy
+from app.viewer.hub import ViewerHub
+from app.viewer.scene import about_x
+
+
+class FakeSession:
+    def __init__(self, session_id="s1"):
+        self.id = session_id
+        self.rig = "fractional"
+        self.sample = {"t": 0.0, "theta": 0.0, "loadcell_force": 0.0, "coil_current": 0.0}
+        self.gone = False
+
+    def latest(self):
+        return dict(self.sample)
+
+
+class Clock:
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+def wait_until(predicate, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+@pytest.fixture
+def clock():
+    return Clock()
+
+
+@pytest.fixture
+def hub(clock):
+    # A huge rate keeps the background pump out of the way: tests call tick().
+    hub = ViewerHub(rate_hz=1e-3, linger_s=10.0, clock=clock, is_gone=lambda s: s.gone)
+    yield hub
+    hub.close()
+
+
+def connect(viewer, subprotocol=proxy.SUBPROTOCOL):
+    return wsc.connect(f"ws://127.0.0.1:{viewer.port}/", subprotocols=[subprotocol], open_timeout=5,
+                       max_size=None)
+
+
+def test_server_listens_on_localhost_only_on_an_os_port(hub):
+    viewer = hub.acquire_blocking(FakeSession())
+    assert viewer.server.get_host() == "127.0.0.1"
+    assert viewer.port not in (0, 8080)
+
+
+def test_one_server_per_session_shared_by_its_viewers(hub):
+    a, b = FakeSession("a"), FakeSession("b")
+    first = hub.acquire_blocking(a)
+    assert hub.acquire_blocking(a) is first and first.connections == 2
+    assert hub.acquire_blocking(b).port != first.port
+    assert len(hub) == 2
+
+
+def test_share_url_request_opens_no_tunnel(hub):
+    viewer = hub.acquire_blocking(FakeSession())
+    with connect(viewer) as ws:
+        ws.recv(timeout=5)
+        ws.send(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
+        assert wait_until(lambda: viewer.share_requests == 1)
+    assert viewer.server._share_tunnel is None
+    assert viewer.server.request_share_url() is None
+
+
+def test_wrong_subprotocol_is_refused(hub):
+    viewer = hub.acquire_blocking(FakeSession())
+    with connect(viewer, "viser-v0.0.1") as ws, pytest.raises(ConnectionClosed) as closed:
+        while True:
+            ws.recv(timeout=5)
+    assert closed.value.rcvd.code == 1002
+
+
+def test_poses_go_out_only_while_a_browser_watches(hub):
+    session = FakeSession()
+    viewer = hub.acquire_blocking(session)
+    session.sample.update(t=1.0, theta=1.0)
+    hub.tick()
+    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(1.0))
+    hub.release(viewer)
+    session.sample.update(t=2.0, theta=2.0)
+    hub.tick()
+    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(1.0))  # nobody watching: no update
+
+
+def test_a_stopped_rig_sends_no_poses(hub):
+    session = FakeSession()
+    viewer = hub.acquire_blocking(session)
+    session.sample.update(t=1.0, theta=1.0)
+    hub.tick()
+    viewer.scene.shaft.wxyz = about_x(0.25)  # would be overwritten by a resend
+    hub.tick()
+    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(0.25))
+
+
+def test_idle_server_lingers_then_stops(hub, clock):
+    session = FakeSession()
+    viewer = hub.acquire_blocking(session)
+    hub.release(viewer)
+    clock.now += hub.linger_s / 2
+    hub.tick()
+    assert hub.get(session.id) is viewer
+    clock.now += hub.linger_s
+    hub.tick()
+    assert hub.get(session.id) is None
+    assert wait_until(lambda: not viewer.server._websock_server._server_thread.is_alive())
+    again = hub.acquire_blocking(session)
+    assert again is not viewer
+
+
+def test_deleted_session_stops_its_server(hub):
+    session = FakeSession()
+    hub.acquire_blocking(session)
+    session.gone = True
+    hub.tick()
+    assert hub.get(session.id) is None
+
+
+def test_pump_runs_in_the_background():
+    hub = ViewerHub(rate_hz=50.0)
+    session = FakeSession()
+    try:
+        viewer = hub.acquire_blocking(session)
+        with connect(viewer) as ws:
+            ws.recv(timeout=5)
+            session.sample.update(t=2.0, theta=0.5)
+            assert wait_until(lambda: np.allclose(viewer.scene.shaft.wxyz, about_x(0.5)))
+    finally:
+        hub.close()
+    assert len(hub) == 0
+
+
+def test_subprotocol_is_the_installed_version():
+    assert proxy.SUBPROTOCOL == f"viser-v{viser.__version__}" == "viser-v1.1.1"
+    assert proxy.client_html().startswith(b"<!DOCTYPE html>") or b"<html" in proxy.client_html()[:200]

@@ -1,0 +1,76 @@
+"""The rig scene: nodes exist, and a sample poses them as the physics says."""
+
+import math
+
+import numpy as np
+import pytest
+
+from app.viewer import scene as S
+from app.viewer.hub import start_server
+
+
+@pytest.fixture(scope="module")
+def server():
+    server = start_server("scene test")
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def rig(server):
+    return S.RigScene(server.scene, S.SceneOptions(pendulum=True, pendulum_offset_rad=0.3))
+
+
+def test_about_x_is_a_unit_rotation_about_x():
+    q = np.array(S.about_x(1.2))
+    assert np.linalg.norm(q) == pytest.approx(1.0)
+    assert q[2] == q[3] == 0.0
+    assert 2 * math.atan2(q[1], q[0]) == pytest.approx(1.2)
+
+
+def test_shaft_turns_by_the_measured_angle(rig):
+    rig.update({"theta": 2.0, "loadcell_force": 0.0, "coil_current": 0.0})
+    np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(2.0))
+
+
+def test_position_stands_in_when_theta_is_missing(rig):
+    rig.update({"position": -0.7})
+    np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(-0.7))
+
+
+def test_arm_deflects_with_force_by_the_stated_exaggeration(rig):
+    force = 20.0
+    rig.update({"theta": 0.0, "loadcell_force": force, "coil_current": 0.0})
+    drawn = 2 * math.atan2(rig.brake.wxyz[1], rig.brake.wxyz[0])
+    true_phi = force / S._LOADCELL.force_per_rad  # F = k r φ
+    assert drawn == pytest.approx(S.ARM_EXAGGERATION * true_phi)
+    assert f"×{S.ARM_EXAGGERATION:g}" in rig.arm_label.text
+    assert "+20.0 N" in rig.arm_label.text
+
+
+def test_full_scale_deflection_is_visible_but_not_absurd():
+    degrees = math.degrees(S.housing_angle_rad(S.FULL_SCALE_N))
+    assert 5.0 < degrees < 30.0
+
+
+def test_colour_follows_coil_current_either_polarity(rig):
+    assert S.coil_colour(0.0) == tuple(int(c) for c in S._COLD)
+    assert S.coil_colour(S.RATED_COIL_A) == tuple(int(c) for c in S._HOT)
+    assert S.coil_colour(-0.1) == S.coil_colour(0.1)
+    assert S.coil_colour(10.0) == S.coil_colour(S.RATED_COIL_A)
+    rig.update({"theta": 0.0, "coil_current": S.RATED_COIL_A})
+    assert tuple(rig.housing.color) == S.coil_colour(S.RATED_COIL_A)
+
+
+def test_bad_values_do_not_break_the_pose(rig):
+    rig.update({"theta": float("nan"), "loadcell_force": float("inf"), "coil_current": None})
+    np.testing.assert_allclose(rig.shaft.wxyz, (1.0, 0.0, 0.0, 0.0))
+    rig.update(None)
+
+
+def test_load_visuals_appear_only_where_a_load_applies(server):
+    plain = S.RigScene(server.scene, S.SceneOptions())
+    assert not plain.pendulum.visible and not plain.flywheel.visible and not plain.coupling.visible
+    loaded = S.RigScene(server.scene, S.SceneOptions(pendulum=True, load_inertia_kg_m2=0.08,
+                                                     backlash_rad=0.02))
+    assert loaded.pendulum.visible and loaded.flywheel.visible and loaded.coupling.visible
