@@ -9,12 +9,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 
+def experiments_error(message: str) -> Exception:
+    from sim.experiments import ParameterError
+
+    return ParameterError("--set", message)
+
+
 def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
     out = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key:
-            raise SystemExit(f"dynolab: --set expects KEY=VALUE, got {pair!r}")
+            raise experiments_error(f"expects KEY=VALUE, got {pair!r}")
         out[key.strip()] = value.strip()
     return out
 

@@ -54,7 +54,8 @@ def end_of_half_period_errors(tr: Trace, half_period_s: float) -> np.ndarray:
     """|error| in the last sample before each reference switch."""
     t = tr["t"]
     dt = t[1] - t[0]
-    ends = np.arange(half_period_s, t[-1] + dt / 2, half_period_s)
+    # The sample at t[-1] is the last before a switch at t[-1] + dt.
+    ends = np.arange(half_period_s, t[-1] + 1.5 * dt, half_period_s)
     idx = np.clip(np.searchsorted(t, ends - dt / 2) - 1, 0, len(t) - 1)
     return np.abs(tr["error"][idx])
 
@@ -64,6 +65,8 @@ def _summarise(traces: dict[str, Trace], p: Mapping[str, Value]) -> dict[str, di
     out = {}
     for variant, tr in traces.items():
         errs = end_of_half_period_errors(tr, half)
+        if len(errs) == 0:
+            errs = np.array([np.nan])
         tail = errs[len(errs) // 2:]
         out[variant] = {
             "end_error_mean_rad": float(np.mean(tail)),

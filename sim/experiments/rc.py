@@ -17,6 +17,11 @@ from ..loads import LoadSpec
 import numpy as np
 
 from ..metrics import peak, rms
+
+
+def _rms_or_nan(x: np.ndarray) -> float:
+    """A run shorter than the window has no figure, not a warning."""
+    return rms(x) if len(x) else float("nan")
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
@@ -83,9 +88,9 @@ def _summarise(traces: dict[str, Trace], p: Mapping[str, Value]) -> dict[str, di
         last = last_periods(t, period, 1)
         first = (t >= period) & (t < 2 * period)
         out[variant] = {
-            "last_period_rms_error_rad": rms(tr["error"][last]),
-            "second_period_rms_error_rad": rms(tr["error"][first]),
-            "last_period_peak_error_rad": peak(tr["error"][last]),
+            "last_period_rms_error_rad": _rms_or_nan(tr["error"][last]),
+            "second_period_rms_error_rad": _rms_or_nan(tr["error"][first]),
+            "last_period_peak_error_rad": peak(tr["error"][last]) if last.any() else float("nan"),
             "peak_control_V": peak(tr["control"]),
         }
         if variant != "baseline":

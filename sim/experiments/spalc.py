@@ -64,7 +64,8 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
 def cycle_maxima(tr: Trace, period_s: float) -> np.ndarray:
     """max |error| in each whole reference period."""
     t = tr["t"]
-    n = int((t[-1] - t[0] + (t[1] - t[0])) // period_s + 1e-9)
+    dt = t[1] - t[0]
+    n = int(np.floor((t[-1] - t[0] + 1.5 * dt) / period_s))
     cycle = ((t - t[0]) // period_s).astype(int)
     e = np.abs(tr["error"])
     return np.array([e[cycle == k].max() for k in range(n)])
@@ -75,6 +76,8 @@ def _summarise(traces: dict[str, Trace], p: Mapping[str, Value]) -> dict[str, di
     out = {}
     for variant, tr in traces.items():
         maxima = cycle_maxima(tr, period)
+        if len(maxima) == 0:
+            maxima = np.array([np.nan])
         out[variant] = {
             "first_cycle_max_error_rad": float(maxima[0]),
             "second_cycle_max_error_rad": float(maxima[1]) if len(maxima) > 1 else float("nan"),
