@@ -25,6 +25,7 @@ from .scene import RigScene, SceneOptions
 log = logging.getLogger(__name__)
 
 LOCALHOST = "127.0.0.1"
+OPTIONS_PERIOD_S = 1.0
 
 
 class WatchedSession(Protocol):
@@ -75,6 +76,7 @@ class Viewer:
     idle_since_s: float = 0.0
     share_requests: int = 0
     last_t: float | None = field(default=None, repr=False)
+    options_due_s: float = field(default=0.0, repr=False)
 
     @property
     def port(self) -> int:
@@ -231,6 +233,12 @@ class ViewerHub:
     def _pose(self, viewer: Viewer, now: float) -> None:
         if not viewer.watched:
             return
+        if now >= viewer.options_due_s:  # the student may have changed the load
+            viewer.options_due_s = now + OPTIONS_PERIOD_S
+            options = self._options_for(viewer.session)
+            if options != viewer.scene.options:
+                with viewer.server.atomic():
+                    viewer.scene.configure(options)
         sample = viewer.session.latest()
         if sample is None:
             return

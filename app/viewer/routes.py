@@ -1,5 +1,77 @@
-"""Routes of the 3D view: the page and its WebSocket, behind the owner check."""
+"""Routes of the 3D view: the page and its WebSocket, behind the owner check.
 
-from fastapi import APIRouter
+``GET /sessions/{id}/view/`` is viser's client page; it opens its socket at
+``/sessions/{id}/view``, which is relayed to the session's own viser server
+on localhost (started by the first viewer). Both check the login and that
+the session is the caller's, exactly as the sessions API does.
+"""
 
-router = APIRouter(tags=["view"])
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, FastAPI, Request, WebSocket
+from fastapi.responses import RedirectResponse, Response
+
+from ..deps import CurrentUser, owned_session, websocket_user
+from ..errors import InvalidInput
+from .hub import ViewerHub
+from .options import is_gone, scene_options
+from .proxy import PAGE_HEADERS, SUBPROTOCOL, client_html, pipe, wants_viser
+
+log = logging.getLogger(__name__)
+
+
+def viewer_hub(app: FastAPI) -> ViewerHub:
+    """The app's hub of view servers (made on first use if the lifespan did not run)."""
+    hub = getattr(app.state, "viewers", None)
+    if hub is None:
+        hub = app.state.viewers = ViewerHub(options_for=scene_options, is_gone=is_gone)
+    return hub
+
+
+@asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    hub = viewer_hub(app)
+    try:
+        yield
+    finally:
+        await asyncio.to_thread(hub.close)
+
+
+router = APIRouter(tags=["view"], lifespan=lifespan)
+
+
+@router.get("/sessions/{session_id}/view/", response_class=Response,
+            responses={200: {"content": {"text/html": {}}, "description": "viser's client page"}})
+def view_page(session_id: str, request: Request, user: CurrentUser) -> Response:
+    """The live 3D view of one of your sessions (viser's client page)."""
+    owned_session(request.app.state.live, session_id, user)
+    return Response(client_html(), media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
+
+
+@router.get("/sessions/{session_id}/view", include_in_schema=False)
+def view_page_slash(session_id: str) -> RedirectResponse:
+    return RedirectResponse(f"/sessions/{session_id}/view/", status_code=307)
+
+
+@router.websocket("/sessions/{session_id}/view")
+async def view_socket(websocket: WebSocket, session_id: str) -> None:
+    """The view's socket, relayed to the session's viser server after the same checks as the page."""
+    user = await websocket_user(websocket)
+    session = owned_session(websocket.app.state.live, session_id, user)
+    if not wants_viser(websocket):
+        raise InvalidInput(f"the 3D view speaks the WebSocket subprotocol {SUBPROTOCOL} only "
+                           "(reload the page if the server was upgraded)", field="subprotocol")
+    hub = viewer_hub(websocket.app)
+    viewer = await hub.acquire(session)
+    try:
+        await websocket.accept(subprotocol=SUBPROTOCOL)
+        await pipe(websocket, viewer.port)
+    except OSError as exc:  # the viser server went away under us (stopped or deleted)
+        log.warning("view relay for session %s lost its server: %s", session_id, exc)
+    finally:
+        hub.release(viewer)

@@ -196,15 +196,33 @@ class RigScene:
                                        color=(95, 95, 105), wxyz=_Z_TO_X, position=(0.23, 0.0, 0.0),
                                        visible=o.load_inertia_kg_m2 > 0)
         # Backlash: the jaw on the shaft swings inside a slot of width 2α on the coupling.
-        gap = max(o.backlash_rad, 0.0)
         self.coupling = s.add_frame("/rig/coupling", show_axes=False, position=(0.06, 0.0, SHAFT_HEIGHT_M),
-                                    visible=gap > 0)
+                                    visible=o.backlash_rad > 0)
+        self._stops = []
+        self._build_stops(o.backlash_rad)
+        self.jaw = s.add_box("/rig/shaft/jaw", color=(230, 200, 40), dimensions=(0.01, 0.008, 0.02),
+                             position=(0.06, 0.0, 0.022), visible=o.backlash_rad > 0)
+
+    def _build_stops(self, gap_rad: float) -> None:
+        for stop in self._stops:
+            stop.remove()
+        self._stops = []
         for side in (-1, 1):
-            a = side * (gap + 0.06)
-            s.add_box(f"/rig/coupling/stop{side:+d}", color=(60, 60, 200), dimensions=(0.012, 0.006, 0.014),
-                      wxyz=about_x(a), position=(0.0, -0.022 * math.sin(a), 0.022 * math.cos(a)))
-        s.add_box("/rig/shaft/jaw", color=(230, 200, 40), dimensions=(0.01, 0.008, 0.02), position=(0.06, 0.0, 0.022),
-                  visible=gap > 0)
+            a = side * (max(gap_rad, 0.0) + 0.06)
+            self._stops.append(self.scene.add_box(
+                f"/rig/coupling/stop{side:+d}", color=(60, 60, 200), dimensions=(0.012, 0.006, 0.014),
+                wxyz=about_x(a), position=(0.0, -0.022 * math.sin(a), 0.022 * math.cos(a))))
+
+    def configure(self, options: SceneOptions) -> None:
+        """Show the load visuals that now apply (the student changed the load)."""
+        old, self.options = self.options, options
+        self.pendulum.visible = options.pendulum
+        if options.pendulum_offset_rad != old.pendulum_offset_rad:
+            self.pendulum.wxyz = about_x(options.pendulum_offset_rad)
+        self.flywheel.visible = options.load_inertia_kg_m2 > 0
+        self.coupling.visible = self.jaw.visible = options.backlash_rad > 0
+        if options.backlash_rad != old.backlash_rad:
+            self._build_stops(options.backlash_rad)
 
     @staticmethod
     def _arm_text(force_n: float) -> str:

@@ -1,0 +1,193 @@
+"""What one watched session costs the server: the 3D view, and two ways to plot.
+
+Scenarios, each for ``--seconds`` with ``--clients`` browsers stood in for by
+WebSocket clients in a separate process (so their CPU is not counted):
+
+- ``idle``: a viser server with the rig scene and nothing moving (baseline).
+- ``pose_30hz``: the design: the hub poses the rig at 30 Hz from the newest sample.
+- ``viser_uplot``: as ``pose_30hz`` plus viser's own uPlot panel (x + 5 series
+  × 500 points, float64) reassigned at the scheduler's 25 Hz: viser resends
+  every array on each update.
+- ``page_stream``: what in-page uPlot needs from the server instead: the sample
+  stream's JSON frames (1 kHz rig, 40 samples × all columns per 25 Hz frame),
+  encoded once per frame and sent to each client.
+
+Prints one JSON document: server CPU (% of one core) and bytes/s per client.
+Run: ``.venv/bin/python benchmarks/viewers.py [--seconds 8] [--clients 1]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from app.viewer import SUBPROTOCOL, ViewerHub  # noqa: E402
+from app.viewer.hub import start_server  # noqa: E402
+
+FRAME_HZ = 25.0
+SAMPLE_HZ = 1000.0
+PLOT_POINTS = 500
+
+
+class MovingSession:
+    """A stand-in live session: the shaft turns, the brake breathes."""
+
+    id = "bench"
+    rig = "fractional"
+
+    def __init__(self) -> None:
+        self.t0 = time.monotonic()
+
+    def latest(self) -> dict[str, float]:
+        t = time.monotonic() - self.t0
+        return {"t": t, "theta": 6.0 * t, "loadcell_force": 20.0 * math.sin(t), "coil_current": 0.1 + 0.1 * math.sin(t)}
+
+
+def cpu_s() -> float:
+    usage = os.times()
+    return usage.user + usage.system
+
+
+async def _count(url: str, subprotocols: list[str] | None, seconds: float) -> int:
+    import websockets
+
+    total = 0
+    async with websockets.connect(url, subprotocols=subprotocols, max_size=None, compression=None) as ws:
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                msg = await asyncio.wait_for(ws.recv(), timeout=left)
+            except TimeoutError:
+                break
+            total += len(msg)
+    return total
+
+
+def client_main(url: str, n: int, seconds: float, viser: bool) -> None:
+    async def run() -> list[int]:
+        subs = [SUBPROTOCOL] if viser else None
+        return await asyncio.gather(*(_count(url, subs, seconds) for _ in range(n)))
+
+    print(json.dumps(asyncio.run(run())))
+
+
+def run_clients(port: int, n: int, seconds: float, viser: bool) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, "--client", f"ws://127.0.0.1:{port}/", str(n), str(seconds),
+                             "1" if viser else "0"], stdout=subprocess.PIPE, text=True)
+
+
+def measure(port: int, n: int, seconds: float, viser: bool) -> dict[str, float]:
+    time.sleep(0.3)  # let the scenario settle
+    proc = run_clients(port, n, seconds + 1.0, viser)
+    time.sleep(1.0)  # connect and receive the initial scene before measuring
+    c0, w0 = cpu_s(), time.monotonic()
+    out, _ = proc.communicate(timeout=seconds + 30)
+    c1, w1 = cpu_s(), time.monotonic()
+    per_client = json.loads(out)
+    return {"server_cpu_pct": round(100 * (c1 - c0) / (w1 - w0), 2),
+            # bytes include the initial scene; measured over the whole client window.
+            "bytes_per_s_per_client": round(sum(per_client) / len(per_client) / (seconds + 1.0))}
+
+
+def scenario_viser(kind: str, n: int, seconds: float) -> dict[str, float]:
+    hub = ViewerHub(rate_hz=30.0, server_factory=start_server)
+    session = MovingSession()
+    viewer = hub.acquire_blocking(session)
+    stop = threading.Event()
+    if kind == "idle":
+        hub.release(viewer)  # nobody "watching": the pump sends nothing
+        hub.linger_s = 1e9
+    if kind == "viser_uplot":
+        x = np.linspace(-10.0, 0.0, PLOT_POINTS)
+        data = (x, *(np.sin(x + k) for k in range(5)))
+        plot = viewer.server.gui.add_uplot(data=data, series=({"label": "t"},) + tuple({"label": f"s{k}"} for k in range(5)))
+
+        def update() -> None:
+            k = 0
+            while not stop.wait(1.0 / FRAME_HZ):
+                k += 1
+                plot.data = (x + k / FRAME_HZ, *(np.sin(x + k * 0.04 + j) for j in range(5)))
+
+        threading.Thread(target=update, daemon=True).start()
+    try:
+        return measure(viewer.port, n, seconds, viser=True)
+    finally:
+        stop.set()
+        hub.close()
+
+
+def scenario_page_stream(n: int, seconds: float) -> dict[str, float]:
+    """The sample stream in-page uPlot draws from: one JSON frame per tick, sent to every client."""
+    from websockets.asyncio.server import broadcast, serve
+
+    from sim.fractional import COLUMNS, FractionalBatch, SessionConfig
+
+    batch = FractionalBatch([SessionConfig()], rng=np.random.default_rng(0))
+    per_frame = int(SAMPLE_HZ / FRAME_HZ)
+    ready = threading.Event()
+    state: dict[str, object] = {}
+
+    async def main() -> None:
+        clients: set = set()
+
+        async def handler(ws) -> None:
+            clients.add(ws)
+            try:
+                await ws.wait_closed()
+            finally:
+                clients.discard(ws)
+
+        async with serve(handler, "127.0.0.1", 0, compression=None) as server:
+            state["port"] = server.sockets[0].getsockname()[1]
+            ready.set()
+            start = 0
+            while not state.get("stop"):
+                out = batch.advance(per_frame)[0]
+                frame = {"type": "samples", "start": start, "columns": list(COLUMNS),
+                         "data": {c: out[:, j].tolist() for j, c in enumerate(COLUMNS)}, "gap": 0}
+                broadcast(clients, json.dumps(frame))
+                start += per_frame
+                await asyncio.sleep(1.0 / FRAME_HZ)
+
+    thread = threading.Thread(target=lambda: asyncio.run(main()), daemon=True)
+    thread.start()
+    ready.wait(10)
+    try:
+        return measure(int(state["port"]), n, seconds, viser=False)
+    finally:
+        state["stop"] = True
+        thread.join(5)
+
+
+def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--client":
+        client_main(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), sys.argv[5] == "1")
+        return
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=8.0)
+    parser.add_argument("--clients", type=int, default=1)
+    args = parser.parse_args()
+    results = {"seconds": args.seconds, "clients": args.clients, "frame_hz": FRAME_HZ, "scenarios": {}}
+    # viser prints banners on stdout: keep stdout for the JSON.
+    with contextlib.redirect_stdout(sys.stderr):
+        for kind in ("idle", "pose_30hz", "viser_uplot"):
+            results["scenarios"][kind] = scenario_viser(kind, args.clients, args.seconds)
+        results["scenarios"]["page_stream"] = scenario_page_stream(args.clients, args.seconds)
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

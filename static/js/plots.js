@@ -1,0 +1,158 @@
+// Five live uPlot charts fed from the session's sample stream. The stream
+// may carry 1 kHz; the charts keep one point every ~5 ms over the window.
+
+import { loadcellTorqueOzIn } from "./units.js";
+
+const PLOT_STEP_S = 0.005;
+const COLOURS = { ref: "#9aa4b2", meas: "#1f6feb", true: "#e8590c", u: "#2f9e44", brake: "#ae3ec9", lc: "#c92a2a" };
+
+/** What each chart shows: series are [label, colour, value(sample row)]. */
+export const CHARTS = [
+  { id: "angle", title: "Angle", unit: "rad", series: [
+    ["reference", COLOURS.ref, (s, loop) => (loop === "position" ? s.reference : null)],
+    ["encoder angle", COLOURS.meas, (s) => s.position],
+    ["true θ", COLOURS.true, (s) => s.theta]] },
+  { id: "speed", title: "Speed", unit: "rad/s", series: [
+    ["reference", COLOURS.ref, (s, loop) => (loop === "velocity" ? s.reference : null)],
+    ["measured", COLOURS.meas, (s) => s.velocity],
+    ["true ω", COLOURS.true, (s) => s.omega]] },
+  { id: "control", title: "Control voltage", unit: "V", series: [["u", COLOURS.u, (s) => s.control]] },
+  { id: "brake", title: "Brake torque", unit: "N·m", series: [["brake", COLOURS.brake, (s) => s.brake_torque]] },
+  { id: "loadcell", title: "Load cell (as torque)", unit: "oz-in", series: [
+    ["load cell", COLOURS.lc, (s) => (s.loadcell_force === undefined ? null : loadcellTorqueOzIn(s.loadcell_force))]] },
+];
+
+class Ring {
+  constructor(capacity, width) {
+    this.capacity = capacity;
+    this.cols = Array.from({ length: width }, () => new Float64Array(capacity));
+    this.length = 0;
+    this.head = 0;
+  }
+
+  push(values) {
+    const i = (this.head + this.length) % this.capacity;
+    values.forEach((v, c) => { this.cols[c][i] = v ?? NaN; });
+    if (this.length < this.capacity) this.length += 1;
+    else this.head = (this.head + 1) % this.capacity;
+  }
+
+  /** Oldest-first arrays; gaps (NaN) become null so uPlot breaks the line. */
+  arrays() {
+    return this.cols.map((col) => {
+      const out = new Array(this.length);
+      for (let k = 0; k < this.length; k++) {
+        const v = col[(this.head + k) % this.capacity];
+        out[k] = Number.isNaN(v) ? null : v;
+      }
+      return out;
+    });
+  }
+
+  clear() { this.length = 0; this.head = 0; }
+}
+
+export class LivePlots {
+  constructor(container, uPlot) {
+    this.container = container;
+    this.uPlot = uPlot;
+    this.windowS = 10;
+    this.loop = "velocity";
+    this.stride = 1;
+    this.rings = new Map();
+    this.charts = new Map();
+    this.latest = null;
+    this.points = 0;
+    this.dirty = false;
+    this.build();
+    new ResizeObserver(() => this.resize()).observe(container);
+    const frame = () => {
+      if (this.dirty) this.draw();
+      requestAnimationFrame(frame);
+    };
+    requestAnimationFrame(frame);
+  }
+
+  build() {
+    this.container.replaceChildren();
+    for (const chart of CHARTS) {
+      const box = document.createElement("div");
+      box.className = "plot";
+      box.dataset.chart = chart.id;
+      const title = document.createElement("span");
+      title.className = "title";
+      title.textContent = `${chart.title} [${chart.unit}] — ${chart.series.map((s) => s[0]).join(", ")}`;
+      box.append(title);
+      this.container.append(box);
+      const opts = {
+        width: 400, height: 100,
+        legend: { show: false },
+        cursor: { sync: { key: "bench" }, drag: { x: false, y: false } },
+        scales: { x: { time: false } },
+        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${t.toFixed(1)} s`) },
+          { size: 52, label: "", values: (u, ticks) => ticks.map((t) => +t.toPrecision(3)) }],
+        series: [{}, ...chart.series.map(([label, stroke]) => ({ label, stroke, width: 1.25, spanGaps: false }))],
+      };
+      const plot = new this.uPlot(opts, [[], ...chart.series.map(() => [])], box);
+      this.charts.set(chart.id, { chart, box, plot });
+    }
+    this.reset();
+    this.resize();
+  }
+
+  /** A new session, a reset or a new sample period: start the traces afresh. */
+  reset(samplePeriodS = 1e-3) {
+    this.stride = Math.max(1, Math.round(PLOT_STEP_S / samplePeriodS));
+    const capacity = Math.ceil((this.windowS * 1.05) / (samplePeriodS * this.stride)) + 2;
+    for (const chart of CHARTS) this.rings.set(chart.id, new Ring(capacity, chart.series.length + 1));
+    this.samplePeriodS = samplePeriodS;
+    this.points = 0;
+    this.dirty = true;
+  }
+
+  setWindow(seconds) {
+    this.windowS = seconds;
+    this.reset(this.samplePeriodS);
+  }
+
+  /** Add a stream frame: `columns` of equal length, `start` the first sample's index. */
+  add(start, data) {
+    const t = data.t;
+    if (!t || t.length === 0) return;
+    const names = Object.keys(data);
+    for (let k = 0; k < t.length; k++) {
+      if ((start + k) % this.stride !== 0) continue;
+      const row = {};
+      for (const name of names) row[name] = data[name][k];
+      for (const chart of CHARTS) {
+        this.rings.get(chart.id).push([row.t, ...chart.series.map(([, , value]) => value(row, this.loop))]);
+      }
+      this.points += 1;
+    }
+    const last = {};
+    for (const name of names) last[name] = data[name][t.length - 1];
+    this.latest = last;
+    this.dirty = true;
+  }
+
+  draw() {
+    this.dirty = false;
+    for (const { chart, plot } of this.charts.values()) {
+      const arrays = this.rings.get(chart.id).arrays();
+      const x = arrays[0];
+      plot.setData(arrays);
+      if (x.length > 0) {
+        const end = Math.max(x[x.length - 1], this.windowS);
+        plot.setScale("x", { min: end - this.windowS, max: end });
+      }
+    }
+  }
+
+  resize() {
+    for (const { box, plot } of this.charts.values()) {
+      const w = Math.max(box.clientWidth, 200);
+      const h = Math.max(box.clientHeight, 80);
+      plot.setSize({ width: w, height: h });
+    }
+  }
+}
