@@ -74,3 +74,12 @@ def test_load_visuals_appear_only_where_a_load_applies(server):
     loaded = S.RigScene(server.scene, S.SceneOptions(pendulum=True, load_inertia_kg_m2=0.08,
                                                      backlash_rad=0.02))
     assert loaded.pendulum.visible and loaded.flywheel.visible and loaded.coupling.visible
+
+
+def test_configure_shows_a_pendulum_added_while_watching(server):
+    rig = S.RigScene(server.scene, S.SceneOptions())
+    rig.configure(S.SceneOptions(pendulum=True, pendulum_offset_rad=0.5, backlash_rad=0.03))
+    assert rig.pendulum.visible and rig.coupling.visible and rig.jaw.visible
+    np.testing.assert_allclose(rig.pendulum.wxyz, S.about_x(0.5))
+    rig.configure(S.SceneOptions())
+    assert not rig.pendulum.visible and not rig.coupling.visible
