@@ -1,0 +1,168 @@
+"""Typed errors and the one module that maps every error to one envelope.
+
+Every HTTP error body is ``{"error": {"code", "message", "field"}}``; a
+WebSocket refused for the same reason is accepted and closed with
+``4000 + status`` (4401 not authenticated, 4403, 4404, 4422) and the message
+as reason, because a browser cannot read the status of a refused handshake.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError, WebSocketRequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.websockets import WebSocket, WebSocketState
+
+log = logging.getLogger(__name__)
+
+
+class AppError(Exception):
+    """An error the API reports to its caller; subclasses fix status and code."""
+
+    status = 500
+    code = "internal"
+
+    def __init__(self, message: str, *, field: str | None = None, code: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.field = field
+        if code is not None:
+            self.code = code
+
+    @property
+    def ws_close_code(self) -> int:
+        return 4000 + self.status if self.status < 1000 else 1011
+
+
+class NotAuthenticated(AppError):
+    status = 401
+    code = "not_authenticated"
+
+
+class Forbidden(AppError, PermissionError):
+    status = 403
+    code = "forbidden"
+
+
+class CsrfRefused(Forbidden):
+    code = "csrf"
+
+
+class NotFound(AppError, LookupError):
+    status = 404
+    code = "not_found"
+
+
+class Conflict(AppError):
+    status = 409
+    code = "conflict"
+
+
+class LimitReached(Conflict):
+    code = "limit"
+
+
+class InvalidInput(AppError, ValueError):
+    """The caller's input is well-formed but not acceptable; ``field`` names it."""
+
+    status = 422
+    code = "invalid"
+
+
+class UnsupportedMediaType(AppError):
+    status = 415
+    code = "unsupported_media_type"
+
+
+class ErrorBody(BaseModel):
+    code: str
+    message: str
+    field: str | None = None
+
+
+class ErrorEnvelope(BaseModel):
+    """The shape of every error the API returns."""
+
+    error: ErrorBody
+
+
+def envelope(status: int, code: str, message: str, field: str | None = None,
+             headers: dict[str, str] | None = None) -> JSONResponse:
+    body = {"error": {"code": code, "message": message, "field": field}}
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+def field_of(loc: Sequence[Any]) -> str | None:
+    """``("body", "controller", "kp")`` → ``"controller.kp"``; query names stay as they are."""
+    parts = [str(p) for p in loc]
+    if parts and parts[0] in ("body", "query", "path", "header", "cookie"):
+        parts = parts[1:]
+    return ".".join(parts) or None
+
+
+def _validation_message(errors: Sequence[dict[str, Any]]) -> tuple[str | None, str]:
+    first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
+    field = field_of(first.get("loc", ()))
+    parts = []
+    for err in errors[:5]:
+        name = field_of(err.get("loc", ()))
+        msg = str(err.get("msg", "invalid"))
+        parts.append(f"{name}: {msg}" if name else msg)
+    return field, "; ".join(parts)
+
+
+_HTTP_CODES = {400: "bad_request", 401: "not_authenticated", 403: "forbidden", 404: "not_found",
+               405: "method_not_allowed", 413: "too_large", 415: "unsupported_media_type"}
+
+
+async def _close_websocket(websocket: WebSocket, code: int, reason: str) -> None:
+    if websocket.application_state == WebSocketState.CONNECTING:
+        await websocket.accept()
+    if websocket.application_state == WebSocketState.CONNECTED:
+        await websocket.close(code=code, reason=reason.encode()[:120].decode(errors="ignore"))
+
+
+async def _app_error(conn: Request | WebSocket, exc: AppError) -> JSONResponse | None:
+    if isinstance(conn, WebSocket):
+        await _close_websocket(conn, exc.ws_close_code, exc.message)
+        return None
+    headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+    return envelope(exc.status, exc.code, exc.message, exc.field, headers)
+
+
+async def _request_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+    field, message = _validation_message(exc.errors())
+    return envelope(422, "validation", message, field)
+
+
+async def _websocket_validation(websocket: WebSocket, exc: WebSocketRequestValidationError) -> None:
+    _, message = _validation_message(exc.errors())
+    await _close_websocket(websocket, 4422, message)
+
+
+async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    code = _HTTP_CODES.get(exc.status_code, "http_error")
+    message = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+    if exc.status_code == 404 and message == "Not Found":
+        message = f"No such resource: {request.url.path}"
+    return envelope(exc.status_code, code, message, headers=getattr(exc, "headers", None))
+
+
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return envelope(500, "internal", "Something went wrong on our side; it has been logged.")
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers; the only place errors become responses."""
+    app.add_exception_handler(AppError, _app_error)  # type: ignore[arg-type]
+    app.add_exception_handler(RequestValidationError, _request_validation)  # type: ignore[arg-type]
+    app.add_exception_handler(WebSocketRequestValidationError, _websocket_validation)  # type: ignore[arg-type]
+    app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]
+    app.add_exception_handler(Exception, _unexpected)

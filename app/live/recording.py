@@ -1,0 +1,124 @@
+"""A session's recording on disk, written as it is made.
+
+Samples go to ``samples.f64`` — raw float64 rows, one per control period —
+with one ``write`` per scheduler tick, so a server that dies (even by
+SIGKILL) loses only the tick in flight: what was written is in the OS's
+page cache, and on restart the file is read back up to its last whole row.
+``header.json`` says what the columns are; ``events.jsonl`` logs every
+setup change, run, stop, reset and fault with the sample index it applies
+from. Streams and the CSV download read the same file, so they can never
+disagree with the recording.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+
+SAMPLES = "samples.f64"
+HEADER = "header.json"
+EVENTS = "events.jsonl"
+_CSV_CHUNK_ROWS = 20_000
+
+
+class Recording:
+    """Append-only float64 rows of ``len(columns)`` values."""
+
+    def __init__(self, directory: Path, columns: tuple[str, ...]):
+        self.directory = directory
+        self.columns = columns
+        self.row_bytes = 8 * len(columns)
+        self.path = directory / SAMPLES
+        self._fd: int | None = None
+        size = self.path.stat().st_size if self.path.exists() else 0
+        self.count = size // self.row_bytes
+        if size % self.row_bytes:
+            # A row torn by a crash mid-write: keep only whole rows.
+            os.truncate(self.path, self.count * self.row_bytes)
+
+    @classmethod
+    def create(cls, directory: Path, columns: tuple[str, ...], header: dict[str, Any]) -> Recording:
+        directory.mkdir(parents=True, exist_ok=False)
+        (directory / HEADER).write_text(json.dumps({**header, "columns": list(columns)}, indent=2))
+        (directory / SAMPLES).touch()
+        return cls(directory, columns)
+
+    def _open(self) -> int:
+        if self._fd is None:
+            self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
+        return self._fd
+
+    def append(self, rows: np.ndarray) -> None:
+        """Write whole rows (``(n, len(columns))`` float64) at the end of the file."""
+        if len(rows) == 0:
+            return
+        view = memoryview(np.ascontiguousarray(rows, dtype=np.float64)).cast("B")
+        fd = self._open()
+        while view:
+            written = os.write(fd, view)
+            view = view[written:]
+        self.count += len(rows)
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start..stop-1`` (fewer if the file is shorter)."""
+        stop = min(stop, self.count)
+        if stop <= start:
+            return np.empty((0, len(self.columns)))
+        data = os.pread(self._open(), (stop - start) * self.row_bytes, start * self.row_bytes)
+        return np.frombuffer(data, dtype=np.float64).reshape(-1, len(self.columns))
+
+    def log(self, event: dict[str, Any]) -> None:
+        with open(self.directory / EVENTS, "ab") as fh:
+            fh.write(orjson.dumps(event) + b"\n")
+
+    def events(self) -> list[dict[str, Any]]:
+        path = self.directory / EVENTS
+        if not path.exists():
+            return []
+        out = []
+        for line in path.read_bytes().splitlines():
+            try:
+                out.append(orjson.loads(line))
+            except orjson.JSONDecodeError:  # a line torn by a crash
+                continue
+        return out
+
+    def header(self) -> dict[str, Any]:
+        path = self.directory / HEADER
+        return json.loads(path.read_text()) if path.exists() else {}
+
+    def sync(self) -> None:
+        if self._fd is not None:
+            os.fsync(self._fd)
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def delete(self) -> None:
+        self.close()
+        shutil.rmtree(self.directory, ignore_errors=True)
+
+
+def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], stop: int) -> Iterator[bytes]:
+    """The recording up to row ``stop`` as CSV: ``#`` preamble lines, a header
+    row of ``name [unit]``, then ``index,`` and the row's values."""
+    head = "".join(f"# {line}\n" for line in preamble)
+    names = ["index"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in recording.columns]
+    yield (head + ",".join(names) + "\n").encode()
+    for start in range(0, stop, _CSV_CHUNK_ROWS):
+        rows = recording.read(start, min(stop, start + _CSV_CHUNK_ROWS))
+        if not len(rows):
+            break
+        # orjson writes each float in its shortest exact form, far faster than %-formatting.
+        body = orjson.dumps(rows, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].replace(b"null", b"nan")
+        lines = body.split(b"],[")
+        yield b"".join(b"%d,%s\n" % (start + i, line) for i, line in enumerate(lines))

@@ -1,0 +1,145 @@
+"""One live session: who owns it, its setup, where its rig's state is, and
+the sample-index mechanics the streams use.
+
+Samples are numbered from 0 in the order they were recorded; the index
+never restarts (a reset restarts the rig's time ``t``, not the index). A
+stream keeps only a cursor into the recording, so however many streams
+watch and however slow they are, the session holds nothing for them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from datetime import datetime
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from .engines import Batch, Engine
+from .recording import Recording
+
+if TYPE_CHECKING:
+    from .scheduler import Group
+
+Status = Literal["running", "stopped", "faulted"]
+
+
+class LiveSession:
+    """A rig of one student's, running or not. Mutated only by the manager."""
+
+    def __init__(self, *, id: str, owner_id: int, owner_name: str, course_id: int | None,
+                 course_name: str | None, name: str, engine: Engine, setup: Any, seed: int, status: Status,
+                 message: str, created_at: datetime, updated_at: datetime, recording: Recording):
+        self.id = id
+        self.owner_id = owner_id
+        self.owner_name = owner_name
+        self.course_id = course_id
+        self.course_name = course_name
+        self.name = name
+        self.engine = engine
+        self.rig = engine.rig
+        self.columns: tuple[str, ...] = engine.columns
+        self.seed = seed
+        self.status: Status = status
+        self.message = message
+        self.created_at = created_at
+        self.updated_at = updated_at
+        self.recording = recording
+        self.deleted = False
+        self.set_setup(setup)
+        #: Samples published to streams (all of them are in the recording file).
+        self.samples = recording.count
+        #: Index of the first sample of the newest published chunk: where a lagging stream skips to.
+        self.last_chunk_start = self.samples
+        #: Wall-clock (Unix) time at which the newest sample was due in real time.
+        self.last_due_s: float | None = None
+        #: Bumped on every change of status or setup, so streams know to send a status frame.
+        self.version = 0
+        self.subscribers = 0
+        self.last_activity = time.monotonic()
+        # Where the rig's state lives: a one-row batch while not running, a row of the group's batch while running.
+        self.batch: Batch | None = None
+        self.config: Any = None
+        self.group: Group | None = None
+        self._last_row: np.ndarray | None = None
+        self._changed = asyncio.Event()
+
+    def set_setup(self, setup: Any) -> None:
+        self.setup = setup
+        self.sample_period_s = self.engine.sample_period_s(setup)
+        self.units = self.engine.units(setup)
+
+    @property
+    def t_s(self) -> float | None:
+        """The rig's time at the newest sample."""
+        row = self._last_row
+        return float(row[0]) if row is not None else None
+
+    def latest(self) -> dict[str, float] | None:
+        """The newest sample by column name (safe to call from another thread)."""
+        row = self._last_row
+        if row is None:
+            return None
+        self.last_activity = time.monotonic()  # a 3D view polling this is watching
+        sample = dict(zip(self.columns, row.tolist()))
+        sample["index"] = float(self.samples - 1)
+        return sample
+
+    def touch(self) -> None:
+        """Someone is using this session: it is not idle."""
+        self.last_activity = time.monotonic()
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Recorded rows ``start..stop-1``, at most up to what has been published."""
+        return self.recording.read(start, min(stop, self.samples))
+
+    def publish(self, start: int, rows: np.ndarray, last_due_s: float) -> None:
+        """Rows ``start..`` are in the recording file; wake the streams."""
+        if len(rows):
+            self._last_row = rows[-1].copy()
+            self.last_chunk_start = start
+            self.samples = start + len(rows)
+            self.last_due_s = last_due_s
+        self.notify()
+
+    def load_last_row(self) -> None:
+        if self.samples:
+            self._last_row = self.recording.read(self.samples - 1, self.samples)[0].copy()
+
+    def changed(self) -> None:
+        """Status or setup changed: streams send a status frame."""
+        self.version += 1
+        self.notify()
+
+    def notify(self) -> None:
+        event, self._changed = self._changed, asyncio.Event()
+        event.set()
+
+    def waiter(self) -> asyncio.Event:
+        """Grab before checking for news, then ``await waiter.wait()``: no wake-up is missed."""
+        return self._changed
+
+    @contextmanager
+    def subscribed(self) -> Iterator[None]:
+        self.subscribers += 1
+        self.touch()
+        try:
+            yield
+        finally:
+            self.subscribers -= 1
+            self.touch()
+
+    def status_frame(self) -> dict[str, Any]:
+        return {"type": "status", "status": "deleted" if self.deleted else self.status, "message": self.message,
+                "samples": self.samples, "sample_period_s": self.sample_period_s, "columns": list(self.columns),
+                "units": self.units}
+
+    def snapshot(self) -> dict[str, Any]:
+        """What the database keeps of this session."""
+        return {"id": self.id, "owner_id": self.owner_id, "course_id": self.course_id, "rig": self.rig,
+                "name": self.name, "status": self.status, "message": self.message,
+                "setup": self.setup.model_dump(mode="json"), "seed": self.seed, "created_at": self.created_at,
+                "updated_at": self.updated_at}

@@ -1,0 +1,60 @@
+"""The app factory: compose settings, database, live sessions and routers."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, FastAPI
+
+from . import bootstrap, errors, pages
+from .db import Database
+from .headers import SecurityHeaders
+from .live.manager import LiveManager
+from .routes import auth, rigs, sessions, users
+from .settings import Settings
+from .viewer import routes as viewer_routes
+
+API_PREFIX = "/api/v1"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A DynoLab app; ``Settings()`` (the ``DYNOLAB_*`` environment) unless given."""
+    settings = (settings or Settings()).resolved()
+    db = Database(settings.database_url)
+    live = LiveManager(settings, db)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await asyncio.to_thread(db.create_all)
+        if settings.demo:
+            def demo():
+                with db.session() as s:
+                    return bootstrap.ensure_demo(s, settings.data_dir)
+            accounts = await asyncio.to_thread(demo)
+            if accounts:
+                url = f"http://{settings.host}:{settings.port}/"
+                print(bootstrap.demo_message(accounts, url, settings.data_dir), flush=True)
+        await live.start()
+        try:
+            yield
+        finally:
+            await live.stop()
+            db.dispose()
+
+    app = FastAPI(title="DynoLab", version="1", lifespan=lifespan,
+                  description="Live sessions on simulated dynamometer rigs. SI units throughout.")
+    app.state.settings = settings
+    app.state.db = db
+    app.state.live = live
+    errors.install(app)
+    app.add_middleware(SecurityHeaders)
+
+    api = APIRouter(prefix=API_PREFIX)
+    for module in (auth, users, rigs, sessions):
+        api.include_router(module.router)
+    app.include_router(api)
+    app.include_router(pages.router)
+    app.include_router(viewer_routes.router)
+    return app

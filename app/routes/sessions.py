@@ -1,0 +1,108 @@
+"""Live sessions: create, list, read, change, delete, stream, download."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Query, WebSocket
+from fastapi.responses import StreamingResponse
+
+from ..deps import CurrentUser, Live, SettingsDep, WebSocketUser, owned_session
+from ..live.recording import csv_lines
+from ..live.stream import Stream, parse_columns
+from ..schemas import SessionCreate, SessionPublic, SessionsPublic, SessionUpdate
+
+router = APIRouter(prefix="/sessions", tags=["sessions"])
+
+
+@router.post("", response_model=SessionPublic, status_code=201)
+async def create_session(body: SessionCreate, user: CurrentUser, live: Live) -> SessionPublic:
+    """Create a session on a simulated rig (stopped unless ``run`` is true)."""
+    session = await live.create(user, body.rig, body.name, body.sections(), body.run)
+    return SessionPublic.of(session)
+
+
+@router.get("", response_model=SessionsPublic)
+async def list_sessions(user: CurrentUser, live: Live) -> SessionsPublic:
+    """Your sessions; for an instructor, also every session of the course."""
+    sessions = [SessionPublic.of(s) for s in live.visible_to(user)]
+    return SessionsPublic(data=sessions, count=len(sessions))
+
+
+@router.get("/{session_id}", response_model=SessionPublic)
+async def read_session(session_id: str, user: CurrentUser, live: Live) -> SessionPublic:
+    """One session, its setup and how much it has recorded."""
+    session = owned_session(live, session_id, user)
+    if session.owner_id == user.id:
+        session.touch()
+    return SessionPublic.of(session)
+
+
+@router.patch("/{session_id}", response_model=SessionPublic)
+async def update_session(session_id: str, body: SessionUpdate, user: CurrentUser, live: Live) -> SessionPublic:
+    """Change the setup (sent fields only, sections merged), then run, stop or reset."""
+    session = owned_session(live, session_id, user, write=True)
+    await live.update(session, user, body.sections(), body.name, body.action)
+    return SessionPublic.of(session)
+
+
+@router.delete("/{session_id}", status_code=204)
+async def delete_session(session_id: str, user: CurrentUser, live: Live) -> None:
+    """Stop the session and delete it with its recording."""
+    session = owned_session(live, session_id, user, write=True)
+    await live.delete(session)
+
+
+@router.get("/{session_id}/latest")
+async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
+    """The newest sample by column name (``null`` before the first)."""
+    session = owned_session(live, session_id, user)
+    return {"index": session.samples - 1, "sample": session.latest()}
+
+
+@router.get("/{session_id}/recording.csv", response_class=StreamingResponse,
+            responses={200: {"content": {"text/csv": {}}, "description": "The recording with a # header."}})
+async def download_recording(session_id: str, user: CurrentUser, live: Live) -> StreamingResponse:
+    """The recording so far as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples."""
+    session = owned_session(live, session_id, user)
+    stop = session.samples
+    preamble = _preamble(session, stop)
+    headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
+    return StreamingResponse(csv_lines(session.recording, preamble, session.units, stop), media_type="text/csv",
+                             headers=headers)
+
+
+@router.websocket("/{session_id}/stream")
+async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketUser, live: Live,
+                         settings: SettingsDep,
+                         start: Annotated[int | None, Query(alias="from", ge=0)] = None,
+                         columns: Annotated[str | None, Query(max_length=1000)] = None) -> None:
+    """Every new sample, columnar, from ``?from=<index>`` (default: from now on)."""
+    session = owned_session(live, session_id, user)
+    wanted = parse_columns(session, columns)
+    await websocket.accept()
+    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s,
+                 settings.stream_frame_max_samples).run()
+
+
+def _preamble(session, stop: int) -> list[str]:
+    header = session.recording.header()
+    lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
+             f"rig: {session.rig}",
+             f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
+             f"created: {header.get('created_at', session.created_at.isoformat())}",
+             f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
+             "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
+             "(it restarts at 0 on a reset)"]
+    for event in session.recording.events():
+        if event.get("index", 0) > stop:
+            break
+        what = event.get("event", "?")
+        detail = ""
+        if "setup" in event:
+            detail = " " + json.dumps(event["setup"], separators=(",", ":"))
+        elif event.get("message"):
+            detail = " — " + event["message"]
+        lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {what}{detail}")
+    return lines

@@ -1,0 +1,89 @@
+"""Passwords (argon2 via pwdlib), login tokens, and CSRF.
+
+A login is a random token: the browser keeps it in an HttpOnly cookie, a
+script sends it as a bearer token. The database keeps only a keyed hash of
+it. A cookie login also gets a CSRF token, which the page reads from a
+non-HttpOnly cookie and echoes in ``X-CSRF-Token`` on every state-changing
+request (double submit, checked against the value stored with the login).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import secrets
+from datetime import UTC, datetime, timedelta
+
+from pwdlib import PasswordHash
+from sqlalchemy import delete, select
+from sqlalchemy.orm import Session
+
+from .models import AuthToken, User
+
+SESSION_COOKIE = "dynolab_session"
+CSRF_COOKIE = "dynolab_csrf"
+CSRF_HEADER = "X-CSRF-Token"
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+KIND_COOKIE = "cookie"
+KIND_BEARER = "bearer"
+
+_hasher = PasswordHash.recommended()
+# Verified against when the username is unknown, so both cases take as long.
+_DUMMY_HASH = _hasher.hash("dynolab-no-such-user")
+
+
+def hash_password(password: str) -> str:
+    return _hasher.hash(password)
+
+
+def verify_password(password: str, password_hash: str | None) -> bool:
+    if password_hash is None:
+        _hasher.verify(password, _DUMMY_HASH)
+        return False
+    try:
+        return _hasher.verify(password, password_hash)
+    except Exception:  # a malformed stored hash is a failed login, not a crash
+        return False
+
+
+def authenticate(db: Session, username: str, password: str) -> User | None:
+    user = db.scalar(select(User).where(User.username == username))
+    ok = verify_password(password, user.password_hash if user else None)
+    return user if ok and user is not None else None
+
+
+def _digest(secret: str, token: str) -> str:
+    return hmac.new(secret.encode(), token.encode(), hashlib.sha256).hexdigest()
+
+
+def issue_token(db: Session, user: User, kind: str, secret: str, ttl_s: float) -> tuple[str, str | None]:
+    """Store a new login for ``user``; return the token and, for cookies, its CSRF token."""
+    token = secrets.token_urlsafe(32)
+    csrf = secrets.token_urlsafe(24) if kind == KIND_COOKIE else None
+    now = datetime.now(UTC)
+    db.add(AuthToken(token_hash=_digest(secret, token), user_id=user.id, kind=kind, csrf_token=csrf,
+                     created_at=now, expires_at=now + timedelta(seconds=ttl_s)))
+    # Expired logins are swept when new ones are made, so the table stays small.
+    db.execute(delete(AuthToken).where(AuthToken.expires_at < now))
+    return token, csrf
+
+
+def resolve_token(db: Session, token: str, secret: str) -> tuple[User, AuthToken] | None:
+    row = db.get(AuthToken, _digest(secret, token))
+    if row is None or _aware(row.expires_at) < datetime.now(UTC):
+        return None
+    user = db.get(User, row.user_id)
+    return (user, row) if user is not None else None
+
+
+def revoke_token(db: Session, token: str, secret: str) -> None:
+    db.execute(delete(AuthToken).where(AuthToken.token_hash == _digest(secret, token)))
+
+
+def csrf_matches(expected: str | None, sent: str | None) -> bool:
+    return bool(expected) and bool(sent) and hmac.compare_digest(expected, sent)
+
+
+def _aware(moment: datetime) -> datetime:
+    # SQLite hands back naive datetimes; everything stored is UTC.
+    return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)

@@ -1,0 +1,82 @@
+"""`dynolab serve` and `dynolab user add` (added to app.cli's parser)."""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import ipaddress
+import sys
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    serve = sub.add_parser("serve", help="serve the lab (simulated rigs, SQLite in DYNOLAB_DATA_DIR)")
+    serve.add_argument("--host", help="interface to bind (default 127.0.0.1, or DYNOLAB_HOST)")
+    serve.add_argument("--port", type=int, help="port (default 8000, or DYNOLAB_PORT)")
+    serve.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    serve.set_defaults(func=cmd_serve)
+
+    user = sub.add_parser("user", help="manage accounts")
+    users = user.add_subparsers(dest="user_command", required=True)
+    add = users.add_parser("add", help="add an account; the password is read from stdin")
+    add.add_argument("name", help="username")
+    add.add_argument("--role", required=True, choices=["student", "instructor"])
+    add.add_argument("--course", help="course name (created if new)")
+    add.set_defaults(func=cmd_user_add)
+
+
+def _loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .main import create_app
+    from .settings import Settings
+
+    overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
+    settings = Settings(**overrides)
+    if not _loopback(settings.host):
+        print(f"dynolab serve: binding {settings.host}, reachable from other machines; serve it behind "
+              "HTTPS and set DYNOLAB_COOKIE_SECURE=1", file=sys.stderr)
+    app = create_app(settings)
+    # websockets-sansio: its send() waits while the socket's buffer is full, which is what keeps a slow
+    # viewer from growing the server's memory (wsproto's does not wait).
+    uvicorn.run(app, host=settings.host, port=settings.port, ws="websockets-sansio", log_level=args.log_level,
+                timeout_graceful_shutdown=5)
+    return 0
+
+
+def _read_password() -> str:
+    if sys.stdin.isatty():
+        first = getpass.getpass("password: ")
+        if getpass.getpass("again: ") != first:
+            raise SystemExit("dynolab user add: the passwords differ")
+        return first
+    return sys.stdin.readline().rstrip("\r\n")
+
+
+def cmd_user_add(args: argparse.Namespace) -> int:
+    from .bootstrap import add_user
+    from .db import Database
+    from .errors import AppError
+    from .settings import Settings
+
+    settings = Settings().resolved()
+    password = _read_password()
+    db = Database(settings.database_url)
+    try:
+        db.create_all()
+        with db.session() as session:
+            user = add_user(session, args.name, password, args.role, args.course)
+            course = f" in course {user.course_name}" if user.course_name else ""
+    except AppError as exc:
+        print(f"dynolab user add: {exc.message}", file=sys.stderr)
+        return 1
+    finally:
+        db.dispose()
+    print(f"added {args.role} {args.name}{course}")
+    return 0

@@ -1,0 +1,72 @@
+"""The one settings object, read from ``DYNOLAB_*`` environment variables.
+
+Nothing builds it at import time: ``create_app()`` does (or a test passes its
+own, ``create_app(Settings(data_dir=tmp_path))``).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+SECRET_FILE = "secret_key"
+
+
+class Settings(BaseSettings):
+    """Everything an operator may set; SI units in the names."""
+
+    model_config = SettingsConfigDict(env_prefix="DYNOLAB_", extra="ignore")
+
+    data_dir: Path = Field(Path("./var"), description="SQLite database, secret key and recordings live here.")
+    host: str = Field("127.0.0.1", description="Interface `dynolab serve` binds; loopback unless told otherwise.")
+    port: int = Field(8000, ge=0, le=65535)
+    database_url: str | None = Field(None, description="SQLAlchemy URL; default sqlite in data_dir.")
+    secret_key: SecretStr | None = Field(None, description="Keys token hashes; generated into data_dir if unset.")
+    demo: bool = Field(True, description="On first start (no users yet) create a demo course and accounts.")
+
+    tick_s: float = Field(0.04, gt=0.001, le=0.5, description="Scheduler period: every tick advances all rigs.")
+    idle_timeout_s: float = Field(900.0, gt=0, description="A running rig nobody watches or touches stops after this.")
+    max_live_per_student: int = Field(2, ge=0, description="Running rigs one student may have at once.")
+    max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")
+    max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
+    max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
+                                   "simulated time (1 h at 1 kHz is 400 MB).")
+    min_sample_period_s: float = Field(1.0e-4, gt=0, description="Fastest control rate a live session may ask for.")
+    stream_max_lag_s: float = Field(5.0, gt=0, description="A stream further behind than this skips to the newest "
+                                    "data; the skipped count is the frame's gap.")
+    stream_frame_max_samples: int = Field(5000, ge=10, description="Most samples in one stream frame.")
+    recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
+                                     "keeps what was written if only the server dies).")
+
+    token_ttl_s: float = Field(8 * 3600.0, gt=0, description="Lifetime of a login cookie or bearer token.")
+    cookie_secure: bool = Field(False, description="Mark cookies Secure (set when served over HTTPS).")
+
+    def resolved(self) -> Settings:
+        """A copy with data_dir made absolute and created, the database URL and secret key filled in."""
+        data_dir = self.data_dir.expanduser().resolve()
+        data_dir.mkdir(parents=True, exist_ok=True)
+        url = self.database_url or f"sqlite:///{data_dir / 'dynolab.sqlite3'}"
+        secret = self.secret_key or SecretStr(_persisted_secret(data_dir / SECRET_FILE))
+        return self.model_copy(update={"data_dir": data_dir, "database_url": url, "secret_key": secret})
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.data_dir / "recordings"
+
+
+def _persisted_secret(path: Path) -> str:
+    if path.exists():
+        return path.read_text().strip()
+    key = secrets.token_urlsafe(32)
+    # O_EXCL: two servers starting at once must not write different keys.
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        return path.read_text().strip()
+    with os.fdopen(fd, "w") as fh:
+        fh.write(key + "\n")
+    return key
