@@ -27,15 +27,7 @@ def get(name: str) -> Experiment:
 
 
 def available() -> list[Experiment]:
-    return [get(n) for n in NAMES if _importable(n)]
-
-
-def _importable(name: str) -> bool:
-    try:
-        get(name)
-    except ModuleNotFoundError:
-        return False
-    return True
+    return [get(n) for n in NAMES]
 
 
 __all__ = ["Experiment", "ExperimentResult", "NAMES", "Parameter", "ParameterError", "UnknownExperiment",
