@@ -85,5 +85,5 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1") -> None:
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
-    with contextlib.suppress(RuntimeError):
+    with contextlib.suppress(RuntimeError, WebSocketDisconnect):
         await browser.close()
