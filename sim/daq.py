@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ._jit import kernel
@@ -35,7 +36,10 @@ class DaqParams:
 @kernel
 def quantise(value, range_v, bits, enabled):
     """Round to the converter's code and clip to its range (two's complement)."""
-    if not enabled:
+    if not enabled or math.isnan(value):
+        # NaN passes through, as it does with the converters off, so the kernel's
+        # finiteness check freezes the session; round(NaN) would become the most
+        # negative code, a silent full-scale command.
         return value
     half = 2.0 ** (bits - 1)
     lsb = range_v / half

@@ -1,0 +1,176 @@
+"""The hysteresis brake (Magtrol HB-140): torque from coil current, resisting only.
+
+Loads are asked for in motor-volt equivalents: d volts is d·k/R N·m
+(k/R = 0.025 N·m/V by default), so the HB-140's rated 1 N·m is 40 V and the
+motor's stall torque at the DAC's 10 V is 0.25 N·m.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim import Waveform, simulate
+from sim.brake import BrakeParams
+from sim.motor import MotorParams
+
+K = 1.52
+VOLT_TO_NM = MotorParams().volt_to_nm
+HB140 = BrakeParams(mode="physical")
+IDEAL_BRAKE = BrakeParams(mode="physical", hysteresis_fraction=0.0)
+
+
+def test_rated_point_is_one_newton_metre_at_253_milliamps():
+    assert HB140.torque_per_amp == pytest.approx(1.00 / 0.253)
+    assert VOLT_TO_NM == pytest.approx(0.05 / 2.0)
+    assert HB140.hysteresis_width_nm == pytest.approx(0.05)
+
+
+def test_asking_for_the_rated_torque_drives_the_coil_to_its_rated_current(quiet_rig, open_loop):
+    tr = simulate(open_loop(0.0, quiet_rig(brake=HB140), load=1.0 / VOLT_TO_NM), duration_s=0.6)
+    # 253 mA × 95 Ω is 24.04 V, a hair over the 24 V supply the coil is limited to.
+    assert tr["coil_current"][-1] == pytest.approx(0.253, rel=2e-3)
+    assert tr["coil_current"][-1] == pytest.approx(24.0 / 95.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("load_v", [4.0, 6.0])
+def test_torque_is_proportional_to_coil_current_and_blind_to_the_loads_sign(quiet_rig, open_loop, load_v):
+    rig = quiet_rig(brake=IDEAL_BRAKE)
+    ahead = simulate(open_loop(10.0, rig, load=load_v), duration_s=3.0)
+    reversed_ = simulate(open_loop(10.0, rig, load=-load_v), duration_s=3.0)
+    for name in ("omega", "brake_torque", "coil_current"):
+        np.testing.assert_array_equal(ahead[name], reversed_[name])
+
+    wanted_nm = load_v * VOLT_TO_NM
+    current = ahead["coil_current"][-1]
+    assert current == pytest.approx(wanted_nm * 0.253, rel=1e-9)
+    assert ahead["brake_torque"][-1] == pytest.approx(current * IDEAL_BRAKE.torque_per_amp, rel=1e-9)
+    # The shaft slips against it like a Coulomb load of load_v volts.
+    assert ahead["omega"][-1] > 0
+    assert ahead["disturbance"][-1] == pytest.approx(load_v, rel=1e-9)
+
+
+@pytest.mark.parametrize("omega0", [10.0, -10.0])
+@pytest.mark.parametrize("load_v", [4.0, -4.0])
+def test_spinning_shaft_is_braked_to_rest_and_stays_exactly_at_rest(quiet_rig, open_loop, omega0, load_v):
+    tr = simulate(open_loop(0.0, quiet_rig(brake=HB140), load=load_v, initial_velocity_rad_s=omega0),
+                  duration_s=3.0)
+    speed = np.sign(omega0) * tr["omega"]
+    moving = speed > 0
+    # Never accelerated: |ω| only falls, and the brake's torque always opposes ω.
+    assert np.all(np.diff(speed) <= 0.0)
+    assert np.all(np.sign(omega0) * tr["brake_torque"][moving] >= 0.0)
+    stop = int(np.argmin(moving))
+    assert 0 < stop < len(speed) - 1000
+    # Held: exactly zero from the stop on, no chatter, no creep the other way.
+    assert np.all(tr["omega"][stop:] == 0.0)
+    assert np.all(np.diff(tr["position"][stop:]) == 0.0)
+
+
+def test_spin_down_time_is_the_coulomb_viscous_closed_form(quiet_rig, open_loop):
+    # ω' = −(ω + K·d)/τ with the brake a Coulomb load of d volts stops the shaft
+    # at τ·ln(1 + ω₀/(K d)); the coil's lag τc, its torque's late start decayed
+    # by e^(−t/τ), delays that by at most τc.
+    omega0, load_v = 10.0, 4.0
+    tr = simulate(open_loop(0.0, quiet_rig(brake=IDEAL_BRAKE), load=load_v, initial_velocity_rad_s=omega0),
+                  duration_s=2.0)
+    t_stop = tr["t"][np.argmax(tr["omega"] == 0.0)]
+    ideal = 1.01 * math.log(1.0 + omega0 / (K * load_v))
+    assert ideal < t_stop < ideal + IDEAL_BRAKE.coil_time_constant_s + 2e-3
+
+
+def test_a_brake_cannot_push_the_shaft(quiet_rig, open_loop):
+    for load_v in (3.0, -3.0):
+        tr = simulate(open_loop(0.0, quiet_rig(brake=HB140), load=load_v), duration_s=2.0)
+        assert np.all(tr["omega"] == 0.0)
+
+
+@pytest.mark.parametrize("fraction_of_breakaway,moves", [(0.9, False), (1.1, True)])
+def test_brake_holds_below_breakaway_and_slips_above(quiet_rig, open_loop, fraction_of_breakaway, moves):
+    load_v = 4.0  # 0.1 N·m of holding capacity, i.e. 4 V at the motor
+    volts = fraction_of_breakaway * load_v
+    # The coil energises first; the motor comes on once the brake is at full torque.
+    config = open_loop(Waveform.step(volts, at_s=0.3), quiet_rig(brake=IDEAL_BRAKE), load=load_v)
+    tr = simulate(config, duration_s=6.0)
+    if not moves:
+        assert np.all(tr["omega"] == 0.0)
+        # The housing reacts exactly the motor's torque k·u/R while it holds.
+        assert tr["brake_torque"][-1] == pytest.approx(volts * VOLT_TO_NM, rel=1e-6)
+    else:
+        expected = K * (volts - load_v) * (1.0 - math.exp(-(6.0 - 0.3) / 1.01))
+        assert tr["omega"][-1] == pytest.approx(expected, rel=0.01)
+        assert np.all(tr["omega"] >= 0.0)
+
+
+@pytest.mark.parametrize("coil_tau", [0.020, 0.005, 0.050])
+def test_coil_current_follows_its_voltage_through_the_coil_lag(quiet_rig, open_loop, coil_tau):
+    rig = quiet_rig(brake=BrakeParams(mode="physical", coil_time_constant_s=coil_tau))
+    t_step = 0.1
+    tr = simulate(open_loop(0.0, rig, load=Waveform.step(4.0, at_s=t_step)), duration_s=t_step + 10 * coil_tau)
+    dt = rig.sample_period_s
+    current = tr["coil_current"]
+    final = 4.0 * VOLT_TO_NM / HB140.torque_per_amp
+    assert current[-1] == pytest.approx(final, rel=1e-4)
+    t_end = tr["t"] + dt  # the current column is the state at the end of each period
+    t63 = float(np.interp(1.0 - math.exp(-1.0), current / final, t_end)) - t_step
+    assert t63 == pytest.approx(coil_tau, abs=dt)
+
+
+def test_rising_and_falling_branches_are_a_play_of_five_percent_of_rated(quiet_rig, open_loop):
+    # Motor flat out so the shaft always slips and the brake shows its torque;
+    # the load ramps 0 → 8 V → 0 slowly against the 20 ms coil.
+    load = Waveform.from_table([(0.0, 0.0), (2.0, 8.0), (4.0, 0.0), (12.0, 0.0)])
+    config = open_loop(10.0, quiet_rig(brake=HB140), load=load, initial_velocity_rad_s=15.0)
+    tr = simulate(config, duration_s=12.0)
+    t = tr["t"]
+    assert np.all(tr["omega"] > 0)
+    static = HB140.torque_per_amp * tr["coil_current"]
+    torque = tr["brake_torque"]
+    rising = (t > 0.8) & (t < 1.9)  # static torque 0.08…0.19 N·m, well inside the ramp
+    falling = (t > 2.8) & (t < 3.2)  # static 0.08…0.10 N·m on the way down
+    half = 0.5 * 0.05 * HB140.rated_torque_nm
+    np.testing.assert_allclose(torque[rising] - static[rising], -half, atol=1e-3)
+    np.testing.assert_allclose(torque[falling] - static[falling], +half, atol=1e-3)
+    # Same current, two torques: the branches are the play width apart.
+    level = 0.09
+    up = np.interp(level, static[rising], torque[rising])
+    down = np.interp(level, static[falling][::-1], torque[falling][::-1])
+    assert down - up == pytest.approx(0.05 * HB140.rated_torque_nm, abs=2e-3)
+    # Current back to zero: the residual half-width still drags the shaft.
+    assert tr["coil_current"][-1] < 1e-12
+    assert torque[-1] == pytest.approx(half, rel=1e-9)
+    assert tr["omega"][-1] == pytest.approx(K * (10.0 - half / VOLT_TO_NM), rel=1e-3)
+
+
+def test_drag_is_inside_the_identified_plant_not_added_again(quiet_rig, open_loop):
+    drag = HB140.drag_nm_s_per_rad
+    assert drag == pytest.approx(4.94e-3 / (1000.0 * 2.0 * math.pi / 60.0))
+    # The identified friction b includes the brake's drag (the paper identified
+    # the plant with the brake on the shaft), so it is at least that large …
+    assert MotorParams().viscous_nm_s_per_rad > drag
+    # … and an idle physical brake leaves the open-loop gain exactly K.
+    tr = simulate(open_loop(3.0, quiet_rig(brake=HB140)), duration_s=12.0)
+    assert tr["omega"][-1] == pytest.approx(K * 3.0, rel=1e-5)
+    assert np.all(tr["brake_torque"] == 0.0)
+
+
+def test_emulated_load_is_signed_and_can_push_the_shaft(quiet_rig, open_loop):
+    rig = quiet_rig()  # emulated is the default mode
+    pushed = simulate(open_loop(0.0, rig, load=-3.0), duration_s=12.0)
+    assert pushed["omega"][-1] == pytest.approx(K * 3.0, rel=1e-4)
+    # A positive load with the motor off drives the shaft backwards: no real brake does that.
+    backwards = simulate(open_loop(0.0, rig, load=3.0), duration_s=12.0)
+    assert backwards["omega"][-1] == pytest.approx(-K * 3.0, rel=1e-4)
+    # d volts of load is exactly d volts off the motor's input at steady state.
+    loaded = simulate(open_loop(5.0, rig, load=2.0), duration_s=12.0)
+    assert loaded["omega"][-1] == pytest.approx(K * (5.0 - 2.0), rel=1e-4)
+    np.testing.assert_array_equal(loaded["disturbance"], 2.0)
+
+
+def test_bad_brake_parameters_name_the_field():
+    with pytest.raises(ValueError, match="brake.mode"):
+        BrakeParams(mode="magnetic")
+    with pytest.raises(ValueError, match="hysteresis_fraction"):
+        BrakeParams(hysteresis_fraction=1.0)

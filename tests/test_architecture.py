@@ -1,0 +1,82 @@
+"""The house's layering: ``sim`` knows nothing of ``labs``, the web app or its server."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SIM = ROOT / "sim"
+FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn"})
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imported_modules(source: str, module: str, is_package: bool) -> set[str]:
+    """Absolute names of every module an import statement in ``source`` names,
+    relative imports resolved against ``module``."""
+    package = module if is_package else module.rpartition(".")[0]
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
+                target = ".".join([*base, *([node.module] if node.module else [])])
+            else:
+                target = node.module or ""
+            names.add(target)
+            names.update(f"{target}.{alias.name}" for alias in node.names)
+    return names
+
+
+def forbidden_in(names: set[str]) -> set[str]:
+    return {n for n in names if n.split(".")[0] in FORBIDDEN}
+
+
+def sim_sources() -> list[Path]:
+    return sorted(SIM.rglob("*.py"))
+
+
+def test_the_checker_catches_what_it_should():
+    assert forbidden_in(imported_modules("import fastapi.routing", "sim.x", False)) == {"fastapi.routing"}
+    assert forbidden_in(imported_modules("from viser import ViserServer", "sim.x", False))
+    # Two dots from a module of sim/ climbs out to the top level: that is ``app``.
+    assert forbidden_in(imported_modules("from ..app import settings", "sim.x", False)) == {"app", "app.settings"}
+    assert not forbidden_in(imported_modules("from ..loads import sign", "sim.controllers.pid", False))
+    assert not forbidden_in(imported_modules("import numpy as np\nimport application_helpers", "sim.x", False))
+
+
+def test_no_sim_module_imports_labs_app_or_the_web_stack():
+    assert len(sim_sources()) > 10
+    offenders = {}
+    for path in sim_sources():
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if bad := forbidden_in(names):
+            offenders[str(path.relative_to(ROOT))] = sorted(bad)
+    assert offenders == {}
+
+
+def test_importing_every_sim_module_loads_none_of_them():
+    # A fresh interpreter: imports done lazily or by a dependency count too.
+    code = (
+        "import importlib, json, pkgutil, sys\n"
+        "import sim\n"
+        "for info in pkgutil.walk_packages(sim.__path__, 'sim.'):\n"
+        "    importlib.import_module(info.name)\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(FORBIDDEN)!r})))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    if result.returncode != 0:
+        pytest.fail(f"importing sim failed:\n{result.stderr}")
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
