@@ -80,7 +80,8 @@ def chattering(t: np.ndarray, u: np.ndarray, window_s: float = 0.05) -> Chatteri
     """Switching amplitude and rate of a control signal.
 
     The amplitude is the median over windows of ``window_s`` of max − min of
-    u minus its moving mean, so a slow continuous part does not count.
+    u; the window is short, so a slow continuous part adds only its slope
+    times the window.
     """
     t = np.asarray(t, float)
     u = np.asarray(u, float)
