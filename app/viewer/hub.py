@@ -58,6 +58,8 @@ def start_server(label: str | None = None) -> viser.ViserServer:
     server = viser.ViserServer(host=LOCALHOST, port=0, label=label, verbose=False)
     disable_share_url(server)
     server.gui.configure_theme(show_share_button=False, show_logo=False)
+    # The bench has its own controls: keep viser's panel out of the picture.
+    server.gui.main_panel.minimize()
     return server
 
 
@@ -182,8 +184,8 @@ class ViewerHub:
     def _start(self, session: WatchedSession) -> Viewer:
         server = self._factory(f"DynoLab session {session.id}")
         scene = RigScene(server.scene, self._options_for(session))
-        server.initial_camera.position = (0.30, -0.62, 0.34)
-        server.initial_camera.look_at = (0.02, -0.03, 0.09)
+        server.initial_camera.position = (0.26, -0.56, 0.33)
+        server.initial_camera.look_at = (0.01, -0.02, 0.08)
         viewer = Viewer(session=session, server=server, scene=scene)
 
         def count_share_request() -> None:

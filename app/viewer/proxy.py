@@ -30,10 +30,25 @@ PAGE_HEADERS = {
 }
 
 
+# Inside the bench's iframe the view is small and the bench shows the controls and
+# the status, so viser's control panel (a floating window, or a bottom sheet below
+# 576 px) and its notifications are hidden there; opened in a tab of its own, the
+# page is viser's unchanged.
+EMBED_SNIPPET = b"""<style id="dynolab-embed">
+html.dynolab-embedded [data-floating-window],
+html.dynolab-embedded .mantine-Paper-root[style*="position: fixed"],
+html.dynolab-embedded .mantine-Notifications-root { display: none !important; }
+</style>
+<script>if (window.top !== window.self) document.documentElement.classList.add("dynolab-embedded");</script>
+"""
+
+
 @functools.cache
 def client_html() -> bytes:
     """The viser client page (~0.8 MB), read once for every session."""
-    return CLIENT_HTML.read_bytes()
+    page = CLIENT_HTML.read_bytes()
+    head, sep, rest = page.partition(b"</head>")
+    return head + EMBED_SNIPPET + sep + rest if sep else page
 
 
 def wants_viser(websocket: WebSocket) -> bool:

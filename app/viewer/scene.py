@@ -126,7 +126,8 @@ class RigScene:
         self._cylinder_x("/rig/motor/endcap", 0.047, 0.012, (40, 45, 55), -0.068)
         s.add_box("/rig/motor/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
                   position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
-        s.add_label("/rig/motor/label", "DC motor", position=(0.0, 0.0, 0.06), anchor="bottom-center")
+        s.add_label("/rig/motor/label", "DC motor", position=(0.0, 0.0, 0.05), anchor="bottom-center",
+                    font_screen_scale=0.8)
 
     def _build_encoder(self) -> None:
         s = self.scene
@@ -140,8 +141,8 @@ class RigScene:
                       wxyz=about_x(a), position=(-0.225, -0.015 * math.sin(a), 0.015 * math.cos(a)))
         s.add_box("/rig/encoder_head", color=(30, 30, 30), dimensions=(0.016, 0.02, 0.018),
                   position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.043))
-        s.add_label("/rig/encoder_label", "encoder", position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.06),
-                    anchor="bottom-center")
+        s.add_label("/rig/encoder_label", "encoder", position=(-0.235, 0.0, SHAFT_HEIGHT_M + 0.055),
+                    anchor="bottom-right", font_screen_scale=0.8)
 
     def _build_brake(self, h: float) -> None:
         s = self.scene
@@ -158,8 +159,8 @@ class RigScene:
                   position=(0.0, -0.05 - (ARM_M - 0.05) / 2, 0.0))
         s.add_box("/rig/brake/arm_tip", color=(230, 120, 30), dimensions=(0.02, 0.012, 0.006),
                   position=(0.0, -ARM_M, -0.008))
-        s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, -0.02, h + 0.07),
-                    anchor="bottom-center")
+        s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, 0.0, h + 0.065),
+                    anchor="bottom-center", font_screen_scale=0.8)
 
     def _build_loadcell(self, h: float) -> None:
         s = self.scene
@@ -179,9 +180,12 @@ class RigScene:
         colours = np.tile(np.array([[40, 40, 40]], dtype=np.uint8), (len(points), 2, 1))
         s.add_line_segments("/rig/gauge", np.asarray(points, dtype=np.float32), colours, thickness=0.0015)
         self.arm_label = s.add_label(
-            "/rig/arm_label", self._arm_text(0.0), position=(0.13, -ARM_M - 0.02, h + 0.035), anchor="bottom-center")
-        s.add_label("/rig/loadcell_label", "load cell (MDB-10)", position=(0.13, -ARM_M - 0.02, 0.03),
-                    anchor="top-center")
+            "/rig/arm_label", self._arm_text(0.0), position=(0.16, -ARM_M - 0.01, h + 0.03), anchor="bottom-left",
+            font_screen_scale=0.8)
+        s.add_label("/rig/gauge_label", f"gauge: 0, ±½, ±1 × {FULL_SCALE_N:g} N",
+                    position=(0.16, -ARM_M - 0.01, h - 0.03), anchor="top-left", font_screen_scale=0.7)
+        s.add_label("/rig/loadcell_label", "load cell", position=(0.13, -ARM_M - 0.02, 0.03),
+                    anchor="top-center", font_screen_scale=0.8)
 
     def _build_loads(self) -> None:
         s, o = self.scene, self.options
@@ -226,7 +230,8 @@ class RigScene:
 
     @staticmethod
     def _arm_text(force_n: float) -> str:
-        return f"arm deflection ×{ARM_EXAGGERATION:g} · {force_n:+.1f} N (full scale ±{FULL_SCALE_N:g} N)"
+        shown = round(force_n, 1) or 0.0  # no "−0.0"
+        return f"arm ×{ARM_EXAGGERATION:g}: {shown:+.1f} N"
 
     def update(self, sample: Mapping[str, float] | None, now_s: float = 0.0) -> None:
         """Pose the rig from one sample (columns of ``LiveSession.latest()``)."""

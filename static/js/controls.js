@@ -1,7 +1,7 @@
 // The settings form: built from schema.js, each number a slider plus a number
 // field with its unit; reports which body sections changed.
 
-import { GROUPS, defaults } from "./schema.js";
+import { defaults } from "./schema.js";
 
 const el = (tag, attrs = {}, ...children) => {
   const node = document.createElement(tag);
@@ -20,10 +20,11 @@ const idOf = (key) => `f-${key.replaceAll(".", "-")}`;
 
 export class SettingsForm {
   /** `onChange(sections, values)` is called once per edit, with the body sections it touches. */
-  constructor(form, onChange) {
+  constructor(form, groups, rig, onChange) {
     this.form = form;
+    this.groups = groups;
     this.onChange = onChange;
-    this.values = { ...defaults(), rig: "fractional" };
+    this.values = { ...defaults(groups), rig };
     this.rows = new Map();
     this.build();
     this.refresh();
@@ -31,7 +32,7 @@ export class SettingsForm {
 
   build() {
     this.form.replaceChildren();
-    for (const group of GROUPS) {
+    for (const group of this.groups) {
       const details = el("details", { open: "" }, el("summary", { text: group.title }));
       for (const field of group.fields) details.append(this.row(field));
       this.form.append(details);
@@ -53,9 +54,13 @@ export class SettingsForm {
       box.addEventListener("change", () => this.set(field, box.checked));
       row = el("label", { class: "field check", for: id }, el("span", {}, box, ` ${field.label}`));
     } else {
-      const attrs = { min: field.min, max: field.max, step: field.step };
-      const slider = el("input", { ...attrs, type: "range", tabindex: "-1", "aria-hidden": "true" });
-      const number = el("input", { ...attrs, id, type: "number", name: field.key, inputmode: "decimal" });
+      const lo = field.lo ?? field.min;
+      const hi = field.hi ?? field.max;
+      const slider = el("input", { min: lo, max: hi, step: field.step, type: "range", tabindex: "-1",
+        "aria-hidden": "true" });
+      const number = el("input", { id, type: "number", name: field.key, inputmode: "decimal", step: field.step });
+      if (Number.isFinite(field.min)) number.min = field.min;
+      if (Number.isFinite(field.max)) number.max = field.max;
       slider.value = number.value = field.value;
       slider.addEventListener("input", () => {
         number.value = slider.value;

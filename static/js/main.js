@@ -4,7 +4,7 @@
 import { describe, get, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
-import { toPatch } from "./schema.js";
+import { GROUPS, groupsFromSchema, toPatch } from "./schema.js";
 import { SampleStream } from "./stream.js";
 import { fmt, loadcellNote, loadcellTorqueOzIn } from "./units.js";
 
@@ -21,7 +21,10 @@ const state = {
   pending: new Set(),
   timer: null,
   samples: 0,
+  rigs: {},
 };
+const SECTIONS = ["sample_period_s", "controller", "reference", "load", "sensors"];
+const setupOf = (session) => Object.fromEntries(SECTIONS.map((k) => [k, session[k]]));
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
 
@@ -66,12 +69,9 @@ async function showBench(user) {
   $("bench").hidden = false;
   $("who").hidden = false;
   $("session-pick").hidden = false;
-  $("who-name").textContent = user.display_name || user.username;
-  if (!state.form) {
-    state.form = new SettingsForm($("settings"), (sections) => queueApply(sections));
-    state.form.onInvalid = (msg) => showMessage(msg);
-  }
+  $("who-name").textContent = `${user.username} (${user.role})`;
   $("unit-note").textContent = loadcellNote();
+  await loadRigs();
   await loadPlots();
   await refreshSessions();
   if (state.sessions.length === 0) await newSession();
@@ -92,10 +92,27 @@ async function loadPlots() {
   }
 }
 
-const listOf = (body) => (Array.isArray(body) ? body : body.items ?? body.sessions ?? []);
+async function loadRigs() {
+  const rigs = (await get("/rigs")).data;
+  state.rigs = Object.fromEntries(rigs.map((r) => [r.rig, r]));
+  for (const option of $("rig-kind").options) {
+    const rig = state.rigs[option.value];
+    option.disabled = !rig || !rig.available;
+    option.title = rig && !rig.available ? rig.reason || "not available on this server" : "";
+  }
+}
+
+/** The settings form for a rig: hand-made for the fractional rig, from the schema otherwise. */
+function formFor(rig) {
+  if (state.form && state.form.values.rig === rig) return state.form;
+  const groups = rig === "fractional" || !state.rigs[rig] ? GROUPS : groupsFromSchema(state.rigs[rig]);
+  state.form = new SettingsForm($("settings"), groups, rig, (sections) => queueApply(sections));
+  state.form.onInvalid = (msg) => showMessage(msg);
+  return state.form;
+}
 
 async function refreshSessions() {
-  state.sessions = listOf(await get("/sessions"));
+  state.sessions = (await get("/sessions")).data;
   const list = $("session-list");
   list.replaceChildren(...state.sessions.map((s) => {
     const option = document.createElement("option");
@@ -129,11 +146,13 @@ async function selectSession(id) {
   state.session = session;
   $("session-list").value = session.id;
   $("rig-kind").value = session.rig;
-  const setup = flatten("", session.setup || {}, {});
-  if (setup.sample_period_s !== undefined) setup.sample_period_s *= 1e3;  // shown in ms
-  state.form.load({ ...setup, rig: session.rig });
-  state.plots?.reset(session.setup?.sample_period_s ?? 1e-3);
-  if (state.plots) state.plots.loop = session.setup?.controller?.loop ?? "velocity";
+  const form = formFor(session.rig);
+  const setup = flatten("", setupOf(session), {});
+  if (form.groups === GROUPS) setup.sample_period_s *= 1e3;  // the hand-made form shows ms
+  form.load({ ...setup, rig: session.rig });
+  state.plots?.configure(session.rig, session.units);
+  state.plots?.reset(session.sample_period_s);
+  if (state.plots) state.plots.loop = session.controller?.loop ?? "velocity";
   renderStatus(session);
   openStream(session);
   const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
@@ -145,10 +164,10 @@ function openStream(session) {
   state.stream?.close();
   state.samples = 0;
   // Start one plot window back from the newest sample, not at the recording's start.
-  const dt = session.setup?.sample_period_s ?? 1e-3;
-  const have = session.samples ?? session.n_samples ?? 0;
-  const from = Math.max(0, have - Math.ceil((state.plots?.windowS ?? 10) / dt));
-  state.stream = new SampleStream(session.id, {
+  const dt = session.sample_period_s;
+  const from = Math.max(0, session.samples - Math.ceil((state.plots?.windowS ?? 10) / dt));
+  const columns = state.plots ? state.plots.columns().filter((c) => session.columns.includes(c)) : [];
+  state.stream = new SampleStream(session.id, columns, {
     samples: (start, data) => {
       state.plots?.add(start, data);
       state.samples = start + (data.t ? data.t.length : 0);
@@ -191,7 +210,7 @@ async function applyPending() {
   if (!state.session) return;
   const sections = [...state.pending];
   state.pending.clear();
-  const body = toPatch(state.form.values, sections);
+  const body = toPatch(state.form.values, sections, state.form.groups);
   try {
     const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, body);
     state.session = session ?? state.session;
@@ -210,7 +229,7 @@ async function act(action) {
   await guarded(async () => {
     const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { action });
     state.session = session ?? state.session;
-    if (action === "reset") state.plots?.reset(state.session.setup?.sample_period_s ?? 1e-3);
+    if (action === "reset") state.plots?.reset(state.session.sample_period_s);
     renderStatus(state.session);
     await refreshSessions();
   });

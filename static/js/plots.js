@@ -6,21 +6,48 @@ import { loadcellTorqueOzIn } from "./units.js";
 const PLOT_STEP_S = 0.005;
 const COLOURS = { ref: "#9aa4b2", meas: "#1f6feb", true: "#e8590c", u: "#2f9e44", brake: "#ae3ec9", lc: "#c92a2a" };
 
-/** What each chart shows: series are [label, colour, value(sample row)]. */
-export const CHARTS = [
-  { id: "angle", title: "Angle", unit: "rad", series: [
-    ["reference", COLOURS.ref, (s, loop) => (loop === "position" ? s.reference : null)],
-    ["encoder angle", COLOURS.meas, (s) => s.position],
-    ["true θ", COLOURS.true, (s) => s.theta]] },
-  { id: "speed", title: "Speed", unit: "rad/s", series: [
-    ["reference", COLOURS.ref, (s, loop) => (loop === "velocity" ? s.reference : null)],
-    ["measured", COLOURS.meas, (s) => s.velocity],
-    ["true ω", COLOURS.true, (s) => s.omega]] },
-  { id: "control", title: "Control voltage", unit: "V", series: [["u", COLOURS.u, (s) => s.control]] },
-  { id: "brake", title: "Brake torque", unit: "N·m", series: [["brake", COLOURS.brake, (s) => s.brake_torque]] },
-  { id: "loadcell", title: "Load cell (as torque)", unit: "oz-in", series: [
-    ["load cell", COLOURS.lc, (s) => (s.loadcell_force === undefined ? null : loadcellTorqueOzIn(s.loadcell_force))]] },
-];
+/** What each chart shows, per rig: series are [label, colour, column(s) read, value(sample row, loop)]. */
+export const CHART_SETS = {
+  fractional: [
+    { id: "angle", title: "Angle", unit: "rad", series: [
+      ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "position" ? s.reference : null)],
+      ["encoder angle", COLOURS.meas, ["position"], (s) => s.position],
+      ["true θ", COLOURS.true, ["theta"], (s) => s.theta]] },
+    { id: "speed", title: "Speed", unit: "rad/s", series: [
+      ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "velocity" ? s.reference : null)],
+      ["measured", COLOURS.meas, ["velocity"], (s) => s.velocity],
+      ["true ω", COLOURS.true, ["omega"], (s) => s.omega]] },
+    { id: "control", title: "Control voltage", unit: "V", series: [["u", COLOURS.u, ["control"], (s) => s.control]] },
+    { id: "brake", title: "Brake torque", unit: "N·m", series: [
+      ["brake", COLOURS.brake, ["brake_torque"], (s) => s.brake_torque]] },
+    { id: "loadcell", title: "Load cell (as torque)", unit: "oz-in", series: [
+      ["load cell", COLOURS.lc, ["loadcell_force"],
+        (s) => (s.loadcell_force === undefined ? null : loadcellTorqueOzIn(s.loadcell_force))]] },
+  ],
+  dynamic: [
+    { id: "angle", title: "Angle", unit: "rad", series: [["shaft", COLOURS.meas, ["position"], (s) => s.position]] },
+    { id: "speed", title: "Speed", unit: "rad/s", series: [
+      ["trajectory", COLOURS.ref, ["trajectory_velocity"], (s) => s.trajectory_velocity],
+      ["measured", COLOURS.meas, ["measured_velocity"], (s) => s.measured_velocity],
+      ["true", COLOURS.true, ["velocity"], (s) => s.velocity]] },
+    { id: "control", title: "Armature voltages", unit: "V", series: [
+      ["drive", COLOURS.u, ["drive_voltage"], (s) => s.drive_voltage],
+      ["load", COLOURS.brake, ["load_voltage"], (s) => s.load_voltage]] },
+    { id: "torque", title: "Machine torques", unit: "N·m", series: [
+      ["drive", COLOURS.u, ["drive_torque"], (s) => s.drive_torque],
+      ["load", COLOURS.brake, ["load_torque"], (s) => s.load_torque]] },
+    { id: "transducer", title: "Torque transducer", unit: "N·m", series: [
+      ["transducer", COLOURS.lc, ["transducer_torque"], (s) => s.transducer_torque]] },
+  ],
+};
+export const CHARTS = CHART_SETS.fractional;
+
+function flatRange(lo, hi) {
+  if (lo === null || hi === null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
+  if (hi - lo < 1e-9 * Math.max(1, Math.abs(hi))) return [lo - 1, hi + 1];
+  const pad = 0.06 * (hi - lo);
+  return [lo - pad, hi + pad];
+}
 
 class Ring {
   constructor(capacity, width) {
@@ -58,6 +85,8 @@ export class LivePlots {
     this.uPlot = uPlot;
     this.windowS = 10;
     this.loop = "velocity";
+    this.rig = "fractional";
+    this.set = CHART_SETS.fractional;
     this.stride = 1;
     this.rings = new Map();
     this.charts = new Map();
@@ -73,9 +102,23 @@ export class LivePlots {
     requestAnimationFrame(frame);
   }
 
+  /** The columns the charts read (ask the stream for these only). */
+  columns() {
+    return ["t", ...new Set(this.set.flatMap((c) => c.series.flatMap((s) => s[2])))];
+  }
+
+  /** Show the charts of ``rig`` (rebuilt only if the rig changed). */
+  configure(rig) {
+    if (rig === this.rig || !CHART_SETS[rig]) return;
+    this.rig = rig;
+    this.set = CHART_SETS[rig];
+    this.build();
+  }
+
   build() {
     this.container.replaceChildren();
-    for (const chart of CHARTS) {
+    this.charts.clear();
+    for (const chart of this.set) {
       const box = document.createElement("div");
       box.className = "plot";
       box.dataset.chart = chart.id;
@@ -88,9 +131,9 @@ export class LivePlots {
         width: 400, height: 100,
         legend: { show: false },
         cursor: { sync: { key: "bench" }, drag: { x: false, y: false } },
-        scales: { x: { time: false } },
-        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${t.toFixed(1)} s`) },
-          { size: 52, label: "", values: (u, ticks) => ticks.map((t) => +t.toPrecision(3)) }],
+        // A flat trace (a brake at zero) gets ±1 around it, not uPlot's 0–100.
+        scales: { x: { time: false }, y: { range: (u, lo, hi) => flatRange(lo, hi) } },
+        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: 52 }],
         series: [{}, ...chart.series.map(([label, stroke]) => ({ label, stroke, width: 1.25, spanGaps: false }))],
       };
       const plot = new this.uPlot(opts, [[], ...chart.series.map(() => [])], box);
@@ -101,12 +144,18 @@ export class LivePlots {
   }
 
   /** A new session, a reset or a new sample period: start the traces afresh. */
-  reset(samplePeriodS = 1e-3) {
+  reset(samplePeriodS = this.samplePeriodS ?? 1e-3) {
     this.stride = Math.max(1, Math.round(PLOT_STEP_S / samplePeriodS));
     const capacity = Math.ceil((this.windowS * 1.05) / (samplePeriodS * this.stride)) + 2;
-    for (const chart of CHARTS) this.rings.set(chart.id, new Ring(capacity, chart.series.length + 1));
+    for (const chart of this.set) this.rings.set(chart.id, new Ring(capacity, chart.series.length + 1));
     this.samplePeriodS = samplePeriodS;
+    this.lastT = undefined;
     this.points = 0;
+    this.dirty = true;
+  }
+
+  clear() {
+    for (const ring of this.rings.values()) ring.clear();
     this.dirty = true;
   }
 
@@ -121,11 +170,14 @@ export class LivePlots {
     if (!t || t.length === 0) return;
     const names = Object.keys(data);
     for (let k = 0; k < t.length; k++) {
+      // A reset restarts the rig's time (the sample index goes on): start the traces afresh.
+      if (this.lastT !== undefined && t[k] < this.lastT - 1e-9) this.clear();
+      this.lastT = t[k];
       if ((start + k) % this.stride !== 0) continue;
       const row = {};
       for (const name of names) row[name] = data[name][k];
-      for (const chart of CHARTS) {
-        this.rings.get(chart.id).push([row.t, ...chart.series.map(([, , value]) => value(row, this.loop))]);
+      for (const chart of this.set) {
+        this.rings.get(chart.id).push([row.t, ...chart.series.map(([, , , value]) => value(row, this.loop))]);
       }
       this.points += 1;
     }

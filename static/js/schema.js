@@ -123,8 +123,8 @@ export const GROUPS = [
 
 export const FIELDS = GROUPS.flatMap((g) => g.fields);
 
-export function defaults() {
-  return Object.fromEntries(FIELDS.map((f) => [f.key, f.value]));
+export function defaults(groups = GROUPS) {
+  return Object.fromEntries(groups.flatMap((g) => g.fields).map((f) => [f.key, f.value]));
 }
 
 function put(target, path, value) {
@@ -135,9 +135,9 @@ function put(target, path, value) {
 }
 
 /** The PATCH body for the named top-level sections: every field that applies, in SI units. */
-export function toPatch(flat, sections) {
+export function toPatch(flat, sections, groups = GROUPS) {
   const body = {};
-  for (const f of FIELDS) {
+  for (const f of groups.flatMap((g) => g.fields)) {
     if (!sections.includes(f.key.split(".")[0])) continue;
     if (f.when && !f.when(flat)) continue;
     let value = flat[f.key];
@@ -147,4 +147,68 @@ export function toPatch(flat, sections) {
     if (f.mirror) put(body, f.mirror, -value);
   }
   return body;
+}
+
+// A rig without a hand-made form gets one from its setup's JSON Schema
+// (GET /api/v1/rigs): every leaf a field, its unit from the description.
+
+const SUFFIX_UNITS = [["_rad_s", "rad/s"], ["_kg_m2", "kg·m²"], ["_nm", "N·m"], ["_rad", "rad"], ["_s", "s"],
+  ["_v", "V"], ["_a", "A"], ["_n", "N"], ["_hz", "Hz"]];
+const BIG = 1e5;
+
+function unitOf(name, prop) {
+  const m = /\(([^()]{1,24})\)\.?$/.exec(prop.description || "");
+  if (m) return m[1];
+  const hit = SUFFIX_UNITS.find(([suffix]) => name.endsWith(suffix));
+  return hit ? hit[1] : "";
+}
+
+function resolve(schema, prop) {
+  const ref = prop.$ref || (prop.allOf && prop.allOf[0] && prop.allOf[0].$ref);
+  return ref ? schema.$defs[ref.split("/").pop()] : prop;
+}
+
+function leafFields(schema, node, prefix, defaults, out) {
+  for (const [name, raw] of Object.entries(node.properties || {})) {
+    const prop = resolve(schema, raw);
+    const key = prefix ? `${prefix}.${name}` : name;
+    const value = defaults?.[name];
+    if (prop.type === "object" || prop.properties) {
+      leafFields(schema, prop, key, value, out);
+      continue;
+    }
+    const label = prop.title || name;
+    if (prop.enum) {
+      out.push({ key, label, type: "select", value: value ?? prop.default, options: prop.enum.map((e) => [e, e]) });
+    } else if (prop.type === "boolean") {
+      out.push({ key, label, type: "check", value: value ?? prop.default });
+    } else if (prop.type === "number" || prop.type === "integer") {
+      const d = Number(value ?? prop.default ?? 0);
+      const min = prop.minimum ?? prop.exclusiveMinimum ?? -Infinity;
+      const max = prop.maximum ?? prop.exclusiveMaximum ?? Infinity;
+      const span = Math.max(Math.abs(d) * 4, 1);
+      out.push({ key, label, value: d, unit: unitOf(name, prop), min, max,
+        lo: min > -BIG ? min : Math.min(-span, d), hi: max < BIG ? max : Math.max(span, d),
+        step: prop.type === "integer" ? 1 : "any" });
+    }
+  }
+}
+
+/** Form groups for any rig from its RigPublic (setup_schema + defaults). */
+export function groupsFromSchema(rig) {
+  const schema = rig.setup_schema;
+  const groups = [];
+  const loose = [];
+  for (const [name, raw] of Object.entries(schema.properties || {})) {
+    const prop = resolve(schema, raw);
+    if (prop.type === "object" || prop.properties) {
+      const fields = [];
+      leafFields(schema, prop, name, rig.defaults?.[name], fields);
+      groups.push({ title: name[0].toUpperCase() + name.slice(1), fields });
+    } else {
+      leafFields(schema, { properties: { [name]: raw } }, "", rig.defaults, loose);
+    }
+  }
+  if (loose.length) groups.push({ title: "Sampling", fields: loose });
+  return groups;
 }

@@ -5,11 +5,12 @@ import { describeClose, socketUrl } from "./api.js";
 
 export class SampleStream {
   /**
-   * `handlers.samples(start, data, gap)`, `handlers.status(frame)`, `handlers.error(message)`.
+   * `columns`: the ones wanted (all if empty); `handlers.samples(start, data, gap)`, `handlers.status(frame)`, `handlers.error(message)`.
    * `from` is the first sample index wanted (0: the whole recording so far).
    */
-  constructor(sessionId, handlers, from = 0) {
+  constructor(sessionId, columns, handlers, from = 0) {
     this.sessionId = sessionId;
+    this.columns = columns;
     this.handlers = handlers;
     this.next = from;
     this.closed = false;
@@ -18,7 +19,9 @@ export class SampleStream {
   }
 
   open() {
-    const ws = new WebSocket(socketUrl(`/sessions/${encodeURIComponent(this.sessionId)}/stream?from=${this.next}`));
+    const query = new URLSearchParams({ from: String(this.next) });
+    if (this.columns.length) query.set("columns", this.columns.join(","));
+    const ws = new WebSocket(socketUrl(`/sessions/${encodeURIComponent(this.sessionId)}/stream?${query}`));
     this.ws = ws;
     ws.onopen = () => { this.retryMs = 500; };
     ws.onmessage = (event) => this.receive(event.data);

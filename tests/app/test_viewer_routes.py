@@ -187,3 +187,9 @@ def test_deleting_the_session_stops_its_view_server(server, alice):
     thread = viewer.server._websock_server._server_thread
     wait_for(lambda: not thread.is_alive())
 
+
+
+def test_page_hides_viser_panel_only_when_embedded(server, alice, session_id):
+    page = httpx.get(view_url(server, session_id), headers=auth(alice[1])).text
+    assert page.count('id="dynolab-embed"') == 1
+    assert "window.top !== window.self" in page

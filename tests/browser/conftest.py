@@ -1,0 +1,86 @@
+"""The app on a real uvicorn with the demo accounts, and headless Debian Chromium.
+
+Playwright drives ``/usr/bin/chromium`` (``playwright install`` cannot
+download browsers here); CI installs the Debian package.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import uvicorn
+
+from app.bootstrap import DEMO_FILE
+from app.main import create_app
+from app.settings import Settings
+
+CHROMIUM = os.environ.get("DYNOLAB_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+OUT_DIR = Path(__file__).resolve().parents[2] / "out" / "browser"
+
+
+@dataclass
+class Bench:
+    base_url: str
+    app: object
+    username: str
+    password: str
+
+
+@pytest.fixture(scope="session")
+def bench_server(tmp_path_factory) -> Iterator[Bench]:
+    data = tmp_path_factory.mktemp("bench-data")
+    app = create_app(Settings(data_dir=data, demo=True, tick_s=0.02))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    server = uvicorn.Server(uvicorn.Config(app, ws="websockets-sansio", log_level="warning", lifespan="on",
+                                           timeout_graceful_shutdown=2))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True, name="uvicorn-bench")
+    thread.start()
+    deadline = time.monotonic() + 60
+    while not server.started:
+        if not thread.is_alive() or time.monotonic() > deadline:
+            raise RuntimeError("the bench server did not start")
+        time.sleep(0.02)
+    # The demo student's password, as printed on first start and kept in data_dir.
+    accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
+    yield Bench(f"http://127.0.0.1:{port}", app, "student", accounts["student"])
+    server.should_exit = True
+    thread.join(timeout=30)
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[object]:
+    if not shutil.which(CHROMIUM) and not Path(CHROMIUM).exists():
+        raise RuntimeError(f"Chromium not found at {CHROMIUM}: install Debian's chromium package "
+                           "(the CI set-up does) or set DYNOLAB_CHROMIUM")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        chromium = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield chromium
+        chromium.close()
+
+
+@pytest.fixture
+def shots(tmp_path):
+    """``shots(page, name)`` saves a screenshot in the test's tmp_path and in out/browser/ (gitignored)."""
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+
+    def save(page, name: str, full_page: bool = False) -> Path:
+        path = tmp_path / f"{name}.png"
+        page.screenshot(path=str(path), full_page=full_page)
+        shutil.copy(path, OUT_DIR / path.name)
+        return path
+
+    return save
