@@ -42,7 +42,8 @@ def get_live(conn: HTTPConnection) -> LiveManager:
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-DbSession = Annotated[Session, Depends(get_db)]
+# "function": commit before the response goes out, so a client never races its own write.
+DbSession = Annotated[Session, Depends(get_db, scope="function")]
 Live = Annotated[LiveManager, Depends(get_live)]
 
 

@@ -24,6 +24,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add.set_defaults(func=cmd_user_add)
 
 
+def uvicorn_options(settings) -> dict:
+    """What uvicorn needs to serve DynoLab as designed (also used by the tests' server)."""
+    # websockets-sansio: its send() waits while the socket's buffer is full, which is what keeps a slow
+    # viewer from growing the server's memory (wsproto's does not wait).
+    return {"ws": "websockets-sansio", "ws_per_message_deflate": settings.stream_compression,
+            "timeout_graceful_shutdown": 5}
+
+
 def _loopback(host: str) -> bool:
     try:
         return ipaddress.ip_address(host).is_loopback
@@ -43,10 +51,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         print(f"dynolab serve: binding {settings.host}, reachable from other machines; serve it behind "
               "HTTPS and set DYNOLAB_COOKIE_SECURE=1", file=sys.stderr)
     app = create_app(settings)
-    # websockets-sansio: its send() waits while the socket's buffer is full, which is what keeps a slow
-    # viewer from growing the server's memory (wsproto's does not wait).
-    uvicorn.run(app, host=settings.host, port=settings.port, ws="websockets-sansio", log_level=args.log_level,
-                timeout_graceful_shutdown=5)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
+                **uvicorn_options(app.state.settings))
     return 0
 
 

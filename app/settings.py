@@ -38,7 +38,11 @@ class Settings(BaseSettings):
     min_sample_period_s: float = Field(1.0e-4, gt=0, description="Fastest control rate a live session may ask for.")
     stream_max_lag_s: float = Field(5.0, gt=0, description="A stream further behind than this skips to the newest "
                                     "data; the skipped count is the frame's gap.")
+    stream_resume_max_s: float = Field(60.0, ge=0, description="A client resuming from an old index catches up "
+                                       "losslessly on at most this much backlog (s) before the lag rule applies.")
     stream_frame_max_samples: int = Field(5000, ge=10, description="Most samples in one stream frame.")
+    stream_compression: bool = Field(False, description="permessage-deflate on WebSockets: a third of the bytes "
+                                     "for far more server CPU; worth it only for students on slow links.")
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
 

@@ -14,8 +14,10 @@ come first and whenever the status or setup changes.
 
 The stream keeps nothing but a cursor into the recording. ``send`` waits
 while the socket's buffer is full, so a slow client holds up only itself;
-once it is more than ``stream_max_lag_s`` behind, it skips to the newest
-chunk and the frame says how much it skipped.
+once it is more than ``stream_max_lag_s`` behind a running rig, it skips to
+the newest chunk and the frame says how much it skipped. A client that
+connects with an old ``from`` (a reconnect) first gets its backlog, up to
+``stream_resume_max_s`` of it, on top of that allowance.
 """
 
 from __future__ import annotations
@@ -47,13 +49,15 @@ class Stream:
     """One client's view of one session."""
 
     def __init__(self, websocket: WebSocket, session: LiveSession, start: int | None, columns: list[str],
-                 max_lag_s: float, frame_max_samples: int):
+                 max_lag_s: float, frame_max_samples: int, resume_max_s: float = 0.0):
         self.ws = websocket
         self.session = session
         self.cursor = session.samples if start is None else max(0, min(start, session.samples))
         self.columns = columns
         self.idx = np.array([session.columns.index(c) for c in columns], dtype=np.intp)
         self.max_lag_s = max_lag_s
+        # Until it first catches up, a resuming client may be as far behind as it started (capped).
+        self.allowance_s = min(resume_max_s, (session.samples - self.cursor) * session.sample_period_s)
         self.frame_max = frame_max_samples
         self.frames = 0
         self.skipped = 0
@@ -111,7 +115,7 @@ class Stream:
         s = self.session
         end = s.samples
         gap = 0
-        if (end - self.cursor) * s.sample_period_s > self.max_lag_s:
+        if s.status == "running" and (end - self.cursor) * s.sample_period_s > self.max_lag_s + self.allowance_s:
             target = max(self.cursor, min(s.last_chunk_start, end - 1))
             gap, self.cursor = target - self.cursor, target
             self.skipped += gap
@@ -124,5 +128,7 @@ class Stream:
         frame = {"type": "samples", "start": self.cursor, "columns": self.columns,
                  "data": {c: data[j] for j, c in enumerate(self.columns)}, "gap": gap, "due_s": due}
         self.cursor += len(rows)
+        if self.cursor >= end:
+            self.allowance_s = 0.0
         self.frames += 1
         await self._send(frame)

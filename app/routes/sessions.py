@@ -82,8 +82,8 @@ async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketU
     session = owned_session(live, session_id, user)
     wanted = parse_columns(session, columns)
     await websocket.accept()
-    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s,
-                 settings.stream_frame_max_samples).run()
+    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s, settings.stream_frame_max_samples,
+                 settings.stream_resume_max_s).run()
 
 
 def _preamble(session, stop: int) -> list[str]:

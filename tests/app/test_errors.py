@@ -1,0 +1,84 @@
+"""One JSON error envelope for every error: {"error": {"code", "message", "field"}}."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def _envelope(r, status: int) -> dict:
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/json")
+    body = r.json()
+    assert set(body) == {"error"}
+    assert set(body["error"]) == {"code", "message", "field"}
+    assert isinstance(body["error"]["code"], str) and body["error"]["message"]
+    assert "Traceback" not in r.text
+    return body["error"]
+
+
+@pytest.fixture(scope="module")
+def student(sqlite_server):
+    name, c = sqlite_server.user_client()
+    yield c
+    c.close()
+
+
+def test_unknown_routes_and_methods(sqlite_server, student):
+    _envelope(student.get("/no/such/route"), 404)
+    with sqlite_server.client() as anon:
+        assert _envelope(anon.get(sqlite_server.base_url + "/nothing-here"), 404)["code"] == "not_found"
+    assert _envelope(student.put("/sessions"), 405)["code"] == "method_not_allowed"
+
+
+def test_body_validation_names_the_field(student):
+    err = _envelope(student.post("/sessions", json={"rig": "steam-engine"}), 422)
+    assert err["field"] == "rig"
+    err = _envelope(student.post("/sessions", json={}), 422)
+    assert err["field"] == "rig"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional", "sample_period_s": -1}), 422)
+    assert err["field"] == "sample_period_s"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional", "controller": {"kp": "big"}}), 422)
+    assert err["field"] == "controller.kp"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional", "controller": {"kpp": 1}}), 422)
+    assert err["field"] == "controller.kpp"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional", "reference": {"kind": "sine",
+                                                                                       "amplitude": 1e300}}), 422)
+    assert err["field"] == "reference.amplitude"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional",
+                                                    "controller": {"u_min_v": 5, "u_max_v": -5}}), 422)
+    assert err["field"] == "controller.u_min_v"
+    err = _envelope(student.post("/sessions", json={"rig": "fractional", "sample_period_s": 1e-6}), 422)
+    assert err["field"] == "sample_period_s"
+
+
+def test_malformed_json_and_nan(student):
+    _envelope(student.post("/sessions", content=b"{not json", headers={"Content-Type": "application/json"}), 422)
+    err = _envelope(student.post("/sessions", content=b'{"rig": "fractional", "controller": {"kp": NaN}}',
+                                 headers={"Content-Type": "application/json"}), 422)
+    assert err["field"] is not None
+
+
+def test_auth_and_permission_errors(sqlite_server, student):
+    with sqlite_server.client() as anon:
+        assert _envelope(anon.get("/sessions"), 401)["code"] == "not_authenticated"
+    assert _envelope(student.get("/users"), 403)["code"] == "forbidden"
+    assert _envelope(student.get("/sessions/0123456789abcdef"), 404)["code"] == "not_found"
+
+
+def test_unknown_patch_action(student):
+    sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    err = _envelope(student.patch(f"/sessions/{sid}", json={"action": "explode"}), 422)
+    assert err["field"] == "action"
+    student.delete(f"/sessions/{sid}")
+
+
+def test_every_route_documents_the_envelope_or_is_covered(sqlite_server):
+    """The handlers are installed on the app itself, so every router, ours or not, gets them."""
+    from fastapi.exceptions import RequestValidationError
+    from starlette.exceptions import HTTPException
+
+    from app.errors import AppError
+
+    handlers = sqlite_server.app.exception_handlers
+    for exc in (AppError, RequestValidationError, HTTPException, Exception):
+        assert exc in handlers

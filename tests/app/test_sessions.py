@@ -1,0 +1,129 @@
+"""The sessions resource: create, read, change, run/stop/reset, delete, limits and faults."""
+
+from __future__ import annotations
+
+import pytest
+
+SERVER_SETTINGS = {"max_live_per_student": 2}
+DIVERGING = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
+             "load": {"kind": "constant", "amplitude": 1.0e6, "brake_mode": "emulated"}}
+
+
+@pytest.fixture
+def student(live_server):
+    _, c = live_server.user_client()
+    yield c
+    for s in c.get("/sessions").json()["data"]:
+        c.delete(f"/sessions/{s['id']}")
+    c.close()
+
+
+def test_create_defaults_and_read_back(student):
+    r = student.post("/sessions", json={"rig": "fractional", "name": "bench 1"})
+    assert r.status_code == 201, r.text
+    s = r.json()
+    assert s["status"] == "stopped" and s["samples"] == 0 and s["rig"] == "fractional"
+    assert s["sample_period_s"] == 1e-3
+    assert s["controller"]["kind"] == "pid" and s["controller"]["loop"] == "velocity"
+    assert {"kp", "ki", "kd", "derivative_filter_rad_s"} <= set(s["controller"])
+    assert s["reference"]["kind"] == "step" and s["load"]["brake_mode"] in ("physical", "emulated")
+    assert s["units"]["velocity"] == "rad/s" and s["units"]["brake_torque"] == "N·m"
+    assert set(s) >= {"id", "rig", "status", "message", "created_at", "sample_period_s", "controller",
+                      "reference", "load", "sensors", "samples"}
+    assert student.get(f"/sessions/{s['id']}").json()["name"] == "bench 1"
+    listed = student.get("/sessions").json()
+    assert listed["count"] == len(listed["data"]) >= 1
+
+
+def test_patch_merges_sections_and_keeps_the_rest(student):
+    sid = student.post("/sessions", json={"rig": "fractional", "controller": {"kp": 5.0}}).json()["id"]
+    r = student.patch(f"/sessions/{sid}", json={"controller": {"ki": 0.5}, "reference": {"kind": "sine",
+                                                "amplitude": 3.0, "omega_rad_s": 6.28},
+                                                "load": {"brake_mode": "physical"},
+                                                "sensors": {"quantisation": False, "tach_noise_rad_s": 0.0},
+                                                "sample_period_s": 5e-4})
+    assert r.status_code == 200, r.text
+    s = r.json()
+    assert s["controller"]["kp"] == 5.0 and s["controller"]["ki"] == 0.5
+    assert s["reference"]["kind"] == "sine" and s["reference"]["amplitude"] == 3.0
+    assert s["load"]["brake_mode"] == "physical" and s["sensors"]["quantisation"] is False
+    assert s["sample_period_s"] == 5e-4
+    bad = student.patch(f"/sessions/{sid}", json={"controller": {"kind": "fuzzy"}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kind"
+    assert student.get(f"/sessions/{sid}").json()["controller"]["kind"] == "pid"
+
+
+def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    assert student.get(f"/sessions/{sid}").json()["status"] == "running"
+    wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 300)
+    stopped = student.patch(f"/sessions/{sid}", json={"action": "stop"}).json()
+    assert stopped["status"] == "stopped"
+    kept = stopped["samples"]
+    assert kept >= 300
+    assert student.get(f"/sessions/{sid}").json()["samples"] == kept
+    lines = student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
+    assert len([ln for ln in lines if not ln.startswith("#")]) == kept + 1
+    latest = student.get(f"/sessions/{sid}/latest").json()
+    assert latest["index"] == kept - 1 and latest["sample"]["t"] == pytest.approx((kept - 1) * 1e-3)
+    # Run again: time goes on from where it stopped, the index continues.
+    student.patch(f"/sessions/{sid}", json={"action": "run"})
+    wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= kept + 100)
+    r = student.patch(f"/sessions/{sid}", json={"action": "reset"}).json()
+    assert r["status"] == "running"
+    wait_for(lambda: student.get(f"/sessions/{sid}/latest").json()["sample"]["t"] < 0.5)
+    student.patch(f"/sessions/{sid}", json={"action": "stop"})
+
+
+def test_two_live_rigs_a_student(student):
+    ids = [student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"] for _ in range(2)]
+    third = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    r = student.patch(f"/sessions/{third}", json={"action": "run"})
+    assert r.status_code == 409, r.text
+    assert r.json()["error"]["code"] == "limit" and r.json()["error"]["field"] == "action"
+    refused = student.post("/sessions", json={"rig": "fractional", "run": True})
+    assert refused.status_code == 409
+    assert student.get(f"/sessions/{third}").json()["status"] == "stopped"
+    student.patch(f"/sessions/{ids[0]}", json={"action": "stop"})
+    assert student.patch(f"/sessions/{third}", json={"action": "run"}).json()["status"] == "running"
+
+
+def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running(student, wait_for):
+    good = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    bad = student.post("/sessions", json={"rig": "fractional", "run": True, **DIVERGING}).json()["id"]
+    faulted = wait_for(lambda: (s := student.get(f"/sessions/{bad}").json())["status"] == "faulted" and s)
+    assert "diverged" in faulted["message"] and "t = " in faulted["message"]
+    before = student.get(f"/sessions/{good}").json()
+    assert before["status"] == "running"
+    wait_for(lambda: student.get(f"/sessions/{good}").json()["samples"] > before["samples"] + 200)
+    # What was recorded before the fault is kept, every value finite.
+    csv = student.get(f"/sessions/{bad}/recording.csv").text.splitlines()
+    rows = [ln for ln in csv if not ln.startswith("#")][1:]
+    assert len(rows) == faulted["samples"] > 100
+    assert not any("nan" in ln or "inf" in ln for ln in rows)
+    # A faulted rig runs again (from rest) once the load is sane.
+    r = student.patch(f"/sessions/{bad}", json={"load": {"amplitude": 0.0}, "action": "run"})
+    assert r.json()["status"] == "running"
+    student.patch(f"/sessions/{bad}", json={"action": "stop"})
+
+
+def test_delete_removes_session_and_recording(student, live_server):
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    folder = live_server.settings.recordings_dir / sid
+    assert folder.is_dir()
+    assert student.delete(f"/sessions/{sid}").status_code == 204
+    assert student.get(f"/sessions/{sid}").status_code == 404
+    assert not folder.exists()
+
+
+def test_rigs_lists_schema_and_defaults(student):
+    rigs = {r["rig"]: r for r in student.get("/rigs").json()["data"]}
+    frac = rigs["fractional"]
+    assert frac["available"] and "omega" in frac["columns"]
+    assert frac["defaults"]["sample_period_s"] == 1e-3
+    assert "ControllerSetup" in str(frac["setup_schema"])
+    dyn = rigs["dynamic"]
+    if not dyn["available"]:
+        r = student.post("/sessions", json={"rig": "dynamic"})
+        assert r.status_code == 422 and r.json()["error"]["field"] == "rig"
+        assert "not available" in r.json()["error"]["message"]
