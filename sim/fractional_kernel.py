@@ -5,6 +5,21 @@ sample the sensors, run the session's controller on what they report, hold
 the DAC output, apply the load through the brake and step the plant exactly
 (zero-order hold) over the period. Sessions are independent: a session whose
 state stops being finite is frozen and flagged, the others go on.
+
+Speed (docs/performance.md): a session-step of PID+AFC with its sensors
+costs about 70 ns, the same alone or among a thousand sessions. What keeps
+it there, each measured:
+
+- the loop runs without numba's reference counting (NRT): it allocates
+  nothing and its caller owns every array it touches, while the atomic
+  refcount updates on the row views handed to the helpers were 40 % of a
+  step. The helpers on the per-step path are inlined at numba-IR level, so
+  they are lowered under the loop's flags whoever compiled them first;
+- one polar pair of Gaussian deviates a step feeds both noisy sensors (half
+  the draws, no sincos), drawn a step ahead so that its log overlaps the
+  loop-carried chain instead of lengthening it;
+- per-session constants are read once per call, and load terms whose
+  coefficients are zero are not evaluated.
 """
 
 from __future__ import annotations
@@ -12,9 +27,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from . import rig_params as R
-from ._jit import kernel
 from .brake import MODE_PHYSICAL, coil_voltage_for, hysteresis
 from .controllers import layout as C
 from .controllers.acfc import acfc_estimate, acfc_observe
@@ -25,9 +40,24 @@ from .controllers.smc import smc_step
 from .controllers.spalc import spalc_step
 from .daq import quantise
 from .encoder import measure_angle
-from .loads import friction, sign, state_load
-from .noise import normal
+from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET, friction, sign, state_load
+from .noise import normal_pair
 from .waveforms import evaluate
+
+# Without NRT nothing the loop calls may allocate; numba refuses to compile
+# an allocation there, so the rule cannot be broken silently.
+_loop = njit(cache=True, fastmath=False, nogil=True, _nrt=False)
+_inline = njit(inline="always", fastmath=False)
+
+
+def _inlined(dispatcher):
+    """An IR-inlined copy of another module's kernel, for the per-step path."""
+    return _inline(dispatcher.py_func)
+
+
+_afc_step = _inlined(afc_step)
+_pid_step = _inlined(pid_step)
+_normal_pair = _inlined(normal_pair)
 
 X_VAMP = 0
 X_IA = 1
@@ -51,7 +81,7 @@ N_COLUMNS = len(COLUMNS)
 _DIFF_H = 1.0e-3
 
 
-@kernel
+@_inline
 def _linear_step(p, x, u, t_load):
     """Free shaft: x ← A_d x + B_d [u, T_load] over one period."""
     a = R.R_AD
@@ -63,7 +93,7 @@ def _linear_step(p, x, u, t_load):
                 + p[b + 2 * r] * u + p[b + 2 * r + 1] * t_load)
 
 
-@kernel
+@_inline
 def _stuck_step(p, x, u):
     """Held shaft: only the amplifier and the armature current move."""
     a = R.R_AS
@@ -73,7 +103,7 @@ def _stuck_step(p, x, u):
     x[X_OMEGA] = 0.0
 
 
-@kernel
+@_inline
 def _plant_step(p, x, u, t_active, brake_nm):
     """Advance the mechanics; return the torque the brake puts on the rotor
     (positive resisting positive rotation), which the housing feels back."""
@@ -102,7 +132,7 @@ def _plant_step(p, x, u, t_active, brake_nm):
     return resist
 
 
-@kernel
+@_inline
 def _velocity(p, x, hist, i, k, theta_m, tach_v):
     source = int(p[R.R_VEL_SOURCE])
     slot = k % R.MAX_VELOCITY_WINDOW
@@ -120,7 +150,7 @@ def _velocity(p, x, hist, i, k, theta_m, tach_v):
     return (theta_m - past) / (window * p[R.R_DT])
 
 
-@kernel
+@_loop
 def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
     """Advance all sessions ``n_steps`` periods; write one row per step to out."""
     n_sessions = x_all.shape[0]
@@ -137,6 +167,20 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
         daq_on = p[R.R_DAQ_ON] != 0.0
         kind = int(c[C.C_KIND])
         position_loop = int(c[C.C_LOOP]) == C.LOOP_POSITION
+        tach_sigma = p[R.R_TACH_NOISE]
+        lc_sigma = p[R.R_LC_NOISE]
+        noisy = tach_sigma != 0.0 or lc_sigma != 0.0
+        # With these coefficients zero, loads.state_load is exactly 0 but still
+        # costs two sines a step.
+        state_terms = lrow[L_SP_OFFSET] != 0.0 or lrow[L_SP_AMP] != 0.0 or lrow[L_PEND_GAIN] != 0.0
+        physical = int(p[R.R_BRAKE_MODE]) == MODE_PHYSICAL
+        delay = p[R.R_DELAY] != 0.0
+        dac = p[R.R_DAC_RANGE]
+        amp = p[R.R_AMP_LIMIT]
+        # seed: the generator state after the deviates used so far; the next
+        # step's pair is drawn one step early (see below).
+        seed = rng[i]
+        after_next, next_tach, next_lc = _normal_pair(seed) if noisy else (seed, 0.0, 0.0)
         for step in range(n_steps):
             if x[X_FAULT] != 0.0:
                 for col in range(N_COLUMNS):
@@ -146,11 +190,20 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             k = int(x[X_K])
             r = evaluate(ref_w, t)
             theta_m = measure_angle(x[X_THETA], p[R.R_ENC_RES], p[R.R_ENC_ON] != 0.0)
+            # One pair of deviates a step serves both noisy sensors. The next
+            # step's pair is drawn now: it does not depend on the state, so
+            # the CPU computes it while this step's loop-carried chain
+            # (sensors → controller → DAC → plant) runs, not in front of the
+            # next step's chain.
+            seed = after_next
+            z_tach, z_lc = next_tach, next_lc
+            if noisy:
+                after_next, next_tach, next_lc = _normal_pair(seed)
             gain = p[R.R_TACH_GAIN]
-            tach_raw = (x[X_TACH] + p[R.R_TACH_NOISE] * normal(rng, i)) * gain
+            tach_raw = (x[X_TACH] + tach_sigma * z_tach) * gain
             tach_v = quantise(tach_raw, p[R.R_TACH_RANGE], bits, daq_on) / gain
             v_m = _velocity(p, x, hist, i, k, theta_m, tach_v)
-            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD] + p[R.R_LC_NOISE] * normal(rng, i)
+            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD] + lc_sigma * z_lc
             force_m = quantise(force * p[R.R_LC_GAIN], p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
 
             y = theta_m if position_loop else v_m
@@ -160,19 +213,19 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             if kind == C.K_OPEN:
                 u = r
             elif kind == C.K_PID:
-                u = pid_step(c, s, e, y, 0.0, dt)
+                u = _pid_step(c, s, e, y, 0.0, dt)
             elif kind == C.K_AFC:
-                ff = afc_step(c, s, -e, t, dt)
-                u = pid_step(c, s, e, y, ff, dt)
+                ff = _afc_step(c, s, -e, t, dt)
+                u = _pid_step(c, s, e, y, ff, dt)
                 aux1 = s[C.S_TH1]
                 aux2 = s[C.S_TH2]
             elif kind == C.K_RC:
                 w = rc_step(c, s, mem[i], k, e)
-                u = pid_step(c, s, e + w, y, 0.0, dt)
+                u = _pid_step(c, s, e + w, y, 0.0, dt)
                 aux1 = w
             elif kind == C.K_ACFC:
                 a_hat = acfc_estimate(c, s, v_m)
-                u = pid_step(c, s, e, y, a_hat * sign(v_m), dt)
+                u = _pid_step(c, s, e, y, a_hat * sign(v_m), dt)
                 aux1 = a_hat
                 aux2 = s[C.S_Z]
             elif kind == C.K_SPALC:
@@ -193,21 +246,20 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
                 aux1 = s[C.S_SURFACE]
             s[C.S_STARTED] = 1.0
 
-            if p[R.R_DELAY] != 0.0:
+            if delay:
                 u_out = x[X_UPREV]
                 x[X_UPREV] = u
             else:
                 u_out = u
-            dac = p[R.R_DAC_RANGE]
             u_out = quantise(clip(u_out, -dac, dac), dac, bits, daq_on)
             if kind == C.K_ACFC:
                 acfc_observe(c, s, v_m, u_out, dt)
-            amp = p[R.R_AMP_LIMIT]
             u_amp = clip(u_out, -amp, amp)
 
-            d = evaluate(load_w, t) + friction(lrow, v_m) + state_load(lrow, theta_m, v_m)
+            d = evaluate(load_w, t) + friction(lrow, v_m)
+            if state_terms:
+                d += state_load(lrow, theta_m, v_m)
             t_wanted = d * p[R.R_VOLT_TO_NM]
-            physical = int(p[R.R_BRAKE_MODE]) == MODE_PHYSICAL
             if physical:
                 brake_nm = x[X_BRAKE]
                 on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
@@ -245,3 +297,6 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             o[11] = x[X_COIL]
             o[12] = aux1
             o[13] = aux2
+        # Not after_next: the pre-drawn pair is unused, so n steps in chunks
+        # draw the same noise as n steps in one call.
+        rng[i] = seed
