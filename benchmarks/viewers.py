@@ -12,8 +12,14 @@ WebSocket clients in a separate process (so their CPU is not counted):
   stream's JSON frames (1 kHz rig, 40 samples × all columns per 25 Hz frame),
   encoded once per frame and sent to each client.
 
+Then the same through the real app (``dynolab serve`` in its own process,
+``--sessions`` rigs running at 1 kHz), per session: ``app_rigs_only`` (the
+baseline: rigs running, nobody watching), ``app_stream_all`` (a stream client
+per session, every column), ``app_stream_bench`` (the columns the bench's
+uPlot charts read), ``app_view`` (a 3D viewer per session through the relay).
+
 Prints one JSON document: server CPU (% of one core) and bytes/s per client.
-Run: ``.venv/bin/python benchmarks/viewers.py [--seconds 8] [--clients 1]``.
+Run: ``.venv/bin/python benchmarks/viewers.py [--seconds 8] [--clients 1] [--sessions 5]``.
 """
 
 from __future__ import annotations
@@ -172,6 +178,82 @@ def scenario_page_stream(n: int, seconds: float) -> dict[str, float]:
         thread.join(5)
 
 
+BENCH_COLUMNS = "t,reference,position,theta,velocity,omega,control,brake_torque,loadcell_force"
+
+
+def _load(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+async def _app_scenarios(n_sessions: int, seconds: float) -> dict[str, dict[str, float]]:
+    import tempfile
+
+    import httpx
+    from websockets.asyncio.client import connect
+
+    ls = _load("live_sessions")
+    viewers = _load("viewer_clients")
+    out: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="dynolab-viewers-") as tmp:
+        names = ls._make_students(Path(tmp), (n_sessions + 1) // 2)
+        server = ls.Server(Path(tmp), None)
+        try:
+            async with httpx.AsyncClient(base_url=server.base + "/api/v1", timeout=60) as http:
+                made: list[tuple[str, str]] = []
+                for i in range(n_sessions):
+                    r = await http.post("/auth/token", data={"username": names[i // 2], "password": ls.PASSWORD})
+                    token = r.json()["access_token"]
+                    r = await http.post("/sessions", json={"rig": "fractional", "run": True},
+                                        headers={"Authorization": f"Bearer {token}"})
+                    made.append((r.json()["id"], token))
+            ws_base = server.base.replace("http://", "ws://")
+
+            async def stream(sid: str, token: str, columns: str | None, counts: dict, stop: asyncio.Event) -> None:
+                query = f"?columns={columns}" if columns else ""
+                async with connect(f"{ws_base}/api/v1/sessions/{sid}/stream{query}", max_size=None,
+                                   additional_headers={"Authorization": f"Bearer {token}"}) as ws:
+                    while not stop.is_set():
+                        try:
+                            counts[sid] = counts.get(sid, 0) + len(await asyncio.wait_for(ws.recv(), 0.5))
+                        except TimeoutError:
+                            pass
+
+            async def measure(kind: str) -> None:
+                stop, counts = asyncio.Event(), {}
+                tasks = []
+                ctx = contextlib.nullcontext(None)
+                if kind in ("app_stream_all", "app_stream_bench"):
+                    cols = BENCH_COLUMNS if kind == "app_stream_bench" else None
+                    tasks = [asyncio.create_task(stream(sid, tok, cols, counts, stop)) for sid, tok in made]
+                elif kind == "app_view":
+                    ctx = viewers.open_viewers(server.base, [s for s, _ in made], dict(made))
+                async with ctx as vstats:
+                    await asyncio.sleep(2.0)  # connect, first frames, viser servers started
+                    b0 = dict(vstats.bytes if vstats else counts)
+                    c0, w0 = ls._proc_cpu_s(server.proc.pid), time.monotonic()
+                    await asyncio.sleep(seconds)
+                    c1, w1 = ls._proc_cpu_s(server.proc.pid), time.monotonic()
+                    b1 = dict(vstats.bytes if vstats else counts)
+                    stop.set()
+                    await asyncio.gather(*tasks, return_exceptions=True)
+                per_client = [(b1.get(s, 0) - b0.get(s, 0)) / (w1 - w0) for s, _ in made] if b1 else [0.0]
+                out[kind] = {"server_cpu_pct": round(100 * (c1 - c0) / (w1 - w0), 2),
+                             "bytes_per_s_per_client": round(sum(per_client) / len(per_client)),
+                             "rss_mb": round(ls._proc_rss_mb(server.proc.pid), 1)}
+
+            for kind in ("app_rigs_only", "app_stream_all", "app_stream_bench", "app_view"):
+                await measure(kind)
+        finally:
+            server.stop()
+    return out
+
+
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--client":
         client_main(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), sys.argv[5] == "1")
@@ -179,13 +261,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=8.0)
     parser.add_argument("--clients", type=int, default=1)
+    parser.add_argument("--sessions", type=int, default=5, help="running rigs for the app scenarios")
     args = parser.parse_args()
-    results = {"seconds": args.seconds, "clients": args.clients, "frame_hz": FRAME_HZ, "scenarios": {}}
+    results = {"seconds": args.seconds, "clients": args.clients, "sessions": args.sessions, "frame_hz": FRAME_HZ,
+               "scenarios": {}}
     # viser prints banners on stdout: keep stdout for the JSON.
     with contextlib.redirect_stdout(sys.stderr):
         for kind in ("idle", "pose_30hz", "viser_uplot"):
             results["scenarios"][kind] = scenario_viser(kind, args.clients, args.seconds)
         results["scenarios"]["page_stream"] = scenario_page_stream(args.clients, args.seconds)
+        results["app"] = asyncio.run(_app_scenarios(args.sessions, args.seconds))
     print(json.dumps(results, indent=2))
 
 
