@@ -20,12 +20,17 @@ def scene_options(session: Any) -> SceneOptions:
     setup = getattr(session, "setup", None)
     rig = getattr(session, "rig", "fractional")
     gain = float(_get(setup, "load", "pendulum", "gain_v", default=0.0))
+    kind = str(_get(setup, "load", "kind", default=""))
+    # A dynamic rig's load names its kind; only the backlash shaft has a gap to draw.
+    backlash = float(_get(setup, "load", "backlash_rad", default=0.0))
+    if rig == "dynamic" and kind and "backlash" not in kind:
+        backlash = 0.0
     return SceneOptions(
         rig=rig,
         pendulum=gain != 0.0,
         pendulum_offset_rad=float(_get(setup, "load", "pendulum", "offset_rad", default=0.0)),
-        load_inertia_kg_m2=float(_get(setup, "load", "inertia_kg_m2", default=0.0)),
-        backlash_rad=float(_get(setup, "load", "backlash_rad", default=0.0)),
+        load_inertia_kg_m2=float(_get(setup, "load", "inertia_kg_m2", default=0.0)) if rig == "dynamic" else 0.0,
+        backlash_rad=backlash,
     )
 
 

@@ -26,6 +26,8 @@ _BRAKE = BrakeParams()
 ARM_M = _LOADCELL.arm_m
 FULL_SCALE_N = _LOADCELL.full_scale_n
 RATED_COIL_A = _BRAKE.rated_current_a
+# The dynamic rig's load machine (paper 000) is limited to 40 A.
+LOAD_MACHINE_MAX_A = 40.0
 # Colours are quantised so a steady current sends no colour messages.
 _COLOUR_LEVELS = 24
 _LABEL_PERIOD_S = 0.2
@@ -48,12 +50,17 @@ def about_x(angle_rad: float) -> tuple[float, float, float, float]:
 _Z_TO_X = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
 
 
-def coil_colour(current_a: float) -> tuple[int, int, int]:
-    """Grey when the coil is off, glowing orange-red at rated current (either polarity)."""
-    level = min(abs(current_a) / RATED_COIL_A, 1.0) if math.isfinite(current_a) else 0.0
+def heat_colour(current_a: float, full_a: float) -> tuple[int, int, int]:
+    """Grey at no current, orange-red at ``full_a`` (either polarity), in a few steps."""
+    level = min(abs(current_a) / full_a, 1.0) if math.isfinite(current_a) else 0.0
     level = round(level * _COLOUR_LEVELS) / _COLOUR_LEVELS
     rgb = _COLD + (_HOT - _COLD) * level
     return (int(rgb[0]), int(rgb[1]), int(rgb[2]))
+
+
+def coil_colour(current_a: float) -> tuple[int, int, int]:
+    """The brake housing: grey with the coil off, orange-red at rated current."""
+    return heat_colour(current_a, RATED_COIL_A)
 
 
 def housing_angle_rad(force_n: float) -> float:
@@ -115,8 +122,12 @@ class RigScene:
         self.shaft = s.add_frame("/rig/shaft", show_axes=False, position=(0.0, 0.0, h))
         self._cylinder_x("/rig/shaft/rod", 0.006, 0.52, _STEEL, 0.0)
         self._build_encoder()
-        self._build_brake(h)
-        self._build_loadcell(h)
+        self.brake = self.arm_label = None
+        if self.options.rig == "dynamic":
+            self._build_load_machine(h)
+        else:
+            self._build_brake(h)
+            self._build_loadcell(h)
         self._build_loads()
 
     def _build_motor(self, h: float) -> None:
@@ -126,7 +137,8 @@ class RigScene:
         self._cylinder_x("/rig/motor/endcap", 0.047, 0.012, (40, 45, 55), -0.068)
         s.add_box("/rig/motor/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
                   position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
-        s.add_label("/rig/motor/label", "DC motor", position=(0.0, 0.0, 0.05), anchor="bottom-center",
+        name = "drive machine" if self.options.rig == "dynamic" else "DC motor"
+        s.add_label("/rig/motor/label", name, position=(0.0, 0.0, 0.05), anchor="bottom-center",
                     font_screen_scale=0.8)
 
     def _build_encoder(self) -> None:
@@ -143,6 +155,19 @@ class RigScene:
                   position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.043))
         s.add_label("/rig/encoder_label", "encoder", position=(-0.235, 0.0, SHAFT_HEIGHT_M + 0.055),
                     anchor="bottom-right", font_screen_scale=0.8)
+
+    def _build_load_machine(self, h: float) -> None:
+        """Paper 000: a second DC machine, LV-controlled, through a torque transducer."""
+        s = self.scene
+        s.add_box("/rig/transducer", color=(40, 110, 160), dimensions=(0.03, 0.05, 0.05), position=(0.0, 0.0, h))
+        s.add_label("/rig/transducer_label", "torque transducer", position=(0.0, 0.0, h + 0.04),
+                    anchor="bottom-center", font_screen_scale=0.8)
+        s.add_frame("/rig/load_machine", show_axes=False, position=(0.14, 0.0, h))
+        self.housing = self._cylinder_x("/rig/load_machine/body", 0.045, 0.12, self._colour, 0.0)
+        s.add_box("/rig/load_machine/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
+                  position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
+        s.add_label("/rig/load_machine/label", "load machine (LV)", position=(0.0, 0.0, 0.05),
+                    anchor="bottom-center", font_screen_scale=0.8)
 
     def _build_brake(self, h: float) -> None:
         s = self.scene
@@ -240,14 +265,18 @@ class RigScene:
         theta = _finite(sample, "theta", _finite(sample, "position"))
         force = _finite(sample, "loadcell_force")
         self.shaft.wxyz = about_x(theta)
-        self.brake.wxyz = about_x(housing_angle_rad(force))
+        if self.brake is not None:
+            self.brake.wxyz = about_x(housing_angle_rad(force))
+            colour = coil_colour(_finite(sample, "coil_current"))
+        else:
+            colour = heat_colour(_finite(sample, "load_current"), LOAD_MACHINE_MAX_A)
         if self.coupling.visible:
-            self.coupling.wxyz = about_x(_finite(sample, "theta_load", theta))
-        colour = coil_colour(_finite(sample, "coil_current"))
+            # The load side lags the drive by the gap inside the backlash.
+            self.coupling.wxyz = about_x(theta - _finite(sample, "gap"))
         if colour != self._colour:
             self.housing.color = colour
             self._colour = colour
-        if now_s >= self._label_due_s:
+        if self.arm_label is not None and now_s >= self._label_due_s:
             self._label_due_s = now_s + _LABEL_PERIOD_S
             text = self._arm_text(force)
             if text != self._label_text:

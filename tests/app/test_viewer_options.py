@@ -28,3 +28,13 @@ def test_a_deleted_session_is_gone():
     assert not is_gone(s)
     s.deleted = True
     assert is_gone(s)
+
+
+def test_dynamic_rig_draws_inertia_and_only_a_backlash_shafts_gap():
+    inertia = session({"load": {"kind": "inertia", "inertia_kg_m2": 0.08, "backlash_rad": 0.02}})
+    inertia.rig = "dynamic"
+    options = scene_options(inertia)
+    assert options.load_inertia_kg_m2 == 0.08 and options.backlash_rad == 0
+    shaft = session({"load": {"kind": "backlash_shaft", "backlash_rad": 0.02}})
+    shaft.rig = "dynamic"
+    assert scene_options(shaft).backlash_rad == 0.02

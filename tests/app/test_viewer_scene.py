@@ -83,3 +83,12 @@ def test_configure_shows_a_pendulum_added_while_watching(server):
     np.testing.assert_allclose(rig.pendulum.wxyz, S.about_x(0.5))
     rig.configure(S.SceneOptions())
     assert not rig.pendulum.visible and not rig.coupling.visible
+
+
+def test_dynamic_rig_shows_a_load_machine_coloured_by_its_current(server):
+    rig = S.RigScene(server.scene, S.SceneOptions(rig="dynamic", backlash_rad=0.02, load_inertia_kg_m2=0.3))
+    assert rig.brake is None and rig.arm_label is None
+    rig.update({"t": 1.0, "position": 1.0, "velocity": 2.0, "load_current": S.LOAD_MACHINE_MAX_A, "gap": 0.02})
+    np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(1.0))
+    np.testing.assert_allclose(rig.coupling.wxyz, S.about_x(0.98))  # load side lags by the gap
+    assert tuple(rig.housing.color) == S.heat_colour(1.0, 1.0)
