@@ -240,7 +240,9 @@ function renderRecordings() {
   list.replaceChildren(...state.sessions.map((s) => {
     const li = document.createElement("li");
     const label = document.createElement("span");
-    label.textContent = `${s.rig} · ${String(s.id).slice(0, 8)}${s.created_at ? ` · ${new Date(s.created_at).toLocaleString()}` : ""}`;
+    const when = s.created_at ? ` · ${new Date(s.created_at).toLocaleString()}` : "";
+    const span = s.samples ? ` · ≈${(s.samples * s.sample_period_s).toFixed(1)} s recorded` : " · empty";
+    label.textContent = `${s.name || s.rig} · ${String(s.id).slice(0, 8)}${when}${span}`;
     const link = document.createElement("a");
     link.href = `/api/v1/sessions/${encodeURIComponent(s.id)}/recording.csv`;
     link.textContent = "CSV";

@@ -67,6 +67,12 @@ def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
         assert max(w * h for w, h in sizes) > 200 * 200, sizes
         page.wait_for_timeout(1500)  # let SwiftShader paint a few frames
         shots(page, "bench-1280x720")
+
+        page.click("#stop")
+        page.wait_for_function("() => window.__bench.session.status === 'stopped'", timeout=TIMEOUT_MS)
+        href = page.get_attribute("#recordings li a", "href")
+        csv = page.request.get(bench_server.base_url + href)
+        assert csv.status == 200 and csv.text().startswith("#")
         assert not errors, errors
     finally:
         context.close()
