@@ -73,13 +73,15 @@ def _resolve(db: Session, settings: Settings, token: str, via: str) -> Login:
 _LOG_IN = "Log in first: POST /api/v1/auth/login (browser) or /api/v1/auth/token (scripts)."
 
 
-def current_login(request: Request, db: DbSession, settings: SettingsDep,
+def current_login(request: Request, settings: SettingsDep,
                   bearer: Annotated[str | None, Depends(_oauth2)]) -> Login:
     """The caller's login, by bearer token or by cookie; cookie logins must echo the CSRF token to change things."""
     creds = _credentials(request, bearer)
     if creds is None:
         raise NotAuthenticated(_LOG_IN)
-    login = _resolve(db, settings, *creds)
+    # A session of its own, closed at once: a route that awaits the live manager must not hold a connection.
+    with request.app.state.db.session() as db:
+        login = _resolve(db, settings, *creds)
     if login.via == security.KIND_COOKIE and request.method not in security.SAFE_METHODS:
         if not security.csrf_matches(login.record.csrf_token, request.headers.get(security.CSRF_HEADER)):
             raise CsrfRefused(f"Missing or wrong {security.CSRF_HEADER} header: send the csrf_token the login "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -12,7 +13,7 @@ from . import bootstrap, errors, pages
 from .db import Database
 from .headers import SecurityHeaders
 from .live.manager import LiveManager
-from .routes import auth, rigs, sessions, users
+from .routes import auth, rigs, server, sessions, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
 
@@ -37,6 +38,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 url = f"http://{settings.host}:{settings.port}/"
                 print(bootstrap.demo_message(accounts, url, settings.data_dir), flush=True)
         await live.start()
+        # Everything made so far lives as long as the server: keep it out of the collector's
+        # full passes, which otherwise pause every stream for tens of milliseconds.
+        gc.freeze()
         try:
             yield
         finally:
@@ -52,7 +56,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(SecurityHeaders)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, rigs, sessions):
+    for module in (auth, users, rigs, sessions, server):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

@@ -132,7 +132,10 @@ class LiveManager:
                 "mean_step_ms": 1e3 * st.step_s / st.ticks if st.ticks else 0.0,
                 "max_step_ms": 1e3 * st.max_step_s,
                 "dropped_s": sum(g.dropped_s for g in self.scheduler.groups.values()),
-                "streams": sum(s.subscribers for s in self.sessions.values())}
+                "streams": sum(s.subscribers for s in self.sessions.values()),
+                "groups_detail": [{"rig": rig, "sample_period_s": dt, "members": len(g.members),
+                                   "steps": g.steps, "dropped_s": g.dropped_s}
+                                  for (rig, dt), g in self.scheduler.groups.items()]}
 
     # Commands.
 

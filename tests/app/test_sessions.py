@@ -123,7 +123,26 @@ def test_rigs_lists_schema_and_defaults(student):
     assert frac["defaults"]["sample_period_s"] == 1e-3
     assert "ControllerSetup" in str(frac["setup_schema"])
     dyn = rigs["dynamic"]
-    if not dyn["available"]:
-        r = student.post("/sessions", json={"rig": "dynamic"})
-        assert r.status_code == 422 and r.json()["error"]["field"] == "rig"
-        assert "not available" in r.json()["error"]["message"]
+    assert dyn["available"] and "shaft_torque" in dyn["columns"]
+    assert dyn["defaults"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
+
+
+def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
+    r = student.post("/sessions", json={"rig": "dynamic", "run": True,
+                                        "load": {"kind": "backlash", "backlash_rad": 0.05}})
+    assert r.status_code == 201, r.text
+    s = r.json()
+    assert s["rig"] == "dynamic" and s["sample_period_s"] == 1e-4 and s["load"]["backlash_rad"] == 0.05
+    assert s["units"]["shaft_torque"] == "N·m"
+    wait_for(lambda: student.get(f"/sessions/{s['id']}").json()["samples"] >= 5000)
+    latest = student.get(f"/sessions/{s['id']}/latest").json()["sample"]
+    assert {"velocity", "drive_torque", "load_torque", "gap"} <= set(latest)
+    stopped = student.patch(f"/sessions/{s['id']}", json={"action": "stop"}).json()
+    header = student.get(f"/sessions/{s['id']}/recording.csv").text.splitlines()
+    names = next(line for line in header if not line.startswith("#"))
+    assert names.startswith("index,t [s],drive_torque [N·m]")
+    assert len([ln for ln in header if not ln.startswith("#")]) == stopped["samples"] + 1
+    bad = student.patch(f"/sessions/{s['id']}", json={"load": {"kind": "stiction", "coulomb_torque_nm": 99}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "load.coulomb_torque_nm"
+    bad = student.patch(f"/sessions/{s['id']}", json={"controller": {"kp": 1}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kp"

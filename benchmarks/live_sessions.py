@@ -1,0 +1,327 @@
+"""Live sessions under load: N rigs at 1 kHz, each with a streaming WebSocket client.
+
+Starts ``dynolab serve`` on loopback (its own process and data directory),
+logs in students (two rigs each, the per-student limit), and for each N
+runs N sessions with one streaming client apiece for ``--seconds``. Prints
+one JSON document; per N:
+
+- ``real_time_factor``: simulated seconds the scheduler stepped every session / wall seconds (all
+  running sessions of one sample period step together), with the real time it gave up and its late
+  ticks; ``stream_real_time_factor_min``: the same seen by the slowest client;
+- ``latency_ms``: p50/p99 from the moment a frame's newest sample was due in
+  real time to its receipt, and the same for the frame's oldest sample;
+- ``samples_lost``: samples skipped (gaps) or missing (index discontinuities);
+- server CPU (% of one core) and RSS, client CPU.
+
+The baseline, in the same run, is the idle server (no sessions). Targets on
+the 2-core machine: N = 200 holds real time, p99 ≤ 100 ms, no sample lost.
+``--viewers`` also connects a 3D viewer per session for N ≤ 50 through the
+hook in ``benchmarks/viewer_clients.py`` (``open_viewers``), when it exists.
+
+Run: ``.venv/bin/python benchmarks/live_sessions.py [--sessions 10,50,100,200] [--seconds 10]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import gc
+import importlib.util
+import json
+import os
+import resource
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import orjson
+from websockets.asyncio.client import connect
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+PASSWORD = "benchmark-password"
+HZ = os.sysconf("SC_CLK_TCK")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _proc_cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / HZ
+
+
+def _proc_rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _self_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _make_students(data_dir: Path, n: int) -> list[str]:
+    from app.bootstrap import add_user
+    from app.db import Database
+    from app.settings import Settings
+
+    settings = Settings(data_dir=data_dir, demo=False).resolved()
+    db = Database(settings.database_url)
+    db.create_all()
+    names = [f"bench{i:03d}" for i in range(n)]
+    with db.session() as s:
+        for name in names:
+            add_user(s, name, PASSWORD, "student", "bench")
+        add_user(s, "bench-instructor", PASSWORD, "instructor", "bench")
+    db.dispose()
+    return names
+
+
+class Server:
+    def __init__(self, data_dir: Path, tick_s: float | None):
+        self.port = _free_port()
+        env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_")}
+        env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", "DYNOLAB_IDLE_TIMEOUT_S": "600"})
+        if tick_s:
+            env["DYNOLAB_TICK_S"] = str(tick_s)
+        self.log = open(data_dir / "serve.log", "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(self.port),
+                                      "--log-level", "warning"], cwd=ROOT, env=env, stdout=self.log,
+                                     stderr=subprocess.STDOUT)
+        self.base = f"http://127.0.0.1:{self.port}"
+        deadline = time.monotonic() + 120
+        while True:
+            with contextlib.suppress(httpx.HTTPError):
+                if httpx.get(self.base + "/api/v1/auth/me", timeout=1).status_code == 401:
+                    return
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("server did not start; see " + self.log.name)
+            time.sleep(0.1)
+
+    def stop(self) -> None:
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.log.close()
+
+
+class StreamStats:
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.first: int | None = None
+        self.next: int | None = None
+        self.lost = 0
+        self.frames = 0
+        self.newest_lat: list[float] = []
+        self.oldest_lat: list[float] = []
+        self.measuring = False
+        self.start_index = 0
+        self.end_index = 0
+
+    def take(self, frame: dict, received: float) -> None:
+        n = len(frame["data"]["t"])
+        start = frame["start"]
+        if self.measuring:
+            if self.next is not None:
+                self.lost += max(0, start - self.next)  # frame["gap"] plus anything else missing
+            self.frames += 1
+            newest = received - frame["due_s"]
+            self.newest_lat.append(newest)
+            self.oldest_lat.append(newest + (n - 1) * self.dt)
+            self.end_index = start + n
+        self.next = start + n
+
+
+async def _client(url: str, stats: StreamStats, stop: asyncio.Event) -> None:
+    async with connect(url, max_size=None, compression=None, open_timeout=60) as ws:
+        while not stop.is_set():
+            try:
+                raw = await asyncio.wait_for(ws.recv(), 1.0)
+            except TimeoutError:
+                continue
+            received = time.time()
+            frame = orjson.loads(raw)
+            if frame["type"] == "samples":
+                stats.take(frame, received)
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)) * 1e3, 2) if values else None
+
+
+async def _server_stats(http: httpx.AsyncClient, watcher: str) -> dict:
+    """The scheduler's own count: every running session of a group advances by the group's steps."""
+    return (await http.get("/server/stats", headers={"Authorization": f"Bearer {watcher}"})).json()
+
+
+def _steps(stats: dict) -> dict[tuple[str, float], int]:
+    return {(g["rig"], g["sample_period_s"]): g["steps"] for g in stats["groups_detail"]}
+
+
+async def run_level(server: Server, tokens: list[str], watcher: str, n: int, seconds: float, warmup_s: float,
+                    dt: float, viewers: bool) -> dict:
+    api = server.base + "/api/v1"
+    limits = httpx.Limits(max_connections=32)
+    async with httpx.AsyncClient(base_url=api, timeout=60, limits=limits) as http:
+        async def create(i: int) -> tuple[str, str]:
+            token = tokens[i // 2]
+            r = await http.post("/sessions", json={"rig": "fractional", "run": True, "sample_period_s": dt,
+                                                   "name": f"bench {i}"},
+                                headers={"Authorization": f"Bearer {token}"})
+            r.raise_for_status()
+            return r.json()["id"], token
+
+        made = await asyncio.gather(*(create(i) for i in range(n)))
+        stop = asyncio.Event()
+        stats = [StreamStats(dt) for _ in made]
+        ws_base = server.base.replace("http://", "ws://") + "/api/v1"
+        clients = [asyncio.create_task(_client(f"{ws_base}/sessions/{sid}/stream?token={tok}", st, stop))
+                   for (sid, tok), st in zip(made, stats)]
+        viewer_note = None
+        viewer_ctx = contextlib.nullcontext()
+        if viewers:
+            hook = _viewer_hook()
+            if hook is None:
+                viewer_note = "hook missing: add open_viewers() to benchmarks/viewer_clients.py"
+            else:
+                viewer_ctx = hook(server.base, [sid for sid, _ in made], {sid: tok for sid, tok in made})
+                viewer_note = "connected"
+        async with viewer_ctx:
+            await asyncio.sleep(warmup_s)
+            # The clients are the instrument: no collector pauses in them while they measure.
+            gc.collect()
+            gc.disable()
+            for st in stats:
+                st.measuring = True
+                st.start_index = st.next or 0
+            stats0 = await _server_stats(http, watcher)
+            cpu0, self0, t0 = _proc_cpu_s(server.proc.pid), _self_cpu_s(), time.monotonic()
+            rss = []
+            while time.monotonic() - t0 < seconds:
+                await asyncio.sleep(min(1.0, seconds - (time.monotonic() - t0)))
+                rss.append(_proc_rss_mb(server.proc.pid))
+            wall = time.monotonic() - t0
+            stats1 = await _server_stats(http, watcher)
+            cpu1, self1 = _proc_cpu_s(server.proc.pid), _self_cpu_s()
+            gc.enable()
+            for st in stats:
+                st.measuring = False
+            stop.set()
+            await asyncio.gather(*clients, return_exceptions=True)
+        crashed = sum(1 for c in clients if c.exception() is not None)
+
+        async def remove(sid: str, token: str) -> None:
+            await http.delete(f"/sessions/{sid}", headers={"Authorization": f"Bearer {token}"})
+
+        await asyncio.gather(*(remove(sid, tok) for sid, tok in made))
+
+    steps0, steps1 = _steps(stats0), _steps(stats1)
+    recorded = [(steps1[key] - steps0.get(key, 0)) * dt for key in steps1]
+    sim = [(st.end_index - st.start_index) * dt for st in stats]
+    newest = [x for st in stats for x in st.newest_lat]
+    oldest = [x for st in stats for x in st.oldest_lat]
+    out = {
+        "sessions": n,
+        "seconds": round(wall, 2),
+        "real_time_factor": round(min(recorded) / wall, 4),
+        "stream_real_time_factor_min": round(min(sim) / wall, 4),
+        "real_time_given_up_s": round(stats1["dropped_s"] - stats0["dropped_s"], 3),
+        "late_ticks": stats1["late_ticks"] - stats0["late_ticks"],
+        "mean_step_ms": round(stats1["mean_step_ms"], 2),
+        "latency_ms": {"newest_sample_p50": _pct(newest, 50), "newest_sample_p99": _pct(newest, 99),
+                       "oldest_sample_p50": _pct(oldest, 50), "oldest_sample_p99": _pct(oldest, 99),
+                       "max": _pct(oldest, 100)},
+        "samples_streamed": int(round(sum(sim) / dt)),
+        "samples_lost": int(sum(st.lost for st in stats)),
+        "frames": sum(st.frames for st in stats),
+        "clients_failed": crashed,
+        "server_cpu_pct": round(100 * (cpu1 - cpu0) / wall, 1),
+        "server_rss_mb": round(max(rss), 1) if rss else None,
+        "client_cpu_pct": round(100 * (self1 - self0) / wall, 1),
+    }
+    if viewer_note:
+        out["viewers"] = viewer_note
+    return out
+
+
+def _viewer_hook():
+    path = ROOT / "benchmarks" / "viewer_clients.py"
+    if not path.exists():
+        return None
+    spec = importlib.util.spec_from_file_location("viewer_clients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, "open_viewers", None)
+
+
+async def main_async(args: argparse.Namespace) -> dict:
+    levels = [int(x) for x in args.sessions.split(",")]
+    with tempfile.TemporaryDirectory(prefix="dynolab-bench-") as tmp:
+        data = Path(tmp)
+        students = _make_students(data, (max(levels) + 1) // 2)
+        server = Server(data, args.tick_s)
+        try:
+            async with httpx.AsyncClient(base_url=server.base + "/api/v1", timeout=60) as http:
+                async def login(name: str) -> str:
+                    r = await http.post("/auth/token", data={"username": name, "password": PASSWORD})
+                    r.raise_for_status()
+                    return r.json()["access_token"]
+                tokens = [await login(name) for name in students]
+                watcher = await login("bench-instructor")
+            cpu0, t0 = _proc_cpu_s(server.proc.pid), time.monotonic()
+            await asyncio.sleep(2.0)
+            baseline = {"server_cpu_pct": round(100 * (_proc_cpu_s(server.proc.pid) - cpu0)
+                                                / (time.monotonic() - t0), 1),
+                        "server_rss_mb": round(_proc_rss_mb(server.proc.pid), 1)}
+            runs = []
+            for n in levels:
+                runs.append(await run_level(server, tokens, watcher, n, args.seconds, args.warmup, args.sample_period,
+                                            args.viewers and n <= 50))
+                print(json.dumps(runs[-1]), file=sys.stderr)
+        finally:
+            server.stop()
+    top = runs[-1]
+    return {
+        "benchmark": "live_sessions",
+        "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+        "config": {"sample_period_s": args.sample_period, "seconds": args.seconds, "warmup_s": args.warmup,
+                   "tick_s": args.tick_s or "server default", "columns": "all", "transport": "loopback"},
+        "baseline_idle_server": baseline,
+        "runs": runs,
+        "target": {"sessions": top["sessions"], "holds_real_time": top["real_time_factor"] >= 0.99 and top["real_time_given_up_s"] == 0,
+                   "p99_latency_le_100ms": (top["latency_ms"]["oldest_sample_p99"] or 1e9) <= 100,
+                   "no_sample_lost": top["samples_lost"] == 0},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sessions", default="10,50,100,200", help="comma-separated N values")
+    parser.add_argument("--seconds", type=float, default=10.0, help="measured seconds per N")
+    parser.add_argument("--warmup", type=float, default=2.0, help="seconds before measuring")
+    parser.add_argument("--sample-period", type=float, default=1e-3, help="rig sample period (s)")
+    parser.add_argument("--tick-s", type=float, default=None, help="override DYNOLAB_TICK_S")
+    parser.add_argument("--viewers", action="store_true", help="also connect 3D viewers for N <= 50 (hook)")
+    args = parser.parse_args()
+    print(json.dumps(asyncio.run(main_async(args)), indent=2))
+
+
+if __name__ == "__main__":
+    main()
