@@ -9,7 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI
 
-from . import bootstrap, errors, pages
+from . import bootstrap, errors, logs, pages
 from .db import Database
 from .headers import SecurityHeaders
 from .live.manager import LiveManager
@@ -28,6 +28,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        logs.install()  # here, not at import: uvicorn has configured its loggers by now
         await asyncio.to_thread(db.create_all)
         if settings.demo:
             def demo():

@@ -28,7 +28,9 @@ class Settings(BaseSettings):
     secret_key: SecretStr | None = Field(None, description="Keys token hashes; generated into data_dir if unset.")
     demo: bool = Field(True, description="On first start (no users yet) create a demo course and accounts.")
 
-    tick_s: float = Field(0.04, gt=0.001, le=0.5, description="Scheduler period: every tick advances all rigs.")
+    # 25 ms: a frame's oldest sample waits at most a tick, so this sets most of the stream latency;
+    # shorter ticks cost server CPU per frame (200 streams: 46 % of a core at 25 ms, 35 % at 40 ms).
+    tick_s: float = Field(0.025, gt=0.001, le=0.5, description="Scheduler period: every tick advances all rigs.")
     idle_timeout_s: float = Field(900.0, gt=0, description="A running rig nobody watches or touches stops after this.")
     max_live_per_student: int = Field(2, ge=0, description="Running rigs one student may have at once.")
     max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")

@@ -7,7 +7,7 @@ one JSON document; per N:
 
 - ``real_time_factor``: simulated seconds the scheduler stepped every session / wall seconds (all
   running sessions of one sample period step together), with the real time it gave up and its late
-  ticks; ``stream_real_time_factor_min``: the same seen by the slowest client;
+  ticks and the mean time one tick's stepping and recording took (on the engine thread);
 - ``latency_ms``: p50/p99 from the moment a frame's newest sample was due in
   real time to its receipt, and the same for the frame's oldest sample;
 - ``samples_lost``: samples skipped (gaps) or missing (index discontinuities);
@@ -203,7 +203,7 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
             else:
                 viewer_ctx = hook(server.base, [sid for sid, _ in made], {sid: tok for sid, tok in made})
                 viewer_note = "connected"
-        async with viewer_ctx:
+        async with viewer_ctx as viewer_stats:
             await asyncio.sleep(warmup_s)
             # The clients are the instrument: no collector pauses in them while they measure.
             gc.collect()
@@ -233,18 +233,19 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
         await asyncio.gather(*(remove(sid, tok) for sid, tok in made))
 
     steps0, steps1 = _steps(stats0), _steps(stats1)
+    server_wall = stats1["now_s"] - stats0["now_s"]
     recorded = [(steps1[key] - steps0.get(key, 0)) * dt for key in steps1]
-    sim = [(st.end_index - st.start_index) * dt for st in stats]
+    sim = [(st.end_index - st.start_index) * dt for st in stats]  # what the clients received
     newest = [x for st in stats for x in st.newest_lat]
     oldest = [x for st in stats for x in st.oldest_lat]
     out = {
         "sessions": n,
         "seconds": round(wall, 2),
-        "real_time_factor": round(min(recorded) / wall, 4),
-        "stream_real_time_factor_min": round(min(sim) / wall, 4),
+        "real_time_factor": round(min(recorded) / server_wall, 4),
         "real_time_given_up_s": round(stats1["dropped_s"] - stats0["dropped_s"], 3),
         "late_ticks": stats1["late_ticks"] - stats0["late_ticks"],
-        "mean_step_ms": round(stats1["mean_step_ms"], 2),
+        "mean_step_ms": round(1e3 * (stats1["step_s_total"] - stats0["step_s_total"])
+                              / max(1, stats1["ticks"] - stats0["ticks"]), 2),
         "latency_ms": {"newest_sample_p50": _pct(newest, 50), "newest_sample_p99": _pct(newest, 99),
                        "oldest_sample_p50": _pct(oldest, 50), "oldest_sample_p99": _pct(oldest, 99),
                        "max": _pct(oldest, 100)},
@@ -257,7 +258,11 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
         "client_cpu_pct": round(100 * (self1 - self0) / wall, 1),
     }
     if viewer_note:
-        out["viewers"] = viewer_note
+        out["viewers"] = {"status": viewer_note}
+        if viewer_stats is not None:
+            out["viewers"].update({"connected": len(getattr(viewer_stats, "frames", {})),
+                                   "frames": sum(getattr(viewer_stats, "frames", {}).values()),
+                                   "errors": len(getattr(viewer_stats, "errors", []))})
     return out
 
 
@@ -305,7 +310,8 @@ async def main_async(args: argparse.Namespace) -> dict:
                    "tick_s": args.tick_s or "server default", "columns": "all", "transport": "loopback"},
         "baseline_idle_server": baseline,
         "runs": runs,
-        "target": {"sessions": top["sessions"], "holds_real_time": top["real_time_factor"] >= 0.99 and top["real_time_given_up_s"] == 0,
+        "target": {"sessions": top["sessions"],
+                   "holds_real_time": top["real_time_factor"] >= 0.99 and top["real_time_given_up_s"] == 0,
                    "p99_latency_le_100ms": (top["latency_ms"]["oldest_sample_p99"] or 1e9) <= 100,
                    "no_sample_lost": top["samples_lost"] == 0},
     }

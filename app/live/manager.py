@@ -127,9 +127,9 @@ class LiveManager:
 
     def stats(self) -> dict[str, Any]:
         st = self.scheduler.stats
-        return {"sessions": len(self.sessions), "running": self.scheduler.running,
+        return {"now_s": time.time(), "sessions": len(self.sessions), "running": self.scheduler.running,
                 "groups": len(self.scheduler.groups), "ticks": st.ticks, "late_ticks": st.late_ticks,
-                "mean_step_ms": 1e3 * st.step_s / st.ticks if st.ticks else 0.0,
+                "mean_step_ms": 1e3 * st.step_s / st.ticks if st.ticks else 0.0, "step_s_total": st.step_s,
                 "max_step_ms": 1e3 * st.max_step_s,
                 "dropped_s": sum(g.dropped_s for g in self.scheduler.groups.values()),
                 "streams": sum(s.subscribers for s in self.sessions.values()),

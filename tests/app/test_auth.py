@@ -147,3 +147,14 @@ def test_cookie_websocket_from_another_site_is_refused(live_server):
     assert asyncio.run(first("http://evil.example")) == 4403
     frame = asyncio.run(first(f"http://{host}"))
     assert isinstance(frame, str) and '"type":"status"' in frame
+
+
+def test_tokens_in_websocket_urls_are_kept_out_of_the_log():
+    import logging
+
+    from app.logs import RedactTokens
+
+    record = logging.LogRecord("uvicorn.error", logging.INFO, __file__, 1, '%s - "WebSocket %s" [accepted]',
+                               ("127.0.0.1:5", "/api/v1/sessions/x/stream?from=3&token=s3cret"), None)
+    RedactTokens().filter(record)
+    assert "s3cret" not in record.getMessage() and "from=3&token=***" in record.getMessage()

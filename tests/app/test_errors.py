@@ -82,3 +82,14 @@ def test_every_route_documents_the_envelope_or_is_covered(sqlite_server):
     handlers = sqlite_server.app.exception_handlers
     for exc in (AppError, RequestValidationError, HTTPException, Exception):
         assert exc in handlers
+
+
+def test_openapi_is_published_at_docs(sqlite_server):
+    with sqlite_server.client() as anon:
+        assert anon.get(sqlite_server.base_url + "/docs").status_code == 200
+        spec = anon.get(sqlite_server.base_url + "/openapi.json").json()
+    paths = spec["paths"]
+    for path in ("/api/v1/sessions", "/api/v1/sessions/{session_id}", "/api/v1/sessions/{session_id}/recording.csv",
+                 "/api/v1/auth/login", "/api/v1/auth/token", "/api/v1/rigs"):
+        assert path in paths
+    assert {"get", "patch", "delete"} <= set(paths["/api/v1/sessions/{session_id}"])

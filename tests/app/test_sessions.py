@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-SERVER_SETTINGS = {"max_live_per_student": 2}
+SERVER_SETTINGS = {"max_live_per_student": 2, "max_sessions_per_student": 6}
 DIVERGING = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
              "load": {"kind": "constant", "amplitude": 1.0e6, "brake_mode": "emulated"}}
 
@@ -105,6 +105,27 @@ def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running
     r = student.patch(f"/sessions/{bad}", json={"load": {"amplitude": 0.0}, "action": "run"})
     assert r.json()["status"] == "running"
     student.patch(f"/sessions/{bad}", json={"action": "stop"})
+
+
+def test_changing_the_sample_period_of_a_running_rig(student, wait_for):
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 200)
+    r = student.patch(f"/sessions/{sid}", json={"sample_period_s": 5e-4}).json()
+    assert r["status"] == "running" and r["sample_period_s"] == 5e-4
+    at = r["samples"]
+    wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= at + 400)
+    student.patch(f"/sessions/{sid}", json={"action": "stop"})
+    rows = [ln.split(",") for ln in student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
+            if not ln.startswith("#")][1:]
+    t = [float(r[1]) for r in rows]
+    steps = {round(b - a, 6) for a, b in zip(t, t[1:])}
+    assert steps == {0.001, 0.0005}
+
+
+def test_a_student_keeps_a_bounded_number_of_sessions(student):
+    made = [student.post("/sessions", json={"rig": "fractional"}) for _ in range(7)]
+    assert [r.status_code for r in made][:6] == [201] * 6
+    assert made[6].status_code == 409 and made[6].json()["error"]["code"] == "limit"
 
 
 def test_delete_removes_session_and_recording(student, live_server):
