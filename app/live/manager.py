@@ -197,6 +197,8 @@ class LiveManager:
             session.deleted = True
             self.sessions.pop(session.id, None)
         session.changed()
+        # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
+        session.recording.close()
         await asyncio.to_thread(session.recording.delete)
         await self._db(self.store.delete, session.id)
 
@@ -268,6 +270,7 @@ class LiveManager:
         session.status, session.message = status, message
         session.updated_at = _now()
         session.recording.log(self._event(session, event, message=message))
+        session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
         session.changed()
 
     async def _reset(self, session: LiveSession) -> None:

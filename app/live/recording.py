@@ -52,6 +52,7 @@ class Recording:
 
     def _open(self) -> int:
         if self._fd is None:
+            self.directory.mkdir(parents=True, exist_ok=True)
             self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
         return self._fd
 
@@ -104,6 +105,7 @@ class Recording:
             self._fd = None
 
     def delete(self) -> None:
+        """Remove the files (call :meth:`close` first, on the thread that reads)."""
         self.close()
         shutil.rmtree(self.directory, ignore_errors=True)
 

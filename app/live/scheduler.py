@@ -32,12 +32,14 @@ MAX_CATCH_UP_S = 1.0
 class Group:
     """The running sessions of one (rig, sample period): one batch, one clock."""
 
-    def __init__(self, engine: Engine, dt: float, now_s: float):
+    def __init__(self, engine: Engine, dt: float):
         self.engine = engine
         self.dt = dt
         self.members: list[LiveSession] = []
         self.batch = None
-        self.epoch_s = now_s  # wall time of group step 0
+        # Step k is due at epoch + k·dt: stepped by the monotonic clock, reported in wall-clock time.
+        self.epoch_mono_s = time.monotonic()
+        self.epoch_s = time.time()
         self.steps = 0
         self.dropped_s = 0.0
 
@@ -56,13 +58,15 @@ class Group:
         self.members.pop(i)
         session.group = None
 
-    def due(self, now_s: float) -> int:
+    def due(self, now_mono_s: float) -> int:
         """Periods to step now to be level with real time."""
-        behind = math.floor((now_s - self.epoch_s) / self.dt + 1e-9) - self.steps
+        behind = math.floor((now_mono_s - self.epoch_mono_s) / self.dt + 1e-9) - self.steps
         cap = max(1, int(MAX_CATCH_UP_S / self.dt))
         if behind > cap:
-            self.dropped_s += (behind - cap) * self.dt
-            self.epoch_s += (behind - cap) * self.dt
+            given_up = (behind - cap) * self.dt
+            self.dropped_s += given_up
+            self.epoch_mono_s += given_up
+            self.epoch_s += given_up
             behind = cap
         return max(0, behind)
 
@@ -112,7 +116,7 @@ class Scheduler:
         key = (session.rig, session.sample_period_s)
         group = self.groups.get(key)
         if group is None:
-            group = self.groups[key] = Group(session.engine, session.sample_period_s, time.time())
+            group = self.groups[key] = Group(session.engine, session.sample_period_s)
         group.join(session)
 
     def leave(self, session: LiveSession) -> None:
@@ -179,7 +183,7 @@ class Scheduler:
 
     async def tick(self) -> None:
         async with self.lock:
-            now = time.time()
+            now = time.monotonic()
             plan = [(g, g.due(now)) for g in self.groups.values()]
             plan = [(g, n) for g, n in plan if n > 0 and g.members]
             if not plan:

@@ -101,19 +101,21 @@ class Stream:
                     return
                 if s.version != version:
                     version = s.version
-                    if self.cursor < s.samples:
-                        # Samples recorded before the change go out before its status frame.
-                        await self._send_samples()
-                    await self._send(s.status_frame())
+                    # Samples recorded before the change go out before its status frame.
+                    until = s.samples
+                    while self.cursor < until and not s.deleted:
+                        await self._send_samples(until)
+                    if not s.deleted:
+                        await self._send(s.status_frame())
                     continue
                 if self.cursor < s.samples:
                     await self._send_samples()
                     continue
                 await waiter.wait()
 
-    async def _send_samples(self) -> None:
+    async def _send_samples(self, until: int | None = None) -> None:
         s = self.session
-        end = s.samples
+        end = s.samples if until is None else until
         gap = 0
         if s.status == "running" and (end - self.cursor) * s.sample_period_s > self.max_lag_s + self.allowance_s:
             target = max(self.cursor, min(s.last_chunk_start, end - 1))
@@ -124,7 +126,7 @@ class Stream:
         if not len(rows):
             return
         data = np.ascontiguousarray(rows[:, self.idx].T)
-        due = s.last_due_s - (end - stop) * s.sample_period_s if s.last_due_s is not None else None
+        due = s.last_due_s - (s.samples - stop) * s.sample_period_s if s.last_due_s is not None else None
         frame = {"type": "samples", "start": self.cursor, "columns": self.columns,
                  "data": {c: data[j] for j, c in enumerate(self.columns)}, "gap": gap, "due_s": due}
         self.cursor += len(rows)
