@@ -48,7 +48,7 @@ class WaveformSetup(SetupModel):
     def _table_points(self) -> WaveformSetup:
         if self.kind == "table":
             if not self.points:
-                raise ValueError("points: a table waveform needs 1 to %d [t_s, value] points" % MAX_TABLE)
+                raise ValueError(f"points: a table waveform needs 1 to {MAX_TABLE} [t_s, value] points")
             times = [p[0] for p in self.points]
             if any(b <= a for a, b in zip(times, times[1:])):
                 raise ValueError("points: times must increase strictly")

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import json
+import asyncio
 from typing import Annotated
 
 from fastapi import APIRouter, Query, WebSocket
 from fastapi.responses import StreamingResponse
 
 from ..deps import CurrentUser, Live, SettingsDep, WebSocketUser, owned_session
+from ..live.export import csv_preamble, rig_parameters
 from ..live.recording import csv_lines
 from ..live.stream import Stream, parse_columns
 from ..schemas import SessionCreate, SessionPublic, SessionsPublic, SessionUpdate
@@ -67,7 +68,8 @@ async def download_recording(session_id: str, user: CurrentUser, live: Live) -> 
     """The recording so far as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples."""
     session = owned_session(live, session_id, user)
     stop = session.samples
-    preamble = _preamble(session, stop)
+    rig = await asyncio.to_thread(rig_parameters, session)
+    preamble = csv_preamble(session, stop, rig)
     headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
     return StreamingResponse(csv_lines(session.recording, preamble, session.units, stop), media_type="text/csv",
                              headers=headers)
@@ -85,24 +87,3 @@ async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketU
     await Stream(websocket, session, start, wanted, settings.stream_max_lag_s, settings.stream_frame_max_samples,
                  settings.stream_resume_max_s).run()
 
-
-def _preamble(session, stop: int) -> list[str]:
-    header = session.recording.header()
-    lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
-             f"rig: {session.rig}",
-             f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
-             f"created: {header.get('created_at', session.created_at.isoformat())}",
-             f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
-             "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
-             "(it restarts at 0 on a reset)"]
-    for event in session.recording.events():
-        if event.get("index", 0) > stop:
-            break
-        what = event.get("event", "?")
-        detail = ""
-        if "setup" in event:
-            detail = " " + json.dumps(event["setup"], separators=(",", ":"))
-        elif event.get("message"):
-            detail = " — " + event["message"]
-        lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {what}{detail}")
-    return lines

@@ -89,7 +89,8 @@ class LiveServer:
     def token(self, name: str) -> str:
         return self.bearer(name)["Authorization"].split(" ", 1)[1]
 
-    def user_client(self, role: str = "student", course: str | None = "c1", name: str = "u") -> tuple[str, httpx.Client]:
+    def user_client(self, role: str = "student", course: str | None = "c1",
+                    name: str = "u") -> tuple[str, httpx.Client]:
         """A new user and an httpx client authenticated as them by bearer token."""
         username = self.add_user(name, role, course)
         c = self.client()

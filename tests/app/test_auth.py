@@ -12,7 +12,6 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 
-
 @contextmanager
 def _cookie_login(live, name: str) -> Iterator[tuple[httpx.Client, str]]:
     with live.client() as c:
