@@ -94,7 +94,7 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 class Server:
     def __init__(self, data_dir: Path, tick_s: float | None):
         self.port = _free_port()
-        env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_")}
+        env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
         env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", "DYNOLAB_IDLE_TIMEOUT_S": "600"})
         if tick_s:
             env["DYNOLAB_TICK_S"] = str(tick_s)

@@ -30,7 +30,8 @@ def _free_port() -> int:
 
 
 def _env(data_dir: Path, **extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_")}
+    # The server's settings come from this test alone; sim's own variables (its kernel cache) pass.
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
     return {**env, "DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", "PYTHONUNBUFFERED": "1", **extra}
 
 
