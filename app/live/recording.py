@@ -112,15 +112,24 @@ class Recording:
 
 def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], stop: int) -> Iterator[bytes]:
     """The recording up to row ``stop`` as CSV: ``#`` preamble lines, a header
-    row of ``name [unit]``, then ``index,`` and the row's values."""
+    row of ``name [unit]``, then ``index,`` and the row's values.
+
+    Runs on a worker thread, so it reads through a file of its own: the
+    session's descriptor belongs to the event loop, which may close it.
+    """
     head = "".join(f"# {line}\n" for line in preamble)
     names = ["index"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in recording.columns]
     yield (head + ",".join(names) + "\n").encode()
-    for start in range(0, stop, _CSV_CHUNK_ROWS):
-        rows = recording.read(start, min(stop, start + _CSV_CHUNK_ROWS))
-        if not len(rows):
-            break
-        # orjson writes each float in its shortest exact form, far faster than %-formatting.
-        body = orjson.dumps(rows, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].replace(b"null", b"nan")
-        lines = body.split(b"],[")
-        yield b"".join(b"%d,%s\n" % (start + i, line) for i, line in enumerate(lines))
+    width = len(recording.columns)
+    with open(recording.path, "rb") as fh:
+        for start in range(0, stop, _CSV_CHUNK_ROWS):
+            n = min(stop, start + _CSV_CHUNK_ROWS) - start
+            data = os.pread(fh.fileno(), n * recording.row_bytes, start * recording.row_bytes)
+            rows = np.frombuffer(data[: len(data) - len(data) % recording.row_bytes], dtype=np.float64)
+            rows = rows.reshape(-1, width)
+            if not len(rows):
+                break
+            # orjson writes each float in its shortest exact form, far faster than %-formatting.
+            body = orjson.dumps(rows, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].replace(b"null", b"nan")
+            lines = body.split(b"],[")
+            yield b"".join(b"%d,%s\n" % (start + i, line) for i, line in enumerate(lines))
