@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,8 @@ class Recording:
         self.row_bytes = 8 * len(columns)
         self.path = directory / SAMPLES
         self._fd: int | None = None
+        # The engine thread appends while the loop reads: one descriptor, opened once.
+        self._fd_lock = threading.Lock()
         size = self.path.stat().st_size if self.path.exists() else 0
         self.count = size // self.row_bytes
         if size % self.row_bytes:
@@ -51,10 +54,11 @@ class Recording:
         return cls(directory, columns)
 
     def _open(self) -> int:
-        if self._fd is None:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
-        return self._fd
+        with self._fd_lock:
+            if self._fd is None:
+                self.directory.mkdir(parents=True, exist_ok=True)
+                self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
+            return self._fd
 
     def append(self, rows: np.ndarray) -> None:
         """Write whole rows (``(n, len(columns))`` float64) at the end of the file."""
@@ -100,9 +104,10 @@ class Recording:
             os.fsync(self._fd)
 
     def close(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
+        with self._fd_lock:
+            if self._fd is not None:
+                os.close(self._fd)
+                self._fd = None
 
     def delete(self) -> None:
         """Remove the files (call :meth:`close` first, on the thread that reads)."""
