@@ -262,7 +262,8 @@ class RigScene:
         """Pose the rig from one sample (columns of ``LiveSession.latest()``)."""
         if sample is None:
             return
-        theta = _finite(sample, "theta", _finite(sample, "position"))
+        # The encoder's angle, as the student's own instruments see it.
+        theta = _finite(sample, "position", _finite(sample, "theta"))
         force = _finite(sample, "loadcell_force")
         self.shaft.wxyz = about_x(theta)
         if self.brake is not None:

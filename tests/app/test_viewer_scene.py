@@ -28,13 +28,13 @@ def test_about_x_is_a_unit_rotation_about_x():
     assert 2 * math.atan2(q[1], q[0]) == pytest.approx(1.2)
 
 
-def test_shaft_turns_by_the_measured_angle(rig):
-    rig.update({"theta": 2.0, "loadcell_force": 0.0, "coil_current": 0.0})
-    np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(2.0))
+def test_shaft_turns_by_the_measured_angle_not_the_true_one(rig):
+    rig.update({"position": 1.9985, "theta": 2.0, "loadcell_force": 0.0, "coil_current": 0.0})
+    np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(1.9985))
 
 
-def test_position_stands_in_when_theta_is_missing(rig):
-    rig.update({"position": -0.7})
+def test_true_angle_stands_in_when_no_encoder_angle_is_given(rig):
+    rig.update({"theta": -0.7})
     np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(-0.7))
 
 
