@@ -21,6 +21,11 @@ from .rig_params import MAX_VELOCITY_WINDOW, RIG_LEN, FractionalRigParams
 from .trace import Trace
 from .waveforms import WAVE_LEN, Waveform
 
+#: One row per control period. The sampled columns (``t``, ``reference``,
+#: ``position``, ``velocity``, ``loadcell_force``, ``error``) are what the
+#: instruments read at the period's start, ``control`` what the DAC holds over
+#: it; ``theta``, ``omega`` and ``coil_current`` are the true states at its
+#: end (time t + dt), so a plot of true against measured is offset by one dt.
 COLUMNS = K.COLUMNS
 UNITS = {"t": "s", "reference": "loop unit", "position": "rad", "velocity": "rad/s", "control": "V",
          "disturbance": "V (motor-volt equivalent)", "error": "loop unit", "theta": "rad", "omega": "rad/s",
