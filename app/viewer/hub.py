@@ -248,5 +248,6 @@ class ViewerHub:
         if t is not None and t == viewer.last_t:
             return  # the rig is stopped: nothing moved
         viewer.last_t = t
-        with viewer.server.atomic():
-            viewer.scene.update(sample, now)
+        # One frame for the scene's changes; no frame (and no wake-up of the
+        # server's thread) when nothing visibly moved.
+        viewer.scene.update(sample, now, batch=viewer.server.atomic)

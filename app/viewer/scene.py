@@ -9,9 +9,11 @@ children of ``/rig/brake``, posed from the load-cell force.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import ContextManager
 
 import numpy as np
 
@@ -31,6 +33,12 @@ LOAD_MACHINE_MAX_A = 40.0
 # Colours are quantised so a steady current sends no colour messages.
 _COLOUR_LEVELS = 24
 _LABEL_PERIOD_S = 0.2
+# A turn smaller than this is not drawn again: 1 mrad moves the encoder disc's rim
+# (r = 35 mm) by 35 µm and the drawn arm's tip by 0.1 mm, under a pixel in the bench's
+# view. It keeps the load cell's noise (σ 0.02 N ≈ 0.13 mrad drawn) and a rig at
+# rest from costing a message, a frame and a wake-up of the view server 30 times a
+# second: at 50 watched sessions those are most of the server's CPU.
+VISIBLE_RAD = 1e-3
 
 _COLD = np.array([150, 155, 165])
 _HOT = np.array([235, 70, 20])
@@ -50,12 +58,19 @@ def about_x(angle_rad: float) -> tuple[float, float, float, float]:
 _Z_TO_X = (math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0)
 
 
+def _heat_step(current_a: float, full_a: float) -> int:
+    level = min(abs(current_a) / full_a, 1.0) if math.isfinite(current_a) else 0.0
+    return round(level * _COLOUR_LEVELS)
+
+
+# Worked out once: the pump looks a colour up 30 times a second per scene.
+_HEAT = tuple(tuple(int(c) for c in _COLD + (_HOT - _COLD) * (k / _COLOUR_LEVELS))
+              for k in range(_COLOUR_LEVELS + 1))
+
+
 def heat_colour(current_a: float, full_a: float) -> tuple[int, int, int]:
     """Grey at no current, orange-red at ``full_a`` (either polarity), in a few steps."""
-    level = min(abs(current_a) / full_a, 1.0) if math.isfinite(current_a) else 0.0
-    level = round(level * _COLOUR_LEVELS) / _COLOUR_LEVELS
-    rgb = _COLD + (_HOT - _COLD) * level
-    return (int(rgb[0]), int(rgb[1]), int(rgb[2]))
+    return _HEAT[_heat_step(current_a, full_a)]
 
 
 def coil_colour(current_a: float) -> tuple[int, int, int]:
@@ -71,7 +86,10 @@ def housing_angle_rad(force_n: float) -> float:
     """
     if not math.isfinite(force_n):
         return 0.0
-    return ARM_EXAGGERATION * force_n / _LOADCELL.force_per_rad
+    return _DRAWN_RAD_PER_N * force_n
+
+
+_DRAWN_RAD_PER_N = ARM_EXAGGERATION / _LOADCELL.force_per_rad
 
 
 @dataclass(frozen=True)
@@ -94,12 +112,16 @@ def _finite(sample: Mapping[str, float], key: str, default: float = 0.0) -> floa
     return value if math.isfinite(value) else default
 
 
+def _moved(angle: float, shown: float | None) -> bool:
+    return shown is None or abs(angle - shown) >= VISIBLE_RAD
+
+
 class RigScene:
     """Builds the rig under ``/rig`` of a viser scene and poses it from samples.
 
-    ``scene`` is a server's (or a client's) ``SceneApi``. ``update`` is cheap
-    when nothing moved: poses go out every call, colours and labels only
-    when they change.
+    ``scene`` is a server's (or a client's) ``SceneApi``. ``update`` sends only
+    what visibly changed since it last sent it (angles by ``VISIBLE_RAD``,
+    colours by step, the label's text), so an unchanged pose sends nothing.
     """
 
     def __init__(self, scene, options: SceneOptions = SceneOptions()):
@@ -108,6 +130,11 @@ class RigScene:
         self._colour = coil_colour(0.0)
         self._label_text = ""
         self._label_due_s = 0.0
+        # The angles last sent (None: not yet), compared as floats: viser's own
+        # check of an unchanged value (np.allclose) costs ~20 µs a node.
+        self._shown_shaft: float | None = None
+        self._shown_housing: float | None = None
+        self._shown_coupling: float | None = None
         self._build()
 
     def _cylinder_x(self, name: str, radius: float, length: float, colour, x: float, **kw):
@@ -258,28 +285,48 @@ class RigScene:
         shown = round(force_n, 1) or 0.0  # no "−0.0"
         return f"arm ×{ARM_EXAGGERATION:g}: {shown:+.1f} N"
 
-    def update(self, sample: Mapping[str, float] | None, now_s: float = 0.0) -> None:
-        """Pose the rig from one sample (columns of ``LiveSession.latest()``)."""
+    def update(self, sample: Mapping[str, float] | None, now_s: float = 0.0,
+               batch: Callable[[], ContextManager[object]] = contextlib.nullcontext) -> int:
+        """Pose the rig from one sample (columns of ``LiveSession.latest()``).
+
+        The changes go out inside ``batch()`` (the hub passes ``server.atomic``:
+        one frame), which is not even entered when nothing visibly changed.
+        Returns how many node properties were sent.
+        """
         if sample is None:
-            return
+            return 0
+        changes: list[tuple[object, str, object]] = []
         # The encoder's angle, as the student's own instruments see it.
         theta = _finite(sample, "position", _finite(sample, "theta"))
         force = _finite(sample, "loadcell_force")
-        self.shaft.wxyz = about_x(theta)
+        if _moved(theta, self._shown_shaft):
+            self._shown_shaft = theta
+            changes.append((self.shaft, "wxyz", about_x(theta)))
         if self.brake is not None:
-            self.brake.wxyz = about_x(housing_angle_rad(force))
+            housing = housing_angle_rad(force)
+            if _moved(housing, self._shown_housing):
+                self._shown_housing = housing
+                changes.append((self.brake, "wxyz", about_x(housing)))
             colour = coil_colour(_finite(sample, "coil_current"))
         else:
             colour = heat_colour(_finite(sample, "load_current"), LOAD_MACHINE_MAX_A)
         if self.coupling.visible:
             # The load side lags the drive by the gap inside the backlash.
-            self.coupling.wxyz = about_x(theta - _finite(sample, "gap"))
+            load_side = theta - _finite(sample, "gap")
+            if _moved(load_side, self._shown_coupling):
+                self._shown_coupling = load_side
+                changes.append((self.coupling, "wxyz", about_x(load_side)))
         if colour != self._colour:
-            self.housing.color = colour
             self._colour = colour
+            changes.append((self.housing, "color", colour))
         if self.arm_label is not None and now_s >= self._label_due_s:
             self._label_due_s = now_s + _LABEL_PERIOD_S
             text = self._arm_text(force)
             if text != self._label_text:
-                self.arm_label.text = text
                 self._label_text = text
+                changes.append((self.arm_label, "text", text))
+        if changes:
+            with batch():
+                for handle, name, value in changes:
+                    setattr(handle, name, value)
+        return len(changes)
