@@ -154,3 +154,22 @@ def test_pump_runs_in_the_background():
 def test_subprotocol_is_the_installed_version():
     assert proxy.SUBPROTOCOL == f"viser-v{viser.__version__}" == "viser-v1.1.1"
     assert proxy.client_html().startswith(b"<!DOCTYPE html>") or b"<html" in proxy.client_html()[:200]
+
+
+def test_an_unchanged_pose_sends_no_frame(hub):
+    session = FakeSession()
+    viewer = hub.acquire_blocking(session)
+    with connect(viewer) as ws:
+        while True:  # the scene as built, up to the end of viser's replay
+            try:
+                ws.recv(timeout=0.5)
+            except TimeoutError:
+                break
+        session.sample.update(t=1.0, theta=1.0)
+        hub.tick()
+        assert ws.recv(timeout=2)  # a visible turn is one frame
+        # The rig runs (t moves) but nothing moved visibly: no frame at all.
+        session.sample.update(t=2.0, theta=1.0 + 2e-4, loadcell_force=0.02)
+        hub.tick()
+        with pytest.raises(TimeoutError):
+            ws.recv(timeout=0.5)

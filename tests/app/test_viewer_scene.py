@@ -1,5 +1,6 @@
 """The rig scene: nodes exist, and a sample poses them as the physics says."""
 
+import contextlib
 import math
 
 import numpy as np
@@ -92,3 +93,30 @@ def test_dynamic_rig_shows_a_load_machine_coloured_by_its_current(server):
     np.testing.assert_allclose(rig.shaft.wxyz, S.about_x(1.0))
     np.testing.assert_allclose(rig.coupling.wxyz, S.about_x(0.98))  # load side lags by the gap
     assert tuple(rig.housing.color) == S.heat_colour(1.0, 1.0)
+
+
+def test_an_unchanged_pose_sends_nothing(rig):
+    sample = {"theta": 1.0, "loadcell_force": 5.0, "coil_current": 0.1}
+    assert rig.update(sample, 0.0) > 0
+    batches = []
+    assert rig.update(sample, 1.0, batch=lambda: batches.append(1) or contextlib.nullcontext()) == 0
+    assert batches == []  # not even an empty atomic block (it would wake the server's thread)
+
+
+def test_noise_below_the_visible_threshold_sends_nothing(rig):
+    rig.update({"theta": 2.0, "loadcell_force": 5.0, "coil_current": 0.0}, 0.0)
+    housing = rig.brake.wxyz.copy()
+    # Load-cell noise (σ 0.02 N) turns the drawn housing by ~0.1 mrad: not redrawn.
+    assert rig.update({"theta": 2.0 + 0.2 * S.VISIBLE_RAD, "loadcell_force": 5.03, "coil_current": 0.0}, 0.0) == 0
+    np.testing.assert_allclose(rig.brake.wxyz, housing)
+    # A visible change is sent, and the dead band does not accumulate an offset.
+    force = 5.0 + 2 * S.VISIBLE_RAD / S.housing_angle_rad(1.0)
+    assert rig.update({"theta": 2.0, "loadcell_force": force, "coil_current": 0.0}, 0.0) == 1
+    np.testing.assert_allclose(rig.brake.wxyz, S.about_x(S.housing_angle_rad(force)))
+
+
+def test_colour_table_matches_the_formula():
+    for current in (0.0, 0.01, 0.1, -0.2, S.RATED_COIL_A, 5.0, float("nan")):
+        level = min(abs(current) / S.RATED_COIL_A, 1.0) if math.isfinite(current) else 0.0
+        rgb = S._COLD + (S._HOT - S._COLD) * (round(level * 24) / 24)
+        assert S.coil_colour(current) == tuple(int(c) for c in rgb)
