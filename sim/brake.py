@@ -53,8 +53,19 @@ class BrakeParams:
     def hysteresis_width_nm(self) -> float:
         return self.hysteresis_fraction * self.rated_torque_nm
 
+    def beyond_identified(self) -> tuple[float, float]:
+        """Drag (N·m·s/rad) and rotor inertia (kg·m²) beyond the HB-140's,
+        which the identified plant 1.52/(1.01s+1) already contains."""
+        ref = IDENTIFIED_WITH
+        return (self.drag_nm_s_per_rad - ref.drag_nm_s_per_rad,
+                self.rotor_inertia_kg_m2 - ref.rotor_inertia_kg_m2)
+
     def coil_pole(self, dt_s: float) -> float:
         return math.exp(-dt_s / self.coil_time_constant_s)
+
+
+#: The brake that was on the shaft when the paper identified the plant.
+IDENTIFIED_WITH = BrakeParams()
 
 
 @kernel

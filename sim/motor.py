@@ -57,11 +57,16 @@ class MotorParams:
         """Torque equal at steady state to one volt at the armature: k/R."""
         return self.torque_const_nm_per_a / self.resistance_ohm
 
-    def state_space(self) -> tuple[np.ndarray, np.ndarray]:
-        """Continuous (A, B). b is the identified total, the brake's drag included:
-        the paper identified the plant with the brake on the shaft."""
+    def state_space(self, extra_damping_nm_s_per_rad: float = 0.0,
+                    extra_inertia_kg_m2: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous (A, B). b and J are the identified totals, the brake's drag
+        and rotor included (the paper identified the plant with the brake on
+        the shaft); ``extra_*`` is what a different brake adds beyond that one."""
         k, r, ind = self.torque_const_nm_per_a, self.resistance_ohm, self.inductance_h
-        j, b = self.inertia_kg_m2, self.viscous_nm_s_per_rad
+        j = self.inertia_kg_m2 + extra_inertia_kg_m2
+        b = self.viscous_nm_s_per_rad + extra_damping_nm_s_per_rad
+        if j <= 0 or b < 0:
+            raise ValueError("brake drag/rotor inertia below the identified ones leave no motor inertia or damping")
         ta = self.amplifier_lag_s
         a = np.array([
             [-1 / ta, 0, 0, 0],

@@ -109,9 +109,10 @@ class FractionalRigParams:
         row[R_HYST_WIDTH] = b.hysteresis_width_nm
         row[R_STICK_BAND] = b.stick_band_rad_s
         row[R_KT] = m.torque_const_nm_per_a
-        row[R_DAMPING] = m.viscous_nm_s_per_rad
+        extra_drag, extra_inertia = b.beyond_identified()
+        row[R_DAMPING] = m.viscous_nm_s_per_rad + extra_drag
         row[R_DELAY] = float(self.computation_delay)
-        ad, bd = discretise(*m.state_space(), dt)
+        ad, bd = discretise(*m.state_space(extra_drag, extra_inertia), dt)
         as_, bs = discretise_stuck(m, dt)
         alc, blc = lc.discretised(dt)
         row[R_AD:R_AD + 16] = ad.ravel()

@@ -174,3 +174,18 @@ def test_bad_brake_parameters_name_the_field():
         BrakeParams(mode="magnetic")
     with pytest.raises(ValueError, match="hysteresis_fraction"):
         BrakeParams(hysteresis_fraction=1.0)
+
+
+def test_a_bigger_brake_adds_its_extra_drag_and_rotor_inertia(quiet_rig, open_loop):
+    # HB-450: drag 14.1 mN·m at 1000 rpm, rotor 7.5 kg·cm², against the HB-140's.
+    hb450 = BrakeParams(mode="physical", rated_torque_nm=3.2, rated_current_a=0.442, coil_resistance_ohm=50.0,
+                        drag_nm_at_1000rpm=14.1e-3, rotor_inertia_kg_m2=7.5e-4)
+    motor = MotorParams()
+    extra_b, extra_j = hb450.beyond_identified()
+    assert extra_b == pytest.approx((14.1e-3 - 4.94e-3) / (1000.0 * 2.0 * math.pi / 60.0))
+    assert extra_j == pytest.approx(7.5e-4 - 1.03e-4)
+    k, r = motor.torque_const_nm_per_a, motor.resistance_ohm
+    gain = k / (r * (motor.viscous_nm_s_per_rad + extra_b) + k * k)  # DC gain of (Ls+R)(Js+b)+k²
+    tr = simulate(open_loop(3.0, quiet_rig(brake=hb450)), duration_s=15.0)
+    assert gain < K
+    assert tr["omega"][-1] == pytest.approx(gain * 3.0, rel=1e-4)
