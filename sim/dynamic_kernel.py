@@ -26,6 +26,7 @@ from .lv_loads import (K_BACKLASH, K_NONE, K_STICTION, P_KIND, P_STATIC, Q_LEN, 
                        accelerations, direction, settle, shaft_torque, trajectory_step)
 from .noise import normal
 from .waveforms import evaluate
+from .zoh import zoh_step4
 
 X_ID = 0
 X_IL = 1
@@ -97,13 +98,8 @@ def _predict(p, x, torque_now, torque_next):
 
 @kernel
 def _plant_step(p, x, v_d, v_l):
-    a = R.R_AD
-    b = R.R_BD
-    z0, z1, z2, z3 = x[X_ID], x[X_IL], x[X_W], x[X_TH]
-    for r in range(4):
-        j = a + 4 * r
-        x[r] = (p[j] * z0 + p[j + 1] * z1 + p[j + 2] * z2 + p[j + 3] * z3
-                + p[b + 2 * r] * v_d + p[b + 2 * r + 1] * v_l)
+    """Both armatures and the shaft (states X_ID..X_TH) over one period."""
+    zoh_step4(p, R.R_AD, R.R_BD, x, v_d, v_l)
 
 
 @kernel

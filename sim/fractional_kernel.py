@@ -43,6 +43,7 @@ from .encoder import measure_angle
 from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET, friction, sign, state_load
 from .noise import normal_pair
 from .waveforms import evaluate
+from .zoh import zoh_step4
 
 # Without NRT nothing the loop calls may allocate; numba refuses to compile
 # an allocation there, so the rule cannot be broken silently.
@@ -58,6 +59,7 @@ def _inlined(dispatcher):
 _afc_step = _inlined(afc_step)
 _pid_step = _inlined(pid_step)
 _normal_pair = _inlined(normal_pair)
+_zoh_step4 = _inlined(zoh_step4)
 
 X_VAMP = 0
 X_IA = 1
@@ -83,14 +85,8 @@ _DIFF_H = 1.0e-3
 
 @_inline
 def _linear_step(p, x, u, t_load):
-    """Free shaft: x ← A_d x + B_d [u, T_load] over one period."""
-    a = R.R_AD
-    b = R.R_BD
-    x0, x1, x2, x3 = x[X_VAMP], x[X_IA], x[X_OMEGA], x[X_THETA]
-    for r in range(4):
-        j = a + 4 * r
-        x[r] = (p[j] * x0 + p[j + 1] * x1 + p[j + 2] * x2 + p[j + 3] * x3
-                + p[b + 2 * r] * u + p[b + 2 * r + 1] * t_load)
+    """Free shaft: x ← A_d x + B_d [u, T_load] over one period (X_VAMP..X_THETA)."""
+    _zoh_step4(p, R.R_AD, R.R_BD, x, u, t_load)
 
 
 @_inline
