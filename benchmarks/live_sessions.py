@@ -62,6 +62,16 @@ def _proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / HZ
 
 
+def _children_cpu_s(pid: int) -> float:
+    """CPU of the server's running child processes (the viewer host), which ``_proc_cpu_s`` misses."""
+    total = 0.0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            with contextlib.suppress(OSError):
+                total += _proc_cpu_s(int(child))
+    return total
+
+
 def _proc_rss_mb(pid: int) -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
@@ -213,6 +223,7 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
                 st.start_index = st.next or 0
             stats0 = await _server_stats(http, watcher)
             cpu0, self0, t0 = _proc_cpu_s(server.proc.pid), _self_cpu_s(), time.monotonic()
+            kids0 = _children_cpu_s(server.proc.pid)
             rss = []
             while time.monotonic() - t0 < seconds:
                 await asyncio.sleep(min(1.0, seconds - (time.monotonic() - t0)))
@@ -220,6 +231,7 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
             wall = time.monotonic() - t0
             stats1 = await _server_stats(http, watcher)
             cpu1, self1 = _proc_cpu_s(server.proc.pid), _self_cpu_s()
+            kids1 = _children_cpu_s(server.proc.pid)
             gc.enable()
             for st in stats:
                 st.measuring = False
@@ -254,6 +266,8 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
         "frames": sum(st.frames for st in stats),
         "clients_failed": crashed,
         "server_cpu_pct": round(100 * (cpu1 - cpu0) / wall, 1),
+        # The viewer host (viser's servers and the pose pump) is a child process of the server.
+        "viewer_host_cpu_pct": round(100 * (kids1 - kids0) / wall, 1),
         "server_rss_mb": round(max(rss), 1) if rss else None,
         "client_cpu_pct": round(100 * (self1 - self0) / wall, 1),
     }

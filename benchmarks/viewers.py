@@ -40,8 +40,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.viewer import SUBPROTOCOL, ViewerHub  # noqa: E402
-from app.viewer.hub import start_server  # noqa: E402
+from app.viewer import SUBPROTOCOL  # noqa: E402
+from app.viewer.host import ViewerHost  # noqa: E402
+from app.viewer.hub import compact  # noqa: E402
 
 FRAME_HZ = 25.0
 SAMPLE_HZ = 1000.0
@@ -109,17 +110,23 @@ def measure(port: int, n: int, seconds: float, viser: bool) -> dict[str, float]:
 
 
 def scenario_viser(kind: str, n: int, seconds: float) -> dict[str, float]:
-    hub = ViewerHub(rate_hz=30.0, server_factory=start_server)
+    # The viewer host's servers and pump, run in this process so cpu_s() measures them alone.
+    host = ViewerHost()
     session = MovingSession()
-    viewer = hub.acquire_blocking(session)
+    port = host.open("bench", options={"rig": session.rig}, sample=compact(session.latest()))["port"]
+    view = host._views["bench"]
     stop = threading.Event()
-    if kind == "idle":
-        hub.release(viewer)  # nobody "watching": the pump sends nothing
-        hub.linger_s = 1e9
+
+    def feed() -> None:  # what the app's feeder does for a watched session, at 30 Hz
+        while not stop.wait(1.0 / 30.0):
+            host.samples({"bench": compact(session.latest())})
+
+    if kind != "idle":  # nobody "watching": nothing is sent
+        threading.Thread(target=feed, daemon=True).start()
     if kind == "viser_uplot":
         x = np.linspace(-10.0, 0.0, PLOT_POINTS)
         data = (x, *(np.sin(x + k) for k in range(5)))
-        plot = viewer.server.gui.add_uplot(data=data, series=({"label": "t"},) + tuple({"label": f"s{k}"} for k in range(5)))
+        plot = view.server.gui.add_uplot(data=data, series=({"label": "t"},) + tuple({"label": f"s{k}"} for k in range(5)))
 
         def update() -> None:
             k = 0
@@ -129,10 +136,10 @@ def scenario_viser(kind: str, n: int, seconds: float) -> dict[str, float]:
 
         threading.Thread(target=update, daemon=True).start()
     try:
-        return measure(viewer.port, n, seconds, viser=True)
+        return measure(port, n, seconds, viser=True)
     finally:
         stop.set()
-        hub.close()
+        host.shutdown()
 
 
 def scenario_page_stream(n: int, seconds: float) -> dict[str, float]:

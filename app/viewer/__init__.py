@@ -1,11 +1,13 @@
 """The live 3D view of a session's rig (viser), reached only through the app.
 
-One viser server per watched session, bound to ``127.0.0.1`` on a port the OS
+One viser server per watched session (all in one child process, the viewer
+host, off the app's GIL), bound to ``127.0.0.1`` on a port the OS
 picks, its share tunnel disabled; the app serves viser's client page at
 ``/sessions/{id}/view/`` and relays its WebSocket after the owner check.
 """
 
-from .hub import Viewer, ViewerHub, disable_share_url, start_server
+from .host import disable_share_url, start_server
+from .hub import Viewer, ViewerHub
 from .proxy import SUBPROTOCOL, client_html, pipe
 from .scene import ARM_EXAGGERATION, RigScene, SceneOptions
 

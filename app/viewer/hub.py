@@ -1,16 +1,19 @@
-"""One viser server per watched session: started by its first viewer, stopped
-some time after its last, posed at ~30 Hz from the session's newest sample
-only while a browser is connected to it.
+"""One viser server per watched session, in the viewer host process: started by
+its first viewer, stopped some time after its last, posed at ~30 Hz from the
+session's newest sample only while a browser is connected to it.
 
-viser 1.1 traps handled here, once, for every server (see the notes on viser):
-the default host is every interface, so each server binds ``127.0.0.1`` on a
-port the OS picks; and any client may send ``ShareUrlRequest``, which would
-open a public tunnel past every check, so ``request_share_url`` is replaced.
+The servers and their pump run in one child process (``host.py``, reached
+through ``link.py``) so that viser's event loops use the second core and a GIL
+of their own; this process only keeps the count of viewers and, 30 times a
+second, sends the host a few columns of each watched, running session's
+newest sample. The host binds every server to ``127.0.0.1`` on a port the OS
+picks and disables its share tunnel.
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import threading
 import time
@@ -18,14 +21,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import viser
-
-from .scene import RigScene, SceneOptions
+from .host import SAMPLE_COLUMNS
+from .link import HostGone, HostLink
+from .scene import SceneOptions
 
 log = logging.getLogger(__name__)
 
-LOCALHOST = "127.0.0.1"
 OPTIONS_PERIOD_S = 1.0
+HOST_GONE_REASON = "the 3D view's server stopped; reload the page to restart it"
 
 
 class WatchedSession(Protocol):
@@ -37,52 +40,33 @@ class WatchedSession(Protocol):
     def latest(self) -> dict[str, float] | None: ...
 
 
-def disable_share_url(server: viser.ViserServer, on_request: Callable[[], None] = lambda: None) -> None:
-    """Make ``ShareUrlRequest`` (from any client, share button or not) open nothing.
-
-    viser's handler looks ``server.request_share_url`` up at call time, so an
-    instance attribute replaces it for every message that arrives.
-    """
-
-    def refuse_share_url(verbose: bool = True) -> None:
-        log.warning("viser share URL requested on port %s and refused", server.get_port())
-        on_request()
-        return None
-
-    server.request_share_url = refuse_share_url  # type: ignore[method-assign]
-    server.disconnect_share_url = lambda: None  # type: ignore[method-assign]
-
-
-def start_server(label: str | None = None) -> viser.ViserServer:
-    """A viser server on localhost only, on a free port, with sharing disabled."""
-    server = viser.ViserServer(host=LOCALHOST, port=0, label=label, verbose=False)
-    disable_share_url(server)
-    server.gui.configure_theme(show_share_button=False, show_logo=False)
-    # The bench has its own controls: keep viser's panel out of the picture.
-    server.gui.main_panel.minimize()
-    return server
-
-
 def default_options(session: WatchedSession) -> SceneOptions:
     return SceneOptions(rig=getattr(session, "rig", "fractional"))
 
 
+def compact(sample: dict[str, float] | None) -> list[Any] | None:
+    """Only the columns the scene reads, in the host's order (absent ones ``None``)."""
+    if sample is None:
+        return None
+    return [sample.get(k) for k in SAMPLE_COLUMNS]
+
+
 @dataclass(eq=False)
 class Viewer:
-    """A running viser server and the scene it shows for one session."""
+    """One session's view server in the host: its port and who watches it."""
 
     session: WatchedSession
-    server: viser.ViserServer
-    scene: RigScene
+    port: int
+    link: HostLink = field(repr=False)
+    options: SceneOptions = field(default_factory=SceneOptions)
     connections: int = 0
     idle_since_s: float = 0.0
-    share_requests: int = 0
     last_t: float | None = field(default=None, repr=False)
     options_due_s: float = field(default=0.0, repr=False)
 
     @property
-    def port(self) -> int:
-        return self.server.get_port()
+    def key(self) -> str:
+        return str(self.session.id)
 
     @property
     def watched(self) -> bool:
@@ -93,12 +77,18 @@ class Viewer:
         """
         return self.connections > 0
 
+    @property
+    def host_alive(self) -> bool:
+        return self.link.alive
+
 
 class ViewerHub:
     """All view servers of one app. ``acquire``/``release`` bracket each proxied socket.
 
     ``linger_s`` keeps a server through a page reload; ``is_gone(session)``
     says the session was deleted, which stops its server at the next tick.
+    The host process is started by the first viewer and again by the first
+    viewer after it died (its viewers are dropped when it does).
     """
 
     def __init__(
@@ -109,7 +99,7 @@ class ViewerHub:
         options_for: Callable[[WatchedSession], SceneOptions] = default_options,
         is_gone: Callable[[WatchedSession], bool] = lambda session: False,
         clock: Callable[[], float] = time.monotonic,
-        server_factory: Callable[[str | None], viser.ViserServer] = start_server,
+        link_factory: Callable[..., HostLink] = HostLink,
     ):
         if rate_hz <= 0 or linger_s < 0:
             raise ValueError("rate_hz must be positive and linger_s non-negative")
@@ -118,13 +108,13 @@ class ViewerHub:
         self._options_for = options_for
         self._is_gone = is_gone
         self._clock = clock
-        self._factory = server_factory
+        self._link_factory = link_factory
+        self.link: HostLink | None = None
         self._viewers: dict[Any, Viewer] = {}
         self._lock = threading.Lock()
         self._start_lock = threading.Lock()
         self._stop = threading.Event()
-        self._pump: threading.Thread | None = None
-        self._stoppers: list[threading.Thread] = []
+        self._feeder: threading.Thread | None = None
 
     def get(self, session_id: Any) -> Viewer | None:
         with self._lock:
@@ -133,6 +123,13 @@ class ViewerHub:
     def __len__(self) -> int:
         with self._lock:
             return len(self._viewers)
+
+    def info(self, session_id: Any) -> dict:
+        """What the host says of a session's server (port, host, share requests, shaft pose)."""
+        link = self.link
+        if link is None:
+            raise HostGone("the viewer host is not running")
+        return link.request("info", id=str(session_id))
 
     async def acquire(self, session: WatchedSession) -> Viewer:
         """The session's viewer, its server started if need be, counted as watched."""
@@ -143,14 +140,20 @@ class ViewerHub:
         with self._start_lock:
             with self._lock:
                 viewer = self._viewers.get(session.id)
-                if viewer is not None:
+                if viewer is not None and viewer.host_alive:
                     viewer.connections += 1
                     return viewer
-            viewer = self._start(session)
+            link = self._ensure_host()
+            options = self._options_for(session)
+            sample = session.latest()
+            reply = link.request("open", id=str(session.id), label=f"DynoLab session {session.id}",
+                                 options=dataclasses.asdict(options), sample=compact(sample))
+            viewer = Viewer(session=session, port=int(reply["port"]), link=link, options=options,
+                            connections=1, last_t=(sample or {}).get("t"),
+                            options_due_s=self._clock() + OPTIONS_PERIOD_S)
             with self._lock:
-                viewer.connections = 1
                 self._viewers[session.id] = viewer
-            self._ensure_pump()
+            self._ensure_feeder()
             return viewer
 
     def release(self, viewer: Viewer) -> None:
@@ -165,46 +168,56 @@ class ViewerHub:
         with self._lock:
             viewer = self._viewers.pop(session_id, None)
         if viewer is not None:
-            await asyncio.to_thread(viewer.server.stop)
+            await asyncio.to_thread(self._close_server, viewer)
 
     def close(self) -> None:
-        """Stop the pump and every server; blocks, so call it off the event loop."""
+        """Stop the feeder and the host (with every server); blocks, so call it off the event loop."""
         self._stop.set()
-        if self._pump is not None:
-            self._pump.join(timeout=5.0)
+        if self._feeder is not None:
+            self._feeder.join(timeout=5.0)
         with self._lock:
-            viewers = list(self._viewers.values())
             self._viewers.clear()
-        stoppers = [threading.Thread(target=v.server.stop, daemon=True) for v in viewers]
-        for t in stoppers:
-            t.start()
-        for t in stoppers + self._stoppers:
-            t.join(timeout=10.0)
+            link, self.link = self.link, None
+        if link is not None:
+            link.close()
 
-    def _start(self, session: WatchedSession) -> Viewer:
-        server = self._factory(f"DynoLab session {session.id}")
-        scene = RigScene(server.scene, self._options_for(session))
-        server.initial_camera.position = (0.26, -0.56, 0.33)
-        server.initial_camera.look_at = (0.01, -0.02, 0.08)
-        viewer = Viewer(session=session, server=server, scene=scene)
+    def _ensure_host(self) -> HostLink:
+        with self._lock:
+            link = self.link
+        if link is None or not link.alive:
+            link = self._link_factory(on_exit=self._host_exited)
+            with self._lock:
+                self.link = link
+        return link
 
-        def count_share_request() -> None:
-            viewer.share_requests += 1
+    def _host_exited(self, link: HostLink) -> None:
+        """The host died (or was closed): its servers went with it."""
+        with self._lock:
+            lost = [k for k, v in self._viewers.items() if v.link is link]
+            for key in lost:
+                del self._viewers[key]
+        if lost and not self._stop.is_set():
+            log.warning("the viewer host (pid %s) exited; %d view(s) closed", link.pid, len(lost))
 
-        disable_share_url(server, count_share_request)
-        scene.update(session.latest())
-        return viewer
+    def _close_server(self, viewer: Viewer) -> None:
+        try:
+            viewer.link.request("close", id=viewer.key)
+        except HostGone:
+            pass  # it is gone with the host
 
-    def _ensure_pump(self) -> None:
-        if self._pump is None or not self._pump.is_alive():
+    def _ensure_feeder(self) -> None:
+        if self._feeder is None or not self._feeder.is_alive():
             self._stop.clear()
-            self._pump = threading.Thread(target=self._run, name="viewer-pump", daemon=True)
-            self._pump.start()
+            self._feeder = threading.Thread(target=self._run, name="viewer-feeder", daemon=True)
+            self._feeder.start()
 
     def _run(self) -> None:
         next_tick = self._clock()
         while not self._stop.is_set():
-            self.tick()
+            try:
+                self.tick()
+            except Exception:  # the feeder must outlive one bad tick
+                log.exception("viewer feeder tick failed")
             next_tick += self.period_s
             delay = next_tick - self._clock()
             if delay < 0:  # fell behind: skip the missed ticks rather than burst
@@ -213,7 +226,7 @@ class ViewerHub:
             self._stop.wait(delay)
 
     def tick(self) -> None:
-        """Pose every watched scene once; stop servers idle past ``linger_s`` or whose session went."""
+        """Send the host the newest samples of the watched sessions; stop idle or deleted ones' servers."""
         now = self._clock()
         expired: list[Viewer] = []
         with self._lock:
@@ -221,33 +234,38 @@ class ViewerHub:
                 idle = viewer.connections == 0 and now - viewer.idle_since_s >= self.linger_s
                 if idle or self._is_gone(viewer.session):
                     expired.append(self._viewers.pop(key))
-            viewers = list(self._viewers.values())
-        for viewer in viewers:
+            watched = [v for v in self._viewers.values() if v.watched]
+        batch: dict[str, list[Any]] = {}
+        for viewer in watched:
             try:
-                self._pose(viewer, now)
-            except Exception:  # one broken scene must not freeze the others
-                log.exception("posing the view of session %s failed", viewer.session.id)
+                row = self._newest(viewer, now)
+            except Exception:  # one broken session must not freeze the others
+                log.exception("reading the view of session %s failed", viewer.session.id)
+                continue
+            if row is not None:
+                batch[viewer.key] = row
+        link = self.link
+        if batch and link is not None:
+            # One line for all sessions; one-way, so a busy host never stalls this thread.
+            link.send("samples", s=batch)
         for viewer in expired:
-            stopper = threading.Thread(target=viewer.server.stop, name="viewer-stop", daemon=True)
-            stopper.start()
-            self._stoppers = [t for t in self._stoppers if t.is_alive()] + [stopper]
+            try:
+                viewer.link.send("close", id=viewer.key)
+            except HostGone:
+                pass
 
-    def _pose(self, viewer: Viewer, now: float) -> None:
-        if not viewer.watched:
-            return
+    def _newest(self, viewer: Viewer, now: float) -> list[Any] | None:
         if now >= viewer.options_due_s:  # the student may have changed the load
             viewer.options_due_s = now + OPTIONS_PERIOD_S
             options = self._options_for(viewer.session)
-            if options != viewer.scene.options:
-                with viewer.server.atomic():
-                    viewer.scene.configure(options)
+            if options != viewer.options:
+                viewer.options = options
+                viewer.link.send("configure", id=viewer.key, options=dataclasses.asdict(options))
         sample = viewer.session.latest()
         if sample is None:
-            return
+            return None
         t = sample.get("t")
         if t is not None and t == viewer.last_t:
-            return  # the rig is stopped: nothing moved
+            return None  # the rig is stopped: nothing moved, nothing to send
         viewer.last_t = t
-        # One frame for the scene's changes; no frame (and no wake-up of the
-        # server's thread) when nothing visibly moved.
-        viewer.scene.update(sample, now, batch=viewer.server.atomic)
+        return compact(sample)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import functools
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 
 import viser
@@ -76,8 +77,13 @@ async def _upstream_to_browser(upstream, browser: WebSocket) -> None:
             await browser.send_text(data)
 
 
-async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1") -> None:
-    """Relay an accepted browser socket to the viser server on ``port`` until either side closes."""
+async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1",
+               closing: Callable[[bool], Awaitable[tuple[int, str] | None]] | None = None) -> None:
+    """Relay an accepted browser socket to the viser server on ``port`` until either side closes.
+
+    ``await closing(upstream_ended)`` is asked at the end for the browser's close code and reason
+    (the view's server may have gone away with the viewer host).
+    """
     async with websockets.connect(
         f"ws://{host}:{port}/",
         subprotocols=[SUBPROTOCOL],
@@ -93,6 +99,7 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1") -> None:
         ]
         try:
             done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            upstream_ended = tasks[1] in done
             for task in done:
                 with contextlib.suppress(WebSocketDisconnect, websockets.ConnectionClosed, RuntimeError):
                     task.result()
@@ -100,5 +107,6 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1") -> None:
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
+    code, reason = (await closing(upstream_ended) if closing else None) or (1000, "")
     with contextlib.suppress(RuntimeError, WebSocketDisconnect):
-        await browser.close()
+        await browser.close(code, reason)

@@ -9,6 +9,7 @@ the session is the caller's, exactly as the sessions API does.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -18,7 +19,8 @@ from fastapi.responses import RedirectResponse, Response
 
 from ..deps import CurrentUser, owned_session, websocket_user
 from ..errors import InvalidInput
-from .hub import ViewerHub
+from .hub import HOST_GONE_REASON, ViewerHub
+from .link import HostGone
 from .options import is_gone, scene_options
 from .proxy import PAGE_HEADERS, SUBPROTOCOL, client_html, pipe, wants_viser
 
@@ -67,11 +69,27 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
         raise InvalidInput(f"the 3D view speaks the WebSocket subprotocol {SUBPROTOCOL} only "
                            "(reload the page if the server was upgraded)", field="subprotocol")
     hub = viewer_hub(websocket.app)
-    viewer = await hub.acquire(session)
+    try:
+        viewer = await hub.acquire(session)
+    except (HostGone, RuntimeError, TimeoutError) as exc:  # the host could not start or open it
+        log.warning("no view server for session %s: %s", session_id, exc)
+        await websocket.accept(subprotocol=SUBPROTOCOL)
+        await websocket.close(1011, HOST_GONE_REASON)
+        return
+
+    async def closing(upstream_ended: bool) -> tuple[int, str] | None:
+        # The server's socket closes as its process dies, a moment before the
+        # process is seen gone: give a vanished upstream that moment.
+        if upstream_ended and viewer.host_alive:
+            await asyncio.to_thread(viewer.link.wait_exit, 0.5)
+        return None if viewer.host_alive else (1011, HOST_GONE_REASON)
+
     try:
         await websocket.accept(subprotocol=SUBPROTOCOL)
-        await pipe(websocket, viewer.port)
-    except OSError as exc:  # the viser server went away under us (stopped or deleted)
+        await pipe(websocket, viewer.port, closing=closing)
+    except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
         log.warning("view relay for session %s lost its server: %s", session_id, exc)
+        with contextlib.suppress(RuntimeError):
+            await websocket.close(*(await closing(True) or (1011, "the 3D view's server stopped")))
     finally:
         hub.release(viewer)

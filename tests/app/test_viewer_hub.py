@@ -1,4 +1,8 @@
-"""View servers: localhost only, sharing refused, posed only while watched, stopped when idle."""
+"""View servers (in the viewer host process): localhost only, sharing refused, posed only
+while watched, stopped when idle, and a new host after a crash."""
+
+import os
+import signal
 
 import time
 
@@ -7,7 +11,7 @@ import numpy as np
 import pytest
 import viser
 import websockets.sync.client as wsc
-from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus
 
 from app.viewer import proxy
 from app.viewer.hub import ViewerHub
@@ -55,6 +59,26 @@ def hub(clock):
     hub.close()
 
 
+def shaft(hub, session):
+    return hub.info(session.id)["shaft_wxyz"]
+
+
+def port_closed(port):
+    try:
+        wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=2).close()
+    except (OSError, InvalidHandshake, ConnectionClosed):  # refused, or dropped while stopping
+        return True
+    return False
+
+
+def drain(ws, quiet_s=0.5):
+    while True:  # the scene as built, up to the end of viser's replay
+        try:
+            ws.recv(timeout=quiet_s)
+        except TimeoutError:
+            return
+
+
 def connect(viewer, subprotocol=proxy.SUBPROTOCOL):
     return wsc.connect(f"ws://127.0.0.1:{viewer.port}/", subprotocols=[subprotocol], open_timeout=5,
                        max_size=None)
@@ -62,8 +86,9 @@ def connect(viewer, subprotocol=proxy.SUBPROTOCOL):
 
 def test_server_listens_on_localhost_only_on_an_os_port(hub):
     viewer = hub.acquire_blocking(FakeSession())
-    assert viewer.server.get_host() == "127.0.0.1"
-    assert viewer.port not in (0, 8080)
+    assert hub.info("s1")["host"] == "127.0.0.1"
+    assert viewer.port not in (0, 8080) and hub.info("s1")["port"] == viewer.port
+    assert hub.link.pid != os.getpid()  # the servers live in the host process
 
 
 def test_one_server_per_session_shared_by_its_viewers(hub):
@@ -79,9 +104,8 @@ def test_share_url_request_opens_no_tunnel(hub):
     with connect(viewer) as ws:
         ws.recv(timeout=5)
         ws.send(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
-        assert wait_until(lambda: viewer.share_requests == 1)
-    assert viewer.server._share_tunnel is None
-    assert viewer.server.request_share_url() is None
+        assert wait_until(lambda: hub.info("s1")["share_requests"] == 1)
+    assert hub.info("s1")["tunnel_open"] is False
 
 
 def test_wrong_subprotocol_is_refused(hub):
@@ -97,21 +121,26 @@ def test_poses_go_out_only_while_a_browser_watches(hub):
     viewer = hub.acquire_blocking(session)
     session.sample.update(t=1.0, theta=1.0)
     hub.tick()
-    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(1.0))
+    assert wait_until(lambda: np.allclose(shaft(hub, session), about_x(1.0)))
     hub.release(viewer)
     session.sample.update(t=2.0, theta=2.0)
     hub.tick()
-    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(1.0))  # nobody watching: no update
+    time.sleep(0.3)
+    np.testing.assert_allclose(shaft(hub, session), about_x(1.0))  # nobody watching: no update
 
 
 def test_a_stopped_rig_sends_no_poses(hub):
     session = FakeSession()
     viewer = hub.acquire_blocking(session)
-    session.sample.update(t=1.0, theta=1.0)
-    hub.tick()
-    viewer.scene.shaft.wxyz = about_x(0.25)  # would be overwritten by a resend
-    hub.tick()
-    np.testing.assert_allclose(viewer.scene.shaft.wxyz, about_x(0.25))
+    with connect(viewer) as ws:
+        drain(ws)
+        session.sample.update(t=1.0, theta=1.0)
+        hub.tick()
+        assert ws.recv(timeout=2)
+        session.sample.update(theta=2.0)  # same t: the rig is stopped, nothing is sent to the host
+        hub.tick()
+        with pytest.raises(TimeoutError):
+            ws.recv(timeout=0.5)
 
 
 def test_idle_server_lingers_then_stops(hub, clock):
@@ -124,7 +153,7 @@ def test_idle_server_lingers_then_stops(hub, clock):
     clock.now += hub.linger_s
     hub.tick()
     assert hub.get(session.id) is None
-    assert wait_until(lambda: not viewer.server._websock_server._server_thread.is_alive())
+    assert wait_until(lambda: port_closed(viewer.port))
     again = hub.acquire_blocking(session)
     assert again is not viewer
 
@@ -135,6 +164,7 @@ def test_deleted_session_stops_its_server(hub):
     session.gone = True
     hub.tick()
     assert hub.get(session.id) is None
+    assert wait_until(lambda: hub.info(session.id)["port"] is None)
 
 
 def test_pump_runs_in_the_background():
@@ -145,10 +175,12 @@ def test_pump_runs_in_the_background():
         with connect(viewer) as ws:
             ws.recv(timeout=5)
             session.sample.update(t=2.0, theta=0.5)
-            assert wait_until(lambda: np.allclose(viewer.scene.shaft.wxyz, about_x(0.5)))
+            assert wait_until(lambda: np.allclose(shaft(hub, session), about_x(0.5)))
+        link = hub.link
     finally:
         hub.close()
     assert len(hub) == 0
+    assert link.proc.returncode == 0  # stopped at shutdown
 
 
 def test_subprotocol_is_the_installed_version():
@@ -160,11 +192,7 @@ def test_an_unchanged_pose_sends_no_frame(hub):
     session = FakeSession()
     viewer = hub.acquire_blocking(session)
     with connect(viewer) as ws:
-        while True:  # the scene as built, up to the end of viser's replay
-            try:
-                ws.recv(timeout=0.5)
-            except TimeoutError:
-                break
+        drain(ws)
         session.sample.update(t=1.0, theta=1.0)
         hub.tick()
         assert ws.recv(timeout=2)  # a visible turn is one frame
@@ -173,3 +201,17 @@ def test_an_unchanged_pose_sends_no_frame(hub):
         hub.tick()
         with pytest.raises(TimeoutError):
             ws.recv(timeout=0.5)
+
+
+def test_a_crashed_host_is_restarted_by_the_next_viewer(hub):
+    session = FakeSession()
+    viewer = hub.acquire_blocking(session)
+    old = hub.link
+    os.kill(old.pid, signal.SIGKILL)
+    assert wait_until(lambda: hub.get(session.id) is None)  # its views went with it
+    assert not viewer.host_alive
+    hub.release(viewer)  # the relay's release after the crash is harmless
+    again = hub.acquire_blocking(session)
+    assert hub.link is not old and hub.link.pid != old.pid
+    with connect(again) as ws:
+        assert ws.recv(timeout=5)

@@ -162,18 +162,16 @@ def test_share_url_request_through_the_relay_opens_no_tunnel(server, alice, sess
             await ws.send(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
             await asyncio.sleep(0.5)
 
-    viewer_before = server.app.state.viewers.get(session_id)
-    before = viewer_before.share_requests if viewer_before else 0
+    hub = server.app.state.viewers
+    before = hub.info(session_id)["share_requests"] if hub.get(session_id) else 0
     asyncio.run(ask())
-    viewer = server.app.state.viewers.get(session_id)
-    assert wait_for(lambda: viewer.share_requests == before + 1)
-    assert viewer.server._share_tunnel is None
+    assert wait_for(lambda: hub.info(session_id)["share_requests"] == before + 1)
+    assert hub.info(session_id)["tunnel_open"] is False
 
 
 def test_every_view_server_binds_localhost_only(server, alice, session_id):
     asyncio.run(_first_frames(view_url(server, session_id, ws=True), auth(alice[1]), n=1))
-    viewer = server.app.state.viewers.get(session_id)
-    assert viewer.server.get_host() == "127.0.0.1"
+    assert server.app.state.viewers.info(session_id)["host"] == "127.0.0.1"
 
 
 def test_deleting_the_session_stops_its_view_server(server, alice):
@@ -184,8 +182,29 @@ def test_deleting_the_session_stops_its_view_server(server, alice):
     assert viewer is not None
     assert alice[1].delete(f"/sessions/{sid}").status_code == 204
     wait_for(lambda: server.app.state.viewers.get(sid) is None)
-    thread = viewer.server._websock_server._server_thread
-    wait_for(lambda: not thread.is_alive())
+    wait_for(lambda: server.app.state.viewers.info(sid)["port"] is None)
+
+
+def test_a_crashed_viewer_host_closes_the_relay_with_a_reason_and_restarts(server, alice, session_id):
+    import os
+    import signal
+
+    async def crash() -> tuple[int, str]:
+        url = view_url(server, session_id, ws=True)
+        async with connect(url, subprotocols=[SUBPROTOCOL], additional_headers=auth(alice[1]),
+                           max_size=None) as ws:
+            await asyncio.wait_for(ws.recv(), timeout=10)
+            os.kill(server.app.state.viewers.link.pid, signal.SIGKILL)
+            with pytest.raises(ConnectionClosed) as closed:
+                while True:
+                    await asyncio.wait_for(ws.recv(), timeout=10)
+        return closed.value.rcvd.code, closed.value.rcvd.reason
+
+    code, reason = asyncio.run(crash())
+    assert code == 1011 and "reload" in reason
+    # The next viewer gets a new host and the scene.
+    messages = asyncio.run(_first_frames(view_url(server, session_id, ws=True), auth(alice[1]), n=1))
+    assert any(m.get("name") == "/rig/shaft" for m in messages)
 
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from app.viewer import scene as S
-from app.viewer.hub import start_server
+from app.viewer.host import start_server
 
 
 @pytest.fixture(scope="module")
