@@ -245,6 +245,9 @@ def main() -> None:
     afc_run = best_of(experiment.run, 5)
     summary = experiment.run().summary
     sim_60 = best_of(lambda: simulate(config, DURATION_S), 7)
+    backlash = get("lv-backlash")
+    backlash.run()  # compile or load the dynamic rig's kernel
+    lv_backlash_run = best_of(backlash.run, 5)
 
     ivp = continuous_closed_loop(stiff_motor=False, duration_s=DURATION_S)
     ivp_stiff = continuous_closed_loop(stiff_motor=True, duration_s=2.0, repeats=2)
@@ -275,6 +278,7 @@ def main() -> None:
         "simulate_60s_wall_s": sim_60,
         "afc_experiment_60s_wall_s": afc_run,
         "afc_experiment_60s_first_call_in_process_s": first_afc_run,
+        "lv_backlash_experiment_4s_at_100us_wall_s": lv_backlash_run,
         "afc_summary": {v: {k: round(x, 6) for k, x in row.items()} for v, row in summary.items()},
         "solve_ivp_rk45": ivp,
         "solve_ivp_rk45_stiff_motor": ivp_stiff,

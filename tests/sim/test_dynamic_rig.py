@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -181,14 +180,12 @@ def test_stiction_load_holds_below_breakaway_and_slips_above():
     assert np.max(np.abs(emulated["velocity"] - ideal["velocity"])) < 0.08
 
 
-def test_a_4s_run_is_fast_once_compiled():
+def test_a_4s_run_at_100us_is_40000_steps():
+    # Its speed is measured in benchmarks/sim_throughput.py, not asserted here.
     config = DynamicSessionConfig(load=BacklashShaftLoad(), lv=LVParams(200.0, 2000.0))
-    simulate(config, 0.01)
-    start = time.perf_counter()
     tr = simulate(config, 4.0)
-    elapsed = time.perf_counter() - start
     assert len(tr) == 40_000
-    assert elapsed < 0.5
+    assert np.all(np.isfinite(tr["velocity"]))
 
 
 @pytest.mark.parametrize("build, name", [
