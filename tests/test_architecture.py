@@ -1,4 +1,5 @@
-"""The house's layering: ``sim`` knows nothing of ``labs``, the web app or its server."""
+"""The house's layering: ``sim`` knows nothing of ``labs``, the web app or its
+server; ``labs`` uses ``sim`` but never the web app."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SIM = ROOT / "sim"
 FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn"})
+LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn"})
 
 
 def module_name(path: Path) -> str:
@@ -40,8 +42,8 @@ def imported_modules(source: str, module: str, is_package: bool) -> set[str]:
     return names
 
 
-def forbidden_in(names: set[str]) -> set[str]:
-    return {n for n in names if n.split(".")[0] in FORBIDDEN}
+def forbidden_in(names: set[str], forbidden: frozenset[str] = FORBIDDEN) -> set[str]:
+    return {n for n in names if n.split(".")[0] in forbidden}
 
 
 def sim_sources() -> list[Path]:
@@ -65,6 +67,18 @@ def test_no_sim_module_imports_labs_app_or_the_web_stack():
         if bad := forbidden_in(names):
             offenders[str(path.relative_to(ROOT))] = sorted(bad)
     assert offenders == {}
+
+
+def test_no_labs_module_imports_the_web_app():
+    offenders = {}
+    for path in sorted((ROOT / "labs").rglob("*.py")):
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if bad := forbidden_in(names, LABS_FORBIDDEN):
+            offenders[str(path.relative_to(ROOT))] = sorted(bad)
+    assert offenders == {}
+    # … and the check would see one: labs may use sim, not the app.
+    assert forbidden_in(imported_modules("from app.settings import Settings", "labs.x", False), LABS_FORBIDDEN)
+    assert not forbidden_in(imported_modules("from sim import simulate", "labs.x", False), LABS_FORBIDDEN)
 
 
 def test_importing_every_sim_module_loads_none_of_them():
