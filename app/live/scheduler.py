@@ -205,16 +205,15 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
         out = group.batch.advance(n)
         group.steps += n
         finite = np.isfinite(out).all(axis=2)
-        faulted = group.batch.faulted()
-        rows, bad = [], []
+        broken = ~finite.all(axis=1)
+        bad = (broken | group.batch.faulted()).tolist()
+        rows = []
         for i, session in enumerate(group.members):
             mine = out[i]
-            broken = not finite[i].all()
-            if broken:
+            if broken[i]:
                 # Keep what came before the first non-finite sample; the manager stops the session.
                 mine = mine[: int(np.argmin(finite[i]))]
-            session.recording.append(mine)
+            session.recording.append(mine)  # one file per session: this loop is its writes
             rows.append(mine)
-            bad.append(broken or bool(faulted[i]))
         results.append(StepResult(group, first, rows, bad))
     return results
