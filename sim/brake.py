@@ -8,6 +8,8 @@ follow different branches and a residual torque stays after a large swing.
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -34,12 +36,12 @@ class BrakeParams:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"brake.mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+            raise SettingError("brake.mode", f"must be one of {', '.join(MODES)}, got {self.mode!r}")
         if not (self.rated_torque_nm > 0 and self.rated_current_a > 0 and self.coil_resistance_ohm > 0
                 and self.coil_time_constant_s > 0 and self.coil_limit_v > 0):
-            raise ValueError("brake ratings, coil resistance, time constant and limit must be positive")
+            raise SettingError("brake.rated_torque_nm", "brake ratings, coil resistance, time constant and limit must be positive")
         if not 0 <= self.hysteresis_fraction < 1 or self.drag_nm_at_1000rpm < 0:
-            raise ValueError("brake.hysteresis_fraction must be in [0, 1) and drag non-negative")
+            raise SettingError("brake.hysteresis_fraction", "must be in [0, 1) and drag non-negative")
 
     @property
     def torque_per_amp(self) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -23,10 +25,10 @@ class DaqParams:
 
     def __post_init__(self) -> None:
         if not 1 <= self.bits <= 24:
-            raise ValueError(f"daq.bits must be 1..24, got {self.bits}")
+            raise SettingError("daq.bits", f"must be 1..24, got {self.bits}")
         for name in ("dac_range_v", "tach_range_v", "loadcell_range_v"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"daq.{name} must be positive")
+                raise SettingError(f"daq.{name}", "must be positive")
 
     def lsb_v(self, range_v: float) -> float:
         """One code step of a bipolar converter over ±range_v."""

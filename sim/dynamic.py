@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamic_kernel as K
+from .batch import RowArrays
 from .controllers.lv import LV_LEN, LVParams
-from .dynamic_params import RIG_LEN, DynamicParamError, DynamicRigParams
+from .dynamic_params import RIG_LEN, DynamicRigParams
+from .errors import SettingError
 from .lv_loads import LOAD_LEN, Q_WD, Q_WL, LoadModel, pack_load
 from .noise import seed_states
 from .trace import Trace
@@ -51,24 +53,29 @@ class DynamicSessionConfig:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.initial_velocity_rad_s):
-            raise DynamicParamError("initial_velocity_rad_s", "must be finite")
+            raise SettingError("initial_velocity_rad_s", "must be finite")
 
 
 def _steps(duration_s: float, dt: float) -> int:
     if not (math.isfinite(duration_s) and duration_s >= 0):
-        raise DynamicParamError("duration_s", f"must be non-negative, got {duration_s!r}")
+        raise SettingError("duration_s", f"must be non-negative, got {duration_s!r}")
     return int(round(duration_s / dt))
 
 
 def _common_period(rig: np.ndarray) -> float:
     dt = float(rig[0, 0])
     if not np.allclose(rig[:, 0], dt):
-        raise DynamicParamError("rig.sample_period_s", "run() needs one period for the whole batch; use advance()")
+        raise SettingError("rig.sample_period_s", "run() needs one period for the whole batch; use advance()")
     return dt
 
 
-class DynamicBatch:
-    """Many dynamometers stepped together. ``rng`` seeds every session's noise."""
+class DynamicBatch(RowArrays):
+    """Many dynamometers stepped together. ``rng`` seeds every session's noise.
+
+    Implements :mod:`sim.batch`'s interface.
+    """
+
+    row_arrays = ("rig", "loads", "lv", "waves", "state", "rng_state")
 
     def __init__(self, configs: Sequence[DynamicSessionConfig], rng: np.random.Generator):
         n = len(configs)

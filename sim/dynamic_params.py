@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import SettingError
 from .motor import discretise
 
 SPEED_SOURCES = ("ideal", "encoder")
@@ -46,19 +47,11 @@ R_BD = R_AD + 16  # 4×2 input matrix of [v_d, v_l]
 RIG_LEN = R_BD + 8
 
 
-class DynamicParamError(ValueError):
-    """A dynamometer parameter out of range; ``name`` is the parameter."""
-
-    def __init__(self, name: str, message: str):
-        super().__init__(f"{name}: {message}")
-        self.name = name
-
-
 def _positive(owner: object, prefix: str, *names: str) -> None:
     for name in names:
         value = getattr(owner, name)
         if not (math.isfinite(value) and value > 0):
-            raise DynamicParamError(f"{prefix}.{name}", f"must be positive, got {value!r}")
+            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be positive, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -82,10 +75,10 @@ class DCMachineParams:
     friction_nm_s_per_rad: float = 0.001
 
     def __post_init__(self) -> None:
-        _positive(self, "machine", "resistance_ohm", "inductance_h", "torque_const_nm_per_a", "current_limit_a",
+        _positive(self, "", "resistance_ohm", "inductance_h", "torque_const_nm_per_a", "current_limit_a",
                   "bus_voltage_v", "inertia_kg_m2")
         if not (math.isfinite(self.friction_nm_s_per_rad) and self.friction_nm_s_per_rad >= 0):
-            raise DynamicParamError("machine.friction_nm_s_per_rad", "must be non-negative")
+            raise SettingError("friction_nm_s_per_rad", "must be non-negative")
 
     @property
     def torque_limit_nm(self) -> float:
@@ -109,9 +102,9 @@ class TorqueTransducerParams:
     def __post_init__(self) -> None:
         _positive(self, "transducer", "range_nm")
         if not (math.isfinite(self.noise_nm) and self.noise_nm >= 0):
-            raise DynamicParamError("transducer.noise_nm", "must be non-negative")
+            raise SettingError("transducer.noise_nm", "must be non-negative")
         if not 1 <= self.bits <= 24:
-            raise DynamicParamError("transducer.bits", f"must be 1..24, got {self.bits}")
+            raise SettingError("transducer.bits", f"must be 1..24, got {self.bits}")
 
 
 def _drive() -> DCMachineParams:
@@ -141,15 +134,15 @@ class DynamicRigParams:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_period_s) and 1.0e-6 <= self.sample_period_s <= 1.0e-2):
-            raise DynamicParamError("rig.sample_period_s", f"must be 1 µs..10 ms, got {self.sample_period_s!r}")
+            raise SettingError("rig.sample_period_s", f"must be 1 µs..10 ms, got {self.sample_period_s!r}")
         if self.encoder_counts_per_rev < 2:
-            raise DynamicParamError("rig.encoder_counts_per_rev", "must be at least 2")
+            raise SettingError("rig.encoder_counts_per_rev", "must be at least 2")
         if self.speed_source not in SPEED_SOURCES:
-            raise DynamicParamError("rig.speed_source", f"must be one of {', '.join(SPEED_SOURCES)}, "
+            raise SettingError("rig.speed_source", f"must be one of {', '.join(SPEED_SOURCES)}, "
                                                         f"got {self.speed_source!r}")
         _positive(self, "rig", "observer_bandwidth_rad_s")
         if self.observer_bandwidth_rad_s * self.sample_period_s > 0.5:
-            raise DynamicParamError("rig.observer_bandwidth_rad_s", "must be below 0.5/sample_period: the "
+            raise SettingError("rig.observer_bandwidth_rad_s", "must be below 0.5/sample_period: the "
                                                                     "observer's poles would leave the unit circle")
 
     @property

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -16,7 +18,7 @@ class EncoderParams:
 
     def __post_init__(self) -> None:
         if self.lines < 1 or self.quadrature not in (1, 2, 4):
-            raise ValueError("encoder.lines must be ≥ 1 and encoder.quadrature 1, 2 or 4")
+            raise SettingError("encoder.quadrature" if self.lines >= 1 else "encoder.lines", "encoder.lines must be ≥ 1 and encoder.quadrature 1, 2 or 4")
 
     @property
     def counts_per_rev(self) -> int:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import fractional_kernel as K
+from .batch import RowArrays
 from .controllers import layout as CL
 from .controllers.spec import ControllerSpec
 from .loads import LOAD_LEN, LoadSpec
@@ -29,7 +30,9 @@ from .waveforms import WAVE_LEN, Waveform
 COLUMNS = K.COLUMNS
 UNITS = {"t": "s", "reference": "loop unit", "position": "rad", "velocity": "rad/s", "control": "V",
          "disturbance": "V (motor-volt equivalent)", "error": "loop unit", "theta": "rad", "omega": "rad/s",
-         "brake_torque": "N·m", "loadcell_force": "N", "coil_current": "A", "aux1": "", "aux2": ""}
+         "brake_torque": "N·m", "loadcell_force": "N", "coil_current": "A", "afc.theta1": "V", "afc.theta2": "V",
+         "rc.correction": "loop unit", "acfc.a_hat": "V", "acfc.z": "V", "spalc.a_hat": "rad/s²",
+         "spalc.distance": "rad", "smc.surface": "rad/s"}
 
 
 @dataclass(frozen=True)
@@ -44,8 +47,15 @@ class SessionConfig:
     initial_velocity_rad_s: float = 0.0
 
 
-class FractionalBatch:
-    """Many fractional rigs stepped together. ``rng`` seeds every session's noise."""
+class FractionalBatch(RowArrays):
+    """Many fractional rigs stepped together. ``rng`` seeds every session's noise.
+
+    Implements :mod:`sim.batch`'s interface.
+    """
+
+    row_arrays = ("rig", "ctrl", "waves", "loads", "state", "ctrl_state", "history", "memory", "rng_state")
+    #: The memory row grows to the longest any member needs; joined rows are padded.
+    padded_arrays = ("memory",)
 
     def __init__(self, configs: Sequence[SessionConfig], rng: np.random.Generator):
         n = len(configs)

@@ -78,7 +78,12 @@ X_FAULT = 13
 N_STATES = 14
 
 COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "error", "theta", "omega",
-           "brake_torque", "loadcell_force", "coil_current", "aux1", "aux2")
+           "brake_torque", "loadcell_force", "coil_current",
+           # Each controller's internal signals, named for what they hold; 0 while another law runs.
+           "afc.theta1", "afc.theta2", "rc.correction", "acfc.a_hat", "acfc.z", "spalc.a_hat", "spalc.distance",
+           "smc.surface")
+#: First internal column of each law that has internal signals (the next holds its second one).
+_COL_AFC, _COL_RC, _COL_ACFC, _COL_SPALC, _COL_SMC = 12, 14, 15, 17, 19
 N_COLUMNS = len(COLUMNS)
 _DIFF_H = 1.0e-3
 
@@ -206,6 +211,7 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             e = r - y
             aux1 = 0.0
             aux2 = 0.0
+            aux_col = -1
             if kind == C.K_OPEN:
                 u = r
             elif kind == C.K_PID:
@@ -215,15 +221,18 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
                 u = _pid_step(c, s, e, y, ff, dt)
                 aux1 = s[C.S_TH1]
                 aux2 = s[C.S_TH2]
+                aux_col = _COL_AFC
             elif kind == C.K_RC:
                 w = rc_step(c, s, mem[i], k, e)
                 u = _pid_step(c, s, e + w, y, 0.0, dt)
                 aux1 = w
+                aux_col = _COL_RC
             elif kind == C.K_ACFC:
                 a_hat = acfc_estimate(c, s, v_m)
                 u = _pid_step(c, s, e, y, a_hat * sign(v_m), dt)
                 aux1 = a_hat
                 aux2 = s[C.S_Z]
+                aux_col = _COL_ACFC
             elif kind == C.K_SPALC:
                 r_plus = evaluate(ref_w, t + _DIFF_H)
                 r_minus = evaluate(ref_w, t - _DIFF_H)
@@ -237,9 +246,11 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
                 u = clip(c[C.C_PLANT_M] * accel + v_m / c[C.C_PLANT_K], c[C.C_UMIN], c[C.C_UMAX])
                 aux1 = s[C.S_AHAT]
                 aux2 = distance
+                aux_col = _COL_SPALC
             else:
                 u = clip(smc_step(c, s, theta_m - r, v_m), c[C.C_UMIN], c[C.C_UMAX])
                 aux1 = s[C.S_SURFACE]
+                aux_col = _COL_SMC
             s[C.S_STARTED] = 1.0
 
             if delay:
@@ -291,8 +302,12 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             o[9] = on_rotor
             o[10] = force_m
             o[11] = x[X_COIL]
-            o[12] = aux1
-            o[13] = aux2
+            for col in range(_COL_AFC, N_COLUMNS):
+                o[col] = 0.0
+            if aux_col >= 0:
+                o[aux_col] = aux1
+                if aux_col != _COL_RC and aux_col != _COL_SMC:
+                    o[aux_col + 1] = aux2
         # Not after_next: the pre-drawn pair is unused, so n steps in chunks
         # draw the same noise as n steps in one call.
         rng[i] = seed

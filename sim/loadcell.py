@@ -4,6 +4,8 @@ the cell reports the spring force ``F = k r φ``."""
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -28,9 +30,9 @@ class LoadCellParams:
         for name in ("arm_m", "housing_inertia_kg_m2", "natural_frequency_hz", "full_scale_n",
                      "conditioner_v_per_n"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"loadcell.{name} must be positive")
+                raise SettingError(f"loadcell.{name}", "must be positive")
         if self.noise_n < 0:
-            raise ValueError("loadcell.noise_n must be non-negative")
+            raise SettingError("loadcell.noise_n", "must be non-negative")
 
     @property
     def damping_ratio(self) -> float:

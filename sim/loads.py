@@ -8,6 +8,8 @@ rig's emulation computes the load, as the real rig's software does, from
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -50,9 +52,9 @@ class Friction:
 
     def __post_init__(self) -> None:
         if self.kind not in FRICTION_KINDS:
-            raise ValueError(f"friction kind must be one of {', '.join(FRICTION_KINDS)}, got {self.kind!r}")
+            raise SettingError("kind", f"friction kind must be one of {', '.join(FRICTION_KINDS)}, got {self.kind!r}")
         if self.stribeck_velocity_rad_s <= 0:
-            raise ValueError("friction.stribeck_velocity_rad_s must be positive")
+            raise SettingError("stribeck_velocity_rad_s", "must be positive")
 
     def __call__(self, v: np.ndarray | float) -> np.ndarray:
         row = LoadSpec(friction=self).pack()

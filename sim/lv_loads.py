@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import kernel
-from .dynamic_params import DynamicParamError, DynamicRigParams
+from .dynamic_params import DynamicRigParams
+from .errors import SettingError
 
 LOAD_KINDS = ("none", "inertia", "backlash", "stiction")
 K_NONE, K_INERTIA, K_BACKLASH, K_STICTION = range(len(LOAD_KINDS))
@@ -45,11 +46,11 @@ def _check(owner: object, prefix: str, positive: tuple[str, ...], non_negative: 
     for name in positive:
         value = getattr(owner, name)
         if not (math.isfinite(value) and value > 0):
-            raise DynamicParamError(f"{prefix}.{name}", f"must be positive, got {value!r}")
+            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be positive, got {value!r}")
     for name in non_negative:
         value = getattr(owner, name)
         if not (math.isfinite(value) and value >= 0):
-            raise DynamicParamError(f"{prefix}.{name}", f"must be non-negative, got {value!r}")
+            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be non-negative, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ class InertiaLoad:
     friction_nm_s_per_rad: float = 0.01
 
     def __post_init__(self) -> None:
-        _check(self, "load", (), ("inertia_kg_m2", "friction_nm_s_per_rad"))
+        _check(self, "", (), ("inertia_kg_m2", "friction_nm_s_per_rad"))
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         return _row(K_INERTIA, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)
@@ -79,7 +80,7 @@ class BacklashShaftLoad:
     friction_nm_s_per_rad: float = 0.0015
 
     def __post_init__(self) -> None:
-        _check(self, "load", ("stiffness_nm_per_rad", "inertia_kg_m2"), ("backlash_rad", "friction_nm_s_per_rad"))
+        _check(self, "", ("stiffness_nm_per_rad", "inertia_kg_m2"), ("backlash_rad", "friction_nm_s_per_rad"))
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         row = _row(K_BACKLASH, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)
@@ -101,10 +102,10 @@ class StictionLoad:
     stick_band_rad_s: float = 1.0e-3
 
     def __post_init__(self) -> None:
-        _check(self, "load", ("stick_band_rad_s",), ("inertia_kg_m2", "friction_nm_s_per_rad",
+        _check(self, "", ("stick_band_rad_s",), ("inertia_kg_m2", "friction_nm_s_per_rad",
                                                      "breakaway_torque_nm", "coulomb_torque_nm"))
         if self.coulomb_torque_nm > self.breakaway_torque_nm:
-            raise DynamicParamError("load.coulomb_torque_nm", "must not exceed the breakaway torque")
+            raise SettingError("coulomb_torque_nm", "must not exceed the breakaway torque")
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         row = _row(K_STICTION, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)

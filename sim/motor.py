@@ -9,6 +9,8 @@ exactly −1/τ, the armature and amplifier poles sit far above it.
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -30,9 +32,9 @@ class MotorParams:
         for name in ("gain_rad_s_per_v", "time_constant_s", "resistance_ohm", "inductance_h",
                      "torque_const_nm_per_a", "amplifier_lag_s", "amplifier_limit_v"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"motor.{name} must be positive")
+                raise SettingError(f"motor.{name}", "must be positive")
         if self.viscous_nm_s_per_rad < 0 or self.inertia_kg_m2 <= 0:
-            raise ValueError("motor gain and time constant cannot be met by this armature: "
+            raise SettingError("motor.gain_rad_s_per_v", "motor gain and time constant cannot be met by this armature: "
                              "lower the torque constant or raise the gain")
 
     @property
@@ -66,7 +68,7 @@ class MotorParams:
         j = self.inertia_kg_m2 + extra_inertia_kg_m2
         b = self.viscous_nm_s_per_rad + extra_damping_nm_s_per_rad
         if j <= 0 or b < 0:
-            raise ValueError("brake drag/rotor inertia below the identified ones leave no motor inertia or damping")
+            raise SettingError("brake.rotor_inertia_kg_m2", "brake drag/rotor inertia below the identified ones leave no motor inertia or damping")
         ta = self.amplifier_lag_s
         a = np.array([
             [-1 / ta, 0, 0, 0],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,11 +74,11 @@ class FractionalRigParams:
 
     def __post_init__(self) -> None:
         if not 1.0e-5 <= self.sample_period_s <= 0.5:
-            raise ValueError(f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
+            raise SettingError("rig.sample_period_s", f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
         if self.velocity_source not in VELOCITY_SOURCES:
-            raise ValueError(f"velocity_source must be one of {', '.join(VELOCITY_SOURCES)}")
+            raise SettingError("rig.velocity_source", f"must be one of {', '.join(VELOCITY_SOURCES)}")
         if not 1 <= self.velocity_window <= MAX_VELOCITY_WINDOW:
-            raise ValueError(f"velocity_window must be 1..{MAX_VELOCITY_WINDOW} samples")
+            raise SettingError("rig.velocity_window", f"must be 1..{MAX_VELOCITY_WINDOW} samples")
 
     def pack(self) -> np.ndarray:
         dt = self.sample_period_s

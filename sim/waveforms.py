@@ -6,6 +6,8 @@ row of floats, which the compiled kernels evaluate with :func:`evaluate`.
 
 from __future__ import annotations
 
+from .errors import SettingError
+
 import math
 from dataclasses import dataclass, field
 
@@ -60,19 +62,19 @@ class Waveform:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"waveform kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+            raise SettingError("kind", f"waveform kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.kind == "square" and not (self.period_s > 0 and 0 < self.duty < 1):
-            raise ValueError("square waveform needs period_s > 0 and 0 < duty < 1")
+            raise SettingError("period_s" if self.period_s <= 0 else "duty", "square waveform needs period_s > 0 and 0 < duty < 1")
         if self.kind == "chirp" and self.duration_s <= 0:
-            raise ValueError("chirp waveform needs duration_s > 0")
+            raise SettingError("duration_s", "chirp waveform needs duration_s > 0")
         if len(self.sines) > MAX_SINES:
-            raise ValueError(f"at most {MAX_SINES} sine components")
+            raise SettingError("sines", f"at most {MAX_SINES} sine components")
         if self.kind == "table":
             if not 1 <= len(self.table) <= MAX_TABLE:
-                raise ValueError(f"table waveform needs 1..{MAX_TABLE} points")
+                raise SettingError("points", f"table waveform needs 1..{MAX_TABLE} points")
             times = [p[0] for p in self.table]
             if any(b <= a for a, b in zip(times, times[1:])):
-                raise ValueError("table times must increase strictly")
+                raise SettingError("points", "table times must increase strictly")
 
     @classmethod
     def constant(cls, value: float) -> Waveform:

@@ -27,7 +27,7 @@ def test_params_prints_every_parameter_with_default_and_unit_as_json():
     out = dynolab("experiment", "afc", "--params")
     assert out.returncode == 0
     params = json.loads(out.stdout)
-    for key in ("duration", "sample_period", "seed", "setpoint", "disturbance.offset", "disturbance.amplitude",
+    for key in ("duration", "rig.sample_period_s", "seed", "setpoint", "disturbance.offset", "disturbance.amplitude",
                 "disturbance.omega", "afc.gain"):
         assert {"default", "unit", "description"} <= set(params[key])
     assert params["setpoint"] == {**params["setpoint"], "default": 6.0, "unit": "rad/s"}
@@ -73,8 +73,8 @@ def test_set_really_overrides_a_value(tmp_path):
 @pytest.mark.parametrize("args,needle", [
     (("experiment", "afc", "--set", "nope=1"), "nope"),
     (("experiment", "afc", "--set", "setpoint=fast"), "setpoint"),
-    (("experiment", "afc", "--set", "sample_period=-1"), "sample_period"),
-    (("experiment", "afc", "--set", "brake.mode=magic"), "brake.mode"),
+    (("experiment", "afc", "--set", "rig.sample_period_s=-1"), "rig.sample_period_s"),
+    (("experiment", "afc", "--set", "rig.brake.mode=magic"), "rig.brake.mode"),
     (("experiment", "afc", "--set", "setpoint"), "KEY=VALUE"),
     (("experiment", "warp"), "warp"),
 ])

@@ -8,6 +8,8 @@ estimation error decay as ``(a − â)' = −(kμ/m)|v|^(μ−1)(a − â)``.
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 from dataclasses import dataclass
 
 from .._jit import kernel
@@ -22,7 +24,7 @@ class ACFCParams:
 
     def __post_init__(self) -> None:
         if self.k <= 0 or self.mu < 1:
-            raise ValueError("acfc.k must be positive and acfc.mu at least 1")
+            raise SettingError("acfc.mu" if self.k > 0 else "acfc.k", "acfc.k must be positive and acfc.mu at least 1")
 
 
 @kernel

@@ -7,6 +7,8 @@ disturbance's Fourier coefficients at ω₁ (the other sign diverges).
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -21,7 +23,7 @@ class AFCParams:
 
     def __post_init__(self) -> None:
         if self.omega_rad_s <= 0 or self.gain < 0:
-            raise ValueError("afc.omega must be positive and afc.gain non-negative")
+            raise SettingError("afc.omega_rad_s" if self.omega_rad_s <= 0 else "afc.gain", "afc.omega must be positive and afc.gain non-negative")
 
 
 @kernel

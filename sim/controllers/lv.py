@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import kernel
-from ..dynamic_params import DynamicParamError, DynamicRigParams
+from ..dynamic_params import DynamicRigParams
+from ..errors import SettingError
 from ..lv_loads import (K_BACKLASH, K_STICTION, P_ALPHA, P_COULOMB, P_FD, P_FL, P_JD, P_JL, P_K, P_KIND, Q_STUCK,
                         Q_THD, Q_THL, Q_WD, deadzone, direction)
 
@@ -56,9 +57,9 @@ class LVParams:
         for name in ("speed_gain_per_s", "angle_gain_per_s2"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise DynamicParamError(f"lv.{name}", f"must be non-negative, got {value!r}")
+                raise SettingError(f"lv.{name}", f"must be non-negative, got {value!r}")
         if not (math.isfinite(self.g_hat_factor) and self.g_hat_factor > 0.5):
-            raise DynamicParamError("lv.g_hat_factor", f"must exceed 0.5 or the LV update diverges, got "
+            raise SettingError("lv.g_hat_factor", f"must exceed 0.5 or the LV update diverges, got "
                                                        f"{self.g_hat_factor!r}")
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:

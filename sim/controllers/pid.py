@@ -10,6 +10,8 @@ adds phase lead on the reference path.
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 from dataclasses import dataclass
 
 from .._jit import kernel
@@ -28,11 +30,11 @@ class PIDParams:
 
     def __post_init__(self) -> None:
         if self.derivative_on not in ("measurement", "error"):
-            raise ValueError("pid.derivative_on must be 'measurement' or 'error'")
+            raise SettingError("pid.derivative_on", "must be 'measurement' or 'error'")
         if self.derivative_filter_rad_s <= 0:
-            raise ValueError("pid.derivative_filter_rad_s must be positive")
+            raise SettingError("pid.derivative_filter_rad_s", "must be positive")
         if not self.u_min_v < self.u_max_v:
-            raise ValueError("pid.u_min_v must be below pid.u_max_v")
+            raise SettingError("pid.u_min_v", "must be below pid.u_max_v")
 
 
 @kernel

@@ -7,6 +7,8 @@ base loop's sensitivity.
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 from dataclasses import dataclass
 
 from .._jit import kernel
@@ -21,12 +23,12 @@ class RCParams:
 
     def __post_init__(self) -> None:
         if self.period_s <= 0 or self.cutoff_rad_s <= 0 or self.gain <= 0:
-            raise ValueError("rc.period, rc.cutoff and rc.gain must be positive")
+            raise SettingError("rc.period_s", "rc.period, rc.cutoff and rc.gain must be positive")
 
     def memory_samples(self, dt_s: float) -> int:
         n = int(round(self.period_s / dt_s))
         if n < 2:
-            raise ValueError("rc.period must span at least two samples")
+            raise SettingError("rc.period_s", "rc.period must span at least two samples")
         return n
 
 

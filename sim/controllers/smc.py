@@ -8,6 +8,8 @@ with ``sat(s/φ)`` in place of ``sgn s`` (boundary layer).
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -30,9 +32,9 @@ class SMCParams:
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
-            raise ValueError(f"smc.law must be one of {', '.join(LAWS)}, got {self.law!r}")
+            raise SettingError("smc.law", f"must be one of {', '.join(LAWS)}, got {self.law!r}")
         if self.a1 <= 0 or self.k < 0 or self.ks < 0 or self.boundary_layer <= 0:
-            raise ValueError("smc.a1 and smc.boundary_layer must be positive, smc.k and smc.ks ≥ 0")
+            raise SettingError("smc.a1", "smc.a1 and smc.boundary_layer must be positive, smc.k and smc.ks ≥ 0")
 
 
 @kernel

@@ -8,6 +8,8 @@ For ``v' = −a(x) sgn v + u`` with ``a`` periodic in the distance travelled
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -26,7 +28,7 @@ class SPALCParams:
 
     def __post_init__(self) -> None:
         if self.alpha <= 0 or self.lam <= 0 or self.gain < 0 or self.trajectory_period_rad <= 0:
-            raise ValueError("spalc.alpha, spalc.lambda and spalc.period must be positive, spalc.gain ≥ 0")
+            raise SettingError("spalc.alpha", "spalc.alpha, spalc.lambda and spalc.period must be positive, spalc.gain ≥ 0")
 
 
 @kernel

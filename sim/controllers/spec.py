@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ..errors import SettingError
+
 import math
 from dataclasses import dataclass
 
@@ -37,11 +39,11 @@ class ControllerSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in L.KINDS:
-            raise ValueError(f"controller.kind must be one of {', '.join(L.KINDS)}, got {self.kind!r}")
+            raise SettingError("controller.kind", f"must be one of {', '.join(L.KINDS)}, got {self.kind!r}")
         if self.loop not in L.LOOPS:
-            raise ValueError(f"controller.loop must be one of {', '.join(L.LOOPS)}, got {self.loop!r}")
+            raise SettingError("controller.loop", f"must be one of {', '.join(L.LOOPS)}, got {self.loop!r}")
         if self.plant_gain <= 0 or self.plant_time_constant_s <= 0:
-            raise ValueError("controller plant_gain and plant_time_constant_s must be positive")
+            raise SettingError("controller.plant_gain", "controller plant_gain and plant_time_constant_s must be positive")
 
     def memory_len(self, dt_s: float) -> int:
         if self.kind == "rc":

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from .base import Experiment, ExperimentResult, Parameter, ParameterError
+from ..errors import SettingError
+from .base import Experiment, ExperimentResult, Parameter
 
 NAMES = ("afc", "rc", "acfc", "spalc", "smc", "lv-inertia", "lv-backlash")
 _MODULES = {"afc": "afc", "rc": "rc", "acfc": "acfc", "spalc": "spalc", "smc": "smc",
@@ -30,5 +31,5 @@ def available() -> list[Experiment]:
     return [get(n) for n in NAMES]
 
 
-__all__ = ["Experiment", "ExperimentResult", "NAMES", "Parameter", "ParameterError", "UnknownExperiment",
+__all__ = ["Experiment", "ExperimentResult", "NAMES", "Parameter", "SettingError", "UnknownExperiment",
            "available", "get"]

@@ -38,7 +38,7 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
     reference = Waveform.square(0.0, float(p["square.amplitude"]), float(p["square.period"]))
     load = LoadSpec(friction=Friction("paper", float(p["friction.a"]), float(p["friction.b"]), float(p["friction.c"])))
     rig = build_rig(p)
-    model = {"plant_gain": float(p["motor.gain"]), "plant_time_constant_s": float(p["motor.tau"])}
+    model = {"plant_gain": float(p["rig.motor.gain_rad_s_per_v"]), "plant_time_constant_s": float(p["rig.motor.time_constant_s"])}
     configs = {
         variant: SessionConfig(rig=rig, reference=reference, load=load,
                                controller=ControllerSpec(kind=kind, loop="position", pid=pd, **model,
@@ -46,7 +46,7 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
         for variant, kind in (("baseline", "pid"), ("acfc", "acfc"))
     }
     traces = run_variants(configs, p)
-    return {v: tr.with_columns({"a_hat": tr["aux1"] if v == "acfc" else np.zeros(len(tr))}, {"a_hat": "V"})
+    return {v: tr.with_columns({"a_hat": tr["acfc.a_hat"] if v == "acfc" else np.zeros(len(tr))}, {"a_hat": "V"})
             for v, tr in traces.items()}
 
 

@@ -50,7 +50,7 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
         for variant, kind in (("baseline", "pid"), ("afc", "afc"))
     }
     traces = run_variants(configs, p)
-    return {v: tr.with_columns({"theta1": tr["aux1"], "theta2": tr["aux2"]}, {"theta1": "V", "theta2": "V"})
+    return {v: tr.with_columns({"theta1": tr["afc.theta1"], "theta2": tr["afc.theta2"]}, {"theta1": "V", "theta2": "V"})
             for v, tr in traces.items()}
 
 

@@ -6,17 +6,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..errors import SettingError
+from ..settings.spec import Setting
 from ..trace import Trace
 
 Value = float | int | str | bool
-
-
-class ParameterError(ValueError):
-    """A parameter key or value the experiment cannot take; names the key."""
-
-    def __init__(self, key: str, message: str):
-        super().__init__(f"{key}: {message}")
-        self.key = key
 
 
 @dataclass(frozen=True)
@@ -28,10 +22,22 @@ class Parameter:
     minimum: float | None = None
     maximum: float | None = None
     choices: tuple[str, ...] = ()
+    #: A rig setting: checked by its declaration's rule, as the API and the page check it.
+    setting: Setting | None = None
+
+    @classmethod
+    def of(cls, setting: Setting, default: Value | None = None) -> Parameter:
+        """The experiment key of a rig setting: its path, its rule, the experiment's default."""
+        value = setting.default if default is None else default
+        setting.check(value)
+        return cls(setting.path, value, setting.unit, setting.description, setting.minimum, setting.maximum,
+                   setting.choice_values, setting)
 
     def parse(self, raw: Value) -> Value:
         """Coerce a value (often a CLI string) to the default's type and check it."""
         kind = type(self.default)
+        if self.setting is not None and self.setting.kind == "float" and kind is int:
+            kind = float
         try:
             if kind is bool:
                 value: Value = raw if isinstance(raw, bool) else str(raw).lower() in ("1", "true", "yes", "on")
@@ -45,18 +51,24 @@ class Parameter:
             else:
                 value = str(raw)
         except (TypeError, ValueError):
-            raise ParameterError(self.key, f"expected a {kind.__name__}, got {raw!r}") from None
+            raise SettingError(self.key, f"expected a {kind.__name__}, got {raw!r}") from None
+        if self.setting is not None:
+            return self.setting.check(value)
         if isinstance(value, float) and value != value:
-            raise ParameterError(self.key, "NaN is not a value")
+            raise SettingError(self.key, "NaN is not a value")
         if self.choices and value not in self.choices:
-            raise ParameterError(self.key, f"must be one of {', '.join(self.choices)}, got {value!r}")
+            raise SettingError(self.key, f"must be one of {', '.join(self.choices)}, got {value!r}")
         if self.minimum is not None and isinstance(value, int | float) and value < self.minimum:
-            raise ParameterError(self.key, f"must be ≥ {self.minimum} {self.unit}".rstrip())
+            raise SettingError(self.key, f"must be ≥ {self.minimum} {self.unit}".rstrip())
         if self.maximum is not None and isinstance(value, int | float) and value > self.maximum:
-            raise ParameterError(self.key, f"must be ≤ {self.maximum} {self.unit}".rstrip())
+            raise SettingError(self.key, f"must be ≤ {self.maximum} {self.unit}".rstrip())
         return value
 
     def describe(self) -> dict[str, Any]:
+        if self.setting is not None:
+            out = self.setting.describe()
+            del out["path"]
+            return {**out, "default": self.default}
         out: dict[str, Any] = {"default": self.default, "unit": self.unit, "description": self.description}
         if self.choices:
             out["choices"] = list(self.choices)
@@ -67,11 +79,10 @@ class Parameter:
         return out
 
 
-def common(duration_s: float, sample_period_s: float = 1.0e-3) -> tuple[Parameter, ...]:
-    """The keys every experiment has."""
+def common(duration_s: float) -> tuple[Parameter, ...]:
+    """The keys every experiment has (the control period is the rig's ``rig.sample_period_s``)."""
     return (
         Parameter("duration", duration_s, "s", "simulated time", minimum=1e-3, maximum=3600.0),
-        Parameter("sample_period", sample_period_s, "s", "control period (ZOH)", minimum=1e-5, maximum=0.5),
         Parameter("seed", 0, "", "seed of the sensor-noise generator", minimum=0),
     )
 
@@ -111,7 +122,7 @@ class Experiment:
         values = self.defaults()
         for key, raw in (overrides or {}).items():
             if key not in known:
-                raise ParameterError(key, f"not a parameter of {self.name}; see `dynolab experiment "
+                raise SettingError(key, f"not a parameter of {self.name}; see `dynolab experiment "
                                           f"{self.name} --params`")
             values[key] = known[key].parse(raw)
         return values
@@ -123,7 +134,7 @@ class Experiment:
         except ValueError as exc:
             if isinstance(exc, ParameterError):
                 raise
-            raise ParameterError("parameters", str(exc)) from exc
+            raise SettingError("parameters", str(exc)) from exc
         summary = self.summarise(traces, params)
         units = dict(self.units)
         traces = {v: tr.select([c for c in self.columns if c in tr]) for v, tr in traces.items()}

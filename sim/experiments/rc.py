@@ -73,7 +73,7 @@ def max_q_sensitivity(p: Mapping[str, Value], cutoff_rad_s: float) -> float:
     s = 1j * w
     kp, ki, kd, n = (float(p[k]) for k in ("pid.kp", "pid.ki", "pid.kd", "pid.filter"))
     c = kp + ki / s + kd * s * n / (s + n)
-    plant = float(p["motor.gain"]) / (s * (float(p["motor.tau"]) * s + 1))
+    plant = float(p["rig.motor.gain_rad_s_per_v"]) / (s * (float(p["rig.motor.time_constant_s"]) * s + 1))
     # The loop gain, and so S = 1/(1 + C P), is the same whichever signal the
     # derivative acts on; only the reference path differs.
     q = cutoff_rad_s / (s + cutoff_rad_s)

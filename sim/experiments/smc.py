@@ -32,8 +32,8 @@ PARAMETERS = common(10.0) + (
     Parameter("smc.kv", 0.1, "V·s/rad", "law 2 velocity term", minimum=0.0),
     Parameter("smc.kc", 2.0, "V", "law 2 gravity-cancelling term kc·cos x₁"),
     Parameter("smc.ks", 2.0, "V", "law 2 switching gain", minimum=0.0),
-) + rig_parameters(velocity_source="encoder", amplifier_lag_s=5e-3, delay=True,
-                                                velocity_window=1)
+) + rig_parameters(rig__velocity_source="encoder", rig__motor__amplifier_lag_s=5e-3,
+                    rig__computation_delay=True, rig__velocity_window=1)
 
 
 def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
@@ -47,7 +47,7 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
         configs[variant] = SessionConfig(rig=rig, reference=reference, load=load,
                                          controller=ControllerSpec(kind="smc", loop="position", smc=smc))
     traces = run_variants(configs, p)
-    return {v: tr.with_columns({"surface": tr["aux1"]}, {"surface": "rad/s"}) for v, tr in traces.items()}
+    return {v: tr.with_columns({"surface": tr["smc.surface"]}, {"surface": "rad/s"}) for v, tr in traces.items()}
 
 
 def _summarise(traces: dict[str, Trace], p: Mapping[str, Value]) -> dict[str, dict[str, float]]:

@@ -41,7 +41,7 @@ def trajectory_period_rad(p: Mapping[str, Value]) -> float:
 
 
 def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
-    m = float(p["motor.tau"]) / float(p["motor.gain"])
+    m = float(p["rig.motor.time_constant_s"]) / float(p["rig.motor.gain_rad_s_per_v"])
     load = LoadSpec(state_periodic=StatePeriodic(offset=m * float(p["load.offset"]),
                                                  amplitude=m * float(p["load.amplitude"]),
                                                  frequency_per_rad=float(p["load.frequency"])))
@@ -54,10 +54,10 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
         configs[variant] = SessionConfig(
             rig=rig, reference=reference, load=load,
             controller=ControllerSpec(kind="spalc", loop="position", spalc=spalc,
-                                      plant_gain=float(p["motor.gain"]),
-                                      plant_time_constant_s=float(p["motor.tau"])))
+                                      plant_gain=float(p["rig.motor.gain_rad_s_per_v"]),
+                                      plant_time_constant_s=float(p["rig.motor.time_constant_s"])))
     traces = run_variants(configs, p)
-    return {v: tr.with_columns({"a_hat": tr["aux1"], "distance": tr["aux2"]}, {"a_hat": "rad/s²", "distance": "rad"})
+    return {v: tr.with_columns({"a_hat": tr["spalc.a_hat"], "distance": tr["spalc.distance"]}, {"a_hat": "rad/s²", "distance": "rad"})
             for v, tr in traces.items()}
 
 

@@ -114,7 +114,7 @@ def test_afc_parameters_converge_to_the_loads_fourier_coefficients(quiet_rig, om
     config = SessionConfig(rig=quiet_rig(), controller=ControllerSpec(kind="afc", afc=AFCParams(omega, 10.0)),
                            reference=Waveform.constant(6.0), load=load)
     tr = simulate(config, duration_s=60.0)
-    theta = np.array([tr["aux1"][-1], tr["aux2"][-1]])
+    theta = np.array([tr["afc.theta1"][-1], tr["afc.theta2"][-1]])
     # d = A sin(ωt + φ) = A sin φ · cos ωt + A cos φ · sin ωt.
     expected = amplitude * np.array([math.sin(phase), math.cos(phase)])
     # The feedforward reaches the rotor through the amplifier and armature, about

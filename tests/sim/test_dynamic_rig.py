@@ -15,7 +15,8 @@ import pytest
 
 from sim.controllers.lv import LVParams
 from sim.dynamic import DynamicBatch, DynamicSessionConfig, simulate, simulate_ideal
-from sim.dynamic_params import DCMachineParams, DynamicParamError, DynamicRigParams, TorqueTransducerParams
+from sim.dynamic_params import DCMachineParams, DynamicRigParams, TorqueTransducerParams
+from sim.errors import SettingError
 from sim.lv_loads import BacklashShaftLoad, InertiaLoad, StictionLoad
 from sim.waveforms import Waveform
 
@@ -199,10 +200,10 @@ def test_a_4s_run_at_100us_is_40000_steps():
     (lambda: StictionLoad(coulomb_torque_nm=7.0, breakaway_torque_nm=6.0), "coulomb_torque_nm"),
 ])
 def test_bad_parameters_raise_a_value_error_naming_them(build, name):
-    with pytest.raises(DynamicParamError, match=name) as info:
+    with pytest.raises(SettingError, match=name) as info:
         build()
     assert isinstance(info.value, ValueError)
-    assert name in info.value.name
+    assert name in info.value.path
 
 
 def test_sim_does_not_import_the_app_or_labs():

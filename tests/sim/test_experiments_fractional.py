@@ -24,7 +24,7 @@ def _run(name, **overrides):
     {},
     {"disturbance__omega": 3.0, "disturbance__amplitude": 1.0, "disturbance__phase": 0.5,
      "disturbance__offset": 1.0, "setpoint": 4.0},
-    {"brake__mode": "physical"},
+    {"rig__brake__mode": "physical"},
 ], ids=["paper", "other-load", "physical-brake"])
 def test_afc_cancels_the_sinusoidal_load(overrides):
     r = _run("afc", **overrides)
@@ -45,7 +45,8 @@ def test_afc_parameters_converge_to_the_loads_fourier_coefficients(omega, amplit
 
 def test_afc_baseline_ripple_matches_the_linear_loop():
     # Ideal sensors: |P/(1 + C P)| at ω₁ times the load amplitude, C the filtered PID.
-    r = _run("afc", quantisation=False, tach__noise=0.0, velocity__source="ideal")
+    r = _run("afc", rig__daq__enabled=False, rig__encoder__enabled=False, rig__tach__noise_rad_per_s=0.0,
+             rig__velocity_source="ideal")
     s = 2j
     plant = 1.52 / (1.01 * s + 1)
     pid = 12 + 4 / s + 4 * s * 20 / (s + 20)
@@ -179,11 +180,11 @@ def test_smc_switching_amplitude_follows_the_gain():
 @pytest.mark.parametrize("name,variant,key,value,column", [
     ("afc", "baseline", "setpoint", 4.0, "velocity"),
     ("afc", "baseline", "disturbance.offset", 1.0, "control"),
-    ("afc", "baseline", "sample_period", 2e-3, "control"),
+    ("afc", "baseline", "rig.sample_period_s", 2e-3, "control"),
     ("afc", "baseline", "seed", 7, "velocity"),
     ("afc", "afc", "afc.gain", 3.0, "theta2"),
-    ("afc", "baseline", "brake.mode", "physical", "disturbance"),
-    ("afc", "baseline", "tach.noise", 0.05, "velocity"),
+    ("afc", "baseline", "rig.brake.mode", "physical", "disturbance"),
+    ("afc", "baseline", "rig.tach.noise_rad_per_s", 0.05, "velocity"),
     ("rc", "rc-wc8", "reference.period", 10.0, "reference"),
     ("rc", "rc-wc8", "disturbance.period", 5.0, "disturbance"),
     ("rc", "rc-wc8", "rc.period", 2.0, "control"),

@@ -75,7 +75,7 @@ def test_ideal_inertial_load_is_the_closed_form_exponential(inertia_default):
 
 
 def test_inertia_tracking_with_the_encoder_is_worse_but_within_the_papers_axis(inertia_default):
-    encoder = INERTIA.run({"speed.source": "encoder"}).summary["emulated"]
+    encoder = INERTIA.run({"rig.speed_source": "encoder"}).summary["emulated"]
     assert encoder["max_speed_error_rad_s"] <= 0.08
     assert encoder["max_speed_error_rad_s"] > inertia_default.summary["emulated"]["max_speed_error_rad_s"]
 
@@ -143,7 +143,7 @@ def test_backlash_timing_depends_on_alpha_over_torque_only():
 
 
 def test_a_stiffer_shaft_rings_faster_and_opens_the_gap_more_often(backlash_default):
-    stiff = BACKLASH.run({"shaft.K": 200.0, "dyno.current_limit": 200.0, "duration": 2.0})
+    stiff = BACKLASH.run({"shaft.K": 200.0, "rig.load.current_limit_a": 200.0, "duration": 2.0})
     base = [iv for iv in flat_intervals(backlash_default.traces["ideal"]["t"],
                                         backlash_default.traces["ideal"]["shaft_torque"]) if iv.end_s < 2.0]
     # Four times the stiffness, twice the ringing frequency: about twice the gaps.
@@ -162,17 +162,26 @@ def test_a_shaft_the_load_machine_cannot_follow_is_reported_not_hidden():
 
 
 ALTERNATIVES = {
-    "duration": 1.0, "sample_period": 2e-4, "seed": 7, "drive.amplitude": 6.0, "drive.period": 1.0,
-    "drive.J": 0.15, "drive.f": 0.05, "drive.current_limit": 5.0, "dyno.J": 0.5, "dyno.f": 0.05,
-    "dyno.current_limit": 8.0, "bus.voltage": 30.0, "speed.source": "encoder", "encoder.counts": 256,
-    "observer.bandwidth": 40.0, "transducer.noise": 0.3, "transducer.quantised": True,
+    "duration": 1.0, "rig.sample_period_s": 2e-4, "seed": 7, "drive.amplitude": 6.0, "drive.period": 1.0,
+    "rig.drive.inertia_kg_m2": 0.15, "rig.drive.friction_nm_s_per_rad": 0.05, "rig.drive.current_limit_a": 5.0,
+    "rig.drive.resistance_ohm": 0.3, "rig.drive.inductance_h": 3e-3, "rig.drive.torque_const_nm_per_a": 1.0,
+    "rig.drive.bus_voltage_v": 30.0,
+    "rig.load.inertia_kg_m2": 0.5, "rig.load.friction_nm_s_per_rad": 0.05, "rig.load.current_limit_a": 8.0,
+    "rig.load.resistance_ohm": 0.3, "rig.load.inductance_h": 3e-3, "rig.load.torque_const_nm_per_a": 1.0,
+    "rig.load.bus_voltage_v": 30.0,
+    "rig.speed_source": "encoder", "rig.encoder_counts_per_rev": 256, "rig.observer_bandwidth_rad_s": 40.0,
+    "rig.transducer.noise_nm": 0.3, "rig.transducer.quantised": True, "rig.transducer.bits": 6,
+    "rig.transducer.range_nm": 20.0,
     "lv.g_hat_factor": 3.0, "load.J": 0.15, "load.f": 0.05, "lv.gain": 10.0, "lv.angle_gain": 300.0,
     "shaft.K": 80.0, "backlash.alpha": 0.01,
 }
 #: Keys that only act through another: the encoder's through the encoder
-#: source, the seed through the transducer's noise.
-CONTEXT = {"encoder.counts": {"speed.source": "encoder"}, "observer.bandwidth": {"speed.source": "encoder"},
-           "seed": {"transducer.noise": 0.3}}
+#: source, the seed through the transducer's noise, the converter's through quantising.
+CONTEXT = {"rig.encoder_counts_per_rev": {"rig.speed_source": "encoder"},
+           "rig.observer_bandwidth_rad_s": {"rig.speed_source": "encoder"},
+           "seed": {"rig.transducer.noise_nm": 0.3},
+           "rig.transducer.bits": {"rig.transducer.quantised": True},
+           "rig.transducer.range_nm": {"rig.transducer.quantised": True}}
 
 
 def _fingerprint(result) -> list[np.ndarray]:
@@ -183,7 +192,7 @@ def _fingerprint(result) -> list[np.ndarray]:
 def test_every_named_key_changes_the_run(experiment):
     keys = {p.key for p in experiment.parameters}
     assert keys <= set(ALTERNATIVES), f"no alternative value for {keys - set(ALTERNATIVES)}"
-    assert {"load.J", "load.f", "duration", "sample_period", "seed"} <= keys
+    assert {"load.J", "load.f", "duration", "rig.sample_period_s", "seed"} <= keys
     for key in sorted(keys):
         base = {"duration": 1.2, **CONTEXT.get(key, {})}
         before = _fingerprint(experiment.run(base))
@@ -194,13 +203,13 @@ def test_every_named_key_changes_the_run(experiment):
 
 
 def test_bad_keys_and_values_name_the_key():
-    from sim.experiments import ParameterError
+    from sim.experiments import SettingError
 
-    with pytest.raises(ParameterError, match="shaft.K"):
+    with pytest.raises(SettingError, match="shaft.K"):
         BACKLASH.run({"shaft.K": -1.0})
-    with pytest.raises(ParameterError, match="lv.g_hat_factor"):
+    with pytest.raises(SettingError, match="lv.g_hat_factor"):
         INERTIA.run({"lv.g_hat_factor": 0.3})
-    with pytest.raises(ParameterError, match="no.such"):
+    with pytest.raises(SettingError, match="no.such"):
         INERTIA.run({"no.such": 1})
 
 

@@ -1,0 +1,55 @@
+"""The kinds of rig, registered by plain imports: one entry per rig, everything about it.
+
+A :class:`RigKind` joins a rig's declared settings (:mod:`sim.settings`) to
+what runs it: the config its settings build, the batch that steps it
+(:mod:`sim.batch`), and its columns with their units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import dynamic as D
+from . import fractional as F
+from .batch import RigBatch
+from .settings import dynamic as DS
+from .settings import fractional as FS
+from .settings.spec import SettingSet, Value, Values
+
+
+@dataclass(frozen=True)
+class RigKind:
+    name: str
+    title: str
+    settings: SettingSet
+    #: Validated values → the sim config of one session (raises SettingError naming the path).
+    config: Callable[[Mapping[str, Value]], Any]
+    #: configs, rng → a batch (:mod:`sim.batch`'s interface).
+    batch: Callable[[Sequence[Any], np.random.Generator], RigBatch]
+    columns: tuple[str, ...]
+    units: Mapping[str, str]
+
+    def validate(self, changes: Mapping[str, Any], base: Mapping[str, Value] | None = None) -> Values:
+        return self.settings.validate(changes, base)
+
+    def column_units(self, values: Mapping[str, Value]) -> dict[str, str]:
+        """Each column's unit for these settings: ``loop unit`` resolved to rad/s, rad or V."""
+        loop = self.settings.loop_unit_of(values)
+        return {c: self.units.get(c, "").replace("loop unit", loop) for c in self.columns}
+
+    def sample_period_s(self, values: Mapping[str, Value]) -> float:
+        value = values["rig.sample_period_s"]
+        assert isinstance(value, float)
+        return value
+
+
+FRACTIONAL = RigKind("fractional", "Fractional-horsepower dynamometer (DC motor + hysteresis brake)",
+                     FS.SETTINGS, FS.session_config, F.FractionalBatch, F.COLUMNS, F.UNITS)
+DYNAMIC = RigKind("dynamic", "Dynamic dynamometer (drive + LV-controlled load machine)",
+                  DS.SETTINGS, DS.session_config, D.DynamicBatch, D.COLUMNS, D.UNITS)
+
+RIGS: dict[str, RigKind] = {r.name: r for r in (FRACTIONAL, DYNAMIC)}
