@@ -10,9 +10,9 @@ from pathlib import Path
 
 
 def experiments_error(message: str) -> Exception:
-    from sim.experiments import ParameterError
+    from sim.errors import SettingError
 
-    return ParameterError("--set", message)
+    return SettingError("--set", message)
 
 
 def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
@@ -58,7 +58,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 0
     try:
         result = exp.run(_parse_sets(args.set))
-    except experiments.ParameterError as exc:
+    except experiments.SettingError as exc:
         print(f"dynolab experiment {exp.name}: {exc}", file=sys.stderr)
         return 2
     print(f"{exp.title} — {exp.name}")

@@ -19,6 +19,8 @@ from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.websockets import WebSocket, WebSocketState
 
+from sim.errors import SettingError
+
 log = logging.getLogger(__name__)
 
 
@@ -92,6 +94,15 @@ class ErrorEnvelope(BaseModel):
     error: ErrorBody
 
 
+#: Every error the API answers, in the OpenAPI document, with the one envelope.
+RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"model": ErrorEnvelope, "description": text}
+    for status, text in ((400, "Bad request"), (401, "Not logged in"), (403, "Not allowed (or CSRF refused)"),
+                         (404, "No such resource (or not yours)"), (409, "Conflict or a limit reached"),
+                         (415, "Not JSON"),
+                         (422, "A field is invalid: `field` names it (a setting by its dotted path)"))}
+
+
 def envelope(status: int, code: str, message: str, field: str | None = None,
              headers: dict[str, str] | None = None) -> JSONResponse:
     body = {"error": {"code": code, "message": message, "field": field}}
@@ -136,6 +147,11 @@ async def _app_error(conn: Request | WebSocket, exc: AppError) -> JSONResponse |
     return envelope(exc.status, exc.code, exc.message, exc.field, headers)
 
 
+async def _setting_error(conn: Request | WebSocket, exc: SettingError) -> JSONResponse | None:
+    """sim's error, its path passed on as the field unchanged."""
+    return await _app_error(conn, InvalidInput(str(exc), field=exc.path or None))
+
+
 async def _request_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
     field, message = _validation_message(exc.errors())
     return envelope(422, "validation", message, field)
@@ -162,6 +178,7 @@ async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
 def install(app: FastAPI) -> None:
     """Register the handlers; the only place errors become responses."""
     app.add_exception_handler(AppError, _app_error)  # type: ignore[arg-type]
+    app.add_exception_handler(SettingError, _setting_error)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, _request_validation)  # type: ignore[arg-type]
     app.add_exception_handler(WebSocketRequestValidationError, _websocket_validation)  # type: ignore[arg-type]
     app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]

@@ -9,7 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI
 
-from . import bootstrap, errors, logs, pages
+from . import bootstrap, errors, logs, openapi, pages
 from .db import Database
 from .headers import SecurityHeaders
 from .live.manager import LiveManager
@@ -54,9 +54,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db = db
     app.state.live = live
     errors.install(app)
+    openapi.install(app)
     app.add_middleware(SecurityHeaders)
 
-    api = APIRouter(prefix=API_PREFIX)
+    api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
     for module in (auth, users, rigs, sessions, server):
         api.include_router(module.router)
     app.include_router(api)

@@ -1,8 +1,9 @@
 """What the API accepts and returns: XCreate / XUpdate / XPublic per resource.
 
-A session's setup sections (controller, reference, load, sensors) depend on
-its rig; ``GET /api/v1/rigs`` gives each rig's schema and defaults, and
-docs/api.md documents them field by field.
+A session's ``setup`` depends on its rig: its JSON Schema is derived from
+sim's declarations of the rig's settings (``FractionalSetup``,
+``DynamicSetup`` in the OpenAPI components; ``GET /api/v1/rigs`` gives the
+same with defaults, units and slider ranges).
 """
 
 from __future__ import annotations
@@ -12,11 +13,28 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from .live.engines import RIGS
+from sim.rigs import RIGS
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
 
-Section = dict[str, Any]
+RigName = Literal[tuple(RIGS)]  # type: ignore[valid-type]
+
+
+def setup_component(rig: str) -> str:
+    """The OpenAPI component holding ``rig``'s setup schema (added by app.openapi)."""
+    return f"{rig.capitalize()}Setup"
+
+
+def _setup_ref(schema: dict[str, Any]) -> None:
+    schema.clear()
+    schema["anyOf"] = [{"$ref": f"#/components/schemas/{setup_component(r)}"} for r in RIGS]
+    schema["description"] = ("Settings by path, nested (e.g. {\"controller\": {\"pid\": {\"kp\": 2}}}), any part "
+                             "of the rig's setup; merged over the current setup (the defaults for a new session). "
+                             "Each number's valid range, unit and default are in the schema of the rig's setup.")
+
+
+def _setup_field(description: str | None = None) -> Any:
+    return Field(None, json_schema_extra=_setup_ref, description=description)
 
 
 class StrictModel(BaseModel):
@@ -63,31 +81,18 @@ class TokenPublic(BaseModel):
     expires_in: int
 
 
-_SETUP_DOC = "Merged into the rig's defaults; see GET /api/v1/rigs for the fields of each rig."
-
-
-class SessionSetupFields(StrictModel):
-    sample_period_s: float | None = Field(None, gt=0, le=0.1, description="Control period (s).")
-    controller: Section | None = Field(None, description="Control law and gains. " + _SETUP_DOC)
-    reference: Section | None = Field(None, description="Reference waveform. " + _SETUP_DOC)
-    load: Section | None = Field(None, description="Brake / load profile. " + _SETUP_DOC)
-    sensors: Section | None = Field(None, description="Sensor options. " + _SETUP_DOC)
-
-    def sections(self) -> dict[str, Any]:
-        return self.model_dump(include={"sample_period_s", "controller", "reference", "load", "sensors"},
-                               exclude_unset=True, exclude_none=True)
-
-
-class SessionCreate(SessionSetupFields):
-    rig: Literal[RIGS]  # type: ignore[valid-type]
+class SessionCreate(StrictModel):
+    rig: RigName
     name: str = Field("", max_length=100)
+    setup: dict[str, Any] | None = _setup_field()
     run: bool = Field(False, description="Start the rig at once.")
 
 
-class SessionUpdate(SessionSetupFields):
-    """Fields sent are changed (nested sections are merged); ``action`` is applied after them."""
+class SessionUpdate(StrictModel):
+    """Fields sent are changed (``setup`` is merged over the current one); ``action`` is applied after them."""
 
     name: str | None = Field(None, max_length=100)
+    setup: dict[str, Any] | None = _setup_field()
     action: Literal["run", "stop", "reset"] | None = None
 
 
@@ -106,11 +111,8 @@ class SessionPublic(BaseModel):
     message: str
     created_at: datetime
     updated_at: datetime
-    sample_period_s: float
-    controller: Section
-    reference: Section
-    load: Section
-    sensors: Section
+    sample_period_s: float = Field(description="The rig's control period, rig.sample_period_s (s).")
+    setup: dict[str, Any] = Field(json_schema_extra=_setup_ref)
     samples: int = Field(description="Samples recorded so far (indices 0..samples-1).")
     t_s: float | None = Field(description="The rig's time at the newest sample (s).")
     seed: int = Field(description="Seed of the rig's sensor noise.")
@@ -125,12 +127,10 @@ class SessionPublic(BaseModel):
 
     @classmethod
     def of(cls, s: Any) -> SessionPublic:
-        setup = s.setup.model_dump(mode="json")
         return cls(id=s.id, name=s.name, rig=s.rig, owner=OwnerPublic(id=s.owner_id, username=s.owner_name),
                    course=s.course_name, status=s.status, message=s.message, created_at=s.created_at,
-                   updated_at=s.updated_at, sample_period_s=s.sample_period_s,
-                   controller=setup.get("controller", {}), reference=setup.get("reference", {}),
-                   load=setup.get("load", {}), sensors=setup.get("sensors", {}), samples=s.samples, t_s=s.t_s,
+                   updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(),
+                   samples=s.samples, t_s=s.t_s,
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers)
 
 
@@ -141,12 +141,16 @@ class SessionsPublic(BaseModel):
 
 class RigPublic(BaseModel):
     rig: str
-    available: bool
-    reason: str | None = None
-    columns: list[str] = []
-    units: dict[str, str] = {}
-    defaults: dict[str, Any] = {}
-    setup_schema: dict[str, Any] = Field({}, description="JSON Schema of the rig's setup sections.")
+    title: str
+    columns: list[str]
+    units: dict[str, str] = Field(description="Each column's unit at the default setup.")
+    column_units: dict[str, str] = Field(description="Each column's unit; 'loop unit' follows loop_unit.")
+    defaults: dict[str, Any] = Field(description="The default setup, nested.")
+    settings: list[dict[str, Any]] = Field(description="Every setting: path, kind, default, unit, valid range "
+                                                       "(minimum, maximum, exclusive_*), slider range, label, "
+                                                       "description, choices, and when it applies.")
+    loop_unit: dict[str, Any] = Field(description="What the unit template {loop} stands for, by rule.")
+    setup_schema: dict[str, Any] = Field(description="JSON Schema of the rig's setup.")
 
 
 class RigsPublic(BaseModel):

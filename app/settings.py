@@ -37,6 +37,8 @@ class Settings(BaseSettings):
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
                                    "simulated time (1 h at 1 kHz is 400 MB).")
+    max_rc_memory_samples: int = Field(1 << 16, ge=2, description="Longest repetitive-control memory (period / "
+                                       "sample period) a live rig may ask for; it costs 8 bytes a sample.")
     min_sample_period_s: float = Field(1.0e-4, gt=0, description="Fastest control rate a live session may ask for.")
     stream_max_lag_s: float = Field(5.0, gt=0, description="A stream further behind than this skips to the newest "
                                     "data; the skipped count is the frame's gap.")

@@ -32,6 +32,8 @@ class RigKind:
     batch: Callable[[Sequence[Any], np.random.Generator], RigBatch]
     columns: tuple[str, ...]
     units: Mapping[str, str]
+    #: Samples of memory a row's controller keeps (repetitive control's period), for grouping rows.
+    memory_samples: Callable[[Any], int] = lambda config: 0
 
     def validate(self, changes: Mapping[str, Any], base: Mapping[str, Value] | None = None) -> Values:
         return self.settings.validate(changes, base)
@@ -48,7 +50,8 @@ class RigKind:
 
 
 FRACTIONAL = RigKind("fractional", "Fractional-horsepower dynamometer (DC motor + hysteresis brake)",
-                     FS.SETTINGS, FS.session_config, F.FractionalBatch, F.COLUMNS, F.UNITS)
+                     FS.SETTINGS, FS.session_config, F.FractionalBatch, F.COLUMNS, F.UNITS,
+                     lambda c: c.controller.memory_len(c.rig.sample_period_s))
 DYNAMIC = RigKind("dynamic", "Dynamic dynamometer (drive + LV-controlled load machine)",
                   DS.SETTINGS, DS.session_config, D.DynamicBatch, D.COLUMNS, D.UNITS)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from typing import Any
 
@@ -10,9 +9,9 @@ from .session import LiveSession
 
 
 def rig_parameters(session: LiveSession) -> dict[str, Any]:
-    """The rig's physical constants (SI, units in the names), as sim has them for this setup."""
-    config = session.config if session.config is not None else session.engine.build(session.setup)
-    return dataclasses.asdict(config.rig)
+    """The rig's settings (``rig.*``) now, by the paths the API and lab sheets use, each with its unit."""
+    return {s.path: {"value": session.setup[s.path], "unit": s.unit}
+            for s in session.kind.settings.under("rig")}
 
 
 def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[str]:
@@ -25,7 +24,7 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[s
              f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
              "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
              "(it restarts at 0 on a reset)",
-             f"rig parameters: {json.dumps(rig, **compact)}"]
+             f"rig settings: {json.dumps(rig, **compact)}"]
     for event in session.recording.events():
         if event.get("index", 0) > stop:
             break

@@ -14,26 +14,20 @@ from typing import Any
 
 import numpy as np
 
+from sim.errors import SettingError
+from sim.rigs import RIGS, RigKind
+from sim.settings import Values
+
 from ..db import Database
 from ..errors import InvalidInput, LimitReached
+from ..models import SessionRecord, User
 from ..settings import Settings
-from .engines import Engine, load_engines
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
 from .session import LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
-
-
-def deep_merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in patch.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
 
 
 def _now() -> datetime:
@@ -43,7 +37,7 @@ def _now() -> datetime:
 class LiveManager:
     def __init__(self, settings: Settings, db: Database):
         self.settings = settings
-        self.engines, self.unavailable = load_engines()
+        self.kinds: dict[str, RigKind] = dict(RIGS)
         self.sessions: dict[str, LiveSession] = {}
         self.store = SessionStore(db)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
@@ -76,25 +70,24 @@ class LiveManager:
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now, not on a student's first run."""
-        for engine in self.engines.values():
-            setup = engine.setup_model()
-            engine.new_batch([engine.build(setup)], np.random.default_rng(0)).advance(2)
+        for kind in self.kinds.values():
+            kind.batch([kind.config(kind.settings.defaults())], np.random.default_rng(0)).advance(2)
 
-    def _restore(self, rec: Any, owner_name: str, course_name: str | None) -> None:
-        engine = self.engines.get(rec.rig)
-        if engine is None:
+    def _restore(self, rec: SessionRecord, owner_name: str, course_name: str | None) -> None:
+        kind = self.kinds.get(rec.rig)
+        if kind is None:
             log.warning("session %s is of rig %s, which this server cannot run; left out", rec.id, rec.rig)
             return
         message = rec.message
         try:
-            setup = engine.validate(rec.setup)
-        except InvalidInput as exc:
-            setup = engine.setup_model()
-            message = f"The stored setup is no longer valid ({exc.message}); the defaults were put back."
-        recording = Recording(self.settings.recordings_dir / rec.id, engine.columns)
+            setup = kind.validate(rec.setup)
+        except SettingError as exc:
+            setup = kind.settings.defaults()
+            message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
+        recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
         status: Status = rec.status if rec.status in ("stopped", "faulted") else "stopped"
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
-                              course_name=course_name, name=rec.name, engine=engine, setup=setup, seed=rec.seed,
+                              course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
                               updated_at=rec.updated_at, recording=recording)
         if rec.status == "running":
@@ -109,7 +102,7 @@ class LiveManager:
     def get(self, session_id: str) -> LiveSession | None:
         return self.sessions.get(session_id)
 
-    def visible_to(self, user: Any) -> list[LiveSession]:
+    def visible_to(self, user: User) -> list[LiveSession]:
         """Own sessions; an instructor also sees every session of the course."""
         return [s for s in self.sessions.values()
                 if s.owner_id == user.id
@@ -118,12 +111,11 @@ class LiveManager:
     def running_of(self, owner_id: int) -> list[LiveSession]:
         return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
 
-    def engine(self, rig: str) -> Engine:
-        engine = self.engines.get(rig)
-        if engine is None:
-            raise InvalidInput(self.unavailable.get(rig, f"unknown rig {rig!r}"), field="rig",
-                               code="rig_unavailable")
-        return engine
+    def kind(self, rig: str) -> RigKind:
+        kind = self.kinds.get(rig)
+        if kind is None:
+            raise InvalidInput(f"unknown rig {rig!r}; choose one of {', '.join(self.kinds)}", field="rig")
+        return kind
 
     def stats(self) -> dict[str, Any]:
         st = self.scheduler.stats
@@ -135,33 +127,35 @@ class LiveManager:
                 "streams": sum(s.subscribers for s in self.sessions.values()),
                 "groups_detail": [{"rig": rig, "sample_period_s": dt, "members": len(g.members),
                                    "steps": g.steps, "dropped_s": g.dropped_s}
-                                  for (rig, dt), g in self.scheduler.groups.items()]}
+                                  for (rig, dt, _), g in self.scheduler.groups.items()]}
 
     # Commands.
 
-    async def create(self, user: Any, rig: str, name: str, sections: dict[str, Any], run: bool) -> LiveSession:
-        engine = self.engine(rig)
+    async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool) -> LiveSession:
+        kind = self.kind(rig)
         if user.role == "student":
             owned = sum(1 for s in self.sessions.values() if s.owner_id == user.id)
             if owned >= self.settings.max_sessions_per_student:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
-        setup = self._validated(engine, deep_merge(engine.defaults(), sections))
+        setup = self._validated(kind, changes, None)
         if run:
             self._check_can_run(user)
-        config = await asyncio.to_thread(engine.build, setup)
+        config = await asyncio.to_thread(self._config, kind, setup)
         seed = secrets.randbits(62)
-        batch = await asyncio.to_thread(engine.new_batch, [config], np.random.default_rng(seed))
+        batch = await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
         session_id = uuid.uuid4().hex
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
                   "created_at": _now().isoformat(), "seed": seed}
         recording = await asyncio.to_thread(Recording.create, self.settings.recordings_dir / session_id,
-                                            engine.columns, header)
+                                            kind.columns, header)
         now = _now()
         session = LiveSession(id=session_id, owner_id=user.id, owner_name=user.username, course_id=user.course_id,
-                              course_name=user.course_name, name=name, engine=engine, setup=setup, seed=seed,
+                              course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
-        session.batch, session.config = batch, config
-        recording.log(self._event(session, "setup", setup=setup.model_dump(mode="json")))
+        session.config = config
+        async with self.scheduler.lock:
+            self.scheduler.park(session, batch)
+        recording.log(self._event(session, "setup", setup=session.setup_json()))
         self.sessions[session_id] = session
         await self._db(self.store.save, session.snapshot())
         if run:
@@ -171,14 +165,14 @@ class LiveManager:
                 await self._db(self.store.save, session.snapshot())
         return session
 
-    async def update(self, session: LiveSession, user: Any, sections: dict[str, Any], name: str | None,
+    async def update(self, session: LiveSession, user: User, changes: dict[str, Any], name: str | None,
                      action: str | None) -> LiveSession:
         session.touch()
         try:
             if name is not None:
                 session.name = name
-            if sections:
-                await self._configure(session, sections)
+            if changes:
+                await self._configure(session, changes)
             if action == "run":
                 await self._run(session, user)
             elif action == "stop" and session.status == "running":
@@ -193,7 +187,7 @@ class LiveManager:
 
     async def delete(self, session: LiveSession) -> None:
         async with self.scheduler.lock:
-            self.scheduler.leave(session)
+            self.scheduler.drop(session)
             session.deleted = True
             self.sessions.pop(session.id, None)
         session.changed()
@@ -204,40 +198,49 @@ class LiveManager:
 
     # The pieces.
 
-    def _validated(self, engine: Engine, data: dict[str, Any]):
-        setup = engine.validate(data)
-        dt = engine.sample_period_s(setup)
+    def _validated(self, kind: RigKind, changes: dict[str, Any], base: Values | None) -> Values:
+        """Sim's rule for the rig, then what a live server adds; errors name the setting's path."""
+        setup = kind.validate(changes, base)
+        dt = kind.sample_period_s(setup)
         if dt < self.settings.min_sample_period_s:
-            raise InvalidInput(f"sample_period_s must be at least {self.settings.min_sample_period_s:g} s on a "
-                               f"live rig, got {dt:g}", field="sample_period_s")
+            raise InvalidInput(f"rig.sample_period_s: must be at least {self.settings.min_sample_period_s:g} s on "
+                               f"a live rig, got {dt:g}", field="rig.sample_period_s")
+        if kind.name == "fractional" and setup["controller.kind"] == "rc":
+            samples = float(str(setup["controller.rc.period_s"])) / dt
+            if samples > self.settings.max_rc_memory_samples:
+                raise InvalidInput(f"controller.rc.period_s: the period may span at most "
+                                   f"{self.settings.max_rc_memory_samples} samples on a live rig, got {samples:.0f}",
+                                   field="controller.rc.period_s")
         return setup
 
-    async def _ensure_batch(self, session: LiveSession) -> None:
-        """A session restored from the database gets its rig (at rest) when first needed."""
-        if session.batch is None and session.group is None:
-            if session.config is None:
-                session.config = await asyncio.to_thread(session.engine.build, session.setup)
-            rng = np.random.default_rng(session.seed)
-            session.batch = await asyncio.to_thread(session.engine.new_batch, [session.config], rng)
+    @staticmethod
+    def _config(kind: RigKind, setup: Values) -> Any:
+        return kind.config(setup)
 
-    async def _configure(self, session: LiveSession, sections: dict[str, Any]) -> None:
-        engine = session.engine
-        setup = self._validated(engine, deep_merge(session.setup.model_dump(), sections))
-        config = await asyncio.to_thread(engine.build, setup)
-        await self._ensure_batch(session)
+    async def _ensure_parked(self, session: LiveSession) -> None:
+        """A session restored from the database gets its rig (at rest) when first needed."""
+        if session.config is None:
+            session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
+        if not self.scheduler.has(session):
+            rng = np.random.default_rng(session.seed)
+            batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
+            async with self.scheduler.lock:
+                if not self.scheduler.has(session):
+                    self.scheduler.park(session, batch)
+
+    async def _configure(self, session: LiveSession, changes: dict[str, Any]) -> None:
+        kind = session.kind
+        setup = self._validated(kind, changes, session.setup)
+        config = await asyncio.to_thread(self._config, kind, setup)
+        await self._ensure_parked(session)
         async with self.scheduler.lock:
-            moves = session.group is not None and engine.sample_period_s(setup) != session.sample_period_s
-            if moves:
-                self.scheduler.leave(session)
-            self.scheduler.configure(session, config)
             session.set_setup(setup)
             session.config = config
-            if moves:
-                self.scheduler.join(session)
-            session.recording.log(self._event(session, "setup", setup=setup.model_dump(mode="json")))
+            self.scheduler.configure(session, config)
+            session.recording.log(self._event(session, "setup", setup=session.setup_json()))
 
-    async def _run(self, session: LiveSession, user: Any) -> None:
-        await self._ensure_batch(session)
+    async def _run(self, session: LiveSession, user: User) -> None:
+        await self._ensure_parked(session)
         async with self.scheduler.lock:
             if session.status == "running" or session.deleted:
                 return
@@ -248,7 +251,7 @@ class LiveManager:
             session.status, session.message = "running", ""
             session.recording.log(self._event(session, "run"))
 
-    def _check_can_run(self, user: Any) -> None:
+    def _check_can_run(self, user: User) -> None:
         if user.role == "student":
             running = self.running_of(user.id)
             limit = self.settings.max_live_per_student
@@ -274,7 +277,7 @@ class LiveManager:
         session.changed()
 
     async def _reset(self, session: LiveSession) -> None:
-        await self._ensure_batch(session)
+        await self._ensure_parked(session)
         async with self.scheduler.lock:
             self.scheduler.reset(session)
             if session.status == "faulted":

@@ -1,6 +1,6 @@
 """One scheduler steps every running rig in real time: no thread per session.
 
-Running sessions are grouped by (rig, sample period); each group is one
+Running sessions are grouped by (rig, sample period, memory class); each group is one
 batch of the engine, advanced by one compiled call per tick by as many
 periods as real time has moved on since the group began. The compiled
 kernels release the GIL, so the stepping and the recording writes run on a
@@ -15,11 +15,13 @@ import math
 import time
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .engines import Engine
+from sim.batch import RigBatch
+
 from .session import LiveSession
 
 log = logging.getLogger(__name__)
@@ -30,33 +32,31 @@ MAX_CATCH_UP_S = 1.0
 
 
 class Group:
-    """The running sessions of one (rig, sample period): one batch, one clock."""
+    """The running sessions of one (rig, sample period, memory class): one batch, one clock."""
 
-    def __init__(self, engine: Engine, dt: float):
-        self.engine = engine
+    def __init__(self, dt: float):
         self.dt = dt
         self.members: list[LiveSession] = []
-        self.batch = None
+        self.batch: RigBatch | None = None
         # Step k is due at epoch + k·dt: stepped by the monotonic clock, reported in wall-clock time.
         self.epoch_mono_s = time.monotonic()
         self.epoch_s = time.time()
         self.steps = 0
         self.dropped_s = 0.0
 
-    def join(self, session: LiveSession) -> None:
-        assert session.batch is not None and session.group is None
-        self.batch = session.batch if self.batch is None else self.engine.stack([self.batch, session.batch])
+    def join(self, session: LiveSession, row: RigBatch) -> None:
+        self.batch = row if self.batch is None else self.batch.joined([row])
         self.members.append(session)
-        session.batch = None
-        session.group = self
 
-    def leave(self, session: LiveSession) -> None:
+    def leave(self, session: LiveSession) -> RigBatch:
+        """Take ``session`` out; its one-row batch, state carried over."""
+        assert self.batch is not None
         i = self.members.index(session)
-        session.batch = self.engine.take(self.batch, [i])
+        row = self.batch.take([i])
         rest = [j for j in range(len(self.members)) if j != i]
-        self.batch = self.engine.take(self.batch, rest) if rest else None
+        self.batch = self.batch.take(rest) if rest else None
         self.members.pop(i)
-        session.group = None
+        return row
 
     def due(self, now_mono_s: float) -> int:
         """Periods to step now to be level with real time."""
@@ -85,26 +85,30 @@ class SchedulerStats:
     late_ticks: int = 0
     step_s: float = 0.0
     max_step_s: float = 0.0
-    samples: int = 0
-    started_s: float = field(default_factory=time.time)
 
 
-def _place(session: LiveSession):
-    """The batch holding the session's state and its row there."""
-    if session.group is not None:
-        return session.group.batch, session.group.members.index(session)
-    return session.batch, 0
+GroupKey = tuple[str, float, bool]
 
 
 class Scheduler:
-    """Ticks every ``tick_s``; ``on_tick`` hands the results back to the manager."""
+    """Ticks every ``tick_s``; ``on_tick`` hands the results back to the manager.
+
+    The scheduler owns where each session's rig is: a one-row batch of its
+    own while stopped (*parked*), a row of its group's batch while running.
+    Sessions carry no placement; callers hold ``lock`` to change it.
+    """
 
     def __init__(self, tick_s: float, on_tick: Callable[[list[StepResult]], Awaitable[None]],
-                 every_second: Callable[[], Awaitable[None]]):
+                 every_second: Callable[[], Awaitable[None]], long_memory_samples: int = 1 << 14):
         self.tick_s = tick_s
-        self.groups: dict[tuple[str, float], Group] = {}
+        self.groups: dict[GroupKey, Group] = {}
         self.lock = asyncio.Lock()
         self.stats = SchedulerStats()
+        #: Rows whose controller remembers more than this many samples get groups of their own, so
+        #: one long repetitive-control memory is not carried by every row of a big group.
+        self.long_memory_samples = long_memory_samples
+        self._parked: dict[str, RigBatch] = {}
+        self._running: dict[str, GroupKey] = {}
         self._on_tick = on_tick
         self._every_second = every_second
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-engine")
@@ -112,32 +116,72 @@ class Scheduler:
 
     # Placement; callers hold ``lock``.
 
+    def has(self, session: LiveSession) -> bool:
+        return session.id in self._parked or session.id in self._running
+
+    def is_running(self, session: LiveSession) -> bool:
+        return session.id in self._running
+
+    def park(self, session: LiveSession, batch: RigBatch) -> None:
+        """A new (or restored) session's rig, at rest, in a one-row batch."""
+        assert batch.n_sessions == 1 and not self.has(session)
+        self._parked[session.id] = batch
+
+    def key_of(self, session: LiveSession) -> GroupKey:
+        long = session.kind.memory_samples(session.config) > self.long_memory_samples
+        return (session.rig, session.sample_period_s, long)
+
     def join(self, session: LiveSession) -> None:
-        key = (session.rig, session.sample_period_s)
+        """Start stepping a parked session with the others of its kind."""
+        row = self._parked.pop(session.id)
+        key = self.key_of(session)
         group = self.groups.get(key)
         if group is None:
-            group = self.groups[key] = Group(session.engine, session.sample_period_s)
-        group.join(session)
+            group = self.groups[key] = Group(session.sample_period_s)
+        group.join(session, row)
+        self._running[session.id] = key
 
     def leave(self, session: LiveSession) -> None:
-        group = session.group
-        if group is None:
+        """Stop stepping a running session; its state stays, parked."""
+        key = self._running.pop(session.id, None)
+        if key is None:
             return
-        group.leave(session)
+        group = self.groups[key]
+        self._parked[session.id] = group.leave(session)
         if not group.members:
-            self.groups.pop((session.rig, group.dt), None)
+            del self.groups[key]
 
-    def configure(self, session: LiveSession, config) -> None:
-        batch, i = _place(session)
+    def drop(self, session: LiveSession) -> None:
+        """Forget a deleted session's rig."""
+        self.leave(session)
+        self._parked.pop(session.id, None)
+
+    def configure(self, session: LiveSession, config: Any) -> None:
+        """The session's rig takes ``config`` now (the session's setup must already say so)."""
+        running = self.is_running(session)
+        moves = running and self.key_of(session) != self._running[session.id]
+        if moves:
+            self.leave(session)
+        batch, i = self._place(session)
         batch.configure(i, config)
+        if moves:
+            self.join(session)
 
     def reset(self, session: LiveSession) -> None:
-        batch, i = _place(session)
+        batch, i = self._place(session)
         batch.reset(i)
+
+    def _place(self, session: LiveSession) -> tuple[RigBatch, int]:
+        key = self._running.get(session.id)
+        if key is None:
+            return self._parked[session.id], 0
+        group = self.groups[key]
+        assert group.batch is not None
+        return group.batch, group.members.index(session)
 
     @property
     def running(self) -> int:
-        return sum(len(g.members) for g in self.groups.values())
+        return len(self._running)
 
     # The loop.
 

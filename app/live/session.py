@@ -1,5 +1,5 @@
-"""One live session: who owns it, its setup, where its rig's state is, and
-the sample-index mechanics the streams use.
+"""One live session: who owns it, its setup, and the sample-index mechanics
+the streams use. Where its rig's state lives is the scheduler's business.
 
 Samples are numbered from 0 in the order they were recorded; the index
 never restarts (a reset restarts the rig's time ``t``, not the index). A
@@ -14,15 +14,14 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import datetime
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from .engines import Batch, Engine
-from .recording import Recording
+from sim.rigs import RigKind
+from sim.settings import Values, nest
 
-if TYPE_CHECKING:
-    from .scheduler import Group
+from .recording import Recording
 
 Status = Literal["running", "stopped", "faulted"]
 
@@ -31,7 +30,7 @@ class LiveSession:
     """A rig of one student's, running or not. Mutated only by the manager."""
 
     def __init__(self, *, id: str, owner_id: int, owner_name: str, course_id: int | None,
-                 course_name: str | None, name: str, engine: Engine, setup: Any, seed: int, status: Status,
+                 course_name: str | None, name: str, kind: RigKind, setup: Values, seed: int, status: Status,
                  message: str, created_at: datetime, updated_at: datetime, recording: Recording):
         self.id = id
         self.owner_id = owner_id
@@ -39,9 +38,9 @@ class LiveSession:
         self.course_id = course_id
         self.course_name = course_name
         self.name = name
-        self.engine = engine
-        self.rig = engine.rig
-        self.columns: tuple[str, ...] = engine.columns
+        self.kind = kind
+        self.rig = kind.name
+        self.columns: tuple[str, ...] = kind.columns
         self.seed = seed
         self.status: Status = status
         self.message = message
@@ -60,17 +59,19 @@ class LiveSession:
         self.version = 0
         self.subscribers = 0
         self.last_activity = time.monotonic()
-        # Where the rig's state lives: a one-row batch while not running, a row of the group's batch while running.
-        self.batch: Batch | None = None
+        #: The sim config the setup builds (None until first needed, for a session restored from the database).
         self.config: Any = None
-        self.group: Group | None = None
         self._last_row: np.ndarray | None = None
         self._changed = asyncio.Event()
 
-    def set_setup(self, setup: Any) -> None:
+    def set_setup(self, setup: Values) -> None:
+        """``setup``: every setting of the rig by its path, validated (sim's :class:`SettingSet`)."""
         self.setup = setup
-        self.sample_period_s = self.engine.sample_period_s(setup)
-        self.units = self.engine.units(setup)
+        self.sample_period_s = self.kind.sample_period_s(setup)
+        self.units = self.kind.column_units(setup)
+
+    def setup_json(self) -> dict[str, Any]:
+        return nest(self.setup)
 
     @property
     def t_s(self) -> float | None:
@@ -141,5 +142,5 @@ class LiveSession:
         """What the database keeps of this session."""
         return {"id": self.id, "owner_id": self.owner_id, "course_id": self.course_id, "rig": self.rig,
                 "name": self.name, "status": self.status, "message": self.message,
-                "setup": self.setup.model_dump(mode="json"), "seed": self.seed, "created_at": self.created_at,
+                "setup": self.setup_json(), "seed": self.seed, "created_at": self.created_at,
                 "updated_at": self.updated_at}

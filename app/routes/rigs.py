@@ -1,27 +1,28 @@
-"""The kinds of rig a session can run on, with their setup schemas and defaults."""
+"""The kinds of rig a session can run on: every setting of each, as sim declares it."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
 
+from sim.settings import nest
+
 from ..deps import CurrentUser, Live
-from ..live.engines import RIGS
-from ..schemas import RigPublic, RigsPublic
+from ..live.setup_schema import setup_schema
+from ..schemas import RigPublic, RigsPublic, setup_component
 
 router = APIRouter(prefix="/rigs", tags=["rigs"])
 
 
 @router.get("", response_model=RigsPublic)
 async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
-    """Each rig, whether this server can run it, its columns, units, defaults and setup schema."""
+    """Each rig: its columns and units, its settings (defaults, ranges, units, labels, when each applies)."""
     data = []
-    for rig in RIGS:
-        engine = live.engines.get(rig)
-        if engine is None:
-            data.append(RigPublic(rig=rig, available=False, reason=live.unavailable.get(rig)))
-            continue
-        setup = engine.setup_model()
-        data.append(RigPublic(rig=rig, available=True, columns=list(engine.columns), units=engine.units(setup),
-                              defaults=setup.model_dump(mode="json"),
-                              setup_schema=engine.setup_model.model_json_schema()))
+    for kind in live.kinds.values():
+        defaults = kind.settings.defaults()
+        loop = kind.settings.loop_unit_of(defaults)
+        data.append(RigPublic(rig=kind.name, title=kind.title, columns=list(kind.columns),
+                              units=kind.column_units(defaults), column_units=dict(kind.units),
+                              defaults=nest(defaults), settings=[s.describe(loop) for s in kind.settings],
+                              loop_unit=kind.settings.loop_unit.describe(),
+                              setup_schema=setup_schema(kind, setup_component(kind.name))))
     return RigsPublic(data=data, count=len(data))

@@ -20,7 +20,7 @@ router = APIRouter(prefix="/sessions", tags=["sessions"])
 @router.post("", response_model=SessionPublic, status_code=201)
 async def create_session(body: SessionCreate, user: CurrentUser, live: Live) -> SessionPublic:
     """Create a session on a simulated rig (stopped unless ``run`` is true)."""
-    session = await live.create(user, body.rig, body.name, body.sections(), body.run)
+    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run)
     return SessionPublic.of(session)
 
 
@@ -42,9 +42,9 @@ async def read_session(session_id: str, user: CurrentUser, live: Live) -> Sessio
 
 @router.patch("/{session_id}", response_model=SessionPublic)
 async def update_session(session_id: str, body: SessionUpdate, user: CurrentUser, live: Live) -> SessionPublic:
-    """Change the setup (sent fields only, sections merged), then run, stop or reset."""
+    """Change the name or the setup (the settings sent, merged), then run, stop or reset."""
     session = owned_session(live, session_id, user, write=True)
-    await live.update(session, user, body.sections(), body.name, body.action)
+    await live.update(session, user, body.setup or {}, body.name, body.action)
     return SessionPublic.of(session)
 
 

@@ -1,37 +1,35 @@
-"""What a live session's setup means for its picture: which load visuals apply."""
+"""What a live session's setup means for its picture: which load visuals apply.
+
+Read from the resolved setup (every setting by its path, defaults filled
+in), never from what a request happened to send.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
+
+from sim.settings import Value
 
 from .scene import SceneOptions
 
 
-def _get(obj: Any, *path: str, default: Any = None) -> Any:
-    for name in path:
-        if obj is None:
-            return default
-        obj = obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
-    return default if obj is None else obj
+def _num(setup: Mapping[str, Value], path: str) -> float:
+    value = setup.get(path, 0.0)
+    return float(value) if isinstance(value, int | float) else 0.0
 
 
 def scene_options(session: Any) -> SceneOptions:
     """Pendulum arm if the load emulates one; load inertia and backlash on the dynamic rig."""
-    setup = getattr(session, "setup", None)
-    rig = getattr(session, "rig", "fractional")
-    gain = float(_get(setup, "load", "pendulum", "gain_v", default=0.0))
-    kind = str(_get(setup, "load", "kind", default=""))
-    # A dynamic rig's load names its kind; only the backlash shaft has a gap to draw.
-    backlash = float(_get(setup, "load", "backlash_rad", default=0.0))
-    if rig == "dynamic" and kind and "backlash" not in kind:
-        backlash = 0.0
-    return SceneOptions(
-        rig=rig,
-        pendulum=gain != 0.0,
-        pendulum_offset_rad=float(_get(setup, "load", "pendulum", "offset_rad", default=0.0)),
-        load_inertia_kg_m2=float(_get(setup, "load", "inertia_kg_m2", default=0.0)) if rig == "dynamic" else 0.0,
-        backlash_rad=backlash,
-    )
+    setup: Mapping[str, Value] = session.setup
+    rig = session.rig
+    if rig == "dynamic":
+        kind = str(setup["load.kind"])
+        inertia = _num(setup, f"load.{kind}.inertia_kg_m2") if kind != "none" else 0.0
+        backlash = _num(setup, "load.backlash.backlash_rad") if kind == "backlash" else 0.0
+        return SceneOptions(rig=rig, load_inertia_kg_m2=inertia, backlash_rad=backlash)
+    gain = _num(setup, "load.pendulum.gain_v")
+    return SceneOptions(rig=rig, pendulum=gain != 0.0, pendulum_offset_rad=_num(setup, "load.pendulum.offset_rad"))
 
 
 def is_gone(session: Any) -> bool:

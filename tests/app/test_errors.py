@@ -35,25 +35,22 @@ def test_body_validation_names_the_field(student):
     assert err["field"] == "rig"
     err = _envelope(student.post("/sessions", json={}), 422)
     assert err["field"] == "rig"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional", "sample_period_s": -1}), 422)
-    assert err["field"] == "sample_period_s"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional", "controller": {"kp": "big"}}), 422)
-    assert err["field"] == "controller.kp"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional", "controller": {"kpp": 1}}), 422)
-    assert err["field"] == "controller.kpp"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional", "reference": {"kind": "sine",
-                                                                                       "amplitude": 1e300}}), 422)
-    assert err["field"] == "reference.amplitude"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional",
-                                                    "controller": {"u_min_v": 5, "u_max_v": -5}}), 422)
-    assert err["field"] == "controller.u_min_v"
-    err = _envelope(student.post("/sessions", json={"rig": "fractional", "sample_period_s": 1e-6}), 422)
-    assert err["field"] == "sample_period_s"
+    def create(setup):
+        return _envelope(student.post("/sessions", json={"rig": "fractional", "setup": setup}), 422)
+
+    assert create({"rig": {"sample_period_s": -1}})["field"] == "rig.sample_period_s"
+    assert create({"controller": {"pid": {"kp": "big"}}})["field"] == "controller.pid.kp"
+    err = create({"controller": {"pid": {"kpp": 1}}})
+    assert err["field"] == "controller.pid.kpp" and "controller.pid.kp" in err["message"]
+    assert create({"reference": {"kind": "sine", "amplitude": 1e300}})["field"] == "reference.amplitude"
+    assert create({"controller": {"pid": {"u_min_v": 5, "u_max_v": -5}}})["field"] == "controller.pid.u_min_v"
+    # Fine for sim, too fast for a live rig: the server's own limit, on the same path.
+    assert create({"rig": {"sample_period_s": 1e-5}})["field"] == "rig.sample_period_s"
 
 
 def test_malformed_json_and_nan(student):
     _envelope(student.post("/sessions", content=b"{not json", headers={"Content-Type": "application/json"}), 422)
-    err = _envelope(student.post("/sessions", content=b'{"rig": "fractional", "controller": {"kp": NaN}}',
+    err = _envelope(student.post("/sessions", content=b'{"rig": "fractional", "setup": {"controller": {"pid": {"kp": NaN}}}}',
                                  headers={"Content-Type": "application/json"}), 422)
     assert err["field"] is not None
 

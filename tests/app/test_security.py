@@ -41,7 +41,7 @@ def _token(client) -> str:
 
 @pytest.mark.parametrize("method,path,body", [
     ("GET", "/sessions/{sid}", None),
-    ("PATCH", "/sessions/{sid}", {"controller": {"kp": 1.0}}),
+    ("PATCH", "/sessions/{sid}", {"setup": {"controller": {"pid": {"kp": 1.0}}}}),
     ("PATCH", "/sessions/{sid}", {"action": "stop"}),
     ("DELETE", "/sessions/{sid}", None),
     ("GET", "/sessions/{sid}/recording.csv", None),

@@ -5,8 +5,11 @@ from __future__ import annotations
 import pytest
 
 SERVER_SETTINGS = {"max_live_per_student": 2, "max_sessions_per_student": 6}
-DIVERGING = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
-             "load": {"kind": "constant", "amplitude": 1.0e6, "brake_mode": "emulated"}}
+# Every valid fractional setup stays bounded (the ranges see to it); a shaft this stiff on a load this light
+# rings at ω·dt ≈ 3.2 at 100 µs, past where the LV trajectory's RK4 step is stable, and the emulation diverges.
+DIVERGING = {"rig": "dynamic", "setup": {"load": {"kind": "backlash", "backlash": {
+    "stiffness_nm_per_rad": 1.0e6, "inertia_kg_m2": 1.0e-3, "backlash_rad": 0.0}}}}
+SANE = {"setup": {"load": {"backlash": {"stiffness_nm_per_rad": 50.0}}}}
 
 
 @pytest.fixture
@@ -23,34 +26,35 @@ def test_create_defaults_and_read_back(student):
     assert r.status_code == 201, r.text
     s = r.json()
     assert s["status"] == "stopped" and s["samples"] == 0 and s["rig"] == "fractional"
-    assert s["sample_period_s"] == 1e-3
-    assert s["controller"]["kind"] == "pid" and s["controller"]["loop"] == "velocity"
-    assert {"kp", "ki", "kd", "derivative_filter_rad_s"} <= set(s["controller"])
-    assert s["reference"]["kind"] == "step" and s["load"]["brake_mode"] in ("physical", "emulated")
+    setup = s["setup"]
+    assert s["sample_period_s"] == setup["rig"]["sample_period_s"] == 1e-3
+    assert setup["controller"]["kind"] == "pid" and setup["controller"]["loop"] == "velocity"
+    assert {"kp", "ki", "kd", "derivative_filter_rad_s"} <= set(setup["controller"]["pid"])
+    assert setup["reference"]["kind"] == "step" and setup["rig"]["brake"]["mode"] in ("physical", "emulated")
     assert s["units"]["velocity"] == "rad/s" and s["units"]["brake_torque"] == "N·m"
-    assert set(s) >= {"id", "rig", "status", "message", "created_at", "sample_period_s", "controller",
-                      "reference", "load", "sensors", "samples"}
+    assert s["units"]["reference"] == "rad/s" and s["units"]["afc.theta1"] == "V"
+    assert set(s) >= {"id", "rig", "status", "message", "created_at", "sample_period_s", "setup", "samples"}
     assert student.get(f"/sessions/{s['id']}").json()["name"] == "bench 1"
     listed = student.get("/sessions").json()
     assert listed["count"] == len(listed["data"]) >= 1
 
 
 def test_patch_merges_sections_and_keeps_the_rest(student):
-    sid = student.post("/sessions", json={"rig": "fractional", "controller": {"kp": 5.0}}).json()["id"]
-    r = student.patch(f"/sessions/{sid}", json={"controller": {"ki": 0.5}, "reference": {"kind": "sine",
-                                                "amplitude": 3.0, "omega_rad_s": 6.28},
-                                                "load": {"brake_mode": "physical"},
-                                                "sensors": {"quantisation": False, "tach_noise_rad_s": 0.0},
-                                                "sample_period_s": 5e-4})
+    sid = student.post("/sessions", json={"rig": "fractional",
+                                          "setup": {"controller": {"pid": {"kp": 5.0}}}}).json()["id"]
+    r = student.patch(f"/sessions/{sid}", json={"setup": {
+        "controller": {"pid": {"ki": 0.5}}, "reference": {"kind": "sine", "amplitude": 3.0, "omega_rad_s": 6.28},
+        "rig": {"brake": {"mode": "physical"}, "daq": {"enabled": False}, "tach": {"noise_rad_per_s": 0.0},
+                "sample_period_s": 5e-4}}})
     assert r.status_code == 200, r.text
-    s = r.json()
-    assert s["controller"]["kp"] == 5.0 and s["controller"]["ki"] == 0.5
+    s = r.json()["setup"]
+    assert s["controller"]["pid"]["kp"] == 5.0 and s["controller"]["pid"]["ki"] == 0.5
     assert s["reference"]["kind"] == "sine" and s["reference"]["amplitude"] == 3.0
-    assert s["load"]["brake_mode"] == "physical" and s["sensors"]["quantisation"] is False
-    assert s["sample_period_s"] == 5e-4
-    bad = student.patch(f"/sessions/{sid}", json={"controller": {"kind": "fuzzy"}})
+    assert s["rig"]["brake"]["mode"] == "physical" and s["rig"]["daq"]["enabled"] is False
+    assert r.json()["sample_period_s"] == 5e-4
+    bad = student.patch(f"/sessions/{sid}", json={"setup": {"controller": {"kind": "fuzzy"}}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kind"
-    assert student.get(f"/sessions/{sid}").json()["controller"]["kind"] == "pid"
+    assert student.get(f"/sessions/{sid}").json()["setup"]["controller"]["kind"] == "pid"
 
 
 def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
@@ -90,7 +94,7 @@ def test_two_live_rigs_a_student(student):
 
 def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running(student, wait_for):
     good = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    bad = student.post("/sessions", json={"rig": "fractional", "run": True, **DIVERGING}).json()["id"]
+    bad = student.post("/sessions", json={"run": True, **DIVERGING}).json()["id"]
     faulted = wait_for(lambda: (s := student.get(f"/sessions/{bad}").json())["status"] == "faulted" and s)
     assert "diverged" in faulted["message"] and "t = " in faulted["message"]
     before = student.get(f"/sessions/{good}").json()
@@ -102,7 +106,7 @@ def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running
     assert len(rows) == faulted["samples"] > 100
     assert not any("nan" in ln or "inf" in ln for ln in rows)
     # A faulted rig runs again (from rest) once the load is sane.
-    r = student.patch(f"/sessions/{bad}", json={"load": {"amplitude": 0.0}, "action": "run"})
+    r = student.patch(f"/sessions/{bad}", json={**SANE, "action": "run"})
     assert r.json()["status"] == "running"
     student.patch(f"/sessions/{bad}", json={"action": "stop"})
 
@@ -110,7 +114,7 @@ def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running
 def test_changing_the_sample_period_of_a_running_rig(student, wait_for):
     sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 200)
-    r = student.patch(f"/sessions/{sid}", json={"sample_period_s": 5e-4}).json()
+    r = student.patch(f"/sessions/{sid}", json={"setup": {"rig": {"sample_period_s": 5e-4}}}).json()
     assert r["status"] == "running" and r["sample_period_s"] == 5e-4
     at = r["samples"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= at + 400)
@@ -140,20 +144,23 @@ def test_delete_removes_session_and_recording(student, live_server):
 def test_rigs_lists_schema_and_defaults(student):
     rigs = {r["rig"]: r for r in student.get("/rigs").json()["data"]}
     frac = rigs["fractional"]
-    assert frac["available"] and "omega" in frac["columns"]
-    assert frac["defaults"]["sample_period_s"] == 1e-3
-    assert "ControllerSetup" in str(frac["setup_schema"])
+    assert "omega" in frac["columns"]
+    assert frac["defaults"]["rig"]["sample_period_s"] == 1e-3
+    kp = frac["setup_schema"]["properties"]["controller"]["properties"]["pid"]["properties"]["kp"]
+    assert kp["minimum"] == 0 and kp["maximum"] == 1000 and kp["x-unit"] == "V/(rad/s)"
     dyn = rigs["dynamic"]
-    assert dyn["available"] and "shaft_torque" in dyn["columns"]
-    assert dyn["defaults"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
+    assert "shaft_torque" in dyn["columns"]
+    assert dyn["defaults"]["rig"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
+    assert dyn["defaults"]["load"]["inertia"]["inertia_kg_m2"] == 0.08
 
 
 def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
     r = student.post("/sessions", json={"rig": "dynamic", "run": True,
-                                        "load": {"kind": "backlash", "backlash_rad": 0.05}})
+                                        "setup": {"load": {"kind": "backlash", "backlash": {"backlash_rad": 0.05}}}})
     assert r.status_code == 201, r.text
     s = r.json()
-    assert s["rig"] == "dynamic" and s["sample_period_s"] == 1e-4 and s["load"]["backlash_rad"] == 0.05
+    assert s["rig"] == "dynamic" and s["sample_period_s"] == 1e-4
+    assert s["setup"]["load"]["backlash"]["backlash_rad"] == 0.05
     assert s["units"]["shaft_torque"] == "N·m"
     wait_for(lambda: student.get(f"/sessions/{s['id']}").json()["samples"] >= 5000)
     latest = student.get(f"/sessions/{s['id']}/latest").json()["sample"]
@@ -163,7 +170,8 @@ def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
     names = next(line for line in header if not line.startswith("#"))
     assert names.startswith("index,t [s],drive_torque [N·m]")
     assert len([ln for ln in header if not ln.startswith("#")]) == stopped["samples"] + 1
-    bad = student.patch(f"/sessions/{s['id']}", json={"load": {"kind": "stiction", "coulomb_torque_nm": 99}})
-    assert bad.status_code == 422 and bad.json()["error"]["field"] == "load.coulomb_torque_nm"
-    bad = student.patch(f"/sessions/{s['id']}", json={"controller": {"kp": 1}})
+    bad = student.patch(f"/sessions/{s['id']}", json={"setup": {"load": {"kind": "stiction",
+                                                                         "stiction": {"coulomb_torque_nm": 99}}}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "load.stiction.coulomb_torque_nm"
+    bad = student.patch(f"/sessions/{s['id']}", json={"setup": {"controller": {"kp": 1}}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kp"

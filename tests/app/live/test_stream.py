@@ -165,7 +165,7 @@ def test_deleting_a_session_ends_its_streams(sqlite_server):
 
 def test_slow_client_skips_ahead_with_a_visible_gap_and_slows_nobody(sqlite_server, wait_for):
     name, c = sqlite_server.user_client()
-    fast = {"rig": "fractional", "run": True, "sample_period_s": 1e-4}
+    fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
     sid = c.post("/sessions", json=fast).json()["id"]
     other = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
     url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={sqlite_server.token(name)}"

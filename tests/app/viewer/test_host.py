@@ -20,7 +20,7 @@ from app.viewer import proxy
 from app.viewer.host import SAMPLE_COLUMNS
 from app.viewer.scene import about_x
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def wait_until(predicate, timeout_s=10.0):

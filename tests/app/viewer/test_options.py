@@ -1,0 +1,47 @@
+"""A session's resolved setup decides which load visuals its 3D view shows."""
+
+from types import SimpleNamespace
+
+from app.viewer.options import is_gone, scene_options
+from sim.rigs import RIGS
+
+
+def session(rig: str, **changes):
+    setup = RIGS[rig].validate(changes)
+    return SimpleNamespace(rig=rig, setup=setup, deleted=False, status="stopped")
+
+
+def test_default_fractional_setup_shows_no_load_visuals():
+    options = scene_options(session("fractional"))
+    assert options.rig == "fractional"
+    assert not options.pendulum and options.load_inertia_kg_m2 == 0 and options.backlash_rad == 0
+
+
+def test_an_emulated_pendulum_is_drawn_at_its_offset():
+    options = scene_options(session("fractional", load={"pendulum": {"gain_v": 2.0, "offset_rad": 1.5708}}))
+    assert options.pendulum and options.pendulum_offset_rad == 1.5708
+
+
+def test_a_deleted_session_is_gone():
+    s = session("fractional")
+    assert not is_gone(s)
+    s.deleted = True
+    assert is_gone(s)
+
+
+def test_the_default_dynamic_rig_draws_its_flywheel_from_sims_default():
+    # The API's default load is sim's InertiaLoad: 0.08 kg·m², and no gap to draw.
+    options = scene_options(session("dynamic"))
+    assert options.load_inertia_kg_m2 == 0.08 and options.backlash_rad == 0
+
+
+def test_a_backlash_shaft_draws_its_gap_and_its_own_inertia():
+    options = scene_options(session("dynamic", load={"kind": "backlash"}))
+    assert options.backlash_rad == 0.02 and options.load_inertia_kg_m2 == 0.3
+    options = scene_options(session("dynamic", load={"kind": "backlash", "backlash": {"backlash_rad": 0.05}}))
+    assert options.backlash_rad == 0.05
+
+
+def test_an_idle_load_machine_draws_nothing():
+    options = scene_options(session("dynamic", load={"kind": "none"}))
+    assert options.load_inertia_kg_m2 == 0 and options.backlash_rad == 0
