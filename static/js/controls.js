@@ -1,7 +1,9 @@
-// The settings form: built from schema.js, each number a slider plus a number
-// field with its unit; reports which body sections changed.
+// The settings form: built from schema.js's fields (the server's declarations),
+// each number a slider plus a number field with its unit; reports which
+// settings changed, by path. Values are held in SI; a field may display a
+// scaled unit (the period in ms).
 
-import { defaults } from "./schema.js";
+import { parseNumber, parsePoints, refusal } from "./schema.js";
 
 const el = (tag, attrs = {}, ...children) => {
   const node = document.createElement(tag);
@@ -14,17 +16,18 @@ const el = (tag, attrs = {}, ...children) => {
   return node;
 };
 
-const labelText = (field, values) => (typeof field.label === "function" ? field.label(values) : field.label);
-const unitText = (field, values) => (typeof field.unit === "function" ? field.unit(values) : field.unit ?? "");
 const idOf = (key) => `f-${key.replaceAll(".", "-")}`;
+const shown = (field, si) => (typeof si === "number" && field.scale !== 1 ? +(si / field.scale).toPrecision(12) : si);
+const pointsText = (points) => (points ?? []).map(([t, v]) => `${t}, ${v}`).join("\n");
 
 export class SettingsForm {
-  /** `onChange(sections, values)` is called once per edit, with the body sections it touches. */
+  /** `onChange(keys, values)` is called once per edit with the paths it changed. */
   constructor(form, groups, rig, onChange) {
     this.form = form;
     this.groups = groups;
+    this.rig = rig;
     this.onChange = onChange;
-    this.values = { ...defaults(groups), rig };
+    this.values = Object.fromEntries(groups.flatMap((g) => g.fields).map((f) => [f.key, f.value]));
     this.rows = new Map();
     this.build();
     this.refresh();
@@ -33,7 +36,7 @@ export class SettingsForm {
   build() {
     this.form.replaceChildren();
     for (const group of this.groups) {
-      const details = el("details", { open: "" }, el("summary", { text: group.title }));
+      const details = el("details", group.open ? { open: "" } : {}, el("summary", { text: group.title }));
       for (const field of group.fields) details.append(this.row(field));
       this.form.append(details);
     }
@@ -53,47 +56,75 @@ export class SettingsForm {
       box.checked = Boolean(field.value);
       box.addEventListener("change", () => this.set(field, box.checked));
       row = el("label", { class: "field check", for: id }, el("span", {}, box, ` ${field.label}`));
-    } else {
-      const lo = field.lo ?? field.min;
-      const hi = field.hi ?? field.max;
-      const slider = el("input", { min: lo, max: hi, step: field.step, type: "range", tabindex: "-1",
-        "aria-hidden": "true" });
-      const number = el("input", { id, type: "number", name: field.key, inputmode: "decimal", step: field.step });
-      if (Number.isFinite(field.min)) number.min = field.min;
-      if (Number.isFinite(field.max)) number.max = field.max;
-      slider.value = number.value = field.value;
-      slider.addEventListener("input", () => {
-        number.value = slider.value;
-        this.set(field, Number(slider.value));
-      });
-      number.addEventListener("change", () => {
-        const value = Number(number.value);
-        if (number.value.trim() === "" || !Number.isFinite(value) || value < field.min || value > field.max) {
-          row.classList.add("invalid");
-          row.title = `${labelText(field, this.values)} must be a number from ${field.min} to ${field.max} ${unitText(field, this.values)}`;
-          this.onInvalid?.(row.title);
+    } else if (field.type === "points") {
+      const area = el("textarea", { id, name: field.key, rows: "3", placeholder: "t, value — one point a line" });
+      area.value = pointsText(field.value);
+      area.addEventListener("change", () => {
+        const points = parsePoints(area.value);
+        if (!points || points.length > field.maxItems) {
+          this.refuse(row, field, `${field.key}: one "t, value" pair a line, at most ${field.maxItems}`);
+          area.value = pointsText(this.values[field.key]);
           return;
         }
-        row.classList.remove("invalid");
-        row.title = "";
+        this.accept(row);
+        this.set(field, points);
+      });
+      row = el("label", { class: "field points", for: id }, el("span", { class: "name" }), area,
+        el("span", { class: "unit" }));
+    } else {
+      const slider = el("input", { min: shown(field, field.lo), max: shown(field, field.hi), step: "any",
+        type: "range", tabindex: "-1", "aria-hidden": "true" });
+      // Text, not type=number: a browser's number field silently drops "2,5"; we read it as 2.5.
+      const number = el("input", { id, type: "text", name: field.key, inputmode: "decimal", autocomplete: "off" });
+      slider.value = number.value = shown(field, field.value);
+      slider.addEventListener("input", () => {
+        number.value = slider.value;
+        const value = Number(slider.value) * field.scale;
+        this.set(field, field.integer ? Math.round(value) : value);
+      });
+      number.addEventListener("change", () => {
+        const value = parseNumber(number.value) * field.scale;
+        const why = refusal(field, value, this.values);
+        if (why) {
+          this.refuse(row, field, why);
+          number.value = shown(field, this.values[field.key]);
+          return;
+        }
+        this.accept(row);
+        number.value = shown(field, value);
         slider.value = number.value;
         this.set(field, value);
       });
       row = el("label", { class: "field", for: id }, el("span", { class: "name" }), slider, number,
         el("span", { class: "unit" }));
     }
+    if (field.note) row.append(el("small", { class: "note", text: field.note }));
     this.rows.set(field.key, { field, row });
     return row;
+  }
+
+  /** A value the rig cannot take: say why, and show the value it keeps using. */
+  refuse(row, field, why) {
+    const inForce = this.values[field.key];
+    const kept = field.type === "points" ? `${(inForce ?? []).length} points`
+      : `${shown(field, inForce)} ${field.unit(this.values)}`.trim();
+    row.classList.add("invalid");
+    row.title = `${why}. The rig keeps ${kept}.`;
+    this.onInvalid?.(row.title);
+  }
+
+  accept(row) {
+    row.classList.remove("invalid");
+    row.title = "";
   }
 
   set(field, value) {
     this.values[field.key] = value;
     this.refresh();
-    const top = field.key.split(".")[0];
-    this.onChange([top], this.values);
+    this.onChange([field.key], this.values);
   }
 
-  /** Put values (e.g. a session's saved settings) into the form without reporting a change. */
+  /** Put values (a session's setup, by path, SI) into the form without reporting a change. */
   load(values) {
     Object.assign(this.values, values);
     for (const { field, row } of this.rows.values()) {
@@ -101,9 +132,11 @@ export class SettingsForm {
       if (value === undefined) continue;
       const input = row.querySelector(`#${CSS.escape(idOf(field.key))}`);
       if (field.type === "check") input.checked = Boolean(value);
-      else input.value = value;
+      else if (field.type === "points") input.value = pointsText(value);
+      else input.value = shown(field, value);
       const slider = row.querySelector("input[type=range]");
-      if (slider) slider.value = value;
+      if (slider) slider.value = shown(field, value);
+      this.accept(row);
     }
     this.refresh();
   }
@@ -111,12 +144,12 @@ export class SettingsForm {
   /** Show only the fields that apply, with units that follow the loop. */
   refresh() {
     for (const { field, row } of this.rows.values()) {
-      row.hidden = field.when ? !field.when(this.values) : false;
+      row.hidden = !field.when(this.values);
       const name = row.querySelector(".name");
-      if (name) name.textContent = labelText(field, this.values);
-      if (field.help) row.title = row.title || field.help;
+      if (name) name.textContent = field.label;
+      if (!row.classList.contains("invalid")) row.title = field.help;
       const unit = row.querySelector(".unit");
-      if (unit) unit.textContent = unitText(field, this.values);
+      if (unit) unit.textContent = field.unit(this.values);
     }
   }
 }

@@ -4,9 +4,9 @@
 import { describe, get, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
-import { GROUPS, groupsFromSchema, toPatch } from "./schema.js";
+import { OVERLAYS } from "./rigs.js";
+import { flatten, groupsFor, toPatch } from "./schema.js";
 import { SampleStream } from "./stream.js";
-import { fmt, loadcellNote, loadcellTorqueOzIn } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
 const APPLY_DELAY_MS = 250;
@@ -23,8 +23,6 @@ const state = {
   samples: 0,
   rigs: {},
 };
-const SECTIONS = ["sample_period_s", "controller", "reference", "load", "sensors"];
-const setupOf = (session) => Object.fromEntries(SECTIONS.map((k) => [k, session[k]]));
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
 
@@ -70,7 +68,6 @@ async function showBench(user) {
   $("who").hidden = false;
   $("session-pick").hidden = false;
   $("who-name").textContent = `${user.username} (${user.role})`;
-  $("unit-note").textContent = loadcellNote();
   await loadRigs();
   await loadPlots();
   await refreshSessions();
@@ -97,18 +94,26 @@ async function loadRigs() {
   state.rigs = Object.fromEntries(rigs.map((r) => [r.rig, r]));
   for (const option of $("rig-kind").options) {
     const rig = state.rigs[option.value];
-    option.disabled = !rig || !rig.available;
-    option.title = rig && !rig.available ? rig.reason || "not available on this server" : "";
+    option.disabled = !rig;
+    option.title = rig ? rig.title : "not available on this server";
   }
 }
 
-/** The settings form for a rig: hand-made for the fractional rig, from the schema otherwise. */
+/** The settings form for a rig, from the server's declarations of its settings. */
 function formFor(rig) {
-  if (state.form && state.form.values.rig === rig) return state.form;
-  const groups = rig === "fractional" || !state.rigs[rig] ? GROUPS : groupsFromSchema(state.rigs[rig]);
-  state.form = new SettingsForm($("settings"), groups, rig, (sections) => queueApply(sections));
+  if (state.form && state.form.rig === rig) return state.form;
+  state.form = new SettingsForm($("settings"), groupsFor(state.rigs[rig]), rig, (keys) => queueApply(keys));
   state.form.onInvalid = (msg) => showMessage(msg);
   return state.form;
+}
+
+/** The rig's own texts: the readout, the note under the plots, the 3D view's caption. */
+function captionsFor(session) {
+  const overlay = OVERLAYS[session.rig];
+  const setup = state.form.values;
+  $("unit-note").textContent = overlay?.unitNote(setup) ?? "";
+  $("view-hint").textContent = overlay?.viewHint ?? "";
+  $("readout").textContent = "";
 }
 
 async function refreshSessions() {
@@ -132,27 +137,17 @@ async function newSession() {
   showMessage(`New ${rig} rig session opened.`, "info");
 }
 
-function flatten(prefix, value, out) {
-  if (value && typeof value === "object" && !Array.isArray(value)) {
-    for (const [k, v] of Object.entries(value)) flatten(prefix ? `${prefix}.${k}` : k, v, out);
-  } else {
-    out[prefix] = value;
-  }
-  return out;
-}
-
 async function selectSession(id) {
   const session = await get(`/sessions/${encodeURIComponent(id)}`);
   state.session = session;
   $("session-list").value = session.id;
   $("rig-kind").value = session.rig;
   const form = formFor(session.rig);
-  const setup = flatten("", setupOf(session), {});
-  if (form.groups === GROUPS) setup.sample_period_s *= 1e3;  // the hand-made form shows ms
-  form.load({ ...setup, rig: session.rig });
+  form.load(flatten(session.setup));
+  captionsFor(session);
   state.plots?.configure(session.rig, session.units);
   state.plots?.reset(session.sample_period_s);
-  if (state.plots) state.plots.loop = session.controller?.loop ?? "velocity";
+  if (state.plots) state.plots.loop = session.setup.controller?.loop ?? "velocity";
   renderStatus(session);
   openStream(session);
   const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
@@ -192,14 +187,12 @@ function renderStatus(session) {
 }
 
 function renderReadout(data) {
-  const last = (name) => (data[name] && data[name].length ? data[name][data[name].length - 1] : undefined);
-  const force = last("loadcell_force");
-  $("readout").textContent = `t = ${fmt(last("t"), 2)} s · ω = ${fmt(last("velocity"), 2)} rad/s · ` +
-    `u = ${fmt(last("control"), 2)} V · load cell ${fmt(force === undefined ? undefined : loadcellTorqueOzIn(force), 2)} oz-in`;
+  const overlay = state.session && OVERLAYS[state.session.rig];
+  if (overlay) $("readout").textContent = overlay.readout(data, state.form.values);
 }
 
-function queueApply(sections) {
-  for (const s of sections) state.pending.add(s);
+function queueApply(keys) {
+  for (const k of keys) state.pending.add(k);
   clearTimeout(state.timer);
   $("apply-state").textContent = "…";
   $("apply-state").className = "apply";
@@ -208,14 +201,15 @@ function queueApply(sections) {
 
 async function applyPending() {
   if (!state.session) return;
-  const sections = [...state.pending];
+  const keys = [...state.pending];
   state.pending.clear();
-  const body = toPatch(state.form.values, sections, state.form.groups);
+  const body = toPatch(state.form.values, keys);
   try {
     const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, body);
     state.session = session ?? state.session;
-    if (sections.includes("sample_period_s")) state.plots?.reset(body.sample_period_s);
-    if (body.controller?.loop && state.plots) state.plots.loop = body.controller.loop;
+    if (keys.includes("rig.sample_period_s")) state.plots?.reset(state.session.sample_period_s);
+    if (state.plots) state.plots.loop = state.session.setup.controller?.loop ?? "velocity";
+    captionsFor(state.session);
     $("apply-state").textContent = "Applied ✓";
     renderStatus(state.session);
   } catch (error) {

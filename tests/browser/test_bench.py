@@ -50,8 +50,8 @@ def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
         assert "oz-in" in page.inner_text("#unit-note")
 
         # A brake load, so the housing glows and the arm presses on the cell.
-        page.fill("#f-load-offset", "2")
-        page.press("#f-load-offset", "Enter")
+        page.fill("#f-load-profile-offset", "2")
+        page.press("#f-load-profile-offset", "Enter")
         page.wait_for_function("() => Math.abs(window.__bench.plots.latest.brake_torque) > 0.01", timeout=TIMEOUT_MS)
 
         # The 3D view, in its iframe, through the app's relay.
@@ -86,19 +86,24 @@ def test_tablet_width_and_readable_errors(browser, bench_server, shots):
         overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
         assert overflow <= 0, f"the page is {overflow} px wider than an 800 px tablet"
 
-        # Out of range in the form: said on the page, nothing sent.
-        page.fill("#f-controller-kp", "999")
-        page.press("#f-controller-kp", "Enter")
-        page.wait_for_selector(".message:has-text('Kp must be a number from 0 to 50')", timeout=TIMEOUT_MS)
+        # Out of range in the form: said on the page by the server's rule, nothing sent, the value in force kept.
+        page.fill("#f-controller-pid-kp", "2000")
+        page.press("#f-controller-pid-kp", "Enter")
+        page.wait_for_selector(".message:has-text('controller.pid.kp: must be in [0, 1000]')", timeout=TIMEOUT_MS)
+        assert page.input_value("#f-controller-pid-kp") == "12"
+        # A decimal comma is a decimal point.
+        page.fill("#f-controller-pid-kp", "2,5")
+        page.press("#f-controller-pid-kp", "Enter")
+        page.wait_for_function("() => window.__bench.session.setup.controller.pid.kp === 2.5", timeout=TIMEOUT_MS)
 
         # Refused by the server: its reason, with the field, on the page.
         page.select_option("#f-controller-kind", "rc")
         page.fill("#f-controller-rc-period_s", "60")
         page.press("#f-controller-rc-period_s", "Enter")
-        page.fill("#f-sample_period_s", "0.1")
-        page.press("#f-sample_period_s", "Enter")
+        page.fill("#f-rig-sample_period_s", "0.1")
+        page.press("#f-rig-sample_period_s", "Enter")
         page.wait_for_selector(".message:has-text('Not applied')", timeout=TIMEOUT_MS)
-        assert "rc" in page.inner_text("#apply-state")
+        assert "controller.rc.period_s" in page.inner_text("#apply-state")
         # Below the plots on a tablet, the view loads when scrolled to (the iframe is lazy).
         page.locator("#view").scroll_into_view_if_needed()
         page.query_selector("#view").content_frame().wait_for_function(SHAFT, timeout=TIMEOUT_MS)

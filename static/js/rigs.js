@@ -1,0 +1,57 @@
+// What each rig's page says and how its form is laid out. Presentation only:
+// every default, range, unit and label comes from the server (GET /api/v1/rigs).
+
+import { fmt, loadcellNote, loadcellTorqueOzIn } from "./units.js";
+
+const last = (data, name) => (data[name] && data[name].length ? data[name][data[name].length - 1] : undefined);
+
+export const OVERLAYS = {
+  fractional: {
+    groups: [
+      { title: "Controller", paths: ["controller"] },
+      { title: "Reference", paths: ["reference"] },
+      { title: "Brake and load", paths: ["rig.brake.mode", "load"] },
+      { title: "Sampling and sensors", paths: ["rig.sample_period_s", "rig.computation_delay", "rig.velocity_source",
+        "rig.velocity_window", "rig.encoder", "rig.daq", "rig.tach"] },
+      { title: "Motor", paths: ["rig.motor"], open: false },
+      { title: "Brake", paths: ["rig.brake"], open: false },
+      { title: "Load cell", paths: ["rig.loadcell"], open: false },
+    ],
+    display: { "rig.sample_period_s": { unit: "ms", scale: 1e-3 } },
+    notes: {
+      "rig.brake.mode": "With the physical brake a load level up to about 1 V gives no torque: that is the " +
+        "brake's hysteresis band, by design, not a fault.",
+    },
+    readout: (data, setup) => {
+      const force = last(data, "loadcell_force");
+      const arm = setup["rig.loadcell.arm_m"];
+      return `t = ${fmt(last(data, "t"), 2)} s · ω = ${fmt(last(data, "velocity"), 2)} rad/s · ` +
+        `u = ${fmt(last(data, "control"), 2)} V · load cell ` +
+        `${fmt(force === undefined ? undefined : loadcellTorqueOzIn(force, arm), 2)} oz-in`;
+    },
+    unitNote: (setup) => loadcellNote(setup["rig.loadcell.arm_m"]),
+    viewHint: "Shaft and encoder disc turn with the measured angle; the brake housing glows with coil current; " +
+      "the moment arm's deflection is drawn ×50.",
+  },
+  dynamic: {
+    groups: [
+      { title: "Drive torque demand", paths: ["reference"] },
+      { title: "Emulated load", paths: ["load"] },
+      { title: "LV controller (load machine)", paths: ["controller"] },
+      { title: "Sampling and sensors", paths: ["rig.sample_period_s", "rig.speed_source", "rig.encoder_counts_per_rev",
+        "rig.observer_bandwidth_rad_s", "rig.transducer"] },
+      { title: "Drive machine", paths: ["rig.drive"], open: false },
+      { title: "Load machine", paths: ["rig.load"], open: false },
+    ],
+    display: { "rig.sample_period_s": { unit: "ms", scale: 1e-3 } },
+    notes: {
+      "load.kind": "The load machine, under LV control, makes the drive feel this mechanical system.",
+    },
+    readout: (data) => `t = ${fmt(last(data, "t"), 2)} s · ω = ${fmt(last(data, "velocity"), 2)} rad/s · ` +
+      `drive ${fmt(last(data, "drive_torque"), 1)} N·m · transducer ${fmt(last(data, "transducer_torque"), 1)} N·m`,
+    unitNote: () => "Torques in N·m, currents in A, speed in rad/s: everything is SI. The gap is the backlash " +
+      "shaft's twist beyond its free play (rad).",
+    viewHint: "The drive and load machines turn with the measured angle; the load machine glows with its " +
+      "current; the emulated flywheel and the backlash jaw show the load the drive feels.",
+  },
+};

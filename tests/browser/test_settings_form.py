@@ -1,0 +1,113 @@
+"""Both rigs' forms, as a student meets them: every declared setting is a control,
+labelled with its unit, shown only while it applies.
+
+The declarations come from GET /api/v1/rigs (sim's, derived); the page's
+overlay only groups them. A rig's page shows its own captions.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from sim.rigs import RIGS
+
+pytestmark = pytest.mark.browser
+
+TIMEOUT_MS = 20_000
+#: The page shows these in another unit than SI (said next to the field).
+DISPLAY_UNITS = {"rig.sample_period_s": "ms"}
+
+
+def log_in(page, bench) -> None:
+    page.goto(bench.base_url + "/")
+    page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
+    page.fill("input[name=username]", bench.username)
+    page.fill("input[name=password]", bench.password)
+    page.click("#login-form button[type=submit]")
+    page.wait_for_function("() => window.__bench.session && window.__bench.form", timeout=TIMEOUT_MS)
+
+
+def open_rig(page, rig: str) -> None:
+    page.select_option("#rig-kind", rig)
+    page.click("#new-session")
+    page.wait_for_function(f"() => window.__bench.session.rig === '{rig}' && window.__bench.form.rig === '{rig}'",
+                           timeout=TIMEOUT_MS)
+
+
+def controls(page) -> dict[str, dict]:
+    """Every control of the form by its setting's path: shown, its label and unit as the page prints them."""
+    return page.evaluate("""() => Object.fromEntries([...window.__bench.form.rows.values()].map(({ field, row }) => [
+        field.key, { shown: !row.hidden, label: row.querySelector('.name, span')?.textContent ?? '',
+                     unit: row.querySelector('.unit')?.textContent ?? null, type: field.type }]))""")
+
+
+def expected_unit(setting, values) -> str:
+    loop = RIGS["fractional"].settings.loop_unit_of(values) if "{loop}" in setting.unit else ""
+    return DISPLAY_UNITS.get(setting.path, setting.unit.replace("{loop}", loop))
+
+
+@pytest.mark.parametrize("rig", ["fractional", "dynamic"])
+def test_every_setting_is_a_control_with_its_unit_shown_only_when_it_applies(browser, bench_server, shots, rig):
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        log_in(page, bench_server)
+        open_rig(page, rig)
+        kind = RIGS[rig]
+        values = kind.settings.defaults()
+        found = controls(page)
+        assert set(found) == set(kind.settings.paths)
+        for s in kind.settings:
+            c = found[s.path]
+            assert c["shown"] == s.applies(values), f"{s.path}: shown {c['shown']}, applies {s.applies(values)}"
+            assert s.label in c["label"], (s.path, c["label"])
+            if s.kind in ("float", "int", "points"):
+                assert c["unit"] == expected_unit(s, values), (s.path, c["unit"])
+        # A condition flips: the fields that now apply appear, the others go.
+        changes = {"fractional": ("#f-controller-kind", "afc", "controller.kind"),
+                   "dynamic": ("#f-load-kind", "backlash", "load.kind")}[rig]
+        page.select_option(changes[0], changes[1])
+        values = kind.validate({changes[2]: changes[1]})
+        found = controls(page)
+        for s in kind.settings:
+            assert found[s.path]["shown"] == s.applies(values), s.path
+        for s in kind.settings:
+            if s.when and s.applies(values):
+                page.locator(f"#f-{s.path.replace('.', '-')}").scroll_into_view_if_needed()
+                break
+        shots(page, f"settings-{rig}")
+        assert not errors, errors
+    finally:
+        context.close()
+
+
+def test_the_dynamic_rig_sets_its_load_with_units_and_shows_its_own_captions(browser, bench_server, shots):
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = context.new_page()
+    try:
+        log_in(page, bench_server)
+        open_rig(page, "dynamic")
+        assert "oz-in" not in page.inner_text("#unit-note") and "N·m" in page.inner_text("#unit-note")
+        assert "load machine" in page.inner_text("#view-hint")
+        page.select_option("#f-load-kind", "backlash")
+        for path, value, unit in (("load.backlash.inertia_kg_m2", "0.25", "kg·m²"),
+                                  ("load.backlash.friction_nm_s_per_rad", "0.004", "N·m·s/rad"),
+                                  ("load.backlash.stiffness_nm_per_rad", "80", "N·m/rad"),
+                                  ("load.backlash.backlash_rad", "0.04", "rad")):
+            field = f"#f-{path.replace('.', '-')}"
+            assert controls(page)[path]["unit"] == unit
+            page.fill(field, value)
+            page.press(field, "Enter")
+        page.wait_for_function("""() => { const l = window.__bench.session.setup.load;
+            return l.kind === 'backlash' && l.backlash.backlash_rad === 0.04 && l.backlash.stiffness_nm_per_rad === 80
+                && l.backlash.inertia_kg_m2 === 0.25 && l.backlash.friction_nm_s_per_rad === 0.004; }""",
+                               timeout=TIMEOUT_MS)
+        page.click("#run")
+        page.wait_for_function("() => window.__bench.samples > 2000", timeout=TIMEOUT_MS)
+        assert "transducer" in page.inner_text("#readout") and "oz-in" not in page.inner_text("#readout")
+        page.click("#stop")
+        shots(page, "dynamic-backlash")
+    finally:
+        context.close()
