@@ -258,6 +258,10 @@ class SettingSet:
     def loop_unit_of(self, values: Mapping[str, Value]) -> str:
         return self.loop_unit.of(values)
 
+    def plus(self, *settings: Setting) -> SettingSet:
+        """This set with more settings (a rig variant that has more to set)."""
+        return SettingSet(self.settings + settings, self.loop_unit, self.checks)
+
 
 def _hint(path: str, by_path: Mapping[str, Setting]) -> str:
     section = path.rsplit(".", 1)[0]

@@ -12,6 +12,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,9 +37,9 @@ class Bench:
     password: str
 
 
-@pytest.fixture(scope="session")
-def bench_server(tmp_path_factory) -> Iterator[Bench]:
-    data = tmp_path_factory.mktemp("bench-data")
+@contextmanager
+def serve(data: Path) -> Iterator[Bench]:
+    """The app with the demo accounts on a real uvicorn on a free loopback port, for as long as the block runs."""
     app = create_app(Settings(data_dir=data, demo=True, tick_s=0.02))
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.bind(("127.0.0.1", 0))
@@ -54,9 +55,22 @@ def bench_server(tmp_path_factory) -> Iterator[Bench]:
         time.sleep(0.02)
     # The demo student's password, as printed on first start and kept in data_dir.
     accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
-    yield Bench(f"http://127.0.0.1:{port}", app, "student", accounts["student"])
-    server.should_exit = True
-    thread.join(timeout=30)
+    try:
+        yield Bench(f"http://127.0.0.1:{port}", app, "student", accounts["student"])
+    finally:
+        server.should_exit = True
+        thread.join(timeout=30)
+
+
+@pytest.fixture(scope="session")
+def bench_server(tmp_path_factory) -> Iterator[Bench]:
+    with serve(tmp_path_factory.mktemp("bench-data")) as bench:
+        yield bench
+
+
+@pytest.fixture(name="serve", scope="session")
+def serve_fixture():
+    return serve
 
 
 @pytest.fixture(scope="session")
