@@ -192,7 +192,8 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
     async with httpx.AsyncClient(base_url=api, timeout=60, limits=limits) as http:
         async def create(i: int) -> tuple[str, str]:
             token = tokens[i // 2]
-            r = await http.post("/sessions", json={"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": dt}},
+            r = await http.post("/sessions", json={"rig": "fractional", "run": True,
+                                                   "setup": {"rig": {"sample_period_s": dt}},
                                                    "name": f"bench {i}"},
                                 headers={"Authorization": f"Bearer {token}"})
             r.raise_for_status()

@@ -126,7 +126,8 @@ def scenario_viser(kind: str, n: int, seconds: float) -> dict[str, float]:
     if kind == "viser_uplot":
         x = np.linspace(-10.0, 0.0, PLOT_POINTS)
         data = (x, *(np.sin(x + k) for k in range(5)))
-        plot = view.server.gui.add_uplot(data=data, series=({"label": "t"},) + tuple({"label": f"s{k}"} for k in range(5)))
+        series = ({"label": "t"},) + tuple({"label": f"s{k}"} for k in range(5))
+        plot = view.server.gui.add_uplot(data=data, series=series)
 
         def update() -> None:
             k = 0

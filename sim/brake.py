@@ -8,12 +8,11 @@ follow different branches and a residual torque stays after a large swing.
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 from ._jit import kernel
+from .errors import SettingError
 
 MODES = ("physical", "emulated")
 MODE_PHYSICAL, MODE_EMULATED = range(2)
@@ -39,7 +38,8 @@ class BrakeParams:
             raise SettingError("brake.mode", f"must be one of {', '.join(MODES)}, got {self.mode!r}")
         if not (self.rated_torque_nm > 0 and self.rated_current_a > 0 and self.coil_resistance_ohm > 0
                 and self.coil_time_constant_s > 0 and self.coil_limit_v > 0):
-            raise SettingError("brake.rated_torque_nm", "brake ratings, coil resistance, time constant and limit must be positive")
+            raise SettingError("brake.rated_torque_nm",
+                               "brake ratings, coil resistance, time constant and limit must be positive")
         if not 0 <= self.hysteresis_fraction < 1 or self.drag_nm_at_1000rpm < 0:
             raise SettingError("brake.hysteresis_fraction", "must be in [0, 1) and drag non-negative")
 

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 from ._jit import kernel
+from .errors import SettingError
 
 #: Bipolar input ranges of the AT-MIO-16DE-10, in volts (± this value).
 INPUT_RANGES_V = (10.0, 5.0, 2.5, 1.0, 0.5, 0.25, 0.1, 0.05)

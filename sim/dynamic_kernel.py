@@ -22,8 +22,24 @@ from ._jit import kernel
 from .controllers.lv import V_G_HAT, behaviour, lv_update
 from .daq import quantise
 from .encoder import measure_angle
-from .lv_loads import (K_BACKLASH, K_NONE, K_STICTION, P_KIND, P_STATIC, Q_LEN, Q_STUCK, Q_THD, Q_THL, Q_WD, Q_WL,
-                       accelerations, direction, settle, shaft_torque, trajectory_step)
+from .lv_loads import (
+    K_BACKLASH,
+    K_NONE,
+    K_STICTION,
+    P_KIND,
+    P_STATIC,
+    Q_LEN,
+    Q_STUCK,
+    Q_THD,
+    Q_THL,
+    Q_WD,
+    Q_WL,
+    accelerations,
+    direction,
+    settle,
+    shaft_torque,
+    trajectory_step,
+)
 from .noise import normal
 from .waveforms import evaluate
 from .zoh import zoh_step4

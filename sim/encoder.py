@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 from ._jit import kernel
+from .errors import SettingError
 
 
 @dataclass(frozen=True)
@@ -18,7 +17,8 @@ class EncoderParams:
 
     def __post_init__(self) -> None:
         if self.lines < 1 or self.quadrature not in (1, 2, 4):
-            raise SettingError("encoder.quadrature" if self.lines >= 1 else "encoder.lines", "encoder.lines must be ≥ 1 and encoder.quadrature 1, 2 or 4")
+            raise SettingError("encoder.quadrature" if self.lines >= 1 else "encoder.lines",
+                               "encoder.lines must be ≥ 1 and encoder.quadrature 1, 2 or 4")
 
     @property
     def counts_per_rev(self) -> int:

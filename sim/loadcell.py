@@ -4,13 +4,12 @@ the cell reports the spring force ``F = k r φ``."""
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SettingError
 from .motor import discretise
 
 

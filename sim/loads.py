@@ -8,14 +8,13 @@ rig's emulation computes the load, as the real rig's software does, from
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._jit import kernel
+from .errors import SettingError
 from .waveforms import Waveform
 
 FRICTION_KINDS = ("none", "paper", "coulomb_viscous", "stribeck")

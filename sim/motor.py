@@ -9,13 +9,13 @@ exactly −1/τ, the armature and amplifier poles sit far above it.
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
+
+from .errors import SettingError
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,8 @@ class MotorParams:
         j = self.inertia_kg_m2 + extra_inertia_kg_m2
         b = self.viscous_nm_s_per_rad + extra_damping_nm_s_per_rad
         if j <= 0 or b < 0:
-            raise SettingError("brake.rotor_inertia_kg_m2", "brake drag/rotor inertia below the identified ones leave no motor inertia or damping")
+            raise SettingError("brake.rotor_inertia_kg_m2",
+                               "brake drag/rotor inertia below the identified ones leave no motor inertia or damping")
         ta = self.amplifier_lag_s
         a = np.array([
             [-1 / ta, 0, 0, 0],

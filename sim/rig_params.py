@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +9,7 @@ import numpy as np
 from .brake import MODES, BrakeParams
 from .daq import DaqParams
 from .encoder import EncoderParams
+from .errors import SettingError
 from .loadcell import LoadCellParams
 from .motor import MotorParams, discretise, discretise_stuck
 from .tachometer import TachParams
@@ -74,7 +73,8 @@ class FractionalRigParams:
 
     def __post_init__(self) -> None:
         if not 1.0e-5 <= self.sample_period_s <= 0.5:
-            raise SettingError("rig.sample_period_s", f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
+            raise SettingError("rig.sample_period_s",
+                               f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
         if self.velocity_source not in VELOCITY_SOURCES:
             raise SettingError("rig.velocity_source", f"must be one of {', '.join(VELOCITY_SOURCES)}")
         if not 1 <= self.velocity_window <= MAX_VELOCITY_WINDOW:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass
+
+from .errors import SettingError
 
 
 @dataclass(frozen=True)
@@ -16,7 +16,8 @@ class TachParams:
 
     def __post_init__(self) -> None:
         if self.time_constant_s <= 0 or self.gain_v_per_rad_s <= 0 or self.noise_rad_per_s < 0:
-            raise SettingError("tach.noise_rad_per_s" if self.noise_rad_per_s < 0 else "tach.time_constant_s", "tach time constant and gain must be positive, noise non-negative")
+            raise SettingError("tach.noise_rad_per_s" if self.noise_rad_per_s < 0 else "tach.time_constant_s",
+                               "tach time constant and gain must be positive, noise non-negative")
 
     def pole(self, dt_s: float) -> float:
         """Discrete pole of the lag at sample period dt (exact for a held input)."""

@@ -6,14 +6,13 @@ row of floats, which the compiled kernels evaluate with :func:`evaluate`.
 
 from __future__ import annotations
 
-from .errors import SettingError
-
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ._jit import kernel
+from .errors import SettingError
 
 KINDS = ("constant", "step", "sine", "square", "ramp", "chirp", "table")
 K_CONSTANT, K_STEP, K_SINE, K_SQUARE, K_RAMP, K_CHIRP, K_TABLE = range(len(KINDS))
@@ -64,7 +63,8 @@ class Waveform:
         if self.kind not in KINDS:
             raise SettingError("kind", f"waveform kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.kind == "square" and not (self.period_s > 0 and 0 < self.duty < 1):
-            raise SettingError("period_s" if self.period_s <= 0 else "duty", "square waveform needs period_s > 0 and 0 < duty < 1")
+            raise SettingError("period_s" if self.period_s <= 0 else "duty",
+                               "square waveform needs period_s > 0 and 0 < duty < 1")
         if self.kind == "chirp" and self.duration_s <= 0:
             raise SettingError("duration_s", "chirp waveform needs duration_s > 0")
         if len(self.sines) > MAX_SINES:

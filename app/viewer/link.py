@@ -38,7 +38,7 @@ class HostGone(RuntimeError):
 class HostLink:
     """One running viewer host: requests with replies, one-way sends, and its end."""
 
-    def __init__(self, on_exit: Callable[["HostLink"], None] = lambda link: None,
+    def __init__(self, on_exit: Callable[[HostLink], None] = lambda link: None,
                  command: list[str] | None = None):
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (_CODE_ROOT, env.get("PYTHONPATH")) if p)

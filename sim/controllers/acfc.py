@@ -8,11 +8,10 @@ estimation error decay as ``(a − â)' = −(kμ/m)|v|^(μ−1)(a − â)``.
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 from dataclasses import dataclass
 
 from .._jit import kernel
+from ..errors import SettingError
 from ..loads import sign
 from .layout import C_ACFC_K, C_ACFC_MU, C_PLANT_K, C_PLANT_M, S_AHAT, S_STARTED, S_Z
 

@@ -7,12 +7,11 @@ disturbance's Fourier coefficients at ω₁ (the other sign diverges).
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 from .._jit import kernel
+from ..errors import SettingError
 from .layout import C_AFC_GAIN, C_AFC_OMEGA, S_TH1, S_TH2
 
 
@@ -23,7 +22,8 @@ class AFCParams:
 
     def __post_init__(self) -> None:
         if self.omega_rad_s <= 0 or self.gain < 0:
-            raise SettingError("afc.omega_rad_s" if self.omega_rad_s <= 0 else "afc.gain", "afc.omega must be positive and afc.gain non-negative")
+            raise SettingError("afc.omega_rad_s" if self.omega_rad_s <= 0 else "afc.gain",
+                               "afc.omega must be positive and afc.gain non-negative")
 
 
 @kernel

@@ -30,8 +30,24 @@ import numpy as np
 from .._jit import kernel
 from ..dynamic_params import DynamicRigParams
 from ..errors import SettingError
-from ..lv_loads import (K_BACKLASH, K_STICTION, P_ALPHA, P_COULOMB, P_FD, P_FL, P_JD, P_JL, P_K, P_KIND, Q_STUCK,
-                        Q_THD, Q_THL, Q_WD, deadzone, direction)
+from ..lv_loads import (
+    K_BACKLASH,
+    K_STICTION,
+    P_ALPHA,
+    P_COULOMB,
+    P_FD,
+    P_FL,
+    P_JD,
+    P_JL,
+    P_K,
+    P_KIND,
+    Q_STUCK,
+    Q_THD,
+    Q_THL,
+    Q_WD,
+    deadzone,
+    direction,
+)
 
 V_SPEED_GAIN = 0
 V_ANGLE_GAIN = 1

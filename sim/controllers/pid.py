@@ -10,11 +10,10 @@ adds phase lead on the reference path.
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 from dataclasses import dataclass
 
 from .._jit import kernel
+from ..errors import SettingError
 from .layout import C_DERIV_ON_ERROR, C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
 
 

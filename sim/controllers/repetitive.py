@@ -7,11 +7,10 @@ base loop's sensitivity.
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 from dataclasses import dataclass
 
 from .._jit import kernel
+from ..errors import SettingError
 from .layout import C_RC_GAIN, C_RC_LEN, C_RC_POLE, S_RC_Q, S_RC_W
 
 

@@ -8,15 +8,24 @@ For ``v' = −a(x) sgn v + u`` with ``a`` periodic in the distance travelled
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 from .._jit import kernel
+from ..errors import SettingError
 from ..loads import sign
-from .layout import (C_SP_ALPHA, C_SP_GAIN, C_SP_LAMBDA, C_SP_PERIOD, SPALC_PER_PERIOD, SPALC_RING, S_AHAT,
-                     S_DIST, S_SP_N, S_SP_READ)
+from .layout import (
+    C_SP_ALPHA,
+    C_SP_GAIN,
+    C_SP_LAMBDA,
+    C_SP_PERIOD,
+    S_AHAT,
+    S_DIST,
+    S_SP_N,
+    S_SP_READ,
+    SPALC_PER_PERIOD,
+    SPALC_RING,
+)
 
 
 @dataclass(frozen=True)
@@ -28,7 +37,8 @@ class SPALCParams:
 
     def __post_init__(self) -> None:
         if self.alpha <= 0 or self.lam <= 0 or self.gain < 0 or self.trajectory_period_rad <= 0:
-            raise SettingError("spalc.alpha", "spalc.alpha, spalc.lambda and spalc.period must be positive, spalc.gain ≥ 0")
+            raise SettingError("spalc.alpha",
+                               "spalc.alpha, spalc.lambda and spalc.period must be positive, spalc.gain ≥ 0")
 
 
 @kernel

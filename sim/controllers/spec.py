@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from ..errors import SettingError
-
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SettingError
 from . import layout as L
 from .acfc import ACFCParams
 from .afc import AFCParams
@@ -43,7 +42,8 @@ class ControllerSpec:
         if self.loop not in L.LOOPS:
             raise SettingError("controller.loop", f"must be one of {', '.join(L.LOOPS)}, got {self.loop!r}")
         if self.plant_gain <= 0 or self.plant_time_constant_s <= 0:
-            raise SettingError("controller.plant_gain", "controller plant_gain and plant_time_constant_s must be positive")
+            raise SettingError("controller.plant_gain",
+                               "controller plant_gain and plant_time_constant_s must be positive")
 
     def memory_len(self, dt_s: float) -> int:
         if self.kind == "rc":

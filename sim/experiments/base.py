@@ -131,9 +131,9 @@ class Experiment:
         params = self.resolve(overrides)
         try:
             traces = self.simulate(params)
+        except SettingError:
+            raise
         except ValueError as exc:
-            if isinstance(exc, ParameterError):
-                raise
             raise SettingError("parameters", str(exc)) from exc
         summary = self.summarise(traces, params)
         units = dict(self.units)

@@ -11,21 +11,22 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import numpy as np
+
 from ..controllers import ControllerSpec, PIDParams, RCParams
 from ..fractional import SessionConfig
 from ..loads import LoadSpec
-import numpy as np
-
 from ..metrics import peak, rms
+from ..trace import Trace
+from ..waveforms import Waveform
+from .base import Experiment, Parameter, Value, common
+from .rig_keys import build_rig, last_periods, rig_parameters, run_variants
 
 
 def _rms_or_nan(x: np.ndarray) -> float:
     """A run shorter than the window has no figure, not a warning."""
     return rms(x) if len(x) else float("nan")
-from ..trace import Trace
-from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, last_periods, rig_parameters, run_variants
+
 
 CUTOFFS = (4.0, 8.0, 16.0)
 

@@ -57,7 +57,8 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
                                       plant_gain=float(p["rig.motor.gain_rad_s_per_v"]),
                                       plant_time_constant_s=float(p["rig.motor.time_constant_s"])))
     traces = run_variants(configs, p)
-    return {v: tr.with_columns({"a_hat": tr["spalc.a_hat"], "distance": tr["spalc.distance"]}, {"a_hat": "rad/s²", "distance": "rad"})
+    return {v: tr.with_columns({"a_hat": tr["spalc.a_hat"], "distance": tr["spalc.distance"]},
+                               {"a_hat": "rad/s²", "distance": "rad"})
             for v, tr in traces.items()}
 
 

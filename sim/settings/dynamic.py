@@ -130,7 +130,8 @@ SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, checks=(lambda v: che
 
 def _sub(v: Mapping[str, Value], prefix: str) -> dict[str, Any]:
     """Every setting directly under ``prefix``, by its last name."""
-    return {p[len(prefix) + 1:]: x for p, x in v.items() if p.startswith(prefix + ".") and "." not in p[len(prefix) + 1:]}
+    start = len(prefix) + 1
+    return {p[start:]: x for p, x in v.items() if p.startswith(prefix + ".") and "." not in p[start:]}
 
 
 def rig_params(v: Mapping[str, Value]) -> DynamicRigParams:

@@ -57,7 +57,7 @@ def signal_settings(prefix: str, unit: str, name: str, d: SignalDefaults) -> tup
         Setting(f"{prefix}.offset", "float", d.offset, "Offset", f"Added to the shape: the {name} before a step, "
                 "the low level of a square.", unit, -big, big, slider=(-span, span)),
         Setting(f"{prefix}.amplitude", "float", d.amplitude, "Amplitude",
-                f"Size of the shape: a step goes from the offset to offset + this.", unit, -big, big,
+                "Size of the shape: a step goes from the offset to offset + this.", unit, -big, big,
                 slider=(-span, span), when=shape("constant", "step", "square", "sine", "chirp")),
         Setting(f"{prefix}.start_s", "float", d.start_s, "Starts at", "Step time; ramp or chirp start.", "s",
                 0.0, BIG, slider=(0.0, 30.0), when=shape("step", "ramp", "chirp")),

@@ -50,7 +50,8 @@ def test_body_validation_names_the_field(student):
 
 def test_malformed_json_and_nan(student):
     _envelope(student.post("/sessions", content=b"{not json", headers={"Content-Type": "application/json"}), 422)
-    err = _envelope(student.post("/sessions", content=b'{"rig": "fractional", "setup": {"controller": {"pid": {"kp": NaN}}}}',
+    body = b'{"rig": "fractional", "setup": {"controller": {"pid": {"kp": NaN}}}}'
+    err = _envelope(student.post("/sessions", content=body,
                                  headers={"Content-Type": "application/json"}), 422)
     assert err["field"] is not None
 

@@ -31,7 +31,8 @@ def _http_routes(live):
 
 def test_the_api_publishes_the_routes_the_issue_names(sqlite_server):
     seen = set(_http_routes(sqlite_server))
-    for expected in [("POST", "/api/v1/sessions"), ("GET", "/api/v1/sessions"), ("GET", "/api/v1/sessions/{session_id}"),
+    for expected in [("POST", "/api/v1/sessions"), ("GET", "/api/v1/sessions"),
+                     ("GET", "/api/v1/sessions/{session_id}"),
                      ("PATCH", "/api/v1/sessions/{session_id}"), ("DELETE", "/api/v1/sessions/{session_id}"),
                      ("GET", "/api/v1/sessions/{session_id}/recording.csv")]:
         assert expected in seen

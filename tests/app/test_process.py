@@ -158,7 +158,8 @@ def served_with_student(tmp_path):
 def test_a_client_that_stops_reading_does_not_grow_the_server(served_with_student):
     served, _ = served_with_student
     with served.client("sam") as c:
-        sid = c.post("/sessions", json={"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}).json()["id"]
+        fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
+        sid = c.post("/sessions", json=fast).json()["id"]
         token = c.headers["Authorization"].split()[1]
         sock = socket.socket()
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)

@@ -65,8 +65,9 @@ def test_a_made_up_setting_arrives_in_the_api_the_page_the_csv_and_the_cli(brows
         page.wait_for_function("() => window.__bench.form && window.__bench.form.rig === 'fractional'",
                                timeout=TIMEOUT_MS)
         row = page.evaluate("""() => { const r = window.__bench.form.rows.get('rig.motor.brush_drop_v');
-            return r && { label: r.row.querySelector('.name').textContent, unit: r.row.querySelector('.unit').textContent,
-                          lo: r.row.querySelector('input[type=range]').min, hi: r.row.querySelector('input[type=range]').max }; }""")
+            const q = (s) => r.row.querySelector(s);
+            return r && { label: q('.name').textContent, unit: q('.unit').textContent,
+                          lo: q('input[type=range]').min, hi: q('input[type=range]').max }; }""")
         assert row == {"label": "Brush drop", "unit": "V", "lo": "0", "hi": "1"}
         page.locator("summary", has_text="Motor").click()
         page.fill("#f-rig-motor-brush_drop_v", "3")

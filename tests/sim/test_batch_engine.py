@@ -7,8 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from sim import (ACFCParams, AFCParams, ControllerSpec, FractionalBatch, FractionalRigParams, Friction, LoadSpec,
-                 Pendulum, PIDParams, RCParams, SessionConfig, SMCParams, Waveform, simulate)
+from sim import (
+    ACFCParams,
+    AFCParams,
+    ControllerSpec,
+    FractionalBatch,
+    FractionalRigParams,
+    Friction,
+    LoadSpec,
+    Pendulum,
+    PIDParams,
+    RCParams,
+    SessionConfig,
+    SMCParams,
+    Waveform,
+    simulate,
+)
 from sim.brake import BrakeParams
 from sim.controllers import layout as L
 from sim.encoder import EncoderParams

@@ -24,7 +24,7 @@ IDEAL_BRAKE = BrakeParams(mode="physical", hysteresis_fraction=0.0)
 
 def test_rated_point_is_one_newton_metre_at_253_milliamps():
     assert HB140.torque_per_amp == pytest.approx(1.00 / 0.253)
-    assert VOLT_TO_NM == pytest.approx(0.05 / 2.0)
+    assert pytest.approx(0.05 / 2.0) == VOLT_TO_NM
     assert HB140.hysteresis_width_nm == pytest.approx(0.05)
 
 

@@ -8,8 +8,18 @@ import control as ct
 import numpy as np
 import pytest
 
-from sim import AFCParams, ControllerSpec, FractionalBatch, FractionalRigParams, LoadSpec, PIDParams, SessionConfig
-from sim import SMCParams, Waveform, simulate
+from sim import (
+    AFCParams,
+    ControllerSpec,
+    FractionalBatch,
+    FractionalRigParams,
+    LoadSpec,
+    PIDParams,
+    SessionConfig,
+    SMCParams,
+    Waveform,
+    simulate,
+)
 from sim.controllers import layout as L
 from sim.controllers.pid import pid_step
 from sim.controllers.smc import smc_step

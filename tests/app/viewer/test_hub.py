@@ -3,7 +3,6 @@ while watched, stopped when idle, and a new host after a crash."""
 
 import os
 import signal
-
 import time
 
 import msgspec
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 import viser
 import websockets.sync.client as wsc
-from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
 from app.viewer import proxy
 from app.viewer.hub import ViewerHub

@@ -20,7 +20,6 @@ from websockets.exceptions import ConnectionClosed
 from app.viewer import SUBPROTOCOL
 
 
-
 def wait_for(predicate, timeout_s: float = 10.0):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
