@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..db import Database
-from ..errors import InvalidInput, LimitReached
+from ..errors import InvalidInput, LimitReached, NotFound
 from ..settings import Settings
 from .engines import Engine, load_engines
 from .recording import Recording
@@ -50,6 +50,9 @@ class LiveManager:
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
+        # A PATCH and a DELETE of one session take turns: a delete waits for a change in
+        # flight and a change that comes after it finds the session gone (404).
+        self._turns: dict[str, asyncio.Lock] = {}
         self._last_sync = time.monotonic()
 
     # Life cycle.
@@ -171,36 +174,46 @@ class LiveManager:
                 await self._db(self.store.save, session.snapshot())
         return session
 
+    def _turn(self, session: LiveSession) -> asyncio.Lock:
+        return self._turns.setdefault(session.id, asyncio.Lock())
+
     async def update(self, session: LiveSession, user: Any, sections: dict[str, Any], name: str | None,
                      action: str | None) -> LiveSession:
-        session.touch()
-        try:
-            if name is not None:
-                session.name = name
-            if sections:
-                await self._configure(session, sections)
-            if action == "run":
-                await self._run(session, user)
-            elif action == "stop" and session.status == "running":
-                await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
-            elif action == "reset":
-                await self._reset(session)
-        finally:
-            session.updated_at = _now()
-            session.changed()
-            await self._db(self.store.save, session.snapshot())
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            session.touch()
+            try:
+                if name is not None:
+                    session.name = name
+                if sections:
+                    await self._configure(session, sections)
+                if action == "run":
+                    await self._run(session, user)
+                elif action == "stop" and session.status == "running":
+                    await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
+                elif action == "reset":
+                    await self._reset(session)
+            finally:
+                session.updated_at = _now()
+                session.changed()
+                await self._save(session)
         return session
 
     async def delete(self, session: LiveSession) -> None:
-        async with self.scheduler.lock:
-            self.scheduler.leave(session)
-            session.deleted = True
-            self.sessions.pop(session.id, None)
-        session.changed()
-        # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
-        session.recording.close()
-        await asyncio.to_thread(session.recording.delete)
-        await self._db(self.store.delete, session.id)
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            async with self.scheduler.lock:
+                self.scheduler.leave(session)
+                session.deleted = True
+                self.sessions.pop(session.id, None)
+            session.changed()
+            # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
+            session.recording.close()
+            await asyncio.to_thread(session.recording.delete)
+            await self._db(self.store.delete, session.id)
+        self._turns.pop(session.id, None)
 
     # The pieces.
 
@@ -288,8 +301,17 @@ class LiveManager:
     async def _db(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._db_thread, fn, *args)
 
+    def _save_unless_deleted(self, session: LiveSession, snapshot: dict[str, Any]) -> None:
+        # Checked on the database thread, in order with the delete: a save queued
+        # before it runs before it; one that runs after it must not bring the row back.
+        if not session.deleted:
+            self.store.save(snapshot)
+
+    async def _save(self, session: LiveSession) -> None:
+        await self._db(self._save_unless_deleted, session, session.snapshot())
+
     def _persist_later(self, session: LiveSession) -> None:
-        future = asyncio.ensure_future(self._db(self.store.save, session.snapshot()))
+        future = asyncio.ensure_future(self._save(session))
         self._pending.add(future)
         future.add_done_callback(self._pending.discard)
 

@@ -40,6 +40,7 @@ class Recording:
         self._fd: int | None = None
         # The engine thread appends while the loop reads: one descriptor, opened once.
         self._fd_lock = threading.Lock()
+        self._deleted = False
         size = self.path.stat().st_size if self.path.exists() else 0
         self.count = size // self.row_bytes
         if size % self.row_bytes:
@@ -56,6 +57,8 @@ class Recording:
     def _open(self) -> int:
         with self._fd_lock:
             if self._fd is None:
+                if self._deleted:  # a read racing the delete must not bring the directory back
+                    raise FileNotFoundError(f"recording {self.directory.name} was deleted")
                 self.directory.mkdir(parents=True, exist_ok=True)
                 self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
             return self._fd
@@ -111,6 +114,7 @@ class Recording:
 
     def delete(self) -> None:
         """Remove the files (call :meth:`close` first, on the thread that reads)."""
+        self._deleted = True
         self.close()
         shutil.rmtree(self.directory, ignore_errors=True)
 
