@@ -68,6 +68,13 @@ class LimitReached(Conflict):
     code = "limit"
 
 
+class TooManyStreams(AppError):
+    """A user or a session already has as many WebSockets open as it may (closed 4429)."""
+
+    status = 429
+    code = "too_many_streams"
+
+
 class InvalidInput(AppError, ValueError):
     """The caller's input is well-formed but not acceptable; ``field`` names it."""
 

@@ -26,10 +26,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 def uvicorn_options(settings) -> dict:
     """What uvicorn needs to serve DynoLab as designed (also used by the tests' server)."""
+    from .sockets import websocket_protocol
+
     # websockets-sansio: its send() waits while the socket's buffer is full, which is what keeps a slow
-    # viewer from growing the server's memory (wsproto's does not wait).
-    return {"ws": "websockets-sansio", "ws_per_message_deflate": settings.stream_compression,
-            "timeout_graceful_shutdown": 5}
+    # viewer from growing the server's memory (wsproto's does not wait); ours also bounds that buffer
+    # and how long a client that never reads may hold it.
+    return {"ws": websocket_protocol(settings.ws_send_buffer_bytes, settings.ws_stall_timeout_s),
+            "ws_max_size": settings.ws_max_message_bytes,
+            "ws_per_message_deflate": settings.stream_compression, "timeout_graceful_shutdown": 5}
 
 
 def _loopback(host: str) -> bool:

@@ -45,6 +45,15 @@ class Settings(BaseSettings):
     stream_frame_max_samples: int = Field(5000, ge=10, description="Most samples in one stream frame.")
     stream_compression: bool = Field(False, description="permessage-deflate on WebSockets: a third of the bytes "
                                      "for far more server CPU; worth it only for students on slow links.")
+    max_streams_per_user: int = Field(10, ge=1, description="Open WebSockets (streams and 3D views) one user may "
+                                      "have at once; the next is closed with 4429.")
+    max_streams_per_session: int = Field(6, ge=1, description="Open WebSockets on one session at once.")
+    ws_max_message_bytes: int = Field(65536, ge=1024, description="Largest message a client may send on a "
+                                      "WebSocket (the stream takes none, the 3D view small ones); larger: 1009.")
+    ws_send_buffer_bytes: int = Field(131072, ge=0, description="Kernel send buffer of each WebSocket (0: the "
+                                      "OS's, which grows to ~4 MB for a client that does not read).")
+    ws_stall_timeout_s: float = Field(10.0, gt=0, description="A WebSocket whose client has read nothing for "
+                                      "this long while its buffer is full is dropped.")
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
 

@@ -17,6 +17,7 @@ import numpy as np
 from ..db import Database
 from ..errors import InvalidInput, LimitReached, NotFound
 from ..settings import Settings
+from ..sockets import SocketLimits
 from .engines import Engine, load_engines
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
@@ -46,6 +47,7 @@ class LiveManager:
         self.engines, self.unavailable = load_engines()
         self.sessions: dict[str, LiveSession] = {}
         self.store = SessionStore(db)
+        self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")

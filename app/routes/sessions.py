@@ -83,7 +83,8 @@ async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketU
     """Every new sample, columnar, from ``?from=<index>`` (default: from now on)."""
     session = owned_session(live, session_id, user)
     wanted = parse_columns(session, columns)
-    await websocket.accept()
-    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s, settings.stream_frame_max_samples,
-                 settings.stream_resume_max_s).run()
+    with live.sockets.hold(user.id, session.id):
+        await websocket.accept()
+        await Stream(websocket, session, start, wanted, settings.stream_max_lag_s,
+                     settings.stream_frame_max_samples, settings.stream_resume_max_s).run()
 

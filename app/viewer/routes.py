@@ -18,7 +18,7 @@ from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import RedirectResponse, Response
 
 from ..deps import CurrentUser, owned_session, websocket_user
-from ..errors import InvalidInput
+from ..errors import InvalidInput, TooManyStreams
 from .hub import HOST_GONE_REASON, ViewerHub
 from .link import HostGone
 from .options import is_gone, scene_options
@@ -68,6 +68,16 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
     if not wants_viser(websocket):
         raise InvalidInput(f"the 3D view speaks the WebSocket subprotocol {SUBPROTOCOL} only "
                            "(reload the page if the server was upgraded)", field="subprotocol")
+    try:
+        with websocket.app.state.live.sockets.hold(user.id, session.id):
+            await _relay(websocket, session, session_id)
+    except TooManyStreams as exc:
+        # Accepted with the subprotocol the browser offered, or it reports a failed handshake, not the reason.
+        await websocket.accept(subprotocol=SUBPROTOCOL)
+        await websocket.close(exc.ws_close_code, exc.message)
+
+
+async def _relay(websocket: WebSocket, session, session_id: str) -> None:
     hub = viewer_hub(websocket.app)
     try:
         viewer = await hub.acquire(session)
