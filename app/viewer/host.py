@@ -10,11 +10,18 @@ Still one ``ViserServer`` per watched session, on ``127.0.0.1`` and a port the
 OS picks, reached only through the app's authenticated relay; every server's
 share tunnel is disabled here, where the servers live.
 
+Any local user can connect to ``127.0.0.1``, so each server has a secret of
+its own, made here and handed to the app over the pipe (never on a command
+line or in the environment, which other users can read in ``/proc``). The
+server answers an HTTP request or a WebSocket handshake only if it carries
+the secret in the ``X-DynoLab-Relay`` header, which only the app's relay
+sends; anyone else gets 403 before viser sees the request.
+
 Protocol: one JSON object a line. The app sends requests on stdin; a request
 with an ``rid`` gets one reply line ``{"rid": …, "ok": true, …}`` (or
 ``"ok": false, "error": …``) on stdout. Requests:
 
-- ``open`` ``id``, ``label``, ``options`` (``SceneOptions`` fields), ``sample`` → ``port``
+- ``open`` ``id``, ``label``, ``options`` (``SceneOptions`` fields), ``sample`` → ``port``, ``secret``
 - ``configure`` ``id``, ``options`` (the student changed the load)
 - ``close`` ``id`` (the server stops in the background)
 - ``samples`` ``s``: ``{id: [value per SAMPLE_COLUMNS]}`` for watched, running sessions
@@ -28,23 +35,28 @@ stops its servers and exits, so it never outlives the app.
 from __future__ import annotations
 
 import dataclasses
+import hmac
+import http
 import logging
 import os
+import secrets
 import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import orjson
 import viser
+import websockets.asyncio.server
 
 from .scene import RigScene, SceneOptions
 
 log = logging.getLogger("app.viewer.host")
 
 LOCALHOST = "127.0.0.1"
+RELAY_HEADER = "X-DynoLab-Relay"
 # The only columns the scene reads: the app sends these and nothing more.
 SAMPLE_COLUMNS = ("t", "position", "theta", "loadcell_force", "coil_current", "load_current", "gap")
 
@@ -65,14 +77,71 @@ def disable_share_url(server: viser.ViserServer, on_request: Callable[[], None] 
     server.disconnect_share_url = lambda: None  # type: ignore[method-assign]
 
 
-def start_server(label: str | None = None) -> viser.ViserServer:
-    """A viser server on localhost only, on a free port, with sharing disabled."""
-    server = viser.ViserServer(host=LOCALHOST, port=0, label=label, verbose=False)
+class _SecretGate:
+    """Puts a secret check in front of viser's ``process_request``.
+
+    viser starts its server on a thread of its own, inside ``ViserServer()``,
+    through ``websockets.asyncio.server.serve``: that call is wrapped (once,
+    in this process) to check the header first. The constructor returns only
+    once the server is bound, so the secret of the server being made is
+    handed over under a lock while it runs.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._secret: str | None = None
+        self._taken = False
+        self._original = None
+
+    def _install(self) -> None:
+        if self._original is not None:
+            return
+        self._original = original = websockets.asyncio.server.serve
+
+        def serve(handler, *args, process_request=None, **kwargs):
+            secret, self._taken = self._secret, self._secret is not None
+            if secret is None:  # not a server we are making: as it was
+                return original(handler, *args, process_request=process_request, **kwargs)
+
+            def check(connection, request):
+                presented = request.headers.get(RELAY_HEADER, "")
+                if not hmac.compare_digest(presented.encode(), secret.encode()):
+                    return connection.respond(http.HTTPStatus.FORBIDDEN,
+                                              "This 3D view is reached through the DynoLab app only.\n")
+                return process_request(connection, request) if process_request is not None else None
+
+            return original(handler, *args, process_request=check, **kwargs)
+
+        websockets.asyncio.server.serve = serve
+
+    def start(self, make: Callable[[], viser.ViserServer]) -> tuple[viser.ViserServer, str]:
+        """``make()`` a server that answers only requests carrying the returned secret."""
+        secret = secrets.token_urlsafe(32)
+        with self._lock:
+            self._install()
+            self._secret, self._taken = secret, False
+            try:
+                server = make()
+            finally:
+                taken, self._secret = self._taken, None
+        if not taken:  # fail closed: viser changed how it starts its server
+            server.stop()
+            raise RuntimeError("viser did not start its server through websockets.asyncio.server.serve; "
+                               "the relay secret cannot be checked, so no view server is opened")
+        return server, secret
+
+
+_gate = _SecretGate()
+
+
+def start_server(label: str | None = None) -> tuple[viser.ViserServer, str]:
+    """A viser server on localhost only, on a free port, sharing disabled, answering only its secret."""
+    server, secret = _gate.start(lambda: viser.ViserServer(host=LOCALHOST, port=0, label=label, verbose=False))
     disable_share_url(server)
     server.gui.configure_theme(show_share_button=False, show_logo=False)
     # The bench has its own controls: keep viser's panel out of the picture.
     server.gui.main_panel.minimize()
-    return server
+    return server, secret
 
 
 def options_from(fields: dict[str, Any] | None) -> SceneOptions:
@@ -91,13 +160,14 @@ def sample_from(values: list[Any] | None) -> dict[str, float] | None:
 class HostedView:
     server: viser.ViserServer
     scene: RigScene
+    secret: str = field(repr=False, default="")
     share_requests: int = 0
 
 
 class ViewerHost:
     """The servers of one app, by session id, and the pump that poses them."""
 
-    def __init__(self, server_factory: Callable[[str | None], viser.ViserServer] = start_server):
+    def __init__(self, server_factory: Callable[[str | None], tuple[viser.ViserServer, str]] = start_server):
         self._factory = server_factory
         self._views: dict[str, HostedView] = {}
         # One lock for scene changes: the pump poses while requests open, configure and close.
@@ -115,11 +185,11 @@ class ViewerHost:
         with self._lock:
             view = self._views.get(id)
         if view is None:
-            server = self._factory(label)
+            server, secret = self._factory(label)
             scene = RigScene(server.scene, options_from(options))
             server.initial_camera.position = (0.26, -0.56, 0.33)
             server.initial_camera.look_at = (0.01, -0.02, 0.08)
-            view = HostedView(server=server, scene=scene)
+            view = HostedView(server=server, scene=scene, secret=secret)
 
             def count_share_request(view: HostedView = view) -> None:
                 view.share_requests += 1
@@ -128,7 +198,7 @@ class ViewerHost:
             scene.update(sample_from(sample))
             with self._lock:
                 self._views[id] = view
-        return {"port": view.server.get_port()}
+        return {"port": view.server.get_port(), "secret": view.secret}
 
     def configure(self, id: str, options: dict) -> dict:
         with self._lock:

@@ -58,6 +58,8 @@ class Viewer:
     session: WatchedSession
     port: int
     link: HostLink = field(repr=False)
+    #: What the relay presents to the server (``X-DynoLab-Relay``); the server refuses anyone without it.
+    secret: str = field(default="", repr=False)
     options: SceneOptions = field(default_factory=SceneOptions)
     connections: int = 0
     idle_since_s: float = 0.0
@@ -148,7 +150,8 @@ class ViewerHub:
             sample = session.latest()
             reply = link.request("open", id=str(session.id), label=f"DynoLab session {session.id}",
                                  options=dataclasses.asdict(options), sample=compact(sample))
-            viewer = Viewer(session=session, port=int(reply["port"]), link=link, options=options,
+            viewer = Viewer(session=session, port=int(reply["port"]), link=link, secret=reply["secret"],
+                            options=options,
                             connections=1, last_t=(sample or {}).get("t"),
                             options_due_s=self._clock() + OPTIONS_PERIOD_S)
             with self._lock:

@@ -19,6 +19,8 @@ import viser
 import websockets
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from .host import RELAY_HEADER
+
 # The client in the wheel sends exactly this; the server closes (1002) on any other.
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 CLIENT_HTML = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
@@ -78,8 +80,11 @@ async def _upstream_to_browser(upstream, browser: WebSocket) -> None:
 
 
 async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1",
-               closing: Callable[[bool], Awaitable[tuple[int, str] | None]] | None = None) -> None:
+               closing: Callable[[bool], Awaitable[tuple[int, str] | None]] | None = None,
+               secret: str = "") -> None:
     """Relay an accepted browser socket to the viser server on ``port`` until either side closes.
+
+    ``secret`` is the server's own (see ``host.py``): without it the server refuses the relay too.
 
     ``await closing(upstream_ended)`` is asked at the end for the browser's close code and reason
     (the view's server may have gone away with the viewer host).
@@ -87,6 +92,7 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1",
     async with websockets.connect(
         f"ws://{host}:{port}/",
         subprotocols=[SUBPROTOCOL],
+        additional_headers={RELAY_HEADER: secret},
         max_size=MAX_MESSAGE_BYTES,
         compression=None,
         open_timeout=10,

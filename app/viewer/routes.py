@@ -96,7 +96,7 @@ async def _relay(websocket: WebSocket, session, session_id: str) -> None:
 
     try:
         await websocket.accept(subprotocol=SUBPROTOCOL)
-        await pipe(websocket, viewer.port, closing=closing)
+        await pipe(websocket, viewer.port, closing=closing, secret=viewer.secret)
     except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
         log.warning("view relay for session %s lost its server: %s", session_id, exc)
         with contextlib.suppress(RuntimeError):

@@ -3,21 +3,23 @@ and it never outlives the app."""
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
 import time
 from pathlib import Path
 
+import httpx
 import msgspec
 import numpy as np
 import orjson
 import pytest
 import websockets.sync.client as wsc
-from websockets.exceptions import ConnectionClosed, InvalidHandshake
+from websockets.exceptions import InvalidStatus
 
 from app.viewer import proxy
-from app.viewer.host import SAMPLE_COLUMNS
+from app.viewer.host import RELAY_HEADER, SAMPLE_COLUMNS
 from app.viewer.scene import about_x
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,9 +44,10 @@ def alive(pid: int) -> bool:
 
 
 def port_closed(port):
+    """Nothing listens on ``port`` any more (a live server refuses strangers too, so ask TCP)."""
     try:
-        wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=2).close()
-    except (OSError, InvalidHandshake, ConnectionClosed):  # refused, or dropped while stopping
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    except OSError:
         return True
     return False
 
@@ -102,13 +105,35 @@ def test_protocol_open_pose_configure_close(host):
 
 
 def test_share_url_request_opens_no_tunnel_in_the_host(host):
-    port = host.ask(op="open", id="s1")["port"]
-    with wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=5,
-                     max_size=None) as ws:
+    reply = host.ask(op="open", id="s1")
+    with wsc.connect(f"ws://127.0.0.1:{reply['port']}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=5,
+                     max_size=None, additional_headers={RELAY_HEADER: reply["secret"]}) as ws:
         ws.recv(timeout=5)
         ws.send(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
         assert wait_until(lambda: host.ask(op="info", id="s1")["share_requests"] == 1)
     assert host.ask(op="info", id="s1")["tunnel_open"] is False
+
+
+def _refused(port: int, headers: dict[str, str]) -> tuple[int, int]:
+    """Status of a plain GET of viser's page and of a viser WebSocket handshake, as another local user would."""
+    page = httpx.get(f"http://127.0.0.1:{port}/", headers=headers, timeout=5).status_code
+    with pytest.raises(InvalidStatus) as refused:
+        wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=5,
+                    additional_headers=headers).close()
+    return page, refused.value.response.status_code
+
+
+def test_a_view_server_answers_only_its_own_secret(host):
+    first = host.ask(op="open", id="s1")
+    other = host.ask(op="open", id="s2")
+    assert first["secret"] != other["secret"] and len(first["secret"]) >= 32
+    port = first["port"]
+    assert _refused(port, {}) == (403, 403)
+    assert _refused(port, {RELAY_HEADER: "guess"}) == (403, 403)
+    assert _refused(port, {RELAY_HEADER: other["secret"]}) == (403, 403)  # one server's secret opens no other
+    with wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=5,
+                     max_size=None, additional_headers={RELAY_HEADER: first["secret"]}) as ws:
+        assert ws.recv(timeout=5)  # the scene
 
 
 def test_host_exits_on_eof(host):

@@ -3,6 +3,7 @@ while watched, stopped when idle, and a new host after a crash."""
 
 import os
 import signal
+import socket
 
 import time
 
@@ -11,9 +12,10 @@ import numpy as np
 import pytest
 import viser
 import websockets.sync.client as wsc
-from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from app.viewer import proxy
+from app.viewer.host import RELAY_HEADER
 from app.viewer.hub import ViewerHub
 from app.viewer.scene import about_x
 
@@ -64,9 +66,10 @@ def shaft(hub, session):
 
 
 def port_closed(port):
+    """Nothing listens on ``port`` any more (a live server refuses strangers too, so ask TCP)."""
     try:
-        wsc.connect(f"ws://127.0.0.1:{port}/", subprotocols=[proxy.SUBPROTOCOL], open_timeout=2).close()
-    except (OSError, InvalidHandshake, ConnectionClosed):  # refused, or dropped while stopping
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    except OSError:
         return True
     return False
 
@@ -80,8 +83,9 @@ def drain(ws, quiet_s=0.5):
 
 
 def connect(viewer, subprotocol=proxy.SUBPROTOCOL):
+    """What the app's relay does: the server's subprotocol and its secret."""
     return wsc.connect(f"ws://127.0.0.1:{viewer.port}/", subprotocols=[subprotocol], open_timeout=5,
-                       max_size=None)
+                       max_size=None, additional_headers={RELAY_HEADER: viewer.secret})
 
 
 def test_server_listens_on_localhost_only_on_an_os_port(hub):

@@ -15,7 +15,7 @@ import msgspec
 import pytest
 import zstandard
 from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from app.viewer import SUBPROTOCOL
 
@@ -172,6 +172,24 @@ def test_share_url_request_through_the_relay_opens_no_tunnel(server, alice, sess
 def test_every_view_server_binds_localhost_only(server, alice, session_id):
     asyncio.run(_first_frames(view_url(server, session_id, ws=True), auth(alice[1]), n=1))
     assert server.app.state.viewers.info(session_id)["host"] == "127.0.0.1"
+
+
+def test_the_view_server_refuses_a_direct_connection_while_the_relay_works(server, alice, session_id):
+    """Any local user can reach 127.0.0.1: the viser port must give them neither the page nor the poses."""
+    async def through_relay_and_direct() -> tuple[list[dict], int, int]:
+        url = view_url(server, session_id, ws=True)
+        async with connect(url, subprotocols=[SUBPROTOCOL], additional_headers=auth(alice[1]), max_size=None) as ws:
+            first = decode(await asyncio.wait_for(ws.recv(), timeout=10))
+            port = server.app.state.viewers.get(session_id).port
+            page = httpx.get(f"http://127.0.0.1:{port}/", timeout=5).status_code
+            with pytest.raises(InvalidStatus) as refused:
+                async with connect(f"ws://127.0.0.1:{port}/", subprotocols=[SUBPROTOCOL], open_timeout=5):
+                    pass
+            return first, page, refused.value.response.status_code
+
+    first, page, socket_status = asyncio.run(through_relay_and_direct())
+    assert first  # the owner's relayed view works
+    assert page == 403 and socket_status == 403
 
 
 def test_deleting_the_session_stops_its_view_server(server, alice):

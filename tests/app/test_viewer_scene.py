@@ -12,7 +12,7 @@ from app.viewer.host import start_server
 
 @pytest.fixture(scope="module")
 def server():
-    server = start_server("scene test")
+    server, _ = start_server("scene test")
     yield server
     server.stop()
 
