@@ -8,6 +8,7 @@ as reason, because a browser cannot read the status of a refused handshake.
 
 from __future__ import annotations
 
+import errno
 import logging
 from collections.abc import Sequence
 from typing import Any
@@ -73,6 +74,13 @@ class TooManyStreams(AppError):
 
     status = 429
     code = "too_many_streams"
+
+
+class InsufficientStorage(AppError):
+    """The server's disk (or the caller's storage quota) has no room for what was asked."""
+
+    status = 507
+    code = "disk_full"
 
 
 class InvalidInput(AppError, ValueError):
@@ -161,7 +169,24 @@ async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResp
     return envelope(exc.status_code, code, message, headers=getattr(exc, "headers", None))
 
 
+_DISK_FULL_MESSAGE = ("The server's disk is full; recordings and logins are kept, but nothing new can be "
+                      "stored until space is freed. Tell your instructor.")
+
+
+def _disk_full(exc: BaseException) -> bool:
+    """A write that met a full disk: ENOSPC/EDQUOT, or SQLite's SQLITE_FULL under SQLAlchemy."""
+    for e in (exc, exc.__cause__, getattr(exc, "orig", None)):
+        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
+            return True
+        if e is not None and "database or disk is full" in str(e):
+            return True
+    return False
+
+
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    if _disk_full(exc):
+        log.error("disk full on %s %s: %s", request.method, request.url.path, exc)
+        return envelope(507, "disk_full", _DISK_FULL_MESSAGE)
     log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
     return envelope(500, "internal", "Something went wrong on our side; it has been logged.")
 

@@ -13,7 +13,7 @@ from . import bootstrap, errors, logs, pages
 from .db import Database
 from .headers import SecurityHeaders
 from .live.manager import LiveManager
-from .routes import auth, rigs, server, sessions, users
+from .routes import auth, rigs, server, sessions, storage, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
 
@@ -57,7 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(SecurityHeaders)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, rigs, sessions, server):
+    for module in (auth, users, rigs, sessions, server, storage):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

@@ -91,6 +91,12 @@ class SessionUpdate(SessionSetupFields):
     action: Literal["run", "stop", "reset"] | None = None
 
 
+class StoragePublic(BaseModel):
+    used_bytes: int = Field(description="Recorded samples your sessions keep on the server's disk.")
+    quota_bytes: int | None = Field(description="The most a student's recordings may take; null: no quota.")
+    disk_ok: bool = Field(description="False while the server's disk is (nearly) full and no rig may start.")
+
+
 class OwnerPublic(BaseModel):
     id: int
     username: str

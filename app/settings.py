@@ -36,7 +36,14 @@ class Settings(BaseSettings):
     max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
-                                   "simulated time (1 h at 1 kHz is 400 MB).")
+                                   "simulated time (1 h of the fractional rig: 403 MB at 1 kHz, 4.0 GB at "
+                                   "10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
+    storage_quota_per_student_bytes: int = Field(2 * 1024**3, ge=0, description="Recorded bytes one student "
+                                                 "may keep (0: no quota); 200 students fit a 500 GB disk.")
+    disk_free_floor_bytes: int = Field(1024**3, ge=0, description="No rig may start while the data directory's "
+                                       "disk has less free than this (507).")
+    disk_reserve_bytes: int = Field(64 * 1024**2, ge=0, description="Held in data_dir/disk-reserve and given "
+                                    "to the database when a recording meets a full disk, so logins go on.")
     min_sample_period_s: float = Field(1.0e-4, gt=0, description="Fastest control rate a live session may ask for.")
     stream_max_lag_s: float = Field(5.0, gt=0, description="A stream further behind than this skips to the newest "
                                     "data; the skipped count is the frame's gap.")

@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from ..db import Database
-from ..errors import InvalidInput, LimitReached, NotFound
+from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..settings import Settings
 from ..sockets import SocketLimits
+from .disk import DiskGuard, megabytes
 from .engines import Engine, load_engines
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
@@ -48,6 +49,9 @@ class LiveManager:
         self.sessions: dict[str, LiveSession] = {}
         self.store = SessionStore(db)
         self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
+        self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
+        #: Owners whose rigs count against the storage quota (students), learnt when they run one.
+        self._quota_owners: set[int] = set()
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
@@ -64,6 +68,9 @@ class LiveManager:
             self._restore(rec, owner_name, course_name)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
         await self.scheduler.run_in_engine(self._warm_up)
+        if not await asyncio.to_thread(self.disk.take_reserve):
+            log.warning("no room for the %s disk reserve in %s", megabytes(self.disk.reserve_bytes),
+                        self.settings.data_dir)
         self.scheduler.start()
 
     async def stop(self) -> None:
@@ -122,6 +129,20 @@ class LiveManager:
 
     def running_of(self, owner_id: int) -> list[LiveSession]:
         return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
+
+    def stored_bytes(self, owner_id: int) -> int:
+        """Bytes of recorded samples the owner's sessions keep on disk."""
+        return sum(s.recording.nbytes for s in self.sessions.values() if s.owner_id == owner_id)
+
+    def storage(self, user: Any) -> dict[str, Any]:
+        """What ``user`` has recorded, their quota (``None``: none) and whether rigs may start."""
+        quota = self.settings.storage_quota_per_student_bytes if user.role == "student" else 0
+        try:
+            self.disk.check_can_run()
+            disk_ok = True
+        except InsufficientStorage:
+            disk_ok = False
+        return {"used_bytes": self.stored_bytes(user.id), "quota_bytes": quota or None, "disk_ok": disk_ok}
 
     def engine(self, rig: str) -> Engine:
         engine = self.engines.get(rig)
@@ -257,6 +278,8 @@ class LiveManager:
             if session.status == "running" or session.deleted:
                 return
             self._check_can_run(user)
+            if user.role == "student":
+                self._quota_owners.add(user.id)
             if session.status == "faulted":
                 self.scheduler.reset(session)
             self.scheduler.join(session)
@@ -273,6 +296,12 @@ class LiveManager:
                                    f"run {limit} at once. Stop one first.", field="action")
         if self.scheduler.running >= self.settings.max_live_total:
             raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
+        quota = self.settings.storage_quota_per_student_bytes
+        if user.role == "student" and quota and (used := self.stored_bytes(user.id)) >= quota:
+            raise InsufficientStorage(f"Your recordings use {megabytes(used)}, your storage quota is "
+                                      f"{megabytes(quota)}; delete sessions you no longer need to make room.",
+                                      field="action", code="quota")
+        self.disk.check_can_run()
 
     async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
         async with self.scheduler.lock:
@@ -322,9 +351,12 @@ class LiveManager:
     async def _after_tick(self, results: list[StepResult]) -> None:
         halts = []
         limit_s = self.settings.max_recording_s
+        disk_full = False
         for res in results:
             group = res.group
             for session, rows, bad in zip(group.members, res.rows, res.bad):
+                if session.recording.error is not None:
+                    disk_full = True
                 due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
                 session.publish(session.samples, rows, due)
                 if bad:
@@ -339,6 +371,19 @@ class LiveManager:
         for session, status, event, message in halts:
             self._halt(session, status, message, event)
             self._persist_later(session)
+        if disk_full:
+            self._stop_for_full_disk()
+
+    def _stop_for_full_disk(self) -> None:
+        """A recording met a full disk: every running rig records on it, so all stop (caller holds the lock)."""
+        self.disk.release_reserve()
+        for group in list(self.scheduler.groups.values()):
+            for session in list(group.members):
+                session.recording.error = None
+                t = session.t_s or 0.0
+                self._halt(session, "stopped", f"Stopped: the server's disk is full; your recording is kept up "
+                                               f"to t = {t:.3f} s.", "disk_full")
+                self._persist_later(session)
 
     async def _every_second(self) -> None:
         now = time.monotonic()
@@ -352,8 +397,32 @@ class LiveManager:
                         self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
                                                  f"it; the recording is kept.", "idle")
                         self._persist_later(s)
+        await self._enforce_quota()
+        if self.disk.spent:
+            await asyncio.to_thread(self.disk.take_reserve)
         every = self.settings.recording_fsync_s
         if every and now - self._last_sync >= every:
             self._last_sync = now
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
             await self.scheduler.run_in_engine(lambda: [r.sync() for r in running])
+
+    async def _enforce_quota(self) -> None:
+        """Stop the running rigs of students whose recordings have reached the quota (checked each second)."""
+        quota = self.settings.storage_quota_per_student_bytes
+        running = [s for s in self.sessions.values() if s.status == "running" and s.owner_id in self._quota_owners]
+        if not quota or not running:
+            return
+        owners = {s.owner_id for s in running}
+        used = dict.fromkeys(owners, 0)
+        for s in self.sessions.values():
+            if s.owner_id in used:
+                used[s.owner_id] += s.recording.nbytes
+        over = [s for s in running if used[s.owner_id] >= quota]
+        if over:
+            async with self.scheduler.lock:
+                for s in over:
+                    if s.status == "running":
+                        self._halt(s, "stopped", f"Stopped: your recordings reached your storage quota of "
+                                                 f"{megabytes(quota)}; they are kept. Delete sessions you no "
+                                                 f"longer need to make room.", "quota")
+                        self._persist_later(s)

@@ -12,7 +12,9 @@ disagree with the recording.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import shutil
 import threading
@@ -22,6 +24,8 @@ from typing import Any
 
 import numpy as np
 import orjson
+
+log = logging.getLogger(__name__)
 
 SAMPLES = "samples.f64"
 HEADER = "header.json"
@@ -41,6 +45,8 @@ class Recording:
         # The engine thread appends while the loop reads: one descriptor, opened once.
         self._fd_lock = threading.Lock()
         self._deleted = False
+        #: The error of the last append that could not be written (a full disk); the manager clears it.
+        self.error: OSError | None = None
         size = self.path.stat().st_size if self.path.exists() else 0
         self.count = size // self.row_bytes
         if size % self.row_bytes:
@@ -64,15 +70,31 @@ class Recording:
             return self._fd
 
     def append(self, rows: np.ndarray) -> None:
-        """Write whole rows (``(n, len(columns))`` float64) at the end of the file."""
+        """Write whole rows (``(n, len(columns))`` float64) at the end of the file, or none of them.
+
+        A write the disk cannot take (ENOSPC, or only part of it) is cut back to
+        the last whole row before the error is raised, so the file never holds
+        a torn row that the next tick's rows would be misaligned behind.
+        """
         if len(rows) == 0:
             return
         view = memoryview(np.ascontiguousarray(rows, dtype=np.float64)).cast("B")
         fd = self._open()
-        while view:
-            written = os.write(fd, view)
-            view = view[written:]
+        try:
+            while view:
+                written = os.write(fd, view)
+                view = view[written:]
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, self.count * self.row_bytes)
+            self.error = exc
+            raise
         self.count += len(rows)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of samples on disk."""
+        return self.count * self.row_bytes
 
     def read(self, start: int, stop: int) -> np.ndarray:
         """Rows ``start..stop-1`` (fewer if the file is shorter)."""
@@ -82,9 +104,27 @@ class Recording:
         data = os.pread(self._open(), (stop - start) * self.row_bytes, start * self.row_bytes)
         return np.frombuffer(data, dtype=np.float64).reshape(-1, len(self.columns))
 
-    def log(self, event: dict[str, Any]) -> None:
-        with open(self.directory / EVENTS, "ab") as fh:
-            fh.write(orjson.dumps(event) + b"\n")
+    def log(self, event: dict[str, Any]) -> bool:
+        """Append one event line; False if the disk could not take it (the rest goes on without it)."""
+        line = orjson.dumps(event) + b"\n"
+        try:
+            fd = os.open(self.directory / EVENTS, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
+        except OSError as exc:
+            log.warning("event %s of %s not logged: %s", event.get("event"), self.directory.name, exc)
+            return False
+        try:
+            end = os.fstat(fd).st_size
+            try:
+                if os.write(fd, line) != len(line):
+                    raise OSError(28, "short write")
+            except OSError as exc:
+                with contextlib.suppress(OSError):
+                    os.ftruncate(fd, end)  # no torn line
+                log.warning("event %s of %s not logged: %s", event.get("event"), self.directory.name, exc)
+                return False
+        finally:
+            os.close(fd)
+        return True
 
     def events(self) -> list[dict[str, Any]]:
         path = self.directory / EVENTS
@@ -104,7 +144,10 @@ class Recording:
 
     def sync(self) -> None:
         if self._fd is not None:
-            os.fsync(self._fd)
+            try:
+                os.fsync(self._fd)
+            except OSError as exc:  # a full or failing disk: the manager learns of it from the next append
+                log.warning("fsync of %s failed: %s", self.directory.name, exc)
 
     def close(self) -> None:
         with self._fd_lock:

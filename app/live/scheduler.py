@@ -213,7 +213,10 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
             if broken[i]:
                 # Keep what came before the first non-finite sample; the manager stops the session.
                 mine = mine[: int(np.argmin(finite[i]))]
-            session.recording.append(mine)  # one file per session: this loop is its writes
+            try:
+                session.recording.append(mine)  # one file per session: this loop is its writes
+            except OSError:  # a full disk: nothing of this tick was kept; the manager stops the rigs
+                mine = mine[:0]
             rows.append(mine)
         results.append(StepResult(group, first, rows, bad))
     return results
