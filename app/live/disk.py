@@ -31,7 +31,10 @@ def is_disk_full(exc: BaseException) -> bool:
 
 
 def megabytes(n: float) -> str:
-    return f"{n / 1e6:.0f} MB" if n >= 1e7 else f"{n / 1e6:.1f} MB"
+    """A size for a message: ``0.3 MB``, ``412 MB``, ``2.1 GB``."""
+    if n >= 1e9:
+        return f"{n / 1e9:.1f} GB"
+    return f"{n / 1e6:.0f} MB" if n >= 1e8 else f"{n / 1e6:.1f} MB"
 
 
 class DiskGuard:

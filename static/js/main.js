@@ -122,6 +122,7 @@ async function refreshSessions() {
   }));
   if (state.session) list.value = state.session.id;
   renderRecordings();
+  renderStorage(await get("/storage"));
 }
 
 async function newSession() {
@@ -251,6 +252,22 @@ function renderRecordings() {
     return li;
   }));
   if (state.sessions.length === 0) list.textContent = "No recordings yet.";
+}
+
+const megabytes = (n) => (n >= 1e9 ? `${(n / 1e9).toFixed(1)} GB` : `${(n / 1e6).toFixed(n >= 1e8 ? 0 : 1)} MB`);
+
+/** What the student's recordings take on the server's disk, against their quota. */
+function renderStorage(storage) {
+  const el = $("storage");
+  const { used_bytes: used, quota_bytes: quota, disk_ok: diskOk } = storage;
+  const pct = quota ? Math.min(100, (100 * used) / quota) : 0;
+  let text = quota
+    ? `Storage: ${megabytes(used)} of ${megabytes(quota)} used (${pct.toFixed(pct < 10 ? 1 : 0)} %)`
+    : `Storage: ${megabytes(used)} used`;
+  if (quota && used >= quota) text += " — full: delete sessions you no longer need to run again.";
+  if (!diskOk) text += " The server's disk is full: no rig may start for now.";
+  el.textContent = text;
+  el.classList.toggle("full", !diskOk || Boolean(quota && used >= 0.9 * quota));
 }
 
 function wire() {

@@ -70,6 +70,10 @@ def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
 
         page.click("#stop")
         page.wait_for_function("() => window.__bench.session.status === 'stopped'", timeout=TIMEOUT_MS)
+        # What the recordings take, against the student's quota (2 GiB by default).
+        page.wait_for_function("() => /Storage: [0-9.]+ MB of 2\\.1 GB used/.test("
+                               "document.getElementById('storage').textContent)", timeout=TIMEOUT_MS)
+        shots(page, "bench-stopped-storage")
         href = page.get_attribute("#recordings li a", "href")
         csv = page.request.get(bench_server.base_url + href)
         assert csv.status == 200 and csv.text().startswith("#")
