@@ -124,7 +124,9 @@ def stop_server(server: uvicorn.Server, thread: threading.Thread) -> None:
 
 
 def make_settings(tmp: Path, database_url: str | None = None, **overrides: Any) -> Settings:
-    base = {"data_dir": tmp, "database_url": database_url, "demo": False, "tick_s": 0.02}
+    # No free-space floor and a small disk reserve: the suite must not depend on (or eat) the machine's disk.
+    base = {"data_dir": tmp, "database_url": database_url, "demo": False, "tick_s": 0.02,
+            "disk_free_floor_bytes": 0, "disk_reserve_bytes": 1 << 20}
     return Settings(**{**base, **overrides})
 
 
