@@ -20,6 +20,7 @@ from ..settings import Settings
 from ..sockets import SocketLimits
 from .disk import DiskGuard, megabytes
 from .engines import Engine, load_engines
+from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
 from .session import LiveSession, Status
@@ -50,8 +51,7 @@ class LiveManager:
         self.store = SessionStore(db)
         self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
-        #: Owners whose rigs count against the storage quota (students), learnt when they run one.
-        self._quota_owners: set[int] = set()
+        self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
@@ -130,19 +130,15 @@ class LiveManager:
     def running_of(self, owner_id: int) -> list[LiveSession]:
         return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
 
-    def stored_bytes(self, owner_id: int) -> int:
-        """Bytes of recorded samples the owner's sessions keep on disk."""
-        return sum(s.recording.nbytes for s in self.sessions.values() if s.owner_id == owner_id)
-
     def storage(self, user: Any) -> dict[str, Any]:
         """What ``user`` has recorded, their quota (``None``: none) and whether rigs may start."""
-        quota = self.settings.storage_quota_per_student_bytes if user.role == "student" else 0
         try:
             self.disk.check_can_run()
             disk_ok = True
         except InsufficientStorage:
             disk_ok = False
-        return {"used_bytes": self.stored_bytes(user.id), "quota_bytes": quota or None, "disk_ok": disk_ok}
+        return {"used_bytes": stored_bytes(self.sessions.values(), user.id), "quota_bytes": self.quota.of(user),
+                "disk_ok": disk_ok}
 
     def engine(self, rig: str) -> Engine:
         engine = self.engines.get(rig)
@@ -278,8 +274,6 @@ class LiveManager:
             if session.status == "running" or session.deleted:
                 return
             self._check_can_run(user)
-            if user.role == "student":
-                self._quota_owners.add(user.id)
             if session.status == "faulted":
                 self.scheduler.reset(session)
             self.scheduler.join(session)
@@ -296,11 +290,7 @@ class LiveManager:
                                    f"run {limit} at once. Stop one first.", field="action")
         if self.scheduler.running >= self.settings.max_live_total:
             raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
-        quota = self.settings.storage_quota_per_student_bytes
-        if user.role == "student" and quota and (used := self.stored_bytes(user.id)) >= quota:
-            raise InsufficientStorage(f"Your recordings use {megabytes(used)}, your storage quota is "
-                                      f"{megabytes(quota)}; delete sessions you no longer need to make room.",
-                                      field="action", code="quota")
+        self.quota.check_can_run(user, self.sessions.values())
         self.disk.check_can_run()
 
     async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
@@ -407,22 +397,10 @@ class LiveManager:
             await self.scheduler.run_in_engine(lambda: [r.sync() for r in running])
 
     async def _enforce_quota(self) -> None:
-        """Stop the running rigs of students whose recordings have reached the quota (checked each second)."""
-        quota = self.settings.storage_quota_per_student_bytes
-        running = [s for s in self.sessions.values() if s.status == "running" and s.owner_id in self._quota_owners]
-        if not quota or not running:
-            return
-        owners = {s.owner_id for s in running}
-        used = dict.fromkeys(owners, 0)
-        for s in self.sessions.values():
-            if s.owner_id in used:
-                used[s.owner_id] += s.recording.nbytes
-        over = [s for s in running if used[s.owner_id] >= quota]
+        over = self.quota.over(self.sessions.values())
         if over:
             async with self.scheduler.lock:
                 for s in over:
                     if s.status == "running":
-                        self._halt(s, "stopped", f"Stopped: your recordings reached your storage quota of "
-                                                 f"{megabytes(quota)}; they are kept. Delete sessions you no "
-                                                 f"longer need to make room.", "quota")
+                        self._halt(s, "stopped", self.quota.stop_message(), "quota")
                         self._persist_later(s)
