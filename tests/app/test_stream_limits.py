@@ -126,8 +126,8 @@ def test_a_client_that_never_reads_is_dropped_soon_and_holds_little(student):
     # 10 kHz: ~1 MB/s of frames, far more than the buffers hold.
     sids = [c.post("/sessions", json={"rig": "fractional", "run": True, "sample_period_s": 1e-4}).json()["id"]
             for _ in range(2)]
-    socks = [_raw_ws(port, f"/api/v1/sessions/{sid}/stream?token={server.token(name)}")
-             for sid in sids for _ in range(2)]
+    token = server.token(name)  # one login, before: the clients must all start stalling together
+    socks = [_raw_ws(port, f"/api/v1/sessions/{sid}/stream?token={token}") for sid in sids for _ in range(2)]
     mine = {s.getsockname()[1] for s in socks}
     live = server.app.state.live
     try:
