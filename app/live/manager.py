@@ -18,7 +18,7 @@ from ..db import Database
 from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..settings import Settings
 from ..sockets import SocketLimits
-from .disk import DiskGuard, megabytes
+from .disk import DiskGuard, is_disk_full, megabytes
 from .engines import Engine, load_engines
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
@@ -345,8 +345,15 @@ class LiveManager:
         for res in results:
             group = res.group
             for session, rows, bad in zip(group.members, res.rows, res.bad):
-                if session.recording.error is not None:
+                error, session.recording.error = session.recording.error, None
+                if error is not None and is_disk_full(error):
                     disk_full = True
+                elif error is not None:  # not the disk's room but the disk itself: this rig only
+                    t = session.t_s or 0.0
+                    halts.append((session, "stopped", "write_error",
+                                  f"Stopped: the server could not write your recording ({error.strerror}); it "
+                                  f"is kept up to t = {t:.3f} s."))
+                    continue
                 due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
                 session.publish(session.samples, rows, due)
                 if bad:
@@ -369,7 +376,6 @@ class LiveManager:
         self.disk.release_reserve()
         for group in list(self.scheduler.groups.values()):
             for session in list(group.members):
-                session.recording.error = None
                 t = session.t_s or 0.0
                 self._halt(session, "stopped", f"Stopped: the server's disk is full; your recording is kept up "
                                                f"to t = {t:.3f} s.", "disk_full")
