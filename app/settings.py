@@ -36,7 +36,14 @@ class Settings(BaseSettings):
     max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
-                                   "simulated time (1 h at 1 kHz is 400 MB).")
+                                   "simulated time (1 h of the fractional rig: 403 MB at 1 kHz, 4.0 GB at "
+                                   "10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
+    storage_quota_per_student_bytes: int = Field(2 * 1024**3, ge=0, description="Recorded bytes one student "
+                                                 "may keep (0: no quota); 200 students fit a 500 GB disk.")
+    disk_free_floor_bytes: int = Field(1024**3, ge=0, description="No rig may start while the data directory's "
+                                       "disk has less free than this (507).")
+    disk_reserve_bytes: int = Field(64 * 1024**2, ge=0, description="Held in data_dir/disk-reserve and given "
+                                    "to the database when a recording meets a full disk, so logins go on.")
     max_rc_memory_samples: int = Field(1 << 16, ge=2, description="Longest repetitive-control memory (period / "
                                        "sample period) a live rig may ask for; it costs 8 bytes a sample.")
     min_sample_period_s: float = Field(1.0e-4, gt=0, description="Fastest control rate a live session may ask for.")
@@ -47,6 +54,15 @@ class Settings(BaseSettings):
     stream_frame_max_samples: int = Field(5000, ge=10, description="Most samples in one stream frame.")
     stream_compression: bool = Field(False, description="permessage-deflate on WebSockets: a third of the bytes "
                                      "for far more server CPU; worth it only for students on slow links.")
+    max_streams_per_user: int = Field(10, ge=1, description="Open WebSockets (streams and 3D views) one user may "
+                                      "have at once; the next is closed with 4429.")
+    max_streams_per_session: int = Field(6, ge=1, description="Open WebSockets on one session at once.")
+    ws_max_message_bytes: int = Field(65536, ge=1024, description="Largest message a client may send on a "
+                                      "WebSocket (the stream takes none, the 3D view small ones); larger: 1009.")
+    ws_send_buffer_bytes: int = Field(131072, ge=0, description="Kernel send buffer of each WebSocket (0: the "
+                                      "OS's, which grows to ~4 MB for a client that does not read).")
+    ws_stall_timeout_s: float = Field(10.0, gt=0, description="A WebSocket whose client has read nothing for "
+                                      "this long while its buffer is full is dropped.")
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
 

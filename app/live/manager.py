@@ -19,9 +19,12 @@ from sim.rigs import RIGS, RigKind
 from sim.settings import Values
 
 from ..db import Database
-from ..errors import InvalidInput, LimitReached
+from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import SessionRecord, User
 from ..settings import Settings
+from ..sockets import SocketLimits
+from .disk import DiskGuard, is_disk_full, megabytes
+from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
 from .session import LiveSession, Status
@@ -40,10 +43,16 @@ class LiveManager:
         self.kinds: dict[str, RigKind] = dict(RIGS)
         self.sessions: dict[str, LiveSession] = {}
         self.store = SessionStore(db)
+        self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
+        self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
+        self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
+        # A PATCH and a DELETE of one session take turns: a delete waits for a change in
+        # flight and a change that comes after it finds the session gone (404).
+        self._turns: dict[str, asyncio.Lock] = {}
         self._last_sync = time.monotonic()
 
     # Life cycle.
@@ -53,6 +62,9 @@ class LiveManager:
             self._restore(rec, owner_name, course_name)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
         await self.scheduler.run_in_engine(self._warm_up)
+        if not await asyncio.to_thread(self.disk.take_reserve):
+            log.warning("no room for the %s disk reserve in %s", megabytes(self.disk.reserve_bytes),
+                        self.settings.data_dir)
         self.scheduler.start()
 
     async def stop(self) -> None:
@@ -111,6 +123,16 @@ class LiveManager:
     def running_of(self, owner_id: int) -> list[LiveSession]:
         return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
 
+    def storage(self, user: User) -> dict[str, Any]:
+        """What ``user`` has recorded, their quota (``None``: none) and whether rigs may start."""
+        try:
+            self.disk.check_can_run()
+            disk_ok = True
+        except InsufficientStorage:
+            disk_ok = False
+        return {"used_bytes": stored_bytes(self.sessions.values(), user.id), "quota_bytes": self.quota.of(user),
+                "disk_ok": disk_ok}
+
     def kind(self, rig: str) -> RigKind:
         kind = self.kinds.get(rig)
         if kind is None:
@@ -165,36 +187,46 @@ class LiveManager:
                 await self._db(self.store.save, session.snapshot())
         return session
 
-    async def update(self, session: LiveSession, user: User, changes: dict[str, Any], name: str | None,
+    def _turn(self, session: LiveSession) -> asyncio.Lock:
+        return self._turns.setdefault(session.id, asyncio.Lock())
+
+    async def update(self, session: LiveSession, user: User, changes: dict[str, Any] | None, name: str | None,
                      action: str | None) -> LiveSession:
-        session.touch()
-        try:
-            if name is not None:
-                session.name = name
-            if changes:
-                await self._configure(session, changes)
-            if action == "run":
-                await self._run(session, user)
-            elif action == "stop" and session.status == "running":
-                await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
-            elif action == "reset":
-                await self._reset(session)
-        finally:
-            session.updated_at = _now()
-            session.changed()
-            await self._db(self.store.save, session.snapshot())
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            session.touch()
+            try:
+                if name is not None:
+                    session.name = name
+                if changes is not None:
+                    await self._configure(session, changes)
+                if action == "run":
+                    await self._run(session, user)
+                elif action == "stop" and session.status == "running":
+                    await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
+                elif action == "reset":
+                    await self._reset(session)
+            finally:
+                session.updated_at = _now()
+                session.changed()
+                await self._save(session)
         return session
 
     async def delete(self, session: LiveSession) -> None:
-        async with self.scheduler.lock:
-            self.scheduler.drop(session)
-            session.deleted = True
-            self.sessions.pop(session.id, None)
-        session.changed()
-        # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
-        session.recording.close()
-        await asyncio.to_thread(session.recording.delete)
-        await self._db(self.store.delete, session.id)
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            async with self.scheduler.lock:
+                self.scheduler.drop(session)
+                session.deleted = True
+                self.sessions.pop(session.id, None)
+            session.changed()
+            # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
+            session.recording.close()
+            await asyncio.to_thread(session.recording.delete)
+            await self._db(self.store.delete, session.id)
+        self._turns.pop(session.id, None)
 
     # The pieces.
 
@@ -261,6 +293,8 @@ class LiveManager:
                                    f"run {limit} at once. Stop one first.", field="action")
         if self.scheduler.running >= self.settings.max_live_total:
             raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
+        self.quota.check_can_run(user, self.sessions.values())
+        self.disk.check_can_run()
 
     async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
         async with self.scheduler.lock:
@@ -291,8 +325,17 @@ class LiveManager:
     async def _db(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._db_thread, fn, *args)
 
+    def _save_unless_deleted(self, session: LiveSession, snapshot: dict[str, Any]) -> None:
+        # Checked on the database thread, in order with the delete: a save queued
+        # before it runs before it; one that runs after it must not bring the row back.
+        if not session.deleted:
+            self.store.save(snapshot)
+
+    async def _save(self, session: LiveSession) -> None:
+        await self._db(self._save_unless_deleted, session, session.snapshot())
+
     def _persist_later(self, session: LiveSession) -> None:
-        future = asyncio.ensure_future(self._db(self.store.save, session.snapshot()))
+        future = asyncio.ensure_future(self._save(session))
         self._pending.add(future)
         future.add_done_callback(self._pending.discard)
 
@@ -301,9 +344,19 @@ class LiveManager:
     async def _after_tick(self, results: list[StepResult]) -> None:
         halts = []
         limit_s = self.settings.max_recording_s
+        disk_full = False
         for res in results:
             group = res.group
             for session, rows, bad in zip(group.members, res.rows, res.bad):
+                error, session.recording.error = session.recording.error, None
+                if error is not None and is_disk_full(error):
+                    disk_full = True
+                elif error is not None:  # not the disk's room but the disk itself: this rig only
+                    t = session.t_s or 0.0
+                    halts.append((session, "stopped", "write_error",
+                                  f"Stopped: the server could not write your recording ({error.strerror}); it "
+                                  f"is kept up to t = {t:.3f} s."))
+                    continue
                 due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
                 session.publish(session.samples, rows, due)
                 if bad:
@@ -318,6 +371,18 @@ class LiveManager:
         for session, status, event, message in halts:
             self._halt(session, status, message, event)
             self._persist_later(session)
+        if disk_full:
+            self._stop_for_full_disk()
+
+    def _stop_for_full_disk(self) -> None:
+        """A recording met a full disk: every running rig records on it, so all stop (caller holds the lock)."""
+        self.disk.release_reserve()
+        for group in list(self.scheduler.groups.values()):
+            for session in list(group.members):
+                t = session.t_s or 0.0
+                self._halt(session, "stopped", f"Stopped: the server's disk is full; your recording is kept up "
+                                               f"to t = {t:.3f} s.", "disk_full")
+                self._persist_later(session)
 
     async def _every_second(self) -> None:
         now = time.monotonic()
@@ -331,8 +396,20 @@ class LiveManager:
                         self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
                                                  f"it; the recording is kept.", "idle")
                         self._persist_later(s)
+        await self._enforce_quota()
+        if self.disk.spent:
+            await asyncio.to_thread(self.disk.take_reserve)
         every = self.settings.recording_fsync_s
         if every and now - self._last_sync >= every:
             self._last_sync = now
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
             await self.scheduler.run_in_engine(lambda: [r.sync() for r in running])
+
+    async def _enforce_quota(self) -> None:
+        over = self.quota.over(self.sessions.values())
+        if over:
+            async with self.scheduler.lock:
+                for s in over:
+                    if s.status == "running":
+                        self._halt(s, "stopped", self.quota.stop_message(), "quota")
+                        self._persist_later(s)

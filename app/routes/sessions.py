@@ -44,7 +44,7 @@ async def read_session(session_id: str, user: CurrentUser, live: Live) -> Sessio
 async def update_session(session_id: str, body: SessionUpdate, user: CurrentUser, live: Live) -> SessionPublic:
     """Change the name or the setup (the settings sent, merged), then run, stop or reset."""
     session = owned_session(live, session_id, user, write=True)
-    await live.update(session, user, body.setup or {}, body.name, body.action)
+    await live.update(session, user, body.setup, body.name, body.action)
     return SessionPublic.of(session)
 
 
@@ -83,7 +83,8 @@ async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketU
     """Every new sample, columnar, from ``?from=<index>`` (default: from now on)."""
     session = owned_session(live, session_id, user)
     wanted = parse_columns(session, columns)
-    await websocket.accept()
-    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s, settings.stream_frame_max_samples,
-                 settings.stream_resume_max_s).run()
+    with live.sockets.hold(user.id, session.id):
+        await websocket.accept()
+        await Stream(websocket, session, start, wanted, settings.stream_max_lag_s,
+                     settings.stream_frame_max_samples, settings.stream_resume_max_s).run()
 
