@@ -77,6 +77,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_settings(args: argparse.Namespace) -> int:
+    if args.markdown:
+        from .settings_doc import markdown
+
+        print(markdown())
+        return 0
+    from sim.rigs import RIGS
+
+    out = {name: [s.describe() for s in kind.settings] for name, kind in RIGS.items()}
+    print(json.dumps(out, indent=2, ensure_ascii=False))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dynolab", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -89,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--csv", metavar="DIR", help="write VARIANT.csv for each variant into DIR")
     exp.add_argument("--plot", metavar="FILE.png", help="write a figure like the paper's")
     exp.set_defaults(func=cmd_experiment)
+
+    st = sub.add_parser("settings", help="every setting of every rig: path, unit, default, ranges")
+    st.add_argument("--markdown", action="store_true", help="as the Markdown of docs/settings.md")
+    st.set_defaults(func=cmd_settings)
     _add_server_commands(sub)
     return parser
 
