@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# uPlot for the lab bench's plots, from the npm registry (not committed).
+# uPlot for the lab bench's plots and Swagger UI for /docs, from the npm registry (not committed).
 $(NODE_STAMP): package.json package-lock.json
 	npm ci --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
@@ -21,8 +21,10 @@ $(NODE_STAMP): package.json package-lock.json
 run: $(STAMP) $(NODE_STAMP)
 	$(BIN)/dynolab serve
 
+# scripts/test-setup.sh installs Chromium / starts PostgreSQL where it can, and prints
+# DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
 test: $(STAMP) $(NODE_STAMP)
-	$(BIN)/python -m pytest
+	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest
 
 bench: $(STAMP) $(NODE_STAMP)
 	$(BIN)/python benchmarks/sim_throughput.py

@@ -24,6 +24,8 @@ from .session import LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
+# uvicorn's own logger: configured by `dynolab serve`, so these lines show next to "Waiting for application startup".
+server_log = logging.getLogger("uvicorn.error")
 
 
 def deep_merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
@@ -58,7 +60,11 @@ class LiveManager:
         for rec, owner_name, course_name in await self._db(self.store.load_all):
             self._restore(rec, owner_name, course_name)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
+        # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
+        server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
+        began = time.monotonic()
         await self.scheduler.run_in_engine(self._warm_up)
+        server_log.info("Rig kernels ready in %.1f s.", time.monotonic() - began)
         self.scheduler.start()
 
     async def stop(self) -> None:
