@@ -1,9 +1,20 @@
-"""What a downloaded recording says about itself: the CSV's ``#`` preamble."""
+"""What a downloaded recording says about itself: the CSV's ``#`` preamble and its segments.
+
+A recording is cut into **segments**: a new one starts where ``t`` restarts
+at 0 (a reset, or a run from rest after a fault or a server restart) and
+where a setup change changes a column's unit (the reference is in rad for
+the position loop, rad/s for the velocity loop). The CSV's ``segment``
+column numbers them from 0; the preamble gives each one's samples, why it
+began and, for the columns whose unit changes, its units. So an analysis
+script can group by segment and never mix rad with rad/s, or two runs'
+``t``.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import dataclass
 from typing import Any
 
 from .session import LiveSession
@@ -15,7 +26,74 @@ def rig_parameters(session: LiveSession) -> dict[str, Any]:
     return dataclasses.asdict(config.rig)
 
 
-def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[str]:
+@dataclass(frozen=True)
+class Segment:
+    start: int
+    stop: int
+    why: str
+    units: dict[str, str]
+
+
+def _units_of(session: LiveSession, setup: dict[str, Any] | None, fallback: dict[str, str]) -> dict[str, str]:
+    if setup is None:
+        return fallback
+    try:
+        return session.engine.units(session.engine.validate(setup))
+    except Exception:  # a setup stored by an older version of the server: keep what we had
+        return fallback
+
+
+def segments(session: LiveSession, stop: int) -> list[Segment]:
+    """The recording's samples ``0..stop-1`` cut where ``t`` restarts or a unit changes."""
+    cuts: list[tuple[int, str, dict[str, str]]] = []
+    units = dict(session.units)
+    first = True
+    for event in session.recording.events():
+        index = int(event.get("index", 0))
+        if index > stop:
+            break
+        kind = event.get("event")
+        if kind == "setup":
+            new = _units_of(session, event.get("setup"), units)
+            if first:
+                cuts.append((index, "the start", new))
+                first = False
+            elif new != units:
+                changed = ", ".join(f"{c} {units.get(c, '?')} → {u}" for c, u in new.items() if units.get(c) != u)
+                cuts.append((index, f"a setup change ({changed})", new))
+            units = new
+        elif kind == "reset":
+            cuts.append((index, "a reset (t restarts at 0)", units))
+        elif kind == "run" and event.get("from_rest"):
+            cuts.append((index, "a run from rest (t restarts at 0)", units))
+    if not cuts or cuts[0][0] > 0:
+        cuts.insert(0, (0, "the start", dict(session.units)))
+    segs: list[Segment] = []
+    for index, why, seg_units in cuts:
+        index = min(index, stop)
+        if segs and index <= segs[-1].start:  # two cuts at one sample make one segment
+            last = segs[-1]
+            segs[-1] = Segment(last.start, stop, last.why if last.start == 0 else why, seg_units)
+            continue
+        if segs:
+            segs[-1] = dataclasses.replace(segs[-1], stop=index)
+        segs.append(Segment(index, stop, why, seg_units))
+    # An empty stretch (two resets in a row, or one just made) holds nothing to label.
+    return [seg for seg in segs if seg.stop > seg.start] or segs[:1]
+
+
+def header_units(segs: list[Segment], columns: tuple[str, ...]) -> dict[str, str]:
+    """Each column's unit for the header row; ``per segment`` where the segments differ."""
+    out = {}
+    for c in columns:
+        seen = {seg.units.get(c, "") for seg in segs}
+        out[c] = seen.pop() if len(seen) == 1 else "per segment"
+    return out
+
+
+def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
+                 segs: list[Segment] | None = None) -> list[str]:
+    segs = segments(session, stop) if segs is None else segs
     header = session.recording.header()
     compact = {"separators": (",", ":")}
     lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
@@ -24,7 +102,7 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[s
              f"created: {header.get('created_at', session.created_at.isoformat())}",
              f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
              "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
-             "(it restarts at 0 on a reset)",
+             "(it restarts at 0 on a reset); 'segment' numbers the stretches with one t and one set of units",
              f"rig parameters: {json.dumps(rig, **compact)}"]
     for event in session.recording.events():
         if event.get("index", 0) > stop:
@@ -35,4 +113,10 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[s
         elif event.get("message"):
             detail = " — " + event["message"]
         lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {event.get('event', '?')}{detail}")
+    varying = [c for c, u in header_units(segs, session.columns).items() if u == "per segment"]
+    for k, seg in enumerate(segs):
+        units = ("; units " + ", ".join(f"{c} [{seg.units.get(c, '')}]" for c in varying)) if varying else \
+            "; units as in the header row"
+        span = f"samples {seg.start}..{seg.stop - 1}" if seg.stop > seg.start else "no samples yet"
+        lines.append(f"segment {k}: {span}, from {seg.why}{units}")
     return lines

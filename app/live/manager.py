@@ -243,16 +243,20 @@ class LiveManager:
             session.recording.log(self._event(session, "setup", setup=setup.model_dump(mode="json")))
 
     async def _run(self, session: LiveSession, user: Any) -> None:
+        # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
+        restored = session.batch is None and session.group is None and session.samples > 0
         await self._ensure_batch(session)
         async with self.scheduler.lock:
             if session.status == "running" or session.deleted:
                 return
             self._check_can_run(user)
+            from_rest = restored or session.status == "faulted"
             if session.status == "faulted":
                 self.scheduler.reset(session)
             self.scheduler.join(session)
             session.status, session.message = "running", ""
-            session.recording.log(self._event(session, "run"))
+            # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
+            session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
 
     def _check_can_run(self, user: Any) -> None:
         if user.role == "student":
@@ -285,7 +289,8 @@ class LiveManager:
             self.scheduler.reset(session)
             if session.status == "faulted":
                 session.status = "stopped"
-            session.message = "Reset: the rig is at rest at t = 0."
+            # The page says "reset" for a moment; a message here would stay until the next run.
+            session.message = ""
             session.recording.log(self._event(session, "reset"))
 
     def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:

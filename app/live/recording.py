@@ -16,7 +16,7 @@ import json
 import os
 import shutil
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,17 +115,20 @@ class Recording:
         shutil.rmtree(self.directory, ignore_errors=True)
 
 
-def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], stop: int) -> Iterator[bytes]:
+def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], stop: int,
+              segment_starts: Sequence[int] = (0,)) -> Iterator[bytes]:
     """The recording up to row ``stop`` as CSV: ``#`` preamble lines, a header
-    row of ``name [unit]``, then ``index,`` and the row's values.
+    row of ``name [unit]``, then ``index,segment,`` and the row's values
+    (``segment_starts``: the first index of each segment, increasing).
 
     Runs on a worker thread, so it reads through a file of its own: the
     session's descriptor belongs to the event loop, which may close it.
     """
     head = "".join(f"# {line}\n" for line in preamble)
-    names = ["index"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in recording.columns]
+    names = ["index", "segment"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in recording.columns]
     yield (head + ",".join(names) + "\n").encode()
     width = len(recording.columns)
+    starts = np.asarray(segment_starts, dtype=np.int64)
     with open(recording.path, "rb") as fh:
         for start in range(0, stop, _CSV_CHUNK_ROWS):
             n = min(stop, start + _CSV_CHUNK_ROWS) - start
@@ -137,4 +140,5 @@ def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], 
             # orjson writes each float in its shortest exact form, far faster than %-formatting.
             body = orjson.dumps(rows, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].replace(b"null", b"nan")
             lines = body.split(b"],[")
-            yield b"".join(b"%d,%s\n" % (start + i, line) for i, line in enumerate(lines))
+            segs = np.searchsorted(starts, np.arange(start, start + len(lines)), side="right") - 1
+            yield b"".join(b"%d,%d,%s\n" % (start + i, seg, line) for i, (seg, line) in enumerate(zip(segs, lines)))

@@ -34,15 +34,32 @@ from ..errors import InvalidInput
 from .session import LiveSession
 
 
+# A WebSocket close reason is at most 123 bytes: name what is wrong, and where the full list is.
+_REASON_BYTES = 123
+
+
 def parse_columns(session: LiveSession, columns: str | None) -> list[str]:
     if not columns:
         return list(session.columns)
     wanted = [c.strip() for c in columns.split(",") if c.strip()]
     unknown = [c for c in wanted if c not in session.columns]
     if unknown:
-        raise InvalidInput(f"unknown column(s) {', '.join(unknown)}; this rig has {', '.join(session.columns)}",
-                           field="columns")
+        raise InvalidInput(unknown_columns_reason(unknown), field="columns")
     return wanted
+
+
+def unknown_columns_reason(unknown: list[str]) -> str:
+    """"unknown column(s) a, b; GET /api/v1/rigs lists this rig's" — cut to fit a close frame."""
+    tail = "; GET /api/v1/rigs lists this rig's"
+    shown: list[str] = []
+    for name in unknown:
+        more = f" (+{len(unknown) - len(shown) - 1} more)" if len(shown) + 1 < len(unknown) else ""
+        text = f"unknown column(s) {', '.join([*shown, name[:40]])}{more}{tail}"
+        if len(text.encode()) > _REASON_BYTES:
+            break
+        shown.append(name[:40])
+    rest = f" (+{len(unknown) - len(shown)} more)" if len(shown) < len(unknown) else ""
+    return f"unknown column(s) {', '.join(shown) or '…'}{rest}{tail}"
 
 
 class Stream:

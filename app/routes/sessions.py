@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, WebSocket
 from fastapi.responses import StreamingResponse
 
 from ..deps import CurrentUser, Live, SettingsDep, WebSocketUser, owned_session
-from ..live.export import csv_preamble, rig_parameters
+from ..live.export import csv_preamble, header_units, rig_parameters, segments
 from ..live.recording import csv_lines
 from ..live.stream import Stream, parse_columns
 from ..schemas import SessionCreate, SessionPublic, SessionsPublic, SessionUpdate
@@ -59,7 +59,10 @@ async def delete_session(session_id: str, user: CurrentUser, live: Live) -> None
 async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
     """The newest sample by column name (``null`` before the first)."""
     session = owned_session(live, session_id, user)
-    return {"index": session.samples - 1, "sample": session.latest()}
+    sample = session.latest()
+    if sample is not None:
+        sample.pop("index", None)  # said once, as the integer beside it
+    return {"index": session.samples - 1, "sample": sample}
 
 
 @router.get("/{session_id}/recording.csv", response_class=StreamingResponse,
@@ -69,10 +72,12 @@ async def download_recording(session_id: str, user: CurrentUser, live: Live) -> 
     session = owned_session(live, session_id, user)
     stop = session.samples
     rig = await asyncio.to_thread(rig_parameters, session)
-    preamble = csv_preamble(session, stop, rig)
+    segs = await asyncio.to_thread(segments, session, stop)
+    preamble = csv_preamble(session, stop, rig, segs)
     headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
-    return StreamingResponse(csv_lines(session.recording, preamble, session.units, stop), media_type="text/csv",
-                             headers=headers)
+    lines = csv_lines(session.recording, preamble, header_units(segs, session.columns), stop,
+                      [seg.start for seg in segs])
+    return StreamingResponse(lines, media_type="text/csv", headers=headers)
 
 
 @router.websocket("/{session_id}/stream")

@@ -132,14 +132,18 @@ def test_column_subset_and_bad_columns(rig, frames_of):
     frames = sample_frames(frames_of(url + "&columns=t,omega", until_samples=50))
     assert frames and set(frames[0]["data"]) == {"t", "omega"} and frames[0]["columns"] == ["t", "omega"]
 
-    async def refused():
-        async with connect(url + "&columns=t,warp_factor") as ws:
+    async def refused(columns):
+        async with connect(url + "&columns=" + columns) as ws:
             try:
                 await asyncio.wait_for(ws.recv(), 5)
             except ConnectionClosed as exc:
                 return exc.rcvd.code, exc.rcvd.reason
-    code, reason = asyncio.run(refused())
-    assert code == 4422 and "warp_factor" in reason
+    code, reason = asyncio.run(refused("t,warp_factor"))
+    assert code == 4422 and reason == "unknown column(s) warp_factor; GET /api/v1/rigs lists this rig's"
+    # Many bad names: the reason still fits a close frame (123 bytes) and says how many it left out.
+    code, reason = asyncio.run(refused(",".join(f"not_a_column_{k}" for k in range(30))))
+    assert code == 4422 and len(reason.encode()) <= 123, reason
+    assert reason.startswith("unknown column(s) not_a_column_0") and "more)" in reason and "/rigs" in reason
     c.patch(f"/sessions/{sid}", json={"action": "stop"})
 
 
