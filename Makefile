@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # uPlot for the lab bench's plots and Swagger UI for /docs, from the npm registry (not committed).
+# --ignore-scripts: neither needs one, and swagger-ui-dist's @scarf/scarf would phone home.
 $(NODE_STAMP): package.json package-lock.json
-	npm ci --no-audit --no-fund --loglevel=error
+	npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
 run: $(STAMP) $(NODE_STAMP)

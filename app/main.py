@@ -48,7 +48,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await live.stop()
             db.dispose()
 
-    app = FastAPI(title="DynoLab", version="1", lifespan=lifespan,
+    # /docs is app.pages' (Swagger UI served from here, not a CDN); ReDoc would need a CDN too.
+    app = FastAPI(title="DynoLab", version="1", lifespan=lifespan, docs_url=None, redoc_url=None,
                   description="Live sessions on simulated dynamometer rigs. SI units throughout.")
     app.state.settings = settings
     app.state.db = db

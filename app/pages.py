@@ -4,7 +4,10 @@ Plain files from ``static/``, no build step. uPlot comes from the npm
 registry (``npm ci`` at the repository root installs what
 ``package-lock.json`` pins) and is served from ``node_modules`` under
 ``/static/vendor/uplot/``; if it was never installed, that answer is a 503
-that says so rather than a page that silently draws no plots.
+that says so rather than a page that silently draws no plots. Swagger UI
+for ``/docs`` comes the same way (``/static/vendor/swagger-ui/``), so the
+API's page works on a machine without internet, where FastAPI's default
+would fetch it from a CDN.
 """
 
 from __future__ import annotations
@@ -12,12 +15,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi import APIRouter
+from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse, Response
 
 ROOT = Path(__file__).resolve().parents[1]
 STATIC_DIR = ROOT / "static"
-UPLOT_DIR = ROOT / "node_modules" / "uplot" / "dist"
-UPLOT_FILES = {"uPlot.esm.js": "uPlot.esm.js", "uPlot.min.css": "uPlot.min.css"}
+VENDOR = {
+    # name in the URL: (where npm puts it, the files served, what it is for)
+    "uplot": (ROOT / "node_modules" / "uplot" / "dist", {"uPlot.esm.js", "uPlot.min.css"}, "uPlot"),
+    "swagger-ui": (ROOT / "node_modules" / "swagger-ui-dist",
+                   {"swagger-ui-bundle.js", "swagger-ui.css", "favicon-32x32.png"}, "Swagger UI"),
+}
+SWAGGER = "/static/vendor/swagger-ui"
 
 _TYPES = {
     ".html": "text/html; charset=utf-8",
@@ -52,15 +61,25 @@ def bench_alias() -> RedirectResponse:
     return RedirectResponse("/", status_code=307)
 
 
-@router.get("/static/vendor/uplot/{name}")
-def uplot(name: str) -> Response:
-    """uPlot as installed from npm; 503 with the fix if ``npm ci`` was not run."""
-    if name not in UPLOT_FILES:
-        return _error(404, "not_found", f"No vendored file {name!r}.")
-    path = UPLOT_DIR / UPLOT_FILES[name]
+@router.get("/docs")
+def api_docs() -> Response:
+    """Swagger UI for /openapi.json, its files served from here rather than a CDN."""
+    return get_swagger_ui_html(openapi_url="/openapi.json", title="DynoLab API",
+                               swagger_js_url=f"{SWAGGER}/swagger-ui-bundle.js",
+                               swagger_css_url=f"{SWAGGER}/swagger-ui.css",
+                               swagger_favicon_url=f"{SWAGGER}/favicon-32x32.png")
+
+
+@router.get("/static/vendor/{package}/{name}")
+def vendored(package: str, name: str) -> Response:
+    """A file of an npm package (uPlot, Swagger UI); 503 with the fix if ``npm ci`` was not run."""
+    if package not in VENDOR or name not in VENDOR[package][1]:
+        return _error(404, "not_found", f"No vendored file {package}/{name}.")
+    directory, _, what = VENDOR[package]
+    path = directory / name
     if not path.is_file():
         return _error(503, "vendor_missing",
-                      "uPlot is not installed: run `npm ci` in the repository root (see README).")
+                      f"{what} is not installed: run `npm ci` in the repository root (see README).")
     return _file(path)
 
 

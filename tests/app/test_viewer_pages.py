@@ -1,5 +1,7 @@
 """The bench's page and static files (app/pages.py): served plainly, nothing outside static/,
-and a 503 that says what to run when uPlot was never installed."""
+a 503 that says what to run when uPlot was never installed, and /docs with no CDN."""
+
+import re
 
 import httpx
 import pytest
@@ -35,7 +37,7 @@ def test_nothing_outside_static_and_no_directories(client, path):
 
 
 def test_uplot_comes_from_node_modules(client):
-    if not (pages.UPLOT_DIR / "uPlot.esm.js").is_file():
+    if not (pages.VENDOR["uplot"][0] / "uPlot.esm.js").is_file():
         pytest.fail("uPlot is not installed: the set-up runs `npm ci` (make test does)")
     r = client.get("/static/vendor/uplot/uPlot.esm.js")
     assert r.status_code == 200 and "export" in r.text
@@ -44,11 +46,25 @@ def test_uplot_comes_from_node_modules(client):
 
 
 def test_missing_uplot_is_a_503_saying_what_to_run(client, monkeypatch, tmp_path):
-    monkeypatch.setattr(pages, "UPLOT_DIR", tmp_path)
+    monkeypatch.setitem(pages.VENDOR, "uplot", (tmp_path, *pages.VENDOR["uplot"][1:]))
     r = client.get("/static/vendor/uplot/uPlot.esm.js")
     assert r.status_code == 503
     body = r.json()["error"]
     assert body["code"] == "vendor_missing" and "npm ci" in body["message"]
+
+
+def test_docs_page_loads_swagger_ui_from_this_server(client):
+    page = client.get("/docs")
+    assert page.status_code == 200 and "SwaggerUIBundle" in page.text
+    urls = re.findall(r"""(?:src|href)=["']([^"']+)["']|url: *'([^']+)'""", page.text)
+    urls = [a or b for a, b in urls]
+    assert urls and all(u.startswith("/") for u in urls), urls
+    for name, kind in (("swagger-ui-bundle.js", "text/javascript"), ("swagger-ui.css", "text/css"),
+                       ("favicon-32x32.png", "image/png")):
+        r = client.get(f"/static/vendor/swagger-ui/{name}")
+        assert r.status_code == 200 and r.headers["content-type"].startswith(kind), name
+    assert client.get("/static/vendor/swagger-ui/index.html").status_code == 404
+    assert client.get("/redoc").status_code == 404  # ReDoc would come from a CDN
 
 
 def test_one_oz_in_conversion_on_the_page():
