@@ -25,16 +25,27 @@ def _parse_sets(pairs: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def _format_table(summary: dict[str, dict[str, float]]) -> str:
+TABLE_WIDTH = 100
+
+
+def _format_table(summary: dict[str, dict[str, float]], width: int = TABLE_WIDTH) -> str:
+    """One row per variant; one row per metric instead when that would be wider than ``width``."""
     metrics: list[str] = []
     for row in summary.values():
         metrics += [m for m in row if m not in metrics]
-    width = max(len("variant"), *(len(v) for v in summary))
+    cell = lambda row, m: f"{row[m]:.6g}" if m in row else "—"  # noqa: E731
+    first = max(len("variant"), *(len(v) for v in summary))
     cols = [max(12, len(m)) for m in metrics]
-    lines = ["  ".join(["variant".ljust(width)] + [m.rjust(c) for m, c in zip(metrics, cols)])]
+    lines = ["  ".join(["variant".ljust(first)] + [m.rjust(c) for m, c in zip(metrics, cols)])]
     for variant, row in summary.items():
-        cells = [(f"{row[m]:.6g}" if m in row else "—").rjust(c) for m, c in zip(metrics, cols)]
-        lines.append("  ".join([variant.ljust(width)] + cells))
+        lines.append("  ".join([variant.ljust(first)] + [cell(row, m).rjust(c) for m, c in zip(metrics, cols)]))
+    if max(len(line) for line in lines) <= width:
+        return "\n".join(lines)
+    first = max(len("metric"), *(len(m) for m in metrics))
+    cols = [max(12, len(v)) for v in summary]
+    lines = ["  ".join(["metric".ljust(first)] + [v.rjust(c) for v, c in zip(summary, cols)])]
+    for m in metrics:
+        lines.append("  ".join([m.ljust(first)] + [cell(row, m).rjust(c) for row, c in zip(summary.values(), cols)]))
     return "\n".join(lines)
 
 
