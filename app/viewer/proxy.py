@@ -101,12 +101,13 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1",
             done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
             upstream_ended = tasks[1] in done
             for task in done:
-                with contextlib.suppress(WebSocketDisconnect, websockets.ConnectionClosed, RuntimeError):
+                # OSError: uvicorn's ClientDisconnected, a browser gone mid-send (not the upstream's fault).
+                with contextlib.suppress(WebSocketDisconnect, websockets.ConnectionClosed, RuntimeError, OSError):
                     task.result()
         finally:
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
     code, reason = (await closing(upstream_ended) if closing else None) or (1000, "")
-    with contextlib.suppress(RuntimeError, WebSocketDisconnect):
+    with contextlib.suppress(RuntimeError, WebSocketDisconnect, OSError):
         await browser.close(code, reason)

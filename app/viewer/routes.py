@@ -15,6 +15,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI, Request, WebSocket
+from starlette.websockets import WebSocketDisconnect
 from fastapi.responses import RedirectResponse, Response
 
 from ..deps import CurrentUser, owned_session, websocket_user
@@ -72,9 +73,10 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
     try:
         viewer = await hub.acquire(session)
     except (HostGone, RuntimeError, TimeoutError) as exc:  # the host could not start or open it
-        log.warning("no view server for session %s: %s", session_id, exc)
-        await websocket.accept(subprotocol=SUBPROTOCOL)
-        await websocket.close(1011, HOST_GONE_REASON)
+        log.warning("no view server for session %s: %s", session_id, _reason(exc))
+        with contextlib.suppress(*_BROWSER_GONE):
+            await websocket.accept(subprotocol=SUBPROTOCOL)
+            await websocket.close(1011, HOST_GONE_REASON)
         return
 
     async def closing(upstream_ended: bool) -> tuple[int, str] | None:
@@ -85,11 +87,28 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
         return None if viewer.host_alive else (1011, HOST_GONE_REASON)
 
     try:
-        await websocket.accept(subprotocol=SUBPROTOCOL)
+        try:
+            await websocket.accept(subprotocol=SUBPROTOCOL)
+        except _BROWSER_GONE:
+            # Starting the viewer host takes a moment (the first view after a server start):
+            # a browser closed or reloaded meanwhile has nobody left to answer.
+            log.info("the browser of session %s's 3D view left before its server was ready", session_id)
+            return
         await pipe(websocket, viewer.port, closing=closing)
     except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
-        log.warning("view relay for session %s lost its server: %s", session_id, exc)
-        with contextlib.suppress(RuntimeError):
+        log.warning("view relay for session %s lost its server: %s", session_id, _reason(exc))
+        with contextlib.suppress(*_BROWSER_GONE):
             await websocket.close(*(await closing(True) or (1011, "the 3D view's server stopped")))
     finally:
         hub.release(viewer)
+
+
+# What sending to a browser that has gone raises: uvicorn's ClientDisconnected (an OSError),
+# or Starlette's WebSocketDisconnect / RuntimeError once the socket is known to be closed.
+_BROWSER_GONE = (OSError, WebSocketDisconnect, RuntimeError)
+
+
+def _reason(exc: BaseException) -> str:
+    """A log line's reason even when the exception has no message (TimeoutError(), ClientDisconnected())."""
+    text = str(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
