@@ -46,6 +46,10 @@ log = logging.getLogger("app.viewer.host")
 
 LOCALHOST = "127.0.0.1"
 # The only columns the scene reads: the app sends these and nothing more.
+# From the front and the encoder's end: the disc faces the camera, with the motor, the keyed shaft,
+# the brake and its arm on the load cell behind it (from the brake's end the motor hid the disc).
+CAMERA_POSITION = (-0.34, -0.33, 0.24)
+CAMERA_LOOK_AT = (0.0, -0.03, 0.10)
 SAMPLE_COLUMNS = ("t", "position", "theta", "loadcell_force", "coil_current", "load_current", "gap")
 
 
@@ -117,8 +121,7 @@ class ViewerHost:
         if view is None:
             server = self._factory(label)
             scene = RigScene(server.scene, options_from(options))
-            server.initial_camera.position = (0.26, -0.56, 0.33)
-            server.initial_camera.look_at = (0.01, -0.02, 0.08)
+            server.initial_camera.position, server.initial_camera.look_at = CAMERA_POSITION, CAMERA_LOOK_AT
             view = HostedView(server=server, scene=scene)
 
             def count_share_request(view: HostedView = view) -> None:

@@ -40,6 +40,12 @@ class WatchedSession(Protocol):
     def latest(self) -> dict[str, float] | None: ...
 
 
+def view_title(session: WatchedSession) -> str:
+    """The view's title (its tab and panel): the session's name, as the student gave it."""
+    name = getattr(session, "name", "") or f"{getattr(session, 'rig', 'rig')} session {str(session.id)[:8]}"
+    return f"{name} — DynoLab 3D view"
+
+
 def default_options(session: WatchedSession) -> SceneOptions:
     return SceneOptions(rig=getattr(session, "rig", "fractional"))
 
@@ -146,7 +152,7 @@ class ViewerHub:
             link = self._ensure_host()
             options = self._options_for(session)
             sample = session.latest()
-            reply = link.request("open", id=str(session.id), label=f"DynoLab session {session.id}",
+            reply = link.request("open", id=str(session.id), label=view_title(session),
                                  options=dataclasses.asdict(options), sample=compact(sample))
             viewer = Viewer(session=session, port=int(reply["port"]), link=link, options=options,
                             connections=1, last_t=(sample or {}).get("t"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import html
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -20,7 +21,7 @@ from fastapi.responses import RedirectResponse, Response
 
 from ..deps import CurrentUser, owned_session, websocket_user
 from ..errors import InvalidInput
-from .hub import HOST_GONE_REASON, ViewerHub
+from .hub import HOST_GONE_REASON, ViewerHub, view_title
 from .link import HostGone
 from .options import is_gone, scene_options
 from .proxy import PAGE_HEADERS, SUBPROTOCOL, client_html, pipe, wants_viser
@@ -52,8 +53,11 @@ router = APIRouter(tags=["view"], lifespan=lifespan)
             responses={200: {"content": {"text/html": {}}, "description": "viser's client page"}})
 def view_page(session_id: str, request: Request, user: CurrentUser) -> Response:
     """The live 3D view of one of your sessions (viser's client page)."""
-    owned_session(request.app.state.live, session_id, user)
-    return Response(client_html(), media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
+    session = owned_session(request.app.state.live, session_id, user)
+    # The tab says which session it shows (viser's page says "Viser").
+    title = b"<title>" + html.escape(view_title(session)).encode() + b"</title>"
+    page = client_html().replace(b"<title>Viser</title>", title, 1)
+    return Response(page, media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
 
 
 @router.get("/sessions/{session_id}/view", include_in_schema=False)

@@ -46,6 +46,9 @@ _STEEL = (185, 190, 198)
 _MOTOR = (60, 85, 125)
 _BASE = (70, 72, 78)
 _ACCENT = (250, 250, 250)
+_MARK = (255, 140, 0)
+#: Labels: large enough to read in the bench's 360 px view, each placed apart from the others.
+_LABEL_SCALE = 1.1
 
 
 def about_x(angle_rad: float) -> tuple[float, float, float, float]:
@@ -148,6 +151,8 @@ class RigScene:
         self._build_motor(h)
         self.shaft = s.add_frame("/rig/shaft", show_axes=False, position=(0.0, 0.0, h))
         self._cylinder_x("/rig/shaft/rod", 0.006, 0.52, _STEEL, 0.0)
+        # A plain steel rod looks the same at every angle: an orange key along it shows it turning.
+        s.add_box("/rig/shaft/key", color=_MARK, dimensions=(0.40, 0.004, 0.004), position=(0.02, 0.0, 0.0062))
         self._build_encoder()
         self.brake = self.arm_label = None
         if self.options.rig == "dynamic":
@@ -165,8 +170,8 @@ class RigScene:
         s.add_box("/rig/motor/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
                   position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
         name = "drive machine" if self.options.rig == "dynamic" else "DC motor"
-        s.add_label("/rig/motor/label", name, position=(0.0, 0.0, 0.05), anchor="bottom-center",
-                    font_screen_scale=0.8)
+        s.add_label("/rig/motor/label", name, position=(0.0, 0.0, 0.055), anchor="bottom-center",
+                    font_screen_scale=_LABEL_SCALE)
 
     def _build_encoder(self) -> None:
         s = self.scene
@@ -180,27 +185,31 @@ class RigScene:
                       wxyz=about_x(a), position=(-0.225, -0.015 * math.sin(a), 0.015 * math.cos(a)))
         s.add_box("/rig/encoder_head", color=(30, 30, 30), dimensions=(0.016, 0.02, 0.018),
                   position=(-0.225, 0.0, SHAFT_HEIGHT_M + 0.043))
-        s.add_label("/rig/encoder_label", "encoder", position=(-0.235, 0.0, SHAFT_HEIGHT_M + 0.055),
-                    anchor="bottom-right", font_screen_scale=0.8)
+        # Below the disc: above it the motor's label sits in the same line of sight.
+        s.add_label("/rig/encoder_label", "encoder disc", position=(-0.235, 0.0, SHAFT_HEIGHT_M - 0.045),
+                    anchor="top-center", font_screen_scale=_LABEL_SCALE)
 
     def _build_load_machine(self, h: float) -> None:
         """Paper 000: a second DC machine, LV-controlled, through a torque transducer."""
         s = self.scene
         s.add_box("/rig/transducer", color=(40, 110, 160), dimensions=(0.03, 0.05, 0.05), position=(0.0, 0.0, h))
-        s.add_label("/rig/transducer_label", "torque transducer", position=(0.0, 0.0, h + 0.04),
-                    anchor="bottom-center", font_screen_scale=0.8)
+        s.add_label("/rig/transducer_label", "torque transducer", position=(0.0, 0.0, h - 0.04),
+                    anchor="top-center", font_screen_scale=_LABEL_SCALE)
         s.add_frame("/rig/load_machine", show_axes=False, position=(0.14, 0.0, h))
         self.housing = self._cylinder_x("/rig/load_machine/body", 0.045, 0.12, self._colour, 0.0)
         s.add_box("/rig/load_machine/foot", color=_BASE, dimensions=(0.10, 0.07, h - 0.065),
                   position=(0.0, 0.0, 0.02 + (h - 0.065) / 2 - h))
-        s.add_label("/rig/load_machine/label", "load machine (LV)", position=(0.0, 0.0, 0.05),
-                    anchor="bottom-center", font_screen_scale=0.8)
+        s.add_label("/rig/load_machine/label", "load machine (LV)", position=(0.0, 0.0, 0.055),
+                    anchor="bottom-center", font_screen_scale=_LABEL_SCALE)
 
     def _build_brake(self, h: float) -> None:
         s = self.scene
         self._cylinder_x("/rig/shaft/brake_rotor", 0.042, 0.01, (120, 120, 130), 0.13)
-        s.add_box("/rig/shaft/brake_rotor_mark", color=_ACCENT, dimensions=(0.011, 0.008, 0.012),
-                  position=(0.13, 0.0, 0.034))
+        # A bar across the rotor, white one end and orange the other: seen through the housing, it spins.
+        s.add_box("/rig/shaft/brake_rotor_mark", color=_ACCENT, dimensions=(0.0115, 0.008, 0.04),
+                  position=(0.13, 0.0, 0.02))
+        s.add_box("/rig/shaft/brake_rotor_mark2", color=_MARK, dimensions=(0.0115, 0.008, 0.04),
+                  position=(0.13, 0.0, -0.02))
         s.add_box("/rig/brake_stand", color=_BASE, dimensions=(0.05, 0.08, h - 0.06),
                   position=(0.13, 0.0, 0.02 + (h - 0.06) / 2))
         self.brake = s.add_frame("/rig/brake", show_axes=False, position=(0.13, 0.0, h))
@@ -211,8 +220,8 @@ class RigScene:
                   position=(0.0, -0.05 - (ARM_M - 0.05) / 2, 0.0))
         s.add_box("/rig/brake/arm_tip", color=(230, 120, 30), dimensions=(0.02, 0.012, 0.006),
                   position=(0.0, -ARM_M, -0.008))
-        s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, 0.0, h + 0.065),
-                    anchor="bottom-center", font_screen_scale=0.8)
+        s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, 0.03, h + 0.065),
+                    anchor="bottom-center", font_screen_scale=_LABEL_SCALE)
 
     def _build_loadcell(self, h: float) -> None:
         s = self.scene
@@ -232,12 +241,11 @@ class RigScene:
         colours = np.tile(np.array([[40, 40, 40]], dtype=np.uint8), (len(points), 2, 1))
         s.add_line_segments("/rig/gauge", np.asarray(points, dtype=np.float32), colours, thickness=0.0015)
         self.arm_label = s.add_label(
-            "/rig/arm_label", self._arm_text(0.0), position=(0.16, -ARM_M - 0.01, h + 0.03), anchor="bottom-left",
-            font_screen_scale=0.8)
-        s.add_label("/rig/gauge_label", f"gauge: 0, ±½, ±1 × {FULL_SCALE_N:g} N",
-                    position=(0.16, -ARM_M - 0.01, h - 0.03), anchor="top-left", font_screen_scale=0.7)
-        s.add_label("/rig/loadcell_label", "load cell", position=(0.13, -ARM_M - 0.02, 0.03),
-                    anchor="top-center", font_screen_scale=0.8)
+            "/rig/arm_label", self._arm_text(0.0), position=(0.17, -ARM_M - 0.015, h + 0.02), anchor="bottom-left",
+            font_screen_scale=_LABEL_SCALE)
+        # One label for the cell and its gauge, under both: beside the arm it covered the brake.
+        s.add_label("/rig/loadcell_label", f"load cell (ticks: 0, ±½, ±1 × {FULL_SCALE_N:g} N)",
+                    position=(0.13, -ARM_M - 0.02, 0.035), anchor="top-center", font_screen_scale=_LABEL_SCALE)
 
     def _build_loads(self) -> None:
         s, o = self.scene, self.options
