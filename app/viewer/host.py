@@ -48,8 +48,8 @@ LOCALHOST = "127.0.0.1"
 # The only columns the scene reads: the app sends these and nothing more.
 # From the front and the encoder's end: the disc faces the camera, with the motor, the keyed shaft,
 # the brake and its arm on the load cell behind it (from the brake's end the motor hid the disc).
-CAMERA_POSITION = (-0.34, -0.33, 0.24)
-CAMERA_LOOK_AT = (0.0, -0.03, 0.10)
+CAMERA_POSITION = (-0.40, -0.44, 0.28)
+CAMERA_LOOK_AT = (0.03, -0.04, 0.09)
 SAMPLE_COLUMNS = ("t", "position", "theta", "loadcell_force", "coil_current", "load_current", "gap")
 
 

@@ -1,7 +1,7 @@
 // The lab bench: log in, pick or open a rig session, set it up, run it, watch
 // it (plots + 3D view) and download its recording.
 
-import { describe, get, patch, post } from "./api.js";
+import { del, describe, get, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
 import { GROUPS, groupsFromSchema, toPatch } from "./schema.js";
@@ -10,6 +10,12 @@ import { fmt, loadcellNote, loadcellTorqueOzIn } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
 const APPLY_DELAY_MS = 250;
+// How long a message stays unless dismissed: news briefly, a problem long enough to read.
+const MESSAGE_MS = { info: 5000, error: 15000 };
+// The sessions list (names, status, how much is recorded) is fetched this often while the tab is shown.
+const LIST_REFRESH_MS = 2000;
+const WINDOW_KEY = "dynolab.plotWindowS";
+const RIG_NAMES = { fractional: "Motor + brake", dynamic: "Two machines" };
 
 const state = {
   user: null,
@@ -28,20 +34,29 @@ const setupOf = (session) => Object.fromEntries(SECTIONS.map((k) => [k, session[
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
 
+/** One message at a time, in one place under the top bar: a new one replaces the old; each can be
+ * dismissed and goes by itself after a while. */
 export function showMessage(text, kind = "error") {
   const box = document.createElement("div");
   box.className = `message ${kind === "info" ? "info" : ""}`;
-  box.textContent = text;
+  box.setAttribute("role", kind === "info" ? "status" : "alert");
+  const words = document.createElement("span");
+  words.textContent = text;
   const close = document.createElement("button");
   close.type = "button";
   close.textContent = "×";
   close.setAttribute("aria-label", "Dismiss");
   close.onclick = () => box.remove();
-  box.append(close);
-  $("messages").append(box);
-  if (kind === "info") setTimeout(() => box.remove(), 4000);
-  else setTimeout(() => box.remove(), 15000);
+  box.append(words, close);
+  $("messages").replaceChildren(box);
+  setTimeout(() => box.remove(), MESSAGE_MS[kind] ?? MESSAGE_MS.error);
 }
+
+export function clearMessages() {
+  $("messages").replaceChildren();
+}
+
+const sessionLabel = (s) => s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`;
 
 async function guarded(action) {
   try {
@@ -55,6 +70,7 @@ async function guarded(action) {
 
 function showLogin(reason) {
   state.user = null;
+  clearInterval(state.listTimer);
   state.stream?.close();
   $("bench").hidden = true;
   $("who").hidden = true;
@@ -65,6 +81,7 @@ function showLogin(reason) {
 
 async function showBench(user) {
   state.user = user;
+  clearMessages();  // a "wrong password" from before this login is stale now
   $("login-view").hidden = true;
   $("bench").hidden = false;
   $("who").hidden = false;
@@ -74,8 +91,13 @@ async function showBench(user) {
   await loadRigs();
   await loadPlots();
   await refreshSessions();
+  // The first login opens a rig session on its own (README's Quick start says so).
   if (state.sessions.length === 0) await newSession();
   else await selectSession(state.sessions[0].id);
+  clearInterval(state.listTimer);
+  state.listTimer = setInterval(() => {
+    if (document.visibilityState === "visible" && state.user) refreshSessions().catch(() => {});
+  }, LIST_REFRESH_MS);
 }
 
 async function loadPlots() {
@@ -83,6 +105,11 @@ async function loadPlots() {
   try {
     const { default: uPlot } = await import("/static/vendor/uplot/uPlot.esm.js");
     state.plots = new LivePlots($("plot-area"), uPlot);
+    const saved = Number(localStorage.getItem(WINDOW_KEY));
+    if ([5, 10, 30].includes(saved)) {
+      $("plot-window").value = String(saved);
+      state.plots.setWindow(saved);
+    }
   } catch (error) {
     const note = document.createElement("p");
     note.className = "plot-error";
@@ -113,23 +140,92 @@ function formFor(rig) {
 
 async function refreshSessions() {
   state.sessions = (await get("/sessions")).data;
+  const current = state.sessions.find((s) => s.id === state.session?.id);
+  if (current && state.session) {
+    state.session.name = current.name;
+    state.session.status = current.status;
+  }
   const list = $("session-list");
-  list.replaceChildren(...state.sessions.map((s) => {
-    const option = document.createElement("option");
-    option.value = s.id;
-    option.textContent = `${s.rig} · ${s.status} · ${String(s.id).slice(0, 8)}`;
-    return option;
-  }));
+  // Rebuilt only when something it shows changed, so an open drop-down is not snatched away.
+  const key = state.sessions.map((s) => `${s.id}|${sessionLabel(s)}|${s.status}`).join(";");
+  if (key !== state.listKey) {
+    state.listKey = key;
+    list.replaceChildren(...state.sessions.map((s) => {
+      const option = document.createElement("option");
+      option.value = s.id;
+      option.textContent = `${sessionLabel(s)} · ${s.status}`;
+      return option;
+    }));
+  }
   if (state.session) list.value = state.session.id;
+  renderSessionName();
   renderRecordings();
 }
 
 async function newSession() {
   const rig = $("rig-kind").value;
-  const session = await post("/sessions", { rig });
+  const count = state.sessions.filter((s) => s.rig === rig).length;
+  const name = `${RIG_NAMES[rig] ?? rig} ${count + 1}`;
+  const session = await post("/sessions", { rig, name });
   await refreshSessions();
   await selectSession(session.id);
-  showMessage(`New ${rig} rig session opened.`, "info");
+  showMessage(`New session “${name}” opened: rename it above the Start button.`, "info");
+}
+
+function renderSessionName() {
+  const none = !state.session;
+  $("session-name").textContent = none ? "No session: press New rig session" : sessionLabel(state.session);
+  $("rename").hidden = $("delete").hidden = none;
+  for (const id of ["run", "stop", "reset"]) if (none) $(id).disabled = true;
+}
+
+function startRename() {
+  if (!state.session) return;
+  $("rename-input").value = state.session.name || "";
+  $("rename-form").hidden = false;
+  $("session-name").hidden = $("rename").hidden = true;
+  $("rename-input").focus();
+  $("rename-input").select();
+}
+
+function endRename() {
+  $("rename-form").hidden = true;
+  $("session-name").hidden = false;
+  renderSessionName();
+}
+
+async function saveRename(event) {
+  event.preventDefault();
+  const name = $("rename-input").value.trim();
+  await guarded(async () => {
+    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { name });
+    state.session = { ...state.session, name: session.name };
+    endRename();
+    await refreshSessions();
+    showMessage(`Renamed to “${sessionLabel(session)}”.`, "info");
+  });
+}
+
+async function deleteSession() {
+  const s = state.session;
+  if (!s) return;
+  const span = s.samples ? ` and its ${(s.samples * s.sample_period_s).toFixed(1)} s recording` : "";
+  if (!window.confirm(`Delete “${sessionLabel(s)}”${span}? This cannot be undone.`)) return;
+  await guarded(async () => {
+    await del(`/sessions/${encodeURIComponent(s.id)}`);
+    state.stream?.close();
+    state.stream = null;
+    state.session = null;
+    await refreshSessions();
+    if (state.sessions.length) await selectSession(state.sessions[0].id);
+    else {
+      $("view").removeAttribute("src");
+      $("status").textContent = "";
+      state.plots?.reset(state.plots.samplePeriodS);
+      renderSessionName();
+    }
+    showMessage(`Deleted “${sessionLabel(s)}”.`, "info");
+  });
 }
 
 function flatten(prefix, value, out) {
@@ -154,26 +250,32 @@ async function selectSession(id) {
   state.plots?.reset(session.sample_period_s);
   if (state.plots) state.plots.loop = session.controller?.loop ?? "velocity";
   renderStatus(session);
+  renderSessionName();
   openStream(session);
+  renderRecordings();
   const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
   $("view").src = view;
   $("view-open").href = view;
 }
 
-function openStream(session) {
+function openStream(session, samples = session.samples) {
   state.stream?.close();
-  state.samples = 0;
-  // Start one plot window back from the newest sample, not at the recording's start.
+  state.samples = samples;
+  // The chart window filled from the recording (a reload, a session switch or a longer window shows
+  // the history at once), not at the recording's start.
   const dt = session.sample_period_s;
-  const from = Math.max(0, session.samples - Math.ceil((state.plots?.windowS ?? 10) / dt));
+  const from = Math.max(0, samples - Math.ceil((state.plots?.windowS ?? 10) / dt));
   const columns = state.plots ? state.plots.columns().filter((c) => session.columns.includes(c)) : [];
   state.stream = new SampleStream(session.id, columns, {
-    samples: (start, data) => {
-      state.plots?.add(start, data);
+    samples: (start, data, gap) => {
+      state.plots?.add(start, data, gap);
       state.samples = start + (data.t ? data.t.length : 0);
       renderReadout(data);
     },
-    status: (frame) => renderStatus({ ...state.session, ...frame }),
+    status: (frame) => {
+      if (state.session) state.session.status = frame.status;
+      renderStatus({ ...state.session, ...frame });
+    },
     error: (message) => showMessage(message),
   }, from);
 }
@@ -229,7 +331,11 @@ async function act(action) {
   await guarded(async () => {
     const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { action });
     state.session = session ?? state.session;
-    if (action === "reset") state.plots?.reset(state.session.sample_period_s);
+    if (action === "reset") {
+      state.plots?.reset(state.session.sample_period_s);
+      showMessage("Reset: the rig is at rest at t = 0 (the recording goes on; its CSV starts a new segment).",
+        "info");
+    }
     renderStatus(state.session);
     await refreshSessions();
   });
@@ -239,10 +345,14 @@ function renderRecordings() {
   const list = $("recordings");
   list.replaceChildren(...state.sessions.map((s) => {
     const li = document.createElement("li");
+    if (s.id === state.session?.id) li.className = "current";
     const label = document.createElement("span");
     const when = s.created_at ? ` · ${new Date(s.created_at).toLocaleString()}` : "";
-    const span = s.samples ? ` · ≈${(s.samples * s.sample_period_s).toFixed(1)} s recorded` : " · empty";
-    label.textContent = `${s.name || s.rig} · ${String(s.id).slice(0, 8)}${when}${span}`;
+    // The session on screen counts what its stream has brought; the others what the list said.
+    const samples = s.id === state.session?.id ? Math.max(s.samples, state.samples) : s.samples;
+    const span = samples ? ` · ${(samples * s.sample_period_s).toFixed(1)} s recorded` : " · empty";
+    label.textContent = `${sessionLabel(s)}${when}${span}`;
+    label.dataset.samples = String(samples);
     const link = document.createElement("a");
     link.href = `/api/v1/sessions/${encodeURIComponent(s.id)}/recording.csv`;
     link.textContent = "CSV";
@@ -259,6 +369,7 @@ function wire() {
     const data = new FormData(event.target);
     try {
       await post("/auth/login", { username: data.get("username"), password: data.get("password") });
+      clearMessages();
       await guarded(async () => showBench(await get("/auth/me")));
     } catch (error) {
       showMessage(error.status === 401 ? "Wrong user name or password." : describe(error));
@@ -273,8 +384,17 @@ function wire() {
   $("run").addEventListener("click", () => act("run"));
   $("stop").addEventListener("click", () => act("stop"));
   $("reset").addEventListener("click", () => act("reset"));
-  $("refresh-recordings").addEventListener("click", () => guarded(refreshSessions));
-  $("plot-window").addEventListener("change", (e) => state.plots?.setWindow(Number(e.target.value)));
+  $("rename").addEventListener("click", startRename);
+  $("rename-form").addEventListener("submit", saveRename);
+  $("rename-input").addEventListener("keydown", (e) => { if (e.key === "Escape") endRename(); });
+  $("delete").addEventListener("click", deleteSession);
+  $("plot-window").addEventListener("change", (e) => {
+    const seconds = Number(e.target.value);
+    localStorage.setItem(WINDOW_KEY, String(seconds));
+    state.plots?.setWindow(seconds);
+    // A longer window is filled from the recording at once.
+    if (state.session) openStream(state.session, state.samples);
+  });
 }
 
 async function start() {

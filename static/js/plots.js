@@ -1,7 +1,9 @@
 // Five live uPlot charts fed from the session's sample stream. The stream
 // may carry 1 kHz; the charts keep one point every ~5 ms over the window.
+// Each chart's legend names its colours and shows the values under the
+// cursor (the newest ones when the cursor is elsewhere).
 
-import { loadcellTorqueOzIn } from "./units.js";
+import { fmt, loadcellTorqueOzIn } from "./units.js";
 
 const PLOT_STEP_S = 0.005;
 const COLOURS = { ref: "#9aa4b2", meas: "#1f6feb", true: "#e8590c", u: "#2f9e44", brake: "#ae3ec9", lc: "#c92a2a" };
@@ -11,12 +13,12 @@ export const CHART_SETS = {
   fractional: [
     { id: "angle", title: "Angle", unit: "rad", series: [
       ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "position" ? s.reference : null)],
-      ["encoder angle", COLOURS.meas, ["position"], (s) => s.position],
-      ["true θ", COLOURS.true, ["theta"], (s) => s.theta]] },
+      ["encoder (measured)", COLOURS.meas, ["position"], (s) => s.position],
+      ["true θ (model)", COLOURS.true, ["theta"], (s) => s.theta]] },
     { id: "speed", title: "Speed", unit: "rad/s", series: [
       ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "velocity" ? s.reference : null)],
       ["measured", COLOURS.meas, ["velocity"], (s) => s.velocity],
-      ["true ω", COLOURS.true, ["omega"], (s) => s.omega]] },
+      ["true ω (model)", COLOURS.true, ["omega"], (s) => s.omega]] },
     { id: "control", title: "Control voltage", unit: "V", series: [["u", COLOURS.u, ["control"], (s) => s.control]] },
     { id: "brake", title: "Brake torque", unit: "N·m", series: [
       ["brake", COLOURS.brake, ["brake_torque"], (s) => s.brake_torque]] },
@@ -29,7 +31,7 @@ export const CHART_SETS = {
     { id: "speed", title: "Speed", unit: "rad/s", series: [
       ["trajectory", COLOURS.ref, ["trajectory_velocity"], (s) => s.trajectory_velocity],
       ["measured", COLOURS.meas, ["measured_velocity"], (s) => s.measured_velocity],
-      ["true", COLOURS.true, ["velocity"], (s) => s.velocity]] },
+      ["true (model)", COLOURS.true, ["velocity"], (s) => s.velocity]] },
     { id: "control", title: "Armature voltages", unit: "V", series: [
       ["drive", COLOURS.u, ["drive_voltage"], (s) => s.drive_voltage],
       ["load", COLOURS.brake, ["load_voltage"], (s) => s.load_voltage]] },
@@ -42,11 +44,33 @@ export const CHART_SETS = {
 };
 export const CHARTS = CHART_SETS.fractional;
 
-function flatRange(lo, hi) {
+/**
+ * The y-range of a chart from its data's [lo, hi]. A constant reads as its value (0 to twice it, not
+ * ±1 around it); a nearly constant trace is not blown up to fill the chart with its noise (the span
+ * is at least a tenth of its size), so tick labels stay short.
+ */
+export function yRange(lo, hi) {
   if (lo === null || hi === null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
-  if (hi - lo < 1e-9 * Math.max(1, Math.abs(hi))) return [lo - 1, hi + 1];
-  const pad = 0.06 * (hi - lo);
-  return [lo - pad, hi + pad];
+  const size = Math.max(Math.abs(lo), Math.abs(hi));
+  if (size === 0) return [-1, 1];
+  if (hi - lo <= 1e-9 * size) return lo > 0 ? [0, 2 * hi] : [2 * lo, 0];
+  const span = Math.max(hi - lo, 0.1 * size);
+  const mid = (lo + hi) / 2;
+  const pad = 0.08 * span;
+  return [Math.min(lo, mid - span / 2) - pad, Math.max(hi, mid + span / 2) + pad];
+}
+
+/** Width of a y axis that fits its longest tick label (uPlot's fixed 50 px cut "10.025" to ".0.025"). */
+function axisWidth(u, values, axisIdx, cycleNum) {
+  const axis = u.axes[axisIdx];
+  if (cycleNum > 1) return axis._size;
+  let width = axis.ticks.size + axis.gap + 6;
+  const longest = (values ?? []).reduce((a, v) => (String(v).length > a.length ? String(v) : a), "");
+  if (longest) {
+    u.ctx.font = axis.font[0];
+    width += u.ctx.measureText(longest).width / devicePixelRatio;
+  }
+  return Math.ceil(width);
 }
 
 class Ring {
@@ -77,6 +101,8 @@ class Ring {
   }
 
   clear() { this.length = 0; this.head = 0; }
+
+  last(col) { return this.length ? this.cols[col][(this.head + this.length - 1) % this.capacity] : undefined; }
 }
 
 export class LivePlots {
@@ -122,22 +148,33 @@ export class LivePlots {
       const box = document.createElement("div");
       box.className = "plot";
       box.dataset.chart = chart.id;
+      // A head line: the chart's title on the left, its legend on the right; the chart under it.
+      const head = document.createElement("div");
+      head.className = "plot-head";
       const title = document.createElement("span");
       title.className = "title";
-      title.textContent = `${chart.title} [${chart.unit}] — ${chart.series.map((s) => s[0]).join(", ")}`;
-      box.append(title);
+      title.textContent = `${chart.title} [${chart.unit}]`;
+      head.append(title);
+      box.append(head);
       this.container.append(box);
+      const unit = chart.unit;
       const opts = {
         width: 400, height: 100,
-        legend: { show: false },
+        legend: { show: true, live: true },
         cursor: { sync: { key: "bench" }, drag: { x: false, y: false } },
-        // A flat trace (a brake at zero) gets ±1 around it, not uPlot's 0–100.
-        scales: { x: { time: false }, y: { range: (u, lo, hi) => flatRange(lo, hi) } },
-        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: 52 }],
-        series: [{}, ...chart.series.map(([label, stroke]) => ({ label, stroke, width: 1.25, spanGaps: false }))],
+        scales: { x: { time: false }, y: { range: (u, lo, hi) => yRange(lo, hi) } },
+        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: axisWidth }],
+        series: [
+          { label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} s`) },
+          ...chart.series.map(([label, stroke]) => ({
+            label, stroke, width: 1.25, spanGaps: false,
+            value: (u, v) => (v == null ? "—" : `${fmt(v, 3)} ${unit}`),
+          })),
+        ],
       };
       const plot = new this.uPlot(opts, [[], ...chart.series.map(() => [])], box);
-      this.charts.set(chart.id, { chart, box, plot });
+      head.append(plot.root.querySelector(".u-legend"));
+      this.charts.set(chart.id, { chart, box, head, plot });
     }
     this.reset();
     this.resize();
@@ -164,11 +201,19 @@ export class LivePlots {
     this.reset(this.samplePeriodS);
   }
 
-  /** Add a stream frame: `columns` of equal length, `start` the first sample's index. */
-  add(start, data) {
+  /**
+   * Add a stream frame: `columns` of equal length, `start` the first sample's index. `gap` samples
+   * were skipped before it (a slow client): the lines break there instead of joining across.
+   */
+  add(start, data, gap = 0) {
     const t = data.t;
     if (!t || t.length === 0) return;
     const names = Object.keys(data);
+    if (gap > 0 && this.lastT !== undefined && t[0] > this.lastT) {
+      for (const chart of this.set) {
+        this.rings.get(chart.id).push([(this.lastT + t[0]) / 2, ...chart.series.map(() => null)]);
+      }
+    }
     for (let k = 0; k < t.length; k++) {
       // A reset restarts the rig's time (the sample index goes on): start the traces afresh.
       if (this.lastT !== undefined && t[k] < this.lastT - 1e-9) this.clear();
@@ -196,14 +241,23 @@ export class LivePlots {
       if (x.length > 0) {
         const end = Math.max(x[x.length - 1], this.windowS);
         plot.setScale("x", { min: end - this.windowS, max: end });
+        // Not hovering: the legend shows the newest values.
+        if (!(plot.cursor.left >= 0)) plot.setLegend({ idx: x.length - 1 });
       }
     }
   }
 
+  /** Seconds of rig time the charts hold now (the tests read it). */
+  spanS() {
+    const ring = this.rings.get(this.set[0].id);
+    if (!ring || ring.length < 2) return 0;
+    return ring.last(0) - ring.cols[0][ring.head];
+  }
+
   resize() {
-    for (const { box, plot } of this.charts.values()) {
+    for (const { box, head, plot } of this.charts.values()) {
       const w = Math.max(box.clientWidth, 200);
-      const h = Math.max(box.clientHeight, 80);
+      const h = Math.max(box.clientHeight - head.offsetHeight, 70);
       plot.setSize({ width: w, height: h });
     }
   }

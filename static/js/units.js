@@ -14,10 +14,11 @@ export function loadcellTorqueOzIn(forceN, armM = LOADCELL_ARM_M) {
   return (forceN * armM) / NM_PER_OZ_IN;
 }
 
-/** The sentence the page shows under the plots so a student knows where oz-in comes from. */
+/** The sentence under the plots: where the oz-in figure comes from, in a student's words. */
 export function loadcellNote(armM = LOADCELL_ARM_M) {
-  return `Load cell shown as torque in oz-in: force × ${armM.toFixed(3)} m arm ÷ 7.0616 mN·m per oz-in ` +
-    "(converted in one function, loadcellTorqueOzIn in static/js/units.js). Everything else is SI.";
+  return `The load cell measures the force on the brake's ${armM * 100} cm arm; the chart shows the torque that ` +
+    "force makes (force × arm), in ounce-inches as the rig's display does: 1 oz-in = 7.06 mN·m, so 1 N on " +
+    `the arm is ${fmt(loadcellTorqueOzIn(1, armM), 1)} oz-in. Every other signal is in SI units.`;
 }
 
 export function fmt(value, digits = 3) {
