@@ -176,7 +176,8 @@ function renderSessionName() {
   const none = !state.session;
   $("session-name").textContent = none ? "No session: press New rig session" : sessionLabel(state.session);
   $("rename").hidden = $("delete").hidden = none;
-  for (const id of ["run", "stop", "reset"]) if (none) $(id).disabled = true;
+  $("reset").disabled = none;
+  if (none) $("run").disabled = $("stop").disabled = true;
 }
 
 function startRename() {
