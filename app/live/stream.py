@@ -102,6 +102,13 @@ class Stream:
             if message["type"] == "websocket.disconnect":
                 return
 
+    def _status(self) -> dict[str, Any]:
+        """The session's status frame, with the columns (and units) this stream sends, not all the rig's."""
+        frame = self.session.status_frame()
+        frame["columns"] = list(self.columns)
+        frame["units"] = {c: u for c, u in frame["units"].items() if c in self.columns}
+        return frame
+
     async def _send(self, frame: dict[str, Any]) -> None:
         await self.ws.send_text(orjson.dumps(frame, option=orjson.OPT_SERIALIZE_NUMPY).decode())
 
@@ -109,11 +116,11 @@ class Stream:
         s = self.session
         version = s.version
         with s.subscribed():
-            await self._send(s.status_frame())
+            await self._send(self._status())
             while True:
                 waiter = s.waiter()
                 if s.deleted:
-                    await self._send(s.status_frame())
+                    await self._send(self._status())
                     await self.ws.close(code=1000, reason="session deleted")
                     return
                 if s.version != version:
@@ -123,7 +130,7 @@ class Stream:
                     while self.cursor < until and not s.deleted:
                         await self._send_samples(until)
                     if not s.deleted:
-                        await self._send(s.status_frame())
+                        await self._send(self._status())
                     continue
                 if self.cursor < s.samples:
                     await self._send_samples()

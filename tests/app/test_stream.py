@@ -129,8 +129,12 @@ def test_status_frames_follow_the_samples_before_them(rig):
 def test_column_subset_and_bad_columns(rig, frames_of):
     c, sid, url = rig
     c.patch(f"/sessions/{sid}", json={"action": "run"})
-    frames = sample_frames(frames_of(url + "&columns=t,omega", until_samples=50))
+    every = frames_of(url + "&columns=t,omega", until_samples=50)
+    frames = sample_frames(every)
     assert frames and set(frames[0]["data"]) == {"t", "omega"} and frames[0]["columns"] == ["t", "omega"]
+    # The status frame describes what this stream sends, not every column of the rig.
+    status = next(f for f in every if f["type"] == "status")
+    assert status["columns"] == ["t", "omega"] and status["units"] == {"t": "s", "omega": "rad/s"}
 
     async def refused(columns):
         async with connect(url + "&columns=" + columns) as ws:
