@@ -205,11 +205,15 @@ def test_sigkill_during_a_recording_loses_at_most_the_last_second(served_with_st
             assert len(rows) == s["samples"]
             table = np.array([r.split(",") for r in rows], dtype=float)
             assert np.array_equal(table[:, 0], np.arange(len(rows)))
-            assert np.allclose(np.diff(table[:, 1]), 1e-3, atol=1e-9)
+            assert np.all(table[:, 1] == 0)  # one segment: the server's death did not restart t
+            assert np.allclose(np.diff(table[:, 2]), 1e-3, atol=1e-9)
             assert "restart" in text
             # The session runs again (its rig from rest), appending to the same recording.
             assert c.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
             time.sleep(0.5)
             assert c.patch(f"/sessions/{sid}", json={"action": "stop"}).json()["samples"] > s["samples"]
+            # From rest, t restarts at 0: the CSV says so with a new segment where the run began.
+            text = c.get(f"/sessions/{sid}/recording.csv").text
+            assert f"segment 1: samples {s['samples']}.." in text and "a run from rest" in text
     finally:
         restarted.stop()

@@ -117,7 +117,7 @@ def test_changing_the_sample_period_of_a_running_rig(student, wait_for):
     student.patch(f"/sessions/{sid}", json={"action": "stop"})
     rows = [ln.split(",") for ln in student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
             if not ln.startswith("#")][1:]
-    t = [float(r[1]) for r in rows]
+    t = [float(r[2]) for r in rows]  # index, segment, t, …
     steps = {round(b - a, 6) for a, b in zip(t, t[1:])}
     assert steps == {0.001, 0.0005}
 
@@ -161,7 +161,7 @@ def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
     stopped = student.patch(f"/sessions/{s['id']}", json={"action": "stop"}).json()
     header = student.get(f"/sessions/{s['id']}/recording.csv").text.splitlines()
     names = next(line for line in header if not line.startswith("#"))
-    assert names.startswith("index,t [s],drive_torque [N·m]")
+    assert names.startswith("index,segment,t [s],drive_torque [N·m]")
     assert len([ln for ln in header if not ln.startswith("#")]) == stopped["samples"] + 1
     bad = student.patch(f"/sessions/{s['id']}", json={"load": {"kind": "stiction", "coulomb_torque_nm": 99}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "load.coulomb_torque_nm"
