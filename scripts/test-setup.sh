@@ -25,6 +25,6 @@ if ! pg_up && [ "$(id -u)" = "0" ] && command -v pg_ctlcluster >/dev/null 2>&1 &
     for _ in 1 2 3 4 5 6 7 8 9 10; do pg_up && break; sleep 0.5; done
 fi
 if [ -z "${DYNOLAB_TEST_PG:-}" ] && ! pg_up; then
-    echo "make test: no PostgreSQL at postgres@$pg_host:$pg_port/test: its tests will be skipped (say so in -ra's summary)" >&2
+    echo "make test: no PostgreSQL at postgres@$pg_host:$pg_port/test: its tests will be skipped (pytest's summary lists them)" >&2
     echo "DYNOLAB_TEST_NO_POSTGRES=1"
 fi
