@@ -150,6 +150,7 @@ def test_plots_have_legends_ranges_that_read_and_history_after_a_reload(browser,
         page.wait_for_function("() => window.__bench.session && window.__bench.plots", timeout=TIMEOUT_MS)
         if page.evaluate("() => window.__bench.session.id") != sid:
             page.select_option("#session-list", sid)
+            page.wait_for_function("(sid) => window.__bench.session.id === sid", arg=sid, timeout=TIMEOUT_MS)
         page.wait_for_function("() => window.__bench.plots.spanS() > 6.5", timeout=5000)
         assert page.input_value("#plot-window") == "10"  # the window chosen is kept across reloads
         page.wait_for_timeout(800)
@@ -158,6 +159,7 @@ def test_plots_have_legends_ranges_that_read_and_history_after_a_reload(browser,
 
         # A gap in the stream (a client that fell behind) breaks the line instead of joining across it.
         has_null = "() => window.__bench.plots.rings.get('speed').arrays()[2].some((v) => v === null)"
+        page.wait_for_function("() => window.__bench.plots.lastT !== undefined", timeout=TIMEOUT_MS)
         assert not page.evaluate(has_null)
         page.evaluate("""() => { const p = window.__bench.plots, t0 = p.lastT + 1;
           const t = Array.from({length: 50}, (_, k) => t0 + k * 0.005);
