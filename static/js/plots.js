@@ -163,7 +163,7 @@ export class LivePlots {
         legend: { show: true, live: true },
         cursor: { sync: { key: "bench" }, drag: { x: false, y: false } },
         scales: { x: { time: false }, y: { range: (u, lo, hi) => yRange(lo, hi) } },
-        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: axisWidth }],
+        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: axisWidth, space: 16 }],  // 16 px a tick: a 90 px chart still gets 3–4 numbers
         series: [
           { label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} s`) },
           ...chart.series.map(([label, stroke]) => ({
