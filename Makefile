@@ -13,16 +13,19 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# uPlot for the lab bench's plots, from the npm registry (not committed).
+# uPlot for the lab bench's plots and Swagger UI for /docs, from the npm registry (not committed).
+# --ignore-scripts: neither needs one, and swagger-ui-dist's @scarf/scarf would phone home.
 $(NODE_STAMP): package.json package-lock.json
-	npm ci --no-audit --no-fund --loglevel=error
+	npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
 run: $(STAMP) $(NODE_STAMP)
 	$(BIN)/dynolab serve
 
+# scripts/test-setup.sh installs Chromium / starts PostgreSQL where it can, and prints
+# DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
 test: $(STAMP) $(NODE_STAMP)
-	$(BIN)/python -m pytest
+	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest
 
 bench: $(STAMP) $(NODE_STAMP)
 	$(BIN)/python benchmarks/sim_throughput.py

@@ -31,6 +31,8 @@ from .session import LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
+# uvicorn's own logger: configured by `dynolab serve`, so these lines show next to "Waiting for application startup".
+server_log = logging.getLogger("uvicorn.error")
 
 
 def _now() -> datetime:
@@ -61,10 +63,14 @@ class LiveManager:
         for rec, owner_name, course_name in await self._db(self.store.load_all):
             self._restore(rec, owner_name, course_name)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
+        # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
+        server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
+        began = time.monotonic()
         await self.scheduler.run_in_engine(self._warm_up)
         if not await asyncio.to_thread(self.disk.take_reserve):
             log.warning("no room for the %s disk reserve in %s", megabytes(self.disk.reserve_bytes),
                         self.settings.data_dir)
+        server_log.info("Rig kernels ready in %.1f s.", time.monotonic() - began)
         self.scheduler.start()
 
     async def stop(self) -> None:
@@ -272,16 +278,20 @@ class LiveManager:
             session.recording.log(self._event(session, "setup", setup=session.setup_json()))
 
     async def _run(self, session: LiveSession, user: User) -> None:
+        # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
+        restored = not self.scheduler.has(session) and session.samples > 0
         await self._ensure_parked(session)
         async with self.scheduler.lock:
             if session.status == "running" or session.deleted:
                 return
             self._check_can_run(user)
+            from_rest = restored or session.status == "faulted"
             if session.status == "faulted":
                 self.scheduler.reset(session)
             self.scheduler.join(session)
             session.status, session.message = "running", ""
-            session.recording.log(self._event(session, "run"))
+            # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
+            session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
 
     def _check_can_run(self, user: User) -> None:
         if user.role == "student":
@@ -316,7 +326,8 @@ class LiveManager:
             self.scheduler.reset(session)
             if session.status == "faulted":
                 session.status = "stopped"
-            session.message = "Reset: the rig is at rest at t = 0."
+            # The page says "reset" for a moment; a message here would stay until the next run.
+            session.message = ""
             session.recording.log(self._event(session, "reset"))
 
     def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:

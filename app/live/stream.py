@@ -33,6 +33,9 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..errors import InvalidInput
 from .session import LiveSession
 
+# A WebSocket close reason is at most 123 bytes: name what is wrong, and where the full list is.
+_REASON_BYTES = 123
+
 
 def parse_columns(session: LiveSession, columns: str | None) -> list[str]:
     if not columns:
@@ -40,9 +43,22 @@ def parse_columns(session: LiveSession, columns: str | None) -> list[str]:
     wanted = [c.strip() for c in columns.split(",") if c.strip()]
     unknown = [c for c in wanted if c not in session.columns]
     if unknown:
-        raise InvalidInput(f"unknown column(s) {', '.join(unknown)}; this rig has {', '.join(session.columns)}",
-                           field="columns")
+        raise InvalidInput(unknown_columns_reason(unknown), field="columns")
     return wanted
+
+
+def unknown_columns_reason(unknown: list[str]) -> str:
+    """"unknown column(s) a, b; GET /api/v1/rigs lists this rig's" — cut to fit a close frame."""
+    tail = "; GET /api/v1/rigs lists this rig's"
+    shown: list[str] = []
+    for name in unknown:
+        more = f" (+{len(unknown) - len(shown) - 1} more)" if len(shown) + 1 < len(unknown) else ""
+        text = f"unknown column(s) {', '.join([*shown, name[:40]])}{more}{tail}"
+        if len(text.encode()) > _REASON_BYTES:
+            break
+        shown.append(name[:40])
+    rest = f" (+{len(unknown) - len(shown)} more)" if len(shown) < len(unknown) else ""
+    return f"unknown column(s) {', '.join(shown) or '…'}{rest}{tail}"
 
 
 class Stream:
@@ -85,6 +101,13 @@ class Stream:
             if message["type"] == "websocket.disconnect":
                 return
 
+    def _status(self) -> dict[str, Any]:
+        """The session's status frame, with the columns (and units) this stream sends, not all the rig's."""
+        frame = self.session.status_frame()
+        frame["columns"] = list(self.columns)
+        frame["units"] = {c: u for c, u in frame["units"].items() if c in self.columns}
+        return frame
+
     async def _send(self, frame: dict[str, Any]) -> None:
         await self.ws.send_text(orjson.dumps(frame, option=orjson.OPT_SERIALIZE_NUMPY).decode())
 
@@ -92,11 +115,11 @@ class Stream:
         s = self.session
         version = s.version
         with s.subscribed():
-            await self._send(s.status_frame())
+            await self._send(self._status())
             while True:
                 waiter = s.waiter()
                 if s.deleted:
-                    await self._send(s.status_frame())
+                    await self._send(self._status())
                     await self.ws.close(code=1000, reason="session deleted")
                     return
                 if s.version != version:
@@ -106,7 +129,7 @@ class Stream:
                     while self.cursor < until and not s.deleted:
                         await self._send_samples(until)
                     if not s.deleted:
-                        await self._send(s.status_frame())
+                        await self._send(self._status())
                     continue
                 if self.cursor < s.samples:
                     await self._send_samples()

@@ -58,6 +58,10 @@ log = logging.getLogger("app.viewer.host")
 LOCALHOST = "127.0.0.1"
 RELAY_HEADER = "X-DynoLab-Relay"
 # The only columns the scene reads: the app sends these and nothing more.
+# From the front and the encoder's end: the disc faces the camera, with the motor, the keyed shaft,
+# the brake and its arm on the load cell behind it (from the brake's end the motor hid the disc).
+CAMERA_POSITION = (-0.40, -0.44, 0.28)
+CAMERA_LOOK_AT = (0.03, -0.04, 0.09)
 SAMPLE_COLUMNS = ("t", "position", "theta", "loadcell_force", "coil_current", "load_current", "gap")
 
 
@@ -187,8 +191,7 @@ class ViewerHost:
         if view is None:
             server, secret = self._factory(label)
             scene = RigScene(server.scene, options_from(options))
-            server.initial_camera.position = (0.26, -0.56, 0.33)
-            server.initial_camera.look_at = (0.01, -0.02, 0.08)
+            server.initial_camera.position, server.initial_camera.look_at = CAMERA_POSITION, CAMERA_LOOK_AT
             view = HostedView(server=server, scene=scene, secret=secret)
 
             def count_share_request(view: HostedView = view) -> None:

@@ -10,16 +10,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import html
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import RedirectResponse, Response
+from starlette.websockets import WebSocketDisconnect
 
 from ..deps import CurrentUser, owned_session, websocket_user
 from ..errors import InvalidInput, TooManyStreams
-from .hub import HOST_GONE_REASON, ViewerHub
+from .hub import HOST_GONE_REASON, ViewerHub, view_title
 from .link import HostGone
 from .options import is_gone, scene_options
 from .proxy import PAGE_HEADERS, SUBPROTOCOL, client_html, pipe, wants_viser
@@ -51,8 +53,11 @@ router = APIRouter(tags=["view"], lifespan=lifespan)
             responses={200: {"content": {"text/html": {}}, "description": "viser's client page"}})
 def view_page(session_id: str, request: Request, user: CurrentUser) -> Response:
     """The live 3D view of one of your sessions (viser's client page)."""
-    owned_session(request.app.state.live, session_id, user)
-    return Response(client_html(), media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
+    session = owned_session(request.app.state.live, session_id, user)
+    # The tab says which session it shows (viser's page says "Viser").
+    title = b"<title>" + html.escape(view_title(session)).encode() + b"</title>"
+    page = client_html().replace(b"<title>Viser</title>", title, 1)
+    return Response(page, media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
 
 
 @router.get("/sessions/{session_id}/view", include_in_schema=False)
@@ -82,9 +87,10 @@ async def _relay(websocket: WebSocket, session, session_id: str) -> None:
     try:
         viewer = await hub.acquire(session)
     except (HostGone, RuntimeError, TimeoutError) as exc:  # the host could not start or open it
-        log.warning("no view server for session %s: %s", session_id, exc)
-        await websocket.accept(subprotocol=SUBPROTOCOL)
-        await websocket.close(1011, HOST_GONE_REASON)
+        log.warning("no view server for session %s: %s", session_id, _reason(exc))
+        with contextlib.suppress(*_BROWSER_GONE):
+            await websocket.accept(subprotocol=SUBPROTOCOL)
+            await websocket.close(1011, HOST_GONE_REASON)
         return
 
     async def closing(upstream_ended: bool) -> tuple[int, str] | None:
@@ -95,11 +101,28 @@ async def _relay(websocket: WebSocket, session, session_id: str) -> None:
         return None if viewer.host_alive else (1011, HOST_GONE_REASON)
 
     try:
-        await websocket.accept(subprotocol=SUBPROTOCOL)
+        try:
+            await websocket.accept(subprotocol=SUBPROTOCOL)
+        except _BROWSER_GONE:
+            # Starting the viewer host takes a moment (the first view after a server start):
+            # a browser closed or reloaded meanwhile has nobody left to answer.
+            log.info("the browser of session %s's 3D view left before its server was ready", session_id)
+            return
         await pipe(websocket, viewer.port, closing=closing, secret=viewer.secret)
     except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
-        log.warning("view relay for session %s lost its server: %s", session_id, exc)
-        with contextlib.suppress(RuntimeError):
+        log.warning("view relay for session %s lost its server: %s", session_id, _reason(exc))
+        with contextlib.suppress(*_BROWSER_GONE):
             await websocket.close(*(await closing(True) or (1011, "the 3D view's server stopped")))
     finally:
         hub.release(viewer)
+
+
+# What sending to a browser that has gone raises: uvicorn's ClientDisconnected (an OSError),
+# or Starlette's WebSocketDisconnect / RuntimeError once the socket is known to be closed.
+_BROWSER_GONE = (OSError, WebSocketDisconnect, RuntimeError)
+
+
+def _reason(exc: BaseException) -> str:
+    """A log line's reason even when the exception has no message (TimeoutError(), ClientDisconnected())."""
+    text = str(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

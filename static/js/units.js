@@ -12,11 +12,11 @@ export function loadcellTorqueOzIn(forceN, armM) {
   return (forceN * armM) / NM_PER_OZ_IN;
 }
 
-/** The sentence under the plots, so a student knows where oz-in comes from. */
+/** The sentence under the plots: where the oz-in figure comes from, in a student's words. */
 export function loadcellNote(armM) {
-  return `The load cell is shown as a torque in ounce-inches (oz-in), as the rig's display shows it: the ` +
-    `force on the cell times the ${armM.toFixed(3)} m moment arm, divided by 7.0616 mN·m (one oz-in). ` +
-    "Everything else is in SI units.";
+  return `The load cell measures the force on the brake's ${+(armM * 100).toPrecision(4)} cm arm; the chart shows the torque that ` +
+    "force makes (force × arm), in ounce-inches as the rig's display does: 1 oz-in = 7.06 mN·m, so 1 N on " +
+    `the arm is ${fmt(loadcellTorqueOzIn(1, armM), 1)} oz-in. Every other signal is in SI units.`;
 }
 
 export function fmt(value, digits = 3) {

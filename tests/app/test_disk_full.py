@@ -66,9 +66,9 @@ def wait_for(predicate, timeout_s: float, interval_s: float = 0.1):
 
 
 def csv_t(text: str) -> np.ndarray:
-    body = "\n".join(line for line in text.splitlines() if not line.startswith("#"))
-    data = np.loadtxt(io.StringIO(body), delimiter=",", skiprows=1, ndmin=2)
-    return data[:, 1]  # index, then t
+    lines = [line for line in text.splitlines() if not line.startswith("#")]
+    data = np.loadtxt(io.StringIO("\n".join(lines)), delimiter=",", skiprows=1, ndmin=2)
+    return data[:, lines[0].split(",").index("t [s]")]
 
 
 def test_a_write_the_disk_cannot_take_leaves_whole_rows_and_a_torn_tail_is_trimmed(disk):
