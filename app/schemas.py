@@ -17,7 +17,7 @@ from sim.rigs import RIGS
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
 
-RigName = Literal[tuple(RIGS)]  # type: ignore[valid-type]
+RigName = Literal[tuple(RIGS)]  # type: ignore[valid-type]  # the registry's names, not typed again
 
 
 def setup_component(rig: str) -> str:
@@ -82,7 +82,7 @@ class TokenPublic(BaseModel):
 
 
 class SessionCreate(StrictModel):
-    rig: RigName
+    rig: RigName  # type: ignore[valid-type]
     name: str = Field("", max_length=100)
     setup: dict[str, Any] | None = _setup_field()
     run: bool = Field(False, description="Start the rig at once.")

@@ -26,7 +26,7 @@ def _source_digest() -> str:
 
 
 _cache_root = Path(os.environ.get("DYNOLAB_NUMBA_CACHE", Path.home() / ".cache" / "dynolab" / "numba"))
-numba.config.CACHE_DIR = str(_cache_root / _source_digest())
+numba.config.CACHE_DIR = str(_cache_root / _source_digest())  # type: ignore[attr-defined]
 
 # cache=True keeps the compiled kernels on disk, so a test run or a CLI call
 # pays the LLVM compile time once per machine, not once per process.

@@ -47,7 +47,7 @@ from .zoh import zoh_step4
 
 # Without NRT nothing the loop calls may allocate; numba refuses to compile
 # an allocation there, so the rule cannot be broken silently.
-_loop = njit(cache=True, fastmath=False, nogil=True, _nrt=False)
+_loop = njit(cache=True, fastmath=False, nogil=True, _nrt=False)  # type: ignore[call-overload]
 _inline = njit(inline="always", fastmath=False)
 
 

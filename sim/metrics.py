@@ -114,8 +114,8 @@ def flat_intervals(t: np.ndarray, x: np.ndarray, level: float = 0.0, tol: float 
     t = np.asarray(t, float)
     inside = np.abs(np.asarray(x, float) - level) <= tol
     edges = np.diff(inside.astype(np.int8))
-    starts = list(np.nonzero(edges == 1)[0] + 1)
-    ends = list(np.nonzero(edges == -1)[0] + 1)
+    starts = [int(i) for i in np.nonzero(edges == 1)[0] + 1]
+    ends = [int(i) for i in np.nonzero(edges == -1)[0] + 1]
     if inside[0]:
         starts.insert(0, 0)
     if inside[-1]:

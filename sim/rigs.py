@@ -15,7 +15,6 @@ import numpy as np
 
 from . import dynamic as D
 from . import fractional as F
-from .batch import RigBatch
 from .settings import dynamic as DS
 from .settings import fractional as FS
 from .settings.spec import SettingSet, Value, Values
@@ -28,8 +27,8 @@ class RigKind:
     settings: SettingSet
     #: Validated values → the sim config of one session (raises SettingError naming the path).
     config: Callable[[Mapping[str, Value]], Any]
-    #: configs, rng → a batch (:mod:`sim.batch`'s interface).
-    batch: Callable[[Sequence[Any], np.random.Generator], RigBatch]
+    #: configs, rng → a batch (:mod:`sim.batch`'s interface; a rig's batch joins only its own kind).
+    batch: Callable[[Sequence[Any], np.random.Generator], Any]
     columns: tuple[str, ...]
     units: Mapping[str, str]
     #: Samples of memory a row's controller keeps (repetitive control's period), for grouping rows.

@@ -90,7 +90,7 @@ class Waveform:
 
     @classmethod
     def sum_of_sines(cls, components: list[tuple[float, float, float]], offset: float = 0.0) -> Waveform:
-        return cls("sine", offset=offset, sines=tuple(tuple(map(float, c)) for c in components))
+        return cls("sine", offset=offset, sines=tuple((float(a), float(w), float(p)) for a, w, p in components))
 
     @classmethod
     def square(cls, low: float, high: float, period_s: float, duty: float = 0.5) -> Waveform:

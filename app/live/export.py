@@ -97,7 +97,7 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
                  segs: list[Segment] | None = None) -> list[str]:
     segs = segments(session, stop) if segs is None else segs
     header = session.recording.header()
-    compact = {"separators": (",", ":")}
+    compact: dict[str, Any] = {"separators": (",", ":")}
     lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
              f"rig: {session.rig}",
              f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),

@@ -103,7 +103,7 @@ class LiveManager:
             setup = kind.settings.defaults()
             message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
         recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
-        status: Status = rec.status if rec.status in ("stopped", "faulted") else "stopped"
+        status: Status = "faulted" if rec.status == "faulted" else "stopped"
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
                               course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
@@ -353,7 +353,7 @@ class LiveManager:
     # Called by the scheduler.
 
     async def _after_tick(self, results: list[StepResult]) -> None:
-        halts = []
+        halts: list[tuple[LiveSession, Status, str, str]] = []
         limit_s = self.settings.max_recording_s
         disk_full = False
         for res in results:
@@ -414,7 +414,7 @@ class LiveManager:
         if every and now - self._last_sync >= every:
             self._last_sync = now
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
-            await self.scheduler.run_in_engine(lambda: [r.sync() for r in running])
+            await self.scheduler.run_in_engine(_sync_all, running)
 
     async def _enforce_quota(self) -> None:
         over = self.quota.over(self.sessions.values())
@@ -424,3 +424,8 @@ class LiveManager:
                     if s.status == "running":
                         self._halt(s, "stopped", self.quota.stop_message(), "quota")
                         self._persist_later(s)
+
+
+def _sync_all(recordings: list[Recording]) -> None:
+    for r in recordings:
+        r.sync()

@@ -78,7 +78,7 @@ class Recording:
         """
         if len(rows) == 0:
             return
-        view = memoryview(np.ascontiguousarray(rows, dtype=np.float64)).cast("B")
+        view = memoryview(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
         fd = self._open()
         try:
             while view:

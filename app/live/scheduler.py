@@ -246,6 +246,7 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
     results = []
     for group, n in plan:
         first = group.steps
+        assert group.batch is not None  # planned groups have members
         out = group.batch.advance(n)
         group.steps += n
         finite = np.isfinite(out).all(axis=2)

@@ -86,7 +86,7 @@ class Stream:
             for task in done:
                 if not task.cancelled() and task.exception() is not None and task is writer:
                     exc = task.exception()
-                    if not isinstance(exc, (WebSocketDisconnect, OSError, RuntimeError)):
+                    if exc is not None and not isinstance(exc, (WebSocketDisconnect, OSError, RuntimeError)):
                         raise exc
         finally:
             for task in (reader, writer):

@@ -95,7 +95,7 @@ class _SecretGate:
         self._lock = threading.Lock()
         self._secret: str | None = None
         self._taken = False
-        self._original = None
+        self._original: Callable[..., Any] | None = None
 
     def _install(self) -> None:
         if self._original is not None:
@@ -116,7 +116,7 @@ class _SecretGate:
 
             return original(handler, *args, process_request=check, **kwargs)
 
-        websockets.asyncio.server.serve = serve
+        websockets.asyncio.server.serve = serve  # type: ignore[assignment,misc]
 
     def start(self, make: Callable[[], viser.ViserServer]) -> tuple[viser.ViserServer, str]:
         """``make()`` a server that answers only requests carrying the returned secret."""
@@ -276,7 +276,7 @@ class ViewerHost:
 
 def serve(host: ViewerHost, lines, write: Callable[[bytes], None]) -> None:
     """Answer requests from ``lines`` until EOF."""
-    handlers = {"open": host.open, "configure": host.configure, "close": host.close,
+    handlers: dict[str, Callable[..., Any]] = {"open": host.open, "configure": host.configure, "close": host.close,
                 "samples": host.samples, "info": host.info}
     for line in lines:
         if not line.strip():

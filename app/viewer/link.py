@@ -51,6 +51,8 @@ class HostLink:
             # shutdown (or its death: EOF) ends the host.
             start_new_session=True,
         )
+        assert self.proc.stdin is not None and self.proc.stdout is not None  # both are pipes
+        self._stdin, self._stdout = self.proc.stdin, self.proc.stdout
         self.pid = self.proc.pid
         self._on_exit = on_exit
         self._rids = itertools.count(1)
@@ -99,14 +101,14 @@ class HostLink:
 
     def _write_locked(self, message: dict) -> None:
         try:
-            self.proc.stdin.write(orjson.dumps(message) + b"\n")
-            self.proc.stdin.flush()
+            self._stdin.write(orjson.dumps(message) + b"\n")
+            self._stdin.flush()
         except (BrokenPipeError, OSError, ValueError) as exc:
             # The reader sees the EOF too and fails the pending requests.
             raise HostGone(f"the viewer host went away: {exc}") from exc
 
     def _read(self) -> None:
-        for line in self.proc.stdout:
+        for line in self._stdout:
             try:
                 reply = orjson.loads(line)
             except orjson.JSONDecodeError:
@@ -116,12 +118,12 @@ class HostLink:
                 future = self._pending.pop(reply.get("rid"), None)
             if future is not None:
                 future.set_result(reply)
-        self.proc.stdout.close()
+        self._stdout.close()
         with self._lock:
             self._alive = False
             pending, self._pending = self._pending, {}
             try:
-                self.proc.stdin.close()
+                self._stdin.close()
             except OSError:
                 pass  # broken pipe on its flush: the host is gone anyway
         for future in pending.values():
@@ -135,7 +137,7 @@ class HostLink:
         """End the host: EOF on its stdin (it exits at once), killed if it does not."""
         with self._lock:
             try:
-                self.proc.stdin.close()
+                self._stdin.close()
             except OSError:
                 pass
         try:

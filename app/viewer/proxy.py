@@ -18,6 +18,7 @@ from pathlib import Path
 import viser
 import websockets
 from starlette.websockets import WebSocket, WebSocketDisconnect
+from websockets.typing import Subprotocol
 
 from .host import RELAY_HEADER
 
@@ -91,7 +92,7 @@ async def pipe(browser: WebSocket, port: int, host: str = "127.0.0.1",
     """
     async with websockets.connect(
         f"ws://{host}:{port}/",
-        subprotocols=[SUBPROTOCOL],
+        subprotocols=[Subprotocol(SUBPROTOCOL)],
         additional_headers={RELAY_HEADER: secret},
         max_size=MAX_MESSAGE_BYTES,
         compression=None,

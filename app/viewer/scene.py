@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager as ContextManager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -67,8 +68,9 @@ def _heat_step(current_a: float, full_a: float) -> int:
 
 
 # Worked out once: the pump looks a colour up 30 times a second per scene.
-_HEAT = tuple(tuple(int(c) for c in _COLD + (_HOT - _COLD) * (k / _COLOUR_LEVELS))
-              for k in range(_COLOUR_LEVELS + 1))
+_HEAT: tuple[tuple[int, int, int], ...] = tuple(
+    (int(r), int(g), int(b)) for r, g, b in (_COLD + (_HOT - _COLD) * (k / _COLOUR_LEVELS)
+                                             for k in range(_COLOUR_LEVELS + 1)))
 
 
 def heat_colour(current_a: float, full_a: float) -> tuple[int, int, int]:
@@ -262,7 +264,7 @@ class RigScene:
         # Backlash: the jaw on the shaft swings inside a slot of width 2α on the coupling.
         self.coupling = s.add_frame("/rig/coupling", show_axes=False, position=(0.06, 0.0, SHAFT_HEIGHT_M),
                                     visible=o.backlash_rad > 0)
-        self._stops = []
+        self._stops: list[Any] = []
         self._build_stops(o.backlash_rad)
         self.jaw = s.add_box("/rig/shaft/jaw", color=(230, 200, 40), dimensions=(0.01, 0.008, 0.02),
                              position=(0.06, 0.0, 0.022), visible=o.backlash_rad > 0)

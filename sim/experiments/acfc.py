@@ -38,11 +38,11 @@ def _simulate(p: Mapping[str, Value]) -> dict[str, Trace]:
     reference = Waveform.square(0.0, float(p["square.amplitude"]), float(p["square.period"]))
     load = LoadSpec(friction=Friction("paper", float(p["friction.a"]), float(p["friction.b"]), float(p["friction.c"])))
     rig = build_rig(p)
-    model = {"plant_gain": float(p["rig.motor.gain_rad_s_per_v"]),
-             "plant_time_constant_s": float(p["rig.motor.time_constant_s"])}
+    gain, tau = float(p["rig.motor.gain_rad_s_per_v"]), float(p["rig.motor.time_constant_s"])
     configs = {
         variant: SessionConfig(rig=rig, reference=reference, load=load,
-                               controller=ControllerSpec(kind=kind, loop="position", pid=pd, **model,
+                               controller=ControllerSpec(kind=kind, loop="position", pid=pd, plant_gain=gain,
+                                                         plant_time_constant_s=tau,
                                                          acfc=ACFCParams(float(p["acfc.k"]), float(p["acfc.mu"]))))
         for variant, kind in (("baseline", "pid"), ("acfc", "acfc"))
     }

@@ -28,8 +28,9 @@ class Parameter:
     @classmethod
     def of(cls, setting: Setting, default: Value | None = None) -> Parameter:
         """The experiment key of a rig setting: its path, its rule, the experiment's default."""
-        value = setting.default if default is None else default
-        setting.check(value)
+        value = setting.check(setting.default if default is None else default)
+        if isinstance(value, tuple):
+            raise AssertionError(f"{setting.path}: a list setting is no experiment key")
         return cls(setting.path, value, setting.unit, setting.description, setting.minimum, setting.maximum,
                    setting.choice_values, setting)
 
@@ -53,7 +54,9 @@ class Parameter:
         except (TypeError, ValueError):
             raise SettingError(self.key, f"expected a {kind.__name__}, got {raw!r}") from None
         if self.setting is not None:
-            return self.setting.check(value)
+            checked = self.setting.check(value)
+            assert not isinstance(checked, tuple)
+            return checked
         if isinstance(value, float) and value != value:
             raise SettingError(self.key, "NaN is not a value")
         if self.choices and value not in self.choices:
@@ -66,9 +69,9 @@ class Parameter:
 
     def describe(self) -> dict[str, Any]:
         if self.setting is not None:
-            out = self.setting.describe()
-            del out["path"]
-            return {**out, "default": self.default}
+            declared = self.setting.describe()
+            del declared["path"]
+            return {**declared, "default": self.default}
         out: dict[str, Any] = {"default": self.default, "unit": self.unit, "description": self.description}
         if self.choices:
             out["choices"] = list(self.choices)

@@ -317,7 +317,7 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
 def controller_spec(v: Mapping[str, Value]) -> ControllerSpec:
     c = "controller"
     with under(c):
-        parts = dict(
+        parts: dict[str, Any] = dict(
             pid=PIDParams(**_sub(v, f"{c}.pid", ("kp", "ki", "kd", "derivative_filter_rad_s", "u_min_v", "u_max_v",
                                                  "derivative_on"))),
             afc=AFCParams(**_sub(v, f"{c}.afc", ("omega_rad_s", "gain"))),

@@ -138,7 +138,7 @@ class Setting:
             raise SettingError(p, f"must be a list of [t_s, value] pairs, got {raw!r}")
         if len(raw) > self.max_items:
             raise SettingError(p, f"at most {self.max_items} points, got {len(raw)}")
-        points = []
+        points: list[tuple[float, float]] = []
         for k, pair in enumerate(raw):
             if (not isinstance(pair, list | tuple) or len(pair) != 2
                     or any(isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x)
