@@ -75,7 +75,8 @@ X_T = 10
 X_K = 11
 X_UPREV = 12
 X_FAULT = 13
-N_STATES = 14
+X_LC_PLAY = 14  # the load cell's hysteresis state (N)
+N_STATES = 15
 
 COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "error", "theta", "omega",
            "brake_torque", "loadcell_force", "coil_current",
@@ -134,6 +135,19 @@ def _plant_step(p, x, u, t_active, brake_nm):
 
 
 @_inline
+def _cell_force(p, x, force):
+    """What the cell's bridge reports for the spring force: hysteresis band, then the bow (N)."""
+    half = 0.5 * p[R.R_LC_HYST]
+    play = x[X_LC_PLAY]
+    if force - half > play:
+        play = force - half
+    elif force + half < play:
+        play = force + half
+    x[X_LC_PLAY] = play
+    return play + 4.0 * p[R.R_LC_NONLIN] * force * (1.0 - abs(force) / p[R.R_LC_FULL])
+
+
+@_inline
 def _velocity(p, x, hist, i, k, theta_m, tach_v):
     source = int(p[R.R_VEL_SOURCE])
     slot = k % R.MAX_VELOCITY_WINDOW
@@ -171,6 +185,9 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
         tach_sigma = p[R.R_TACH_NOISE]
         lc_sigma = p[R.R_LC_NOISE]
         noisy = tach_sigma != 0.0 or lc_sigma != 0.0
+        # An ideal cell (the default) skips these, so its readings are bit for bit the plain F·g.
+        lc_shaped = p[R.R_LC_HYST] != 0.0 or p[R.R_LC_NONLIN] != 0.0
+        lc_off_gain = p[R.R_LC_SCALE] != 1.0 or p[R.R_LC_OFFSET] != 0.0
         # With these coefficients zero, loads.state_load is exactly 0 but still
         # costs two sines a step.
         state_terms = lrow[L_SP_OFFSET] != 0.0 or lrow[L_SP_AMP] != 0.0 or lrow[L_PEND_GAIN] != 0.0
@@ -204,8 +221,14 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             tach_raw = (x[X_TACH] + tach_sigma * z_tach) * gain
             tach_v = quantise(tach_raw, p[R.R_TACH_RANGE], bits, daq_on) / gain
             v_m = _velocity(p, x, hist, i, k, theta_m, tach_v)
-            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD] + lc_sigma * z_lc
-            force_m = quantise(force * p[R.R_LC_GAIN], p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
+            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD]
+            if lc_shaped:
+                force = _cell_force(p, x, force)
+            lc_v = (force + lc_sigma * z_lc) * p[R.R_LC_GAIN]
+            if lc_off_gain:
+                lc_v = lc_v * p[R.R_LC_SCALE] + p[R.R_LC_OFFSET]
+            # Read back through the nominal gain: the uncalibrated display.
+            force_m = quantise(lc_v, p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
 
             y = theta_m if position_loop else v_m
             e = r - y

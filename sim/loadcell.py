@@ -1,6 +1,15 @@
 """The brake housing on its load cell (MDB-10): a mass on a spring, with or
 without the damper cylinder. The housing feels the brake's reaction torque;
-the cell reports the spring force ``F = k r φ``."""
+the cell reports the spring force ``F = k r φ``.
+
+The cell and its conditioner are not ideal, which is what a calibration lab
+is about: the output is ``v = g (1 + gain_error) (play(F) + bow(F)) +
+offset_v`` where ``play`` is a hysteresis band ``hysteresis`` × full scale
+wide and ``bow`` a terminal-line nonlinearity, zero at 0 and at full scale
+and ``nonlinearity`` × full scale at half scale. The ``loadcell_force``
+column is that voltage read back through the *nominal* gain ``g``: what an
+uncalibrated display shows. All four default to zero, an ideal cell.
+"""
 
 from __future__ import annotations
 
@@ -24,6 +33,10 @@ class LoadCellParams:
     full_scale_n: float = 44.5
     conditioner_v_per_n: float = 0.1
     noise_n: float = 0.02
+    gain_error: float = 0.0
+    offset_v: float = 0.0
+    nonlinearity: float = 0.0
+    hysteresis: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("arm_m", "housing_inertia_kg_m2", "natural_frequency_hz", "full_scale_n",
@@ -32,6 +45,20 @@ class LoadCellParams:
                 raise SettingError(f"loadcell.{name}", "must be positive")
         if self.noise_n < 0:
             raise SettingError("loadcell.noise_n", "must be non-negative")
+        if not -1.0 < self.gain_error:
+            raise SettingError("loadcell.gain_error", "must be above −1 (the cell must still respond)")
+        for name in ("nonlinearity", "hysteresis"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise SettingError(f"loadcell.{name}", "must be in [0, 1) of full scale")
+
+    def true_output_v(self, force_n: float, play_n: float | None = None) -> float:
+        """The conditioner's noise-free volts for a force (its play state at ``play_n``, else at ``force_n``)."""
+        f = force_n if play_n is None else play_n
+        return self.conditioner_v_per_n * (1.0 + self.gain_error) * (f + self.bow_n(force_n)) + self.offset_v
+
+    def bow_n(self, force_n: float) -> float:
+        fs = self.full_scale_n
+        return 4.0 * self.nonlinearity * force_n * (1.0 - abs(force_n) / fs)
 
     @property
     def damping_ratio(self) -> float:

@@ -121,6 +121,14 @@ RIG = (
               "Volts out of the signal conditioner per newton on the cell.", "V/N", 1.0e3, (0.01, 1.0)),
     _f("rig.loadcell.noise_n", _LC.noise_n, "Load-cell noise", "Standard deviation of the force noise.", "N",
        0.0, 1.0e3, (0.0, 0.5)),
+    _f("rig.loadcell.gain_error", _LC.gain_error, "Load-cell gain error", "The cell and conditioner's true "
+       "gain over the nominal one, minus 1: what a calibration finds.", "", -0.5, 0.5, (-0.2, 0.2)),
+    _f("rig.loadcell.offset_v", _LC.offset_v, "Load-cell offset", "Volts out of the conditioner with no load "
+       "(bridge imbalance).", "V", -5.0, 5.0, (-0.5, 0.5)),
+    _f("rig.loadcell.nonlinearity", _LC.nonlinearity, "Load-cell nonlinearity", "Terminal-line nonlinearity: "
+       "the bow at half scale, as a fraction of full scale.", "", 0.0, 0.2, (0.0, 0.02), open_hi=True),
+    _f("rig.loadcell.hysteresis", _LC.hysteresis, "Load-cell hysteresis", "Width of the cell's hysteresis "
+       "band, as a fraction of full scale.", "", 0.0, 0.2, (0.0, 0.02), open_hi=True),
     Setting("rig.encoder.lines", "int", _ENC.lines, "Encoder lines", "Lines per revolution (counted ×4 in "
             "quadrature).", "lines/rev", 1, 1 << 20, slider=(16, 4096), step=1),
     Setting("rig.encoder.quadrature", "int", _ENC.quadrature, "Quadrature", "Counts per line: 1, 2 or 4.",
@@ -295,7 +303,8 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
                                                              "natural_frequency_hz", "damper",
                                                              "damping_ratio_with_damper",
                                                              "damping_ratio_without_damper", "full_scale_n",
-                                                             "conditioner_v_per_n", "noise_n")))
+                                                             "conditioner_v_per_n", "noise_n", "gain_error",
+                                                             "offset_v", "nonlinearity", "hysteresis")))
     with under("rig"):
         encoder = EncoderParams(**_sub(v, "rig.encoder", ("lines", "quadrature", "enabled")))
     with under("rig"):
