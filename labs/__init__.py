@@ -1,5 +1,17 @@
 """Lab sheets and grading; uses sim, never app.
 
-No lab module is built yet: the lab-sheet schema, the built-in labs and the
-grading engine arrive with their own issue.
+The public face of the package — what the REST layer, the workers and the
+CLI call — is re-exported here; the modules behind it are private.
 """
+
+from . import builtin as _builtin  # noqa: F401  (registers the built-in labs' metrics)
+from .builtin import builtin_sheet, builtin_sheets
+from .errors import GraderError, SheetError, SheetIssue, SubmissionFormatError
+from .grading import Grade, grade, submission_schema, visible
+from .sheet import LabSheet, Task, load_sheet, parse_sheet, validate_sheet
+from .submissions import Recording
+from .variants import draw_variant, variant_setup
+
+__all__ = ["Grade", "GraderError", "LabSheet", "Recording", "SheetError", "SheetIssue", "SubmissionFormatError",
+           "Task", "builtin_sheet", "builtin_sheets", "draw_variant", "grade", "load_sheet", "parse_sheet",
+           "submission_schema", "validate_sheet", "variant_setup", "visible"]

@@ -1,0 +1,197 @@
+"""The grading engine: one submission in, one grade document out (PrairieLearn-like).
+
+``grade`` follows a fixed lifecycle — parse (format errors, no attempt
+spent), build the student's variant, run or read what is to be measured,
+judge each check, assemble the document. The document carries a 0–1 score,
+points, every check's result with its feedback sentence, the data to plot a
+run against its specification's envelope, and the provenance that makes a
+regrade comparable: the sheet's id, version and hash, the variant, the
+seeds and the code version. Nothing in it depends on the clock, so grading
+the same submission twice gives the same document.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sim.errors import SettingError
+from sim.settings.spec import nest
+
+from . import metrics as MX
+from .checks import CheckResult, judge
+from .errors import GraderError, SubmissionFormatError
+from .provenance import code_version
+from .runs import ScenarioRun, run_scenarios, scenario_setups
+from .sheet import Check, LabSheet, Task
+from .submissions import Recording, parse_answer, parse_setup, parse_window
+from .variants import draw_variant, variant_seed, variant_setup
+
+#: Points per plotted series: enough for a step response, small enough for a JSON grade.
+PLOT_POINTS = 400
+
+
+@dataclass(frozen=True)
+class Plot:
+    scenario: str
+    hidden: bool
+    t: list[float]
+    series: dict[str, list[float]]
+    envelope: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Grade:
+    lab: str
+    task: str
+    student: str
+    score: float
+    points: float
+    max_points: float
+    checks: list[CheckResult]
+    plots: list[Plot]
+    provenance: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["checks"] = [c.to_json() for c in self.checks]
+        return out
+
+
+def _args(check: Check) -> dict[str, Any]:
+    return dict(check.args)
+
+
+def _measure(check: Check, ctx: MX.Context) -> tuple[float, float | None]:
+    """(value, truth) of one check; a failure here is ours, never the student's."""
+    try:
+        value = float(MX.METRICS[check.metric].fn(ctx, **_args(check)))
+        truth = float(MX.TRUTHS[check.truth](ctx)) if check.truth else None
+    except SubmissionFormatError:
+        raise
+    except Exception as exc:
+        raise GraderError(f"check {check.name} ({check.metric}) failed: {exc!r}") from exc
+    return value, truth
+
+
+def _grade_runs(task: Task, runs: list[ScenarioRun]) -> list[CheckResult]:
+    results = []
+    for check in task.checks:
+        chosen = [r for r in runs if not check.scenarios or r.scenario.name in check.scenarios]
+        for r in chosen:
+            ctx = MX.Context(r.setup, r.trace, r.baseline, scenario=r.scenario.name)
+            value, truth = _measure(check, ctx)
+            label = r.scenario.name + (" — hidden" if r.scenario.hidden else "") if len(chosen) > 1 else ""
+            results.append(judge(check, value, truth, label, share=1.0 / len(chosen)))
+    return results
+
+
+def _downsample(x: np.ndarray, stride: int) -> list[float]:
+    return [float(v) if math.isfinite(v) else None for v in x[::stride]]  # type: ignore[misc]
+
+
+def _envelope(task: Task, t: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarray]:
+    """Upper and lower bounds a step response must keep to, from the task's overshoot and settling checks."""
+    over = next((c for c in task.checks if c.metric == "overshoot_pct" and c.at_most is not None), None)
+    settle = next((c for c in task.checks if c.metric == "settling_time_s" and c.at_most is not None), None)
+    if over is None and settle is None:
+        return {}
+    args = dict((over or settle).args)  # type: ignore[union-attr]
+    start = float(args.get("start_s", 0.0))
+    before = t < start
+    initial = float(ref[before][-1]) if before.any() else 0.0
+    final = float(ref[-1])
+    span = final - initial
+    os = (over.at_most if over else 100.0) / 100.0  # type: ignore[operator]
+    band = float(dict(settle.args).get("band_pct", 2.0)) / 100.0 if settle else os
+    t_settle = start + (settle.at_most if settle else 0.0)  # type: ignore[operator]
+    upper = np.where(t < start, np.nan, np.where(t < t_settle, final + os * span, final + band * abs(span)))
+    lower = np.where(t < t_settle, np.nan, final - band * abs(span))
+    return {"upper": upper, "lower": lower}
+
+
+def _plots(task: Task, runs: list[ScenarioRun]) -> list[Plot]:
+    assert task.run is not None
+    signal = task.run.plot_signal
+    if not signal:
+        return []
+    plots = []
+    for r in runs:
+        t = r.trace["t"]
+        keep = t >= task.run.plot_from_s
+        t = t[keep]
+        stride = max(1, len(t) // PLOT_POINTS)
+        series = {signal: r.trace[signal][keep], "reference": r.trace["reference"][keep]}
+        if r.baseline is not None:
+            series[f"{signal} (baseline)"] = r.baseline[signal][keep]
+        env = _envelope(task, t, series["reference"])
+        plots.append(Plot(r.scenario.name, r.scenario.hidden, _downsample(t, stride),
+                          {k: _downsample(v, stride) for k, v in series.items()},
+                          {k: _downsample(v, stride) for k, v in env.items()}))
+    return plots
+
+
+def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: Recording | None = None) -> Grade:
+    """Grade one submission of ``student`` to task ``task_id``.
+
+    Raises :class:`SubmissionFormatError` for a malformed answer (not graded,
+    no attempt spent) and :class:`GraderError` for our own failure.
+    """
+    try:
+        task = sheet.task(task_id)
+    except KeyError:
+        raise SubmissionFormatError("task", f"{sheet.id} has no task {task_id!r}; it has "
+                                            f"{', '.join(t.id for t in sheet.tasks)}") from None
+    variant = variant_setup(sheet, student)
+    noise_seed = variant_seed(sheet, student)
+    plots: list[Plot] = []
+    seeds: dict[str, Any] = {"variant": {r.path: variant_seed(sheet, student, r.path) for r in sheet.randomise}}
+    if task.kind == "answer":
+        parsed = parse_answer(task, answer)
+        ctx = MX.Context(variant, answer=parsed)
+        results = [judge(c, *_measure(c, ctx)) for c in task.checks]
+    elif task.kind == "setup":
+        setup = parse_setup(sheet, task, answer, variant)
+        try:
+            setups = scenario_setups(sheet, task, setup)
+            runs = run_scenarios(sheet, task, setups, noise_seed)
+        except SettingError as exc:
+            raise SubmissionFormatError(f"setup.{exc.path}", exc.reason) from None
+        results = _grade_runs(task, runs)
+        plots = _plots(task, runs)
+        assert task.run is not None
+        seeds["noise"] = [noise_seed, *(s.seed for s in task.run.scenarios)]
+    else:
+        window = parse_window(sheet, task, answer, recording, variant)
+        ctx = MX.Context(variant, window)
+        results = [judge(c, *_measure(c, ctx)) for c in task.checks]
+    points = sum(r.points for r in results)
+    max_points = sum(r.max_points for r in results)
+    if not math.isclose(max_points, task.points, rel_tol=1e-9):
+        raise GraderError(f"{sheet.id}/{task.id}: checks worth {max_points}, task worth {task.points}")
+    provenance = {"sheet": sheet.id, "version": sheet.version, "sheet_sha256": sheet.sha256,
+                  "variant": nest(draw_variant(sheet, student)), "seeds": seeds, "code_version": code_version()}
+    return Grade(sheet.id, task.id, student, round(points / max_points, 12), round(points, 12), max_points, results,
+                 plots, provenance)
+
+
+def submission_schema(sheet: LabSheet, task_id: str) -> dict[str, Any]:
+    """The JSON Schema of what task ``task_id`` accepts: the form the page builds, the API's 422 rules."""
+    from .schema_json import task_schema
+
+    return task_schema(sheet, sheet.task(task_id))
+
+
+def visible(grade_doc: Mapping[str, Any], task: Task, past_deadline: bool) -> dict[str, Any]:
+    """The grade as the sheet lets the student see it now (``feedback``: immediately, score_only, after_deadline)."""
+    doc = dict(grade_doc)
+    if task.feedback == "immediately" or (task.feedback == "after_deadline" and past_deadline):
+        return doc
+    if task.feedback == "after_deadline":
+        return {"lab": doc["lab"], "task": doc["task"], "student": doc["student"], "status": "graded",
+                "feedback_after": task.deadline.isoformat() if task.deadline else None}
+    return {k: doc[k] for k in ("lab", "task", "student", "score", "points", "max_points")}

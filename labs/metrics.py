@@ -1,0 +1,179 @@
+"""The registry of what a check can measure, and the generic measures.
+
+A check in a sheet names a *metric* (a function of the run's traces or of
+the answer) and, for answers, may compare it with a *truth* (a function of
+the student's variant). Both are registered here by name, so a sheet stays
+data: an uploaded sheet can only use what is registered, never ship code.
+The built-in labs register their own in ``labs/builtin/<id>/graders.py``.
+
+A metric takes a :class:`Context` and its sheet ``args`` as keywords, and
+returns a float (NaN when the run never got there: a step that never
+settles has no settling time, and fails its check).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from sim import metrics as M
+from sim.settings.spec import Value
+from sim.trace import Trace
+
+Needs = Literal["run", "answer", "recording", "any"]
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a metric may look at: the setup in force, the run (if any), the answer (if any)."""
+
+    setup: Mapping[str, Value]
+    trace: Trace | None = None
+    baseline: Trace | None = None
+    answer: Mapping[str, Any] = field(default_factory=dict)
+    scenario: str = ""
+
+    def run(self) -> Trace:
+        if self.trace is None:
+            raise TypeError("this metric needs a run")
+        return self.trace
+
+    def num(self, path: str) -> float:
+        value = self.setup[path]
+        assert isinstance(value, int | float)
+        return float(value)
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    fn: Callable[..., float]
+    needs: Needs
+    unit: str
+    label: str
+
+    def bind_error(self, args: Mapping[str, Any]) -> str | None:
+        """Why ``args`` do not fit this metric's keywords (None if they do)."""
+        try:
+            inspect.signature(self.fn).bind(None, **args)
+        except TypeError as exc:
+            return str(exc)
+        return None
+
+
+METRICS: dict[str, Metric] = {}
+TRUTHS: dict[str, Callable[[Context], float]] = {}
+
+
+def metric(name: str, needs: Needs, unit: str = "", label: str = "") -> Callable[[Callable[..., float]], Callable[..., float]]:
+    def register(fn: Callable[..., float]) -> Callable[..., float]:
+        if name in METRICS:
+            raise AssertionError(f"metric {name} registered twice")
+        METRICS[name] = Metric(name, fn, needs, unit, label or name.replace("_", " ").capitalize())
+        return fn
+    return register
+
+
+def truth(name: str) -> Callable[[Callable[[Context], float]], Callable[[Context], float]]:
+    def register(fn: Callable[[Context], float]) -> Callable[[Context], float]:
+        if name in TRUTHS:
+            raise AssertionError(f"truth {name} registered twice")
+        TRUTHS[name] = fn
+        return fn
+    return register
+
+
+def _step(ctx: Context, signal: str, start_s: float, band_pct: float = 2.0) -> M.StepInfo:
+    tr = ctx.run()
+    t = tr["t"]
+    after = t >= start_s
+    target = float(tr["reference"][after][-1])
+    initial = float(tr["reference"][~after][-1]) if (~after).any() else 0.0
+    return M.step_info(t[after], tr[signal][after], target, initial, settle_band=band_pct / 100.0)
+
+
+@metric("overshoot_pct", "run", "%", "Overshoot")
+def overshoot_pct(ctx: Context, signal: str = "velocity", start_s: float = 0.0) -> float:
+    """Peak beyond the step's final reference, as a percentage of the step."""
+    return _step(ctx, signal, start_s).overshoot_pct
+
+
+@metric("settling_time_s", "run", "s", "Settling time")
+def settling_time_s(ctx: Context, signal: str = "velocity", start_s: float = 0.0, band_pct: float = 2.0) -> float:
+    """Time from the step until the response stays within ±band of the step; NaN if it never does."""
+    return _step(ctx, signal, start_s, band_pct).settling_time_s
+
+
+@metric("steady_state_error_pct", "run", "%", "Steady-state error")
+def steady_state_error_pct(ctx: Context, signal: str = "velocity", tail_s: float = 0.2) -> float:
+    """|reference − mean of the last ``tail_s``| as a percentage of the final reference."""
+    tr = ctx.run()
+    tail = tr["t"] >= tr["t"][-1] - tail_s
+    r = float(tr["reference"][-1])
+    return abs(r - float(np.mean(tr[signal][tail]))) / abs(r) * 100.0 if r else float("nan")
+
+
+@metric("max_dip", "run", "", "Largest dip")
+def max_dip(ctx: Context, signal: str = "velocity", start_s: float = 0.0) -> float:
+    """The largest |reference − signal| after ``start_s`` (a load step's dip)."""
+    tr = ctx.run()
+    after = tr["t"] >= start_s
+    return float(np.max(np.abs(tr["reference"][after] - tr[signal][after])))
+
+
+@metric("recovery_time_s", "run", "s", "Recovery time")
+def recovery_time_s(ctx: Context, signal: str = "velocity", start_s: float = 0.0, band: float = 0.1) -> float:
+    """Time after ``start_s`` until |reference − signal| stays within ``band``; NaN if never."""
+    tr = ctx.run()
+    after = tr["t"] >= start_s
+    t, e = tr["t"][after], np.abs(tr["reference"][after] - tr[signal][after])
+    outside = np.nonzero(e > band)[0]
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] == len(t) - 1:
+        return float("nan")
+    return float(t[outside[-1] + 1] - start_s)
+
+
+@metric("rms", "run", "", "RMS")
+def rms_of(ctx: Context, signal: str = "error", from_s: float = 0.0) -> float:
+    tr = ctx.run()
+    keep = tr["t"] >= from_s
+    return M.rms(tr[signal][keep])
+
+
+@metric("control_noise_rms_v", "run", "V", "Control noise")
+def control_noise_rms_v(ctx: Context, from_s: float = 0.0) -> float:
+    """RMS of the control's sample-to-sample change over √2: the noise the loop puts on the DAC."""
+    tr = ctx.run()
+    u = tr["control"][tr["t"] >= from_s]
+    return float(np.sqrt(np.mean(np.diff(u) ** 2) / 2.0))
+
+
+@metric("answer", "answer", "", "Answer")
+def answer_value(ctx: Context, field: str) -> float:
+    """The submitted number in ``field``."""
+    return float(ctx.answer[field])
+
+
+@metric("answer_relative_error_pct", "answer", "%", "Error")
+def answer_relative_error_pct(ctx: Context, field: str, truth: str) -> float:
+    """|answer − truth| / |truth| in percent: a tolerance that scales with the student's variant."""
+    true = TRUTHS[truth](ctx)
+    return abs(float(ctx.answer[field]) - true) / abs(true) * 100.0 if true else math.inf
+
+
+def setting_truth(path: str) -> Callable[[Context], float]:
+    """A truth that is a setting of the student's variant itself."""
+    return lambda ctx: ctx.num(path)
+
+
+@metric("setting", "any", "", "Setting")
+def setting_value(ctx: Context, path: str) -> float:
+    """A number of the setup in force (a task may ask for the derivative to be on: Kd ≥ something)."""
+    return ctx.num(path)

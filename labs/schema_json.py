@@ -1,0 +1,39 @@
+"""Each task's submission as JSON Schema, derived from the sheet and the rig's declarations."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sim.rigs import RIGS
+
+from .sheet import LabSheet, Task
+
+
+def task_schema(sheet: LabSheet, task: Task) -> dict[str, Any]:
+    if task.kind == "answer":
+        props: dict[str, Any] = {}
+        for f in task.fields:
+            if f.type == "choice":
+                props[f.name] = {"enum": list(f.choices), "title": f.label}
+            else:
+                props[f.name] = {"type": "number" if f.type == "number" else "integer", "title": f.label,
+                                 "x-unit": f.unit}
+        return {"type": "object", "properties": props, "required": [f.name for f in task.fields],
+                "additionalProperties": False}
+    if task.kind == "setup":
+        rig = RIGS[sheet.rig]
+        assert task.run is not None
+        locked = set(sheet.fixed) | {p for p, _ in task.run.base}
+        settings = {s.path: s.describe() for s in rig.settings
+                    if s.path not in locked and any(s.path == a or s.path.startswith(a + ".") for a in task.allowed)}
+        return {"type": "object", "required": ["setup"], "additionalProperties": False,
+                "properties": {"setup": {"type": "object", "additionalProperties": False,
+                                         "x-settings": settings,
+                                         "properties": {p: {"type": "number" if d["kind"] in ("float", "int")
+                                                            else "boolean" if d["kind"] == "bool" else "string"}
+                                                        for p, d in settings.items()}}}}
+    return {"type": "object", "required": ["window"], "additionalProperties": False,
+            "properties": {"window": {"type": "object", "required": ["start_s", "end_s"],
+                                      "properties": {"start_s": {"type": "number", "x-unit": "s"},
+                                                     "end_s": {"type": "number", "x-unit": "s"}}}},
+            "x-columns": list(task.columns), "x-min-duration-s": task.min_duration_s}
