@@ -77,6 +77,41 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_lab(args: argparse.Namespace) -> int:
+    """``lab validate FILE`` (0 good, 1 issues) and ``lab grade FILE ANSWER --student X`` (0 graded, 2 format)."""
+    import labs
+
+    if args.action == "validate":
+        issues = labs.validate_sheet(args.file)
+        for issue in issues:
+            print(issue)
+        if not issues:
+            print(f"{args.file}: ok")
+        return 1 if issues else 0
+    try:
+        sheet = labs.load_sheet(args.file)
+    except labs.SheetError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    if not args.answer or not args.student or not args.task:
+        print("dynolab lab grade: needs ANSWER.json, --task and --student", file=sys.stderr)
+        return 2
+    try:
+        answer = json.loads(Path(args.answer).read_text(encoding="utf-8"))
+        recording = None
+        if isinstance(answer, dict) and "recording" in answer:
+            recording = labs.Recording.from_json(answer.pop("recording"))
+        doc = labs.grade(sheet, args.task, args.student, answer, recording).to_json()
+    except (OSError, json.JSONDecodeError) as exc:
+        print(f"dynolab lab grade: {args.answer}: {exc}", file=sys.stderr)
+        return 2
+    except labs.SubmissionFormatError as exc:
+        print(json.dumps({"error": {"code": "submission_format", "message": exc.message, "field": exc.field}}))
+        return 2
+    print(json.dumps(doc, indent=2, ensure_ascii=False))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dynolab", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -89,6 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--csv", metavar="DIR", help="write VARIANT.csv for each variant into DIR")
     exp.add_argument("--plot", metavar="FILE.png", help="write a figure like the paper's")
     exp.set_defaults(func=cmd_experiment)
+
+    lab = sub.add_parser("lab", help="validate a lab sheet, or grade an answer offline")
+    lab.add_argument("action", choices=("validate", "grade"))
+    lab.add_argument("file", help="the lab sheet (Markdown with YAML front matter)")
+    lab.add_argument("answer", nargs="?", help="grade: the answer as JSON")
+    lab.add_argument("--task", help="grade: the task's id")
+    lab.add_argument("--student", help="grade: whose variant to grade on")
+    lab.set_defaults(func=cmd_lab)
     _add_server_commands(sub)
     return parser
 

@@ -48,18 +48,18 @@ def bounds(check: Check, truth: float | None = None) -> tuple[float | None, floa
 
 
 def _num(x: float) -> str:
-    return f"{x:.3g}" if abs(x) < 1e-3 or abs(x) >= 1e5 else f"{x:.4g}" if abs(x) < 1 else f"{x:.1f}" \
-        if abs(x) >= 10 else f"{x:.2f}"
+    """A measured number to three figures: what a student can compare with the spec at a glance."""
+    return f"{x:.3g}"
 
 
 def asked(check: Check, target: float | None, low: float | None, high: float | None) -> str:
     u = f" {check.unit}" if check.unit else ""
     if check.at_most is not None:
-        return f"at most {_num(check.at_most)}{u} asked"
+        return f"at most {check.at_most:g}{u} asked"
     if check.at_least is not None:
-        return f"at least {_num(check.at_least)}{u} asked"
+        return f"at least {check.at_least:g}{u} asked"
     if check.band is not None:
-        return f"between {_num(check.band[0])} and {_num(check.band[1])}{u} asked"
+        return f"between {check.band[0]:g} and {check.band[1]:g}{u} asked"
     assert target is not None and check.tolerance is not None
     tol = f"{check.tolerance * 100:g} %" if check.relative else f"{_num(check.tolerance)}{u}"
     return f"{_num(target)}{u} ± {tol} asked"
