@@ -1,0 +1,76 @@
+"""Nonlinear and adaptive control: the criteria of paper 001's experiments, as metrics.
+
+Each is the figure the experiment's summary reports (:mod:`sim.experiments`),
+measured on the student's own run — and, for a ratio, on the baseline the
+grader runs beside it with the scheme switched off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim import metrics as M
+from sim.experiments.spalc import cycle_maxima
+
+from ...metrics import Context, metric
+
+
+def _last_periods(t: np.ndarray, period: float, count: int) -> np.ndarray:
+    return t >= t[-1] - count * period
+
+
+@metric("cancellation_ratio", "run", "", "Cancellation ratio")
+def cancellation_ratio(ctx: Context, omega_path: str = "load.profile.omega_rad_s", periods: int = 4) -> float:
+    """Error amplitude at the load's frequency with the scheme over without it, in the last whole periods."""
+    omega = ctx.num(omega_path)
+    period = 2 * math.pi / omega
+    tr, base = ctx.run(), ctx.baseline
+    assert base is not None
+    m = _last_periods(tr["t"], period, periods)
+    with_ = M.lockin_amplitude(tr["t"][m], tr["error"][m], omega)
+    without = M.lockin_amplitude(base["t"][m], base["error"][m], omega)
+    return with_ / without if without > 0 else math.inf
+
+
+@metric("error_decay_ratio", "run", "", "Error decay")
+def error_decay_ratio(ctx: Context, period_s: float) -> float:
+    """RMS error of the last period over that of the second (repetitive control learns period by period)."""
+    tr = ctx.run()
+    t, e = tr["t"], tr["error"]
+    second = (t >= period_s) & (t < 2 * period_s)
+    return M.rms(e[_last_periods(t, period_s, 1)]) / M.rms(e[second])
+
+
+@metric("cycle_decay_ratio", "run", "", "Error decay over cycles")
+def cycle_decay_ratio(ctx: Context, period_s: float) -> float:
+    """Largest error of the last cycle over that of the first (SPALC's learning over the trajectory)."""
+    from sim.trace import Trace
+
+    tr = ctx.run()
+    maxima = cycle_maxima(Trace({"t": tr["t"], "error": tr["error"]}), period_s)
+    return float(maxima[-1] / maxima[0])
+
+
+@metric("friction_estimate_ratio", "run", "", "Friction estimate â / a")
+def friction_estimate_ratio(ctx: Context, from_s: float) -> float:
+    """Mean â once learnt, over the friction's level a: eq. 11 keeps it between 2a and 3a (+ the viscous part)."""
+    tr = ctx.run()
+    late = tr["t"] >= from_s
+    return float(np.mean(tr["acfc.a_hat"][late])) / ctx.num("load.friction.a")
+
+
+@metric("chattering_p2p_v", "run", "V", "Chattering")
+def chattering_p2p_v(ctx: Context, from_s: float) -> float:
+    tr = ctx.run()
+    late = tr["t"] >= from_s
+    return M.chattering(tr["t"][late], tr["control"][late]).amplitude_p2p
+
+
+@metric("final_error", "run", "", "Final error")
+def final_error(ctx: Context, signal: str = "position", from_s: float = 0.0) -> float:
+    """|mean of reference − signal| after ``from_s``."""
+    tr = ctx.run()
+    late = tr["t"] >= from_s
+    return abs(float(np.mean(tr["reference"][late] - tr[signal][late])))
