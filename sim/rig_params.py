@@ -55,7 +55,7 @@ R_ALC = R_BS + 2  # 2×2 load-cell transition
 R_BLC = R_ALC + 4  # 2×1
 R_LC_SCALE = R_BLC + 2  # true over nominal conditioner gain, 1 + gain_error
 R_LC_OFFSET = R_LC_SCALE + 1
-R_LC_NONLIN = R_LC_OFFSET + 1  # bow at half scale, N
+R_LC_NONLIN = R_LC_OFFSET + 1  # bow at half scale, as a fraction of full scale
 R_LC_HYST = R_LC_NONLIN + 1  # width of the hysteresis band, N
 R_LC_FULL = R_LC_HYST + 1
 RIG_LEN = R_LC_FULL + 1
@@ -130,7 +130,7 @@ class FractionalRigParams:
         row[R_BLC:R_BLC + 2] = blc.ravel()
         row[R_LC_SCALE] = 1.0 + lc.gain_error
         row[R_LC_OFFSET] = lc.offset_v
-        row[R_LC_NONLIN] = lc.nonlinearity * lc.full_scale_n
+        row[R_LC_NONLIN] = lc.nonlinearity
         row[R_LC_HYST] = lc.hysteresis * lc.full_scale_n
         row[R_LC_FULL] = lc.full_scale_n
         return row
