@@ -125,10 +125,12 @@ def _plots(task: Task, runs: list[ScenarioRun]) -> list[Plot]:
         keep = t >= task.run.plot_from_s
         t = t[keep]
         stride = max(1, len(t) // PLOT_POINTS)
-        series = {signal: r.trace[signal][keep], "reference": r.trace["reference"][keep]}
+        series = {signal: r.trace[signal][keep]}
+        if "reference" in r.trace:
+            series["reference"] = r.trace["reference"][keep]
         if r.baseline is not None:
             series[f"{signal} (baseline)"] = r.baseline[signal][keep]
-        env = _envelope(task, t, series["reference"])
+        env = _envelope(task, t, series["reference"]) if "reference" in series else {}
         plots.append(Plot(r.scenario.name, r.scenario.hidden, _downsample(t, stride),
                           {k: _downsample(v, stride) for k, v in series.items()},
                           {k: _downsample(v, stride) for k, v in env.items()}))

@@ -74,3 +74,12 @@ def final_error(ctx: Context, signal: str = "position", from_s: float = 0.0) -> 
     tr = ctx.run()
     late = tr["t"] >= from_s
     return abs(float(np.mean(tr["reference"][late] - tr[signal][late])))
+
+
+@metric("end_error_mean", "run", "rad", "End-of-step error")
+def end_error_mean(ctx: Context, half_period_s: float) -> float:
+    """Mean |error| just before each reference switch, in the second half of the run (ACFC's criterion)."""
+    from sim.experiments.acfc import end_of_half_period_errors
+
+    errs = end_of_half_period_errors(ctx.run(), half_period_s)
+    return float(np.mean(errs[len(errs) // 2:]))

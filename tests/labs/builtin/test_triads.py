@@ -1,0 +1,108 @@
+"""The triad for every task of every built-in lab: the reference answer gets full marks on several
+students' variants; a plausible wrong answer gets the specific feedback; a malformed one is a format error."""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+
+import labs
+from labs.builtin import LABS
+
+from ..conftest import STUDENTS, failed, grade
+
+TASKS = [(lab, t.id) for lab in LABS for t in labs.builtin_sheet(lab).tasks]
+
+
+def reference(lab: str):
+    return importlib.import_module(f"labs.builtin.{lab}.reference")
+
+
+def recording_for(lab: str, task: str, student: str):
+    fn = getattr(reference(lab), "recording", None)
+    return fn(task, student) if fn else None
+
+
+@pytest.mark.parametrize(("lab", "task"), TASKS)
+@pytest.mark.parametrize("student", STUDENTS)
+def test_reference_answer_gets_full_marks(lab, task, student):
+    g = grade(lab, task, student, reference(lab).answer(task, student), recording_for(lab, task, student))
+    assert g.score == 1.0, failed(g)
+    assert g.points == g.max_points == labs.builtin_sheet(lab).task(task).points
+
+
+def _pid(**gains):
+    return {"setup": {"controller": {"pid": gains}}}
+
+
+#: (lab, task) → (a plausible wrong answer built from the reference, a phrase its feedback must hold).
+WRONG = {
+    ("pid_tuning", "speed_step"): (lambda s: _pid(kp=2.0, ki=20.0, kd=0.0), "Overshoot"),
+    ("pid_tuning", "position_step"): (lambda s: _pid(kp=8.0, ki=0.0, kd=0.5), "Overshoot"),
+    ("pid_tuning", "load_step"): (lambda s: _pid(kp=1.0, ki=2.0, kd=0.0), "Largest dip"),
+    ("pid_tuning", "derivative_filter"): (lambda s: _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=1e5),
+                                          "Control noise"),
+    ("system_id", "motor"): (lambda s: {"K": 1.52 * 1.3, "tau": 1.01}, "Error in K"),
+    ("system_id", "brake"): (lambda s: {"k_brake": 1.0}, "Brake torque constant"),
+    ("sampling", "longest_period"): (lambda s: {"period_s": 0.1}, "Longest period"),
+    ("sampling", "alias"): (lambda s: {"alias_hz": 900.0}, "Apparent frequency 900 Hz"),
+    ("sampling", "encoder_velocity"): (lambda s: {"resolution_rad_s": 2 * 3.14159 / 1000 / 0.001},
+                                       "Velocity resolution"),
+    ("sampling", "adc_bits"): (lambda s: {"lsb_nm": 1.0}, "Torque per code"),
+    ("nonlinear", "afc"): (lambda s: {"setup": {"controller": {"afc": {"omega_rad_s": 7.0, "gain": 10.0}}}},
+                           "Cancellation ratio"),
+    ("nonlinear", "rc"): (lambda s: {"setup": {"controller": {"rc": {"period_s": 13.0, "cutoff_rad_s": 8.0}}}},
+                          "Error decay"),
+    ("nonlinear", "acfc"): (lambda s: {"setup": {"controller": {"pid": {"kp": 0.3, "kd": 0.0}}}},
+                            "End-of-step error"),
+    ("nonlinear", "spalc"): (lambda s: {"setup": {"controller": {"spalc": {"gain": 0.0}}}}, "Error decay over cycles"),
+    ("nonlinear", "smc"): (lambda s: {"setup": {"controller": {"smc": {"law": "switching", "k": 4.0}}}},
+                           "Chattering"),
+    ("loadcell_calibration", "calibration"): (
+        lambda s: {**reference("loadcell_calibration").answer("calibration", s), "offset_counts": 0.0},
+        "Calibration error"),
+    ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
+    ("load_emulation", "inertia"): (lambda s: {"setup": {"controller": {"lv": {"g_hat_factor": 0.55}}}},
+                                    "RMS speed error"),
+    ("load_emulation", "backlash"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0,
+                                                                                "angle_gain_per_s2": 0.0}}}},
+                                     "RMS speed error"),
+}
+
+
+@pytest.mark.parametrize(("lab", "task"), [k for k in TASKS if k in WRONG])
+def test_a_plausible_wrong_answer_gets_the_specific_feedback(lab, task):
+    make, phrase = WRONG[(lab, task)]
+    g = grade(lab, task, "ada", make("ada"))
+    assert g.score < 1.0
+    assert any(phrase in f and "asked" in f for f in failed(g)), failed(g)
+
+
+def test_a_tap_window_from_another_setup_is_a_format_error():
+    ref = reference("loadcell_calibration")
+    rec = ref.recording("tap", "ada")
+    other = labs.Recording(rec.samples, rec.columns, {**rec.setup, "rig.loadcell.damper": True})
+    with pytest.raises(labs.SubmissionFormatError) as exc:
+        grade("loadcell_calibration", "tap", "ada", ref.answer("tap", "ada"), other)
+    assert exc.value.field == "recording.setup.rig.loadcell.damper"
+    # Someone else's rig is another setup too: the window must be the student's own variant.
+    with pytest.raises(labs.SubmissionFormatError):
+        grade("loadcell_calibration", "tap", "ada", ref.answer("tap", "ada"), ref.recording("tap", "bo.chen"))
+
+
+def _malformed(lab: str, task: str) -> tuple[object, str]:
+    t = labs.builtin_sheet(lab).task(task)
+    if t.kind == "answer":
+        return {t.fields[0].name: "lots"}, t.fields[0].name
+    if t.kind == "setup":
+        return {"setup": {"controller": {"kind": "open_loop"}}}, "setup.controller.kind"
+    return {"window": {"start_s": 0.2, "end_s": 0.1}}, "window.end_s"
+
+
+@pytest.mark.parametrize(("lab", "task"), TASKS)
+def test_a_malformed_answer_is_a_format_error_naming_the_field(lab, task):
+    answer, field = _malformed(lab, task)
+    with pytest.raises(labs.SubmissionFormatError) as exc:
+        grade(lab, task, "ada", answer, recording_for(lab, task, "ada"))
+    assert exc.value.field == field
