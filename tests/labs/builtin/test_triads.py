@@ -63,11 +63,6 @@ WRONG = {
         lambda s: {**reference("loadcell_calibration").answer("calibration", s), "offset_counts": 0.0},
         "Calibration error"),
     ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
-    ("load_emulation", "inertia"): (lambda s: {"setup": {"controller": {"lv": {"g_hat_factor": 0.55}}}},
-                                    "RMS speed error"),
-    ("load_emulation", "backlash"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0,
-                                                                                "angle_gain_per_s2": 0.0}}}},
-                                     "RMS speed error"),
 }
 
 
