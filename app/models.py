@@ -1,11 +1,15 @@
-"""The tables: courses, users, their login tokens, and live-session records."""
+"""The tables: courses, users, their login tokens, failed-login counters, and live-session records.
+
+The schema is made by the Alembic migrations in ``app/migrations``; a change
+here needs a migration there (a test compares the two).
+"""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, BigInteger, DateTime, ForeignKey, Integer, String, Text
+from sqlalchemy import JSON, BigInteger, DateTime, Float, ForeignKey, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 ROLES = ("student", "instructor")
@@ -52,8 +56,8 @@ class User(Base):
 class AuthToken(Base):
     """A login: the cookie of a browser or the bearer token of a script.
 
-    Only a keyed hash of the token is stored, so a copy of the database lets
-    nobody log in.
+    Only keyed hashes of the token and of its CSRF token are stored, so a
+    copy of the database lets nobody log in or forge a request.
     """
 
     __tablename__ = "auth_tokens"
@@ -61,9 +65,24 @@ class AuthToken(Base):
     token_hash: Mapped[str] = mapped_column(String(64), primary_key=True)
     user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
     kind: Mapped[str] = mapped_column(String(16))
-    csrf_token: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    csrf_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class LoginFailures(Base):
+    """Failed logins of one account or one client address in the current window.
+
+    In the database, not in memory, so the limit holds across workers and
+    restarts; rows whose window has passed are swept, so the table stays
+    as small as the number of keys failing right now.
+    """
+
+    __tablename__ = "login_failures"
+
+    key: Mapped[str] = mapped_column(String(120), primary_key=True)  # "user:NAME" or "addr:IP"
+    window_start_s: Mapped[float] = mapped_column(Float, index=True)  # Unix time
+    failures: Mapped[int] = mapped_column(Integer)
 
 
 class SessionRecord(Base):

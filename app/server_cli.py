@@ -75,7 +75,7 @@ def cmd_user_add(args: argparse.Namespace) -> int:
     password = _read_password()
     db = Database(settings.database_url)
     try:
-        db.create_all()
+        db.migrate()
         with db.session() as session:
             user = add_user(session, args.name, password, args.role, args.course)
             course = f" in course {user.course_name}" if user.course_name else ""

@@ -91,7 +91,7 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 
     settings = Settings(data_dir=data_dir, demo=False).resolved()
     db = Database(settings.database_url)
-    db.create_all()
+    db.migrate()
     names = [f"bench{i:03d}" for i in range(n)]
     with db.session() as s:
         for name in names:
