@@ -7,9 +7,11 @@ import secrets
 from pathlib import Path
 
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from .errors import Conflict, InvalidInput
+from .files import write_private
 from .models import ROLES, Course, User
 from .security import hash_password
 
@@ -20,28 +22,48 @@ DEMO_FILE = "demo-accounts.txt"
 
 
 def add_user(db: Session, username: str, password: str, role: str, course: str | None = None) -> User:
-    """Create a user (and the course, if new); raises Conflict if the name is taken."""
+    """Create a user (and the course, if new); raises Conflict if the name is taken.
+
+    The database's unique index decides, so two requests adding one name at
+    once get one 201 and one 409. The password is hashed before any query:
+    no connection is held through the hash.
+    """
     if not USERNAME.match(username):
         raise InvalidInput("username may have 1–64 letters, digits and . _ @ -", field="username")
     if role not in ROLES:
         raise InvalidInput(f"role must be one of {', '.join(ROLES)}", field="role")
     if len(password) < MIN_PASSWORD:
         raise InvalidInput(f"password must have at least {MIN_PASSWORD} characters", field="password")
+    password_hash = hash_password(password)
+    taken = Conflict(f"There is already a user {username!r}.", field="username")
     if db.scalar(select(User).where(User.username == username)) is not None:
-        raise Conflict(f"There is already a user {username!r}.", field="username")
-    course_row = None
-    if course:
-        course_row = db.scalar(select(Course).where(Course.name == course))
-        if course_row is None:
-            course_row = Course(name=course)
-            db.add(course_row)
-            db.flush()
-    user = User(username=username, password_hash=hash_password(password), role=role,
+        raise taken
+    course_row = _course(db, course) if course else None
+    user = User(username=username, password_hash=password_hash, role=role,
                 course_id=course_row.id if course_row else None)
-    db.add(user)
-    db.flush()
+    try:
+        with db.begin_nested():
+            db.add(user)
+    except IntegrityError:
+        raise taken from None
     db.refresh(user)
     return user
+
+
+def _course(db: Session, name: str) -> Course:
+    """The course ``name``, made if new (by whichever of two concurrent callers gets there first)."""
+    row = db.scalar(select(Course).where(Course.name == name))
+    if row is not None:
+        return row
+    try:
+        with db.begin_nested():
+            row = Course(name=name)
+            db.add(row)
+    except IntegrityError:
+        row = db.scalar(select(Course).where(Course.name == name))
+        if row is None:
+            raise
+    return row
 
 
 def ensure_demo(db: Session, data_dir: Path) -> dict[str, str] | None:
@@ -55,9 +77,7 @@ def ensure_demo(db: Session, data_dir: Path) -> dict[str, str] | None:
     accounts = {"instructor": secrets.token_urlsafe(9), "student": secrets.token_urlsafe(9)}
     for name, password in accounts.items():
         add_user(db, name, password, name, DEMO_COURSE)
-    path = data_dir / DEMO_FILE
-    path.touch(mode=0o600)
-    path.write_text("".join(f"{name} {password}\n" for name, password in accounts.items()))
+    write_private(data_dir / DEMO_FILE, "".join(f"{name} {password}\n" for name, password in accounts.items()))
     return accounts
 
 

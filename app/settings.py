@@ -9,9 +9,12 @@ from __future__ import annotations
 import os
 import secrets
 from pathlib import Path
+from typing import Annotated
 
-from pydantic import Field, SecretStr
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+from .files import private_dir, write_private
 
 SECRET_FILE = "secret_key"
 
@@ -34,6 +37,7 @@ class Settings(BaseSettings):
     idle_timeout_s: float = Field(900.0, gt=0, description="A running rig nobody watches or touches stops after this.")
     max_live_per_student: int = Field(2, ge=0, description="Running rigs one student may have at once.")
     max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")
+    max_live_per_instructor: int = Field(20, ge=0, description="Running rigs one instructor may have at once.")
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
                                    "simulated time (1 h at 1 kHz is 400 MB).")
@@ -50,14 +54,40 @@ class Settings(BaseSettings):
 
     token_ttl_s: float = Field(8 * 3600.0, gt=0, description="Lifetime of a login cookie or bearer token.")
     cookie_secure: bool = Field(False, description="Mark cookies Secure (set when served over HTTPS).")
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        ["localhost", "127.0.0.1", "::1"], description="Host header values (comma-separated, port ignored) the "
+        "server answers; any other is refused with 400, against DNS rebinding. `*` allows any.")
+
+    # An argon2 check takes ~120 ms of one core and 64 MiB: more at once than cores only queues in the OS.
+    login_hash_concurrency: int | None = Field(None, ge=1, description="Password checks run at once "
+                                               "(default: the machine's cores).")
+    login_queue_max: int = Field(200, ge=0, description="Logins waiting for a password check; one more is "
+                                 "answered 503 with Retry-After.")
+    login_window_s: float = Field(60.0, gt=0, description="Window of the failed-login limits; the longest a "
+                                  "limit holds.")
+    login_max_failures_per_account: int = Field(10, ge=1, description="Failed logins of one account in a "
+                                                "window before it answers 429.")
+    login_max_failures_per_address: int = Field(50, ge=1, description="Failed logins from one client address "
+                                                "in a window before it answers 429.")
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _split_hosts(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [h.strip() for h in value.split(",") if h.strip()]
+        return value
 
     def resolved(self) -> Settings:
         """A copy with data_dir made absolute and created, the database URL and secret key filled in."""
-        data_dir = self.data_dir.expanduser().resolve()
-        data_dir.mkdir(parents=True, exist_ok=True)
+        data_dir = private_dir(self.data_dir.expanduser().resolve())
+        private_dir(data_dir / "recordings")
         url = self.database_url or f"sqlite:///{data_dir / 'dynolab.sqlite3'}"
         secret = self.secret_key or SecretStr(_persisted_secret(data_dir / SECRET_FILE))
         return self.model_copy(update={"data_dir": data_dir, "database_url": url, "secret_key": secret})
+
+    @property
+    def hash_concurrency(self) -> int:
+        return self.login_hash_concurrency or os.cpu_count() or 1
 
     @property
     def recordings_dir(self) -> Path:
@@ -66,6 +96,7 @@ class Settings(BaseSettings):
 
 def _persisted_secret(path: Path) -> str:
     if path.exists():
+        os.chmod(path, 0o600)  # a key written by an older version may be 0644
         return path.read_text().strip()
     key = secrets.token_urlsafe(32)
     # O_EXCL: two servers starting at once must not write different keys.
@@ -73,6 +104,6 @@ def _persisted_secret(path: Path) -> str:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except FileExistsError:
         return path.read_text().strip()
-    with os.fdopen(fd, "w") as fh:
-        fh.write(key + "\n")
+    os.close(fd)
+    write_private(path, key + "\n")
     return key

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import orjson
 
+from ..files import append_private, open_private, private_dir, touch_private, write_private
+
 SAMPLES = "samples.f64"
 HEADER = "header.json"
 EVENTS = "events.jsonl"
@@ -48,16 +50,16 @@ class Recording:
 
     @classmethod
     def create(cls, directory: Path, columns: tuple[str, ...], header: dict[str, Any]) -> Recording:
-        directory.mkdir(parents=True, exist_ok=False)
-        (directory / HEADER).write_text(json.dumps({**header, "columns": list(columns)}, indent=2))
-        (directory / SAMPLES).touch()
+        private_dir(directory, exist_ok=False)  # 0700, its files 0600, whatever the umask
+        write_private(directory / HEADER, json.dumps({**header, "columns": list(columns)}, indent=2))
+        touch_private(directory / SAMPLES)
         return cls(directory, columns)
 
     def _open(self) -> int:
         with self._fd_lock:
             if self._fd is None:
-                self.directory.mkdir(parents=True, exist_ok=True)
-                self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
+                private_dir(self.directory)
+                self._fd = open_private(self.path, os.O_RDWR | os.O_APPEND)
             return self._fd
 
     def append(self, rows: np.ndarray) -> None:
@@ -80,8 +82,7 @@ class Recording:
         return np.frombuffer(data, dtype=np.float64).reshape(-1, len(self.columns))
 
     def log(self, event: dict[str, Any]) -> None:
-        with open(self.directory / EVENTS, "ab") as fh:
-            fh.write(orjson.dumps(event) + b"\n")
+        append_private(self.directory / EVENTS, orjson.dumps(event) + b"\n")
 
     def events(self) -> list[dict[str, Any]]:
         path = self.directory / EVENTS
