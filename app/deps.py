@@ -22,6 +22,7 @@ from . import security
 from .errors import CsrfRefused, Forbidden, NotAuthenticated, NotFound
 from .live.manager import LiveManager
 from .live.session import LiveSession
+from .logins import Logins
 from .models import AuthToken, User
 from .settings import Settings
 
@@ -41,7 +42,12 @@ def get_live(conn: HTTPConnection) -> LiveManager:
     return conn.app.state.live
 
 
+def get_logins(conn: HTTPConnection) -> Logins:
+    return conn.app.state.logins
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+LoginFlow = Annotated[Logins, Depends(get_logins)]
 # "function": commit before the response goes out, so a client never races its own write.
 DbSession = Annotated[Session, Depends(get_db, scope="function")]
 Live = Annotated[LiveManager, Depends(get_live)]
@@ -53,6 +59,10 @@ class Login:
     token: str
     via: str  # security.KIND_COOKIE or KIND_BEARER
     record: AuthToken
+
+    @property
+    def token_hash(self) -> str:
+        return self.record.token_hash
 
 
 def _credentials(conn: HTTPConnection, bearer: str | None) -> tuple[str, str] | None:
@@ -83,7 +93,8 @@ def current_login(request: Request, settings: SettingsDep,
     with request.app.state.db.session() as db:
         login = _resolve(db, settings, *creds)
     if login.via == security.KIND_COOKIE and request.method not in security.SAFE_METHODS:
-        if not security.csrf_matches(login.record.csrf_token, request.headers.get(security.CSRF_HEADER)):
+        if not security.csrf_matches(login.record.csrf_hash, request.headers.get(security.CSRF_HEADER),
+                                     settings.secret_key.get_secret_value()):
             raise CsrfRefused(f"Missing or wrong {security.CSRF_HEADER} header: send the csrf_token the login "
                               f"returned (also in the {security.CSRF_COOKIE} cookie).")
     return login
@@ -115,7 +126,7 @@ def _same_origin(conn: HTTPConnection) -> bool:
     return urlsplit(origin).netloc.lower() == conn.headers.get("host", "").lower()
 
 
-async def websocket_user(websocket: WebSocket) -> User:
+async def websocket_login(websocket: WebSocket) -> Login:
     """The same check for WebSockets: ``?token=``, an Authorization bearer header, or the cookie.
 
     A cookie-authenticated socket must come from this site's own pages
@@ -133,13 +144,19 @@ async def websocket_user(websocket: WebSocket) -> User:
         raise Forbidden("Cross-site WebSocket refused.")
     app = websocket.app
 
-    def lookup() -> User:
+    def lookup() -> Login:
         with app.state.db.session() as db:
-            return _resolve(db, app.state.settings, *creds).user
+            return _resolve(db, app.state.settings, *creds)
 
     return await asyncio.to_thread(lookup)
 
 
+async def websocket_user(websocket: WebSocket) -> User:
+    """:func:`websocket_login`'s user."""
+    return (await websocket_login(websocket)).user
+
+
+WebSocketLogin = Annotated[Login, Depends(websocket_login)]
 WebSocketUser = Annotated[User, Depends(websocket_user)]
 
 

@@ -9,6 +9,7 @@ as reason, because a browser cannot read the status of a refused handshake.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -80,6 +81,29 @@ class UnsupportedMediaType(AppError):
     code = "unsupported_media_type"
 
 
+class RetryLater(AppError):
+    """A refusal that passes: the response says when to try again (``Retry-After``, whole seconds)."""
+
+    def __init__(self, message: str, *, retry_after_s: float, field: str | None = None, code: str | None = None):
+        super().__init__(message, field=field, code=code)
+        self.retry_after_s = max(1, math.ceil(retry_after_s))
+
+
+class TooManyRequests(RetryLater):
+    status = 429
+    code = "rate_limited"
+
+
+class ServerBusy(RetryLater):
+    status = 503
+    code = "busy"
+
+
+class BadHost(AppError):
+    status = 400
+    code = "bad_host"
+
+
 class ErrorBody(BaseModel):
     code: str
     message: str
@@ -133,11 +157,31 @@ async def _app_error(conn: Request | WebSocket, exc: AppError) -> JSONResponse |
         await _close_websocket(conn, exc.ws_close_code, exc.message)
         return None
     headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+    if isinstance(exc, RetryLater):
+        headers = {"Retry-After": str(exc.retry_after_s)}
     return envelope(exc.status, exc.code, exc.message, exc.field, headers)
 
 
+def _line_column(doc: str, pos: int) -> tuple[int, int]:
+    line = doc.count("\n", 0, pos) + 1
+    return line, pos - (doc.rfind("\n", 0, pos) + 1) + 1
+
+
 async def _request_validation(request: Request, exc: RequestValidationError) -> JSONResponse:
-    field, message = _validation_message(exc.errors())
+    errors = exc.errors()
+    for err in errors:
+        loc = tuple(err.get("loc", ()))
+        if err.get("type") == "json_invalid":
+            doc = exc.body if isinstance(exc.body, str) else ""
+            pos = loc[1] if len(loc) > 1 and isinstance(loc[1], int) else 0
+            line, column = _line_column(doc, pos)
+            return envelope(422, "validation", f"body: not valid JSON at line {line} column {column}", "body")
+        if loc == ("body",) and isinstance(err.get("input"), bytes):
+            # FastAPI hands a JSON route the raw bytes when the body is not declared JSON.
+            sent = request.headers.get("content-type") or "no Content-Type"
+            return envelope(415, "unsupported_media_type",
+                            f"Send the body as application/json (got {sent}).", "body")
+    field, message = _validation_message(errors)
     return envelope(422, "validation", message, field)
 
 

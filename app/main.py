@@ -12,9 +12,12 @@ from fastapi import APIRouter, FastAPI
 from . import bootstrap, errors, logs, pages
 from .db import Database
 from .headers import SecurityHeaders
+from .hosts import AllowedHosts
 from .live.manager import LiveManager
+from .logins import Logins
 from .routes import auth, rigs, server, sessions, users
 from .settings import Settings
+from .sockets import LoginSockets
 from .viewer import routes as viewer_routes
 
 API_PREFIX = "/api/v1"
@@ -29,7 +32,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         logs.install()  # here, not at import: uvicorn has configured its loggers by now
-        await asyncio.to_thread(db.create_all)
+        await asyncio.to_thread(db.migrate)  # the schema at the code's head revision, from any earlier one
         if settings.demo:
             def demo():
                 with db.session() as s:
@@ -46,6 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await live.stop()
+            app.state.logins.close()
             db.dispose()
 
     app = FastAPI(title="DynoLab", version="1", lifespan=lifespan,
@@ -53,8 +57,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = db
     app.state.live = live
+    app.state.logins = Logins(settings, db)
+    app.state.sockets = LoginSockets()
     errors.install(app)
     app.add_middleware(SecurityHeaders)
+    app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
     api = APIRouter(prefix=API_PREFIX)
     for module in (auth, users, rigs, sessions, server):

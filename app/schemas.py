@@ -7,16 +7,28 @@ docs/api.md documents them field by field.
 
 from __future__ import annotations
 
+import unicodedata
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from .live.engines import RIGS
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
 
 Section = dict[str, Any]
+
+
+def _single_line(value: str) -> str:
+    # Control characters (newline, tab, escape, ...) would forge lines in the CSV preamble and the page.
+    bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Zl", "Zp")), None)
+    if bad is not None:
+        raise ValueError(f"a session name is one line of text: no control characters (found U+{ord(bad):04X})")
+    return value
+
+
+SessionName = Annotated[str, AfterValidator(_single_line)]
 
 
 class StrictModel(BaseModel):
@@ -80,14 +92,14 @@ class SessionSetupFields(StrictModel):
 
 class SessionCreate(SessionSetupFields):
     rig: Literal[RIGS]  # type: ignore[valid-type]
-    name: str = Field("", max_length=100)
+    name: SessionName = Field("", max_length=100)
     run: bool = Field(False, description="Start the rig at once.")
 
 
 class SessionUpdate(SessionSetupFields):
     """Fields sent are changed (nested sections are merged); ``action`` is applied after them."""
 
-    name: str | None = Field(None, max_length=100)
+    name: SessionName | None = Field(None, max_length=100)
     action: Literal["run", "stop", "reset"] | None = None
 
 

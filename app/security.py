@@ -4,7 +4,12 @@ A login is a random token: the browser keeps it in an HttpOnly cookie, a
 script sends it as a bearer token. The database keeps only a keyed hash of
 it. A cookie login also gets a CSRF token, which the page reads from a
 non-HttpOnly cookie and echoes in ``X-CSRF-Token`` on every state-changing
-request (double submit, checked against the value stored with the login).
+request (double submit, checked against the keyed hash stored with the login).
+
+Password checks are slow on purpose (argon2: ~120 ms of a core, 64 MiB), so
+they never run inside a database session: :mod:`app.logins` reads the hash,
+closes the session, checks the password on its own bounded threads, then
+opens a new session to store the login.
 """
 
 from __future__ import annotations
@@ -46,22 +51,27 @@ def verify_password(password: str, password_hash: str | None) -> bool:
         return False
 
 
-def authenticate(db: Session, username: str, password: str) -> User | None:
-    user = db.scalar(select(User).where(User.username == username))
-    ok = verify_password(password, user.password_hash if user else None)
-    return user if ok and user is not None else None
+def find_user(db: Session, username: str) -> User | None:
+    return db.scalar(select(User).where(User.username == username))
 
 
-def _digest(secret: str, token: str) -> str:
+def digest(secret: str, token: str) -> str:
+    """The keyed hash under which a token (login or CSRF) is stored."""
     return hmac.new(secret.encode(), token.encode(), hashlib.sha256).hexdigest()
 
 
 def issue_token(db: Session, user: User, kind: str, secret: str, ttl_s: float) -> tuple[str, str | None]:
-    """Store a new login for ``user``; return the token and, for cookies, its CSRF token."""
+    """Store a new login for ``user``; return the token and, for cookies, its CSRF token.
+
+    The INSERT is the session's first statement, so on SQLite the write lock
+    is taken at once (a read first would make the transaction fail with
+    "database is locked" if another login committed in between).
+    """
     token = secrets.token_urlsafe(32)
     csrf = secrets.token_urlsafe(24) if kind == KIND_COOKIE else None
     now = datetime.now(UTC)
-    db.add(AuthToken(token_hash=_digest(secret, token), user_id=user.id, kind=kind, csrf_token=csrf,
+    db.add(AuthToken(token_hash=digest(secret, token), user_id=user.id, kind=kind,
+                     csrf_hash=digest(secret, csrf) if csrf is not None else None,
                      created_at=now, expires_at=now + timedelta(seconds=ttl_s)))
     # Expired logins are swept when new ones are made, so the table stays small.
     db.execute(delete(AuthToken).where(AuthToken.expires_at < now))
@@ -69,19 +79,24 @@ def issue_token(db: Session, user: User, kind: str, secret: str, ttl_s: float) -
 
 
 def resolve_token(db: Session, token: str, secret: str) -> tuple[User, AuthToken] | None:
-    row = db.get(AuthToken, _digest(secret, token))
+    row = db.get(AuthToken, digest(secret, token))
     if row is None or _aware(row.expires_at) < datetime.now(UTC):
         return None
     user = db.get(User, row.user_id)
     return (user, row) if user is not None else None
 
 
-def revoke_token(db: Session, token: str, secret: str) -> None:
-    db.execute(delete(AuthToken).where(AuthToken.token_hash == _digest(secret, token)))
+def revoke_token(db: Session, token: str, secret: str) -> str:
+    """End the login of ``token``; returns its stored hash (what its sockets are filed under)."""
+    token_hash = digest(secret, token)
+    db.execute(delete(AuthToken).where(AuthToken.token_hash == token_hash))
+    return token_hash
 
 
-def csrf_matches(expected: str | None, sent: str | None) -> bool:
-    return bool(expected) and bool(sent) and hmac.compare_digest(expected, sent)
+def csrf_matches(expected_hash: str | None, sent: str | None, secret: str) -> bool:
+    if not expected_hash or not sent:
+        return False
+    return hmac.compare_digest(expected_hash, digest(secret, sent))
 
 
 def _aware(moment: datetime) -> datetime:

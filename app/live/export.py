@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from typing import Any
 
 from .session import LiveSession
@@ -15,9 +16,22 @@ def rig_parameters(session: LiveSession) -> dict[str, Any]:
     return dataclasses.asdict(config.rig)
 
 
+# What a spreadsheet reads as a formula at the start of a cell.
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]")
+
+
+def spreadsheet_safe(line: str) -> str:
+    """One preamble line that no spreadsheet splits into a formula: control characters become
+    spaces, and a cell (between commas) that would start a formula gets a leading ``'``."""
+    cells = _CONTROL.sub(" ", line).split(",")
+    return ",".join(c if i == 0 or not c.startswith(_FORMULA_START) else "'" + c for i, c in enumerate(cells))
+
+
 def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[str]:
     header = session.recording.header()
-    compact = {"separators": (",", ":")}
+    # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
+    compact = {"separators": (", ", ":")}
     lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
              f"rig: {session.rig}",
              f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
@@ -35,4 +49,4 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any]) -> list[s
         elif event.get("message"):
             detail = " — " + event["message"]
         lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {event.get('event', '?')}{detail}")
-    return lines
+    return [spreadsheet_safe(line) for line in lines]

@@ -51,6 +51,9 @@ class LiveManager:
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
         self._last_sync = time.monotonic()
+        # Creates under way per owner: counted against the session limit from the first line of
+        # create(), before its first await, so concurrent creates cannot all pass the check.
+        self._creating: dict[int, int] = {}
 
     # Life cycle.
 
@@ -141,10 +144,23 @@ class LiveManager:
 
     async def create(self, user: Any, rig: str, name: str, sections: dict[str, Any], run: bool) -> LiveSession:
         engine = self.engine(rig)
+        # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
             owned = sum(1 for s in self.sessions.values() if s.owner_id == user.id)
+            owned += self._creating.get(user.id, 0)
             if owned >= self.settings.max_sessions_per_student:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
+        self._creating[user.id] = self._creating.get(user.id, 0) + 1
+        try:
+            return await self._create(user, engine, name, sections, run)
+        finally:
+            self._creating[user.id] -= 1
+            if not self._creating[user.id]:
+                del self._creating[user.id]
+
+    async def _create(self, user: Any, engine: Engine, name: str, sections: dict[str, Any],
+                      run: bool) -> LiveSession:
+        rig = engine.rig
         setup = self._validated(engine, deep_merge(engine.defaults(), sections))
         if run:
             self._check_can_run(user)
@@ -163,22 +179,29 @@ class LiveManager:
         session.batch, session.config = batch, config
         recording.log(self._event(session, "setup", setup=setup.model_dump(mode="json")))
         self.sessions[session_id] = session
-        await self._db(self.store.save, session.snapshot())
         if run:
             try:
                 await self._run(session, user)
-            finally:
-                await self._db(self.store.save, session.snapshot())
+            except BaseException:
+                # A create that is refused (the run limit, reached meanwhile) leaves nothing behind.
+                await self.delete(session, saved=False)
+                raise
+        await self._db(self.store.save, session.snapshot())
         return session
 
     async def update(self, session: LiveSession, user: Any, sections: dict[str, Any], name: str | None,
                      action: str | None) -> LiveSession:
         session.touch()
+        # Everything that can refuse the request is checked before anything changes:
+        # a 422 (bad setup) or a 409 (run limit) leaves the session as it was.
+        prepared = await self._prepare(session, sections) if sections else None
+        if action == "run" and session.status != "running":
+            self._check_can_run(user)
         try:
             if name is not None:
                 session.name = name
-            if sections:
-                await self._configure(session, sections)
+            if prepared is not None:
+                await self._configure(session, *prepared)
             if action == "run":
                 await self._run(session, user)
             elif action == "stop" and session.status == "running":
@@ -191,7 +214,7 @@ class LiveManager:
             await self._db(self.store.save, session.snapshot())
         return session
 
-    async def delete(self, session: LiveSession) -> None:
+    async def delete(self, session: LiveSession, *, saved: bool = True) -> None:
         async with self.scheduler.lock:
             self.scheduler.leave(session)
             session.deleted = True
@@ -200,7 +223,8 @@ class LiveManager:
         # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
         session.recording.close()
         await asyncio.to_thread(session.recording.delete)
-        await self._db(self.store.delete, session.id)
+        if saved:
+            await self._db(self.store.delete, session.id)
 
     # The pieces.
 
@@ -220,10 +244,13 @@ class LiveManager:
             rng = np.random.default_rng(session.seed)
             session.batch = await asyncio.to_thread(session.engine.new_batch, [session.config], rng)
 
-    async def _configure(self, session: LiveSession, sections: dict[str, Any]) -> None:
+    async def _prepare(self, session: LiveSession, sections: dict[str, Any]) -> tuple[Any, Any]:
+        """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
+        setup = self._validated(session.engine, deep_merge(session.setup.model_dump(), sections))
+        return setup, await asyncio.to_thread(session.engine.build, setup)
+
+    async def _configure(self, session: LiveSession, setup: Any, config: Any) -> None:
         engine = session.engine
-        setup = self._validated(engine, deep_merge(session.setup.model_dump(), sections))
-        config = await asyncio.to_thread(engine.build, setup)
         await self._ensure_batch(session)
         async with self.scheduler.lock:
             moves = session.group is not None and engine.sample_period_s(setup) != session.sample_period_s
@@ -249,13 +276,14 @@ class LiveManager:
             session.recording.log(self._event(session, "run"))
 
     def _check_can_run(self, user: Any) -> None:
-        if user.role == "student":
-            running = self.running_of(user.id)
-            limit = self.settings.max_live_per_student
-            if len(running) >= limit:
-                names = ", ".join(s.name or s.id for s in running)
-                raise LimitReached(f"You already have {len(running)} rigs running ({names}); a student may "
-                                   f"run {limit} at once. Stop one first.", field="action")
+        instructor = user.role == "instructor"
+        limit = self.settings.max_live_per_instructor if instructor else self.settings.max_live_per_student
+        running = self.running_of(user.id)
+        if len(running) >= limit:
+            names = ", ".join(s.name or s.id for s in running[:5]) + (", …" if len(running) > 5 else "")
+            raise LimitReached(f"You already have {len(running)} rigs running ({names}); "
+                               f"{'an instructor' if instructor else 'a student'} may run {limit} at once. "
+                               f"Stop one first.", field="action")
         if self.scheduler.running >= self.settings.max_live_total:
             raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
 

@@ -6,52 +6,57 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
+from starlette.concurrency import run_in_threadpool
 
 from .. import security
-from ..deps import CurrentLogin, CurrentUser, DbSession, SettingsDep
-from ..errors import NotAuthenticated, UnsupportedMediaType
+from ..deps import CurrentLogin, CurrentUser, LoginFlow, SettingsDep
+from ..errors import ErrorEnvelope
 from ..schemas import LoginPublic, LoginRequest, TokenPublic, UserPublic
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 
-_BAD_LOGIN = "Wrong username or password."
+_BUSY = {429: {"model": ErrorEnvelope, "description": "Too many failed logins; `Retry-After` says when to retry."},
+         503: {"model": ErrorEnvelope, "description": "Too many logins at once; retry after `Retry-After` s."}}
 
 
-@router.post("/login", response_model=LoginPublic)
-def login(body: LoginRequest, request: Request, response: Response, db: DbSession,
-          settings: SettingsDep) -> LoginPublic:
-    """Log in from the browser: sets the HttpOnly session cookie and the CSRF cookie."""
-    # JSON only: a cross-site HTML form cannot send it without the browser asking first.
-    if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
-        raise UnsupportedMediaType("Send the login as application/json.")
-    user = security.authenticate(db, body.username, body.password)
-    if user is None:
-        raise NotAuthenticated(_BAD_LOGIN, code="bad_credentials")
-    token, csrf = security.issue_token(db, user, security.KIND_COOKIE, settings.secret_key.get_secret_value(),
-                                       settings.token_ttl_s)
+def _address(request: Request) -> str | None:
+    return request.client.host if request.client else None
+
+
+@router.post("/login", response_model=LoginPublic, responses=_BUSY)
+async def login(body: LoginRequest, request: Request, response: Response, logins: LoginFlow,
+                settings: SettingsDep) -> LoginPublic:
+    """Log in from the browser: sets the HttpOnly session cookie and the CSRF cookie.
+
+    JSON only (a form is 415): a cross-site HTML form cannot send JSON without the browser asking first.
+    """
+    user, token, csrf = await logins.log_in(body.username, body.password, _address(request), security.KIND_COOKIE)
     common = {"max_age": int(settings.token_ttl_s), "samesite": "lax", "secure": settings.cookie_secure,
               "path": "/"}
-    response.set_cookie(security.SESSION_COOKIE, token, httponly=True, **common)
-    response.set_cookie(security.CSRF_COOKIE, csrf, httponly=False, **common)
-    return LoginPublic(user=UserPublic.of(user), csrf_token=csrf)
+    response.set_cookie(security.SESSION_COOKIE, token, httponly=True, **common)  # type: ignore[arg-type]
+    response.set_cookie(security.CSRF_COOKIE, csrf or "", httponly=False, **common)  # type: ignore[arg-type]
+    return LoginPublic(user=UserPublic.of(user), csrf_token=csrf or "")
 
 
-@router.post("/token", response_model=TokenPublic)
-def token(form: Annotated[OAuth2PasswordRequestForm, Depends()], db: DbSession,
-          settings: SettingsDep) -> TokenPublic:
+@router.post("/token", response_model=TokenPublic, responses=_BUSY)
+async def token(form: Annotated[OAuth2PasswordRequestForm, Depends()], request: Request, logins: LoginFlow,
+                settings: SettingsDep) -> TokenPublic:
     """OAuth2 password flow for scripts: send it as ``Authorization: Bearer <token>``."""
-    user = security.authenticate(db, form.username, form.password)
-    if user is None:
-        raise NotAuthenticated(_BAD_LOGIN, code="bad_credentials")
-    access, _ = security.issue_token(db, user, security.KIND_BEARER, settings.secret_key.get_secret_value(),
-                                     settings.token_ttl_s)
+    _, access, _ = await logins.log_in(form.username, form.password, _address(request), security.KIND_BEARER)
     return TokenPublic(access_token=access, expires_in=int(settings.token_ttl_s))
 
 
 @router.post("/logout", status_code=204)
-def logout(login: CurrentLogin, response: Response, db: DbSession, settings: SettingsDep) -> Response:
-    """End this login (cookie or token)."""
-    security.revoke_token(db, login.token, settings.secret_key.get_secret_value())
+async def logout(login: CurrentLogin, request: Request, response: Response, settings: SettingsDep) -> Response:
+    """End this login (cookie or token); its stream and view sockets close with 4401."""
+    secret = settings.secret_key.get_secret_value()  # type: ignore[union-attr]
+
+    def revoke() -> str:
+        with request.app.state.db.session() as db:
+            return security.revoke_token(db, login.token, secret)
+
+    token_hash = await run_in_threadpool(revoke)
+    await request.app.state.sockets.close_login(token_hash, "You logged out.")
     response.status_code = 204
     response.delete_cookie(security.SESSION_COOKIE, path="/")
     response.delete_cookie(security.CSRF_COOKIE, path="/")

@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, WebSocket
 from fastapi.responses import StreamingResponse
 
-from ..deps import CurrentUser, Live, SettingsDep, WebSocketUser, owned_session
+from ..deps import CurrentUser, Live, SettingsDep, WebSocketLogin, owned_session
 from ..live.export import csv_preamble, rig_parameters
 from ..live.recording import csv_lines
 from ..live.stream import Stream, parse_columns
@@ -76,14 +76,15 @@ async def download_recording(session_id: str, user: CurrentUser, live: Live) -> 
 
 
 @router.websocket("/{session_id}/stream")
-async def stream_session(websocket: WebSocket, session_id: str, user: WebSocketUser, live: Live,
+async def stream_session(websocket: WebSocket, session_id: str, login: WebSocketLogin, live: Live,
                          settings: SettingsDep,
                          start: Annotated[int | None, Query(alias="from", ge=0)] = None,
                          columns: Annotated[str | None, Query(max_length=1000)] = None) -> None:
     """Every new sample, columnar, from ``?from=<index>`` (default: from now on)."""
-    session = owned_session(live, session_id, user)
+    session = owned_session(live, session_id, login.user)
     wanted = parse_columns(session, columns)
     await websocket.accept()
-    await Stream(websocket, session, start, wanted, settings.stream_max_lag_s, settings.stream_frame_max_samples,
-                 settings.stream_resume_max_s).run()
+    with websocket.app.state.sockets.track(login.token_hash, websocket):  # logging out closes it (4401)
+        await Stream(websocket, session, start, wanted, settings.stream_max_lag_s,
+                     settings.stream_frame_max_samples, settings.stream_resume_max_s).run()
 

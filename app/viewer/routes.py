@@ -17,7 +17,7 @@ from contextlib import asynccontextmanager
 from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import RedirectResponse, Response
 
-from ..deps import CurrentUser, owned_session, websocket_user
+from ..deps import CurrentUser, owned_session, websocket_login
 from ..errors import InvalidInput
 from .hub import HOST_GONE_REASON, ViewerHub
 from .link import HostGone
@@ -63,8 +63,8 @@ def view_page_slash(session_id: str) -> RedirectResponse:
 @router.websocket("/sessions/{session_id}/view")
 async def view_socket(websocket: WebSocket, session_id: str) -> None:
     """The view's socket, relayed to the session's viser server after the same checks as the page."""
-    user = await websocket_user(websocket)
-    session = owned_session(websocket.app.state.live, session_id, user)
+    login = await websocket_login(websocket)
+    session = owned_session(websocket.app.state.live, session_id, login.user)
     if not wants_viser(websocket):
         raise InvalidInput(f"the 3D view speaks the WebSocket subprotocol {SUBPROTOCOL} only "
                            "(reload the page if the server was upgraded)", field="subprotocol")
@@ -86,7 +86,8 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
 
     try:
         await websocket.accept(subprotocol=SUBPROTOCOL)
-        await pipe(websocket, viewer.port, closing=closing)
+        with websocket.app.state.sockets.track(login.token_hash, websocket):  # logging out closes it (4401)
+            await pipe(websocket, viewer.port, closing=closing)
     except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
         log.warning("view relay for session %s lost its server: %s", session_id, exc)
         with contextlib.suppress(RuntimeError):
