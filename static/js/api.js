@@ -38,7 +38,9 @@ async function parseError(response) {
     // not JSON: fall through to the status text
   }
   if (body && body.error) {
-    return new ApiError(response.status, body.error.code, body.error.message, body.error.field ?? null);
+    const error = new ApiError(response.status, body.error.code, body.error.message, body.error.field ?? null);
+    error.retryAfterS = Number(response.headers.get("Retry-After")) || null;
+    return error;
   }
   if (body && body.detail) {
     const detail = Array.isArray(body.detail) ? body.detail.map((d) => d.msg).join("; ") : String(body.detail);
@@ -70,6 +72,22 @@ export const get = (path) => request("GET", path);
 export const post = (path, body) => request("POST", path, body ?? {});
 export const patch = (path, body) => request("PATCH", path, body);
 export const del = (path) => request("DELETE", path);
+
+const LOGIN_TRIES = 8;
+
+/** Log in; a 503 (many logins at once) is retried after its Retry-After, as often as LOGIN_TRIES. */
+export async function logIn(username, password, onWait = () => {}) {
+  for (let attempt = 1; ; attempt += 1) {
+    try {
+      return await post("/auth/login", { username, password });
+    } catch (error) {
+      if (!(error instanceof ApiError) || error.status !== 503 || attempt >= LOGIN_TRIES) throw error;
+      const waitS = Math.min(30, error.retryAfterS || 1) * (0.75 + 0.5 * Math.random()); // spread the retries
+      onWait(waitS);
+      await new Promise((resolve) => setTimeout(resolve, 1000 * waitS));
+    }
+  }
+}
 
 export function socketUrl(path) {
   const scheme = location.protocol === "https:" ? "wss" : "ws";

@@ -1,7 +1,7 @@
 // The lab bench: log in, pick or open a rig session, set it up, run it, watch
 // it (plots + 3D view) and download its recording.
 
-import { describe, get, patch, post } from "./api.js";
+import { describe, get, logIn, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
 import { GROUPS, groupsFromSchema, toPatch } from "./schema.js";
@@ -258,7 +258,8 @@ function wire() {
     event.preventDefault();
     const data = new FormData(event.target);
     try {
-      await post("/auth/login", { username: data.get("username"), password: data.get("password") });
+      await logIn(data.get("username"), data.get("password"),
+        (s) => showMessage(`Many students are logging in; trying again in ${Math.ceil(s)} s…`, "info"));
       await guarded(async () => showBench(await get("/auth/me")));
     } catch (error) {
       showMessage(error.status === 401 ? "Wrong user name or password." : describe(error));

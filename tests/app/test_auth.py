@@ -93,8 +93,11 @@ def test_login_must_be_json(live_server):
     with live_server.client() as c:
         r = c.post("/auth/login", content=f'{{"username": "{name}", "password": "{live_server.password}"}}',
                    headers={"Content-Type": "text/plain"})
-        assert r.status_code in (415, 422)
-        assert "error" in r.json()
+        assert r.status_code == 415 and r.json()["error"]["code"] == "unsupported_media_type"
+        # The case docs/api.md names: an HTML form's login.
+        form = c.post("/auth/login", data={"username": name, "password": live_server.password})
+        assert form.status_code == 415 and form.json()["error"]["field"] == "body"
+        assert "dynolab_session" not in form.cookies
 
 
 def test_logout_ends_the_login(live_server):
@@ -157,3 +160,32 @@ def test_tokens_in_websocket_urls_are_kept_out_of_the_log():
                                ("127.0.0.1:5", "/api/v1/sessions/x/stream?from=3&token=s3cret"), None)
     RedactTokens().filter(record)
     assert "s3cret" not in record.getMessage() and "from=3&token=***" in record.getMessage()
+
+
+def test_access_line_with_a_token_is_printed_redacted():
+    """uvicorn's access formatter unpacks the record's arguments: the filter must keep their shape."""
+    import io
+    import logging
+    import sys
+
+    from uvicorn.logging import AccessFormatter
+
+    from app.logs import RedactTokens
+
+    out = io.StringIO()
+    handler = logging.StreamHandler(out)
+    handler.setFormatter(AccessFormatter('%(client_addr)s - "%(request_line)s" %(status_code)s', use_colors=False))
+    logger = logging.getLogger(f"uvicorn.access.test{id(out)}")
+    logger.propagate, logger.level = False, logging.INFO
+    logger.addHandler(handler)
+    logger.addFilter(RedactTokens())
+    errors = io.StringIO()
+    old_stderr, sys.stderr = sys.stderr, errors  # where logging reports "--- Logging error ---"
+    try:
+        logger.info('%s - "%s %s HTTP/%s" %d', "127.0.0.1:5", "GET", "/api/v1/x?token=s3cret&from=2", "1.1", 200)
+    finally:
+        sys.stderr = old_stderr
+    line = out.getvalue()
+    assert "Logging error" not in errors.getvalue(), errors.getvalue()
+    assert line.strip() == '127.0.0.1:5 - "GET /api/v1/x?token=***&from=2 HTTP/1.1" 200 OK'
+    assert "s3cret" not in line

@@ -1,0 +1,90 @@
+"""Alembic migrations: empty → head → base on SQLite and PostgreSQL, head equal to the models,
+and a database made by ``create_all`` before migrations adopted without losing a row."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from sqlalchemy import create_engine, inspect, text
+
+from app import bootstrap
+from app.db import Database
+from app.models import Base
+
+PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+TABLES = {"courses", "users", "auth_tokens", "live_sessions", "login_failures"}
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def database(request, tmp_path: Path) -> Iterator[Database]:
+    """An empty database: a new SQLite file, or a new PostgreSQL schema dropped afterwards."""
+    if request.param == "sqlite":
+        db = Database(f"sqlite:///{tmp_path / 'm.sqlite3'}")
+        yield db
+        db.dispose()
+        return
+    schema = f"dynolab_mig_{uuid.uuid4().hex[:12]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
+    db = Database(f"{PG_ADMIN_URL}?options=-csearch_path%3D{schema}")
+    try:
+        yield db
+    finally:
+        db.dispose()
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP SCHEMA "{schema}" CASCADE'))
+        admin.dispose()
+
+
+def _tables(db: Database) -> set[str]:
+    return set(inspect(db.engine).get_table_names()) - {"alembic_version"}
+
+
+def test_empty_to_head_to_base(database: Database):
+    assert _tables(database) == set()
+    database.migrate()
+    assert database.revision() == "0002"
+    assert _tables(database) == TABLES
+    with database.engine.connect() as conn:
+        # What the models declare is what the migrations made: no column, index or type apart.
+        assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
+    with database.session() as s:
+        bootstrap.add_user(s, "mig", "password-1", "student", "c")
+    database.downgrade("base")
+    assert _tables(database) == set() and database.revision() is None
+    database.migrate()  # and up again from nothing
+    assert _tables(database) == TABLES
+
+
+def test_downgrade_one_step_and_back_keeps_users(database: Database):
+    database.migrate()
+    with database.session() as s:
+        bootstrap.add_user(s, "keep", "password-1", "student", "c")
+    database.downgrade("0001")
+    assert "login_failures" not in _tables(database)
+    assert {c["name"] for c in inspect(database.engine).get_columns("auth_tokens")} >= {"csrf_token"}
+    database.migrate()
+    with database.engine.connect() as conn:
+        assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["keep"]
+
+
+def test_a_database_from_before_migrations_is_adopted(database: Database):
+    """The tables ``create_all`` made (revision 0001's), with no ``alembic_version``: stamped, then upgraded."""
+    database.migrate("0001")
+    with database.engine.begin() as conn:
+        conn.execute(text("DROP TABLE alembic_version"))
+        conn.execute(text("INSERT INTO courses (id, name, created_at) VALUES (1, 'old', CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
+                          "VALUES (1, 'veteran', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
+    database.migrate()
+    assert database.revision() == "0002"
+    with database.engine.connect() as conn:
+        assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
+        assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
