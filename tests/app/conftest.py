@@ -149,6 +149,44 @@ def sqlite_server(tmp_path_factory, request) -> Iterator[LiveServer]:
 
 
 
+@pytest.fixture
+def start_live() -> Iterator[Any]:
+    """``start_live(settings)``: another real server (e.g. a second worker on one database), stopped after the test."""
+    started: list[tuple[uvicorn.Server, threading.Thread]] = []
+
+    def start(settings: Settings) -> LiveServer:
+        live, server, thread = start_server(settings)
+        started.append((server, thread))
+        return live
+
+    yield start
+    for server, thread in reversed(started):
+        stop_server(server, thread)
+
+
+@pytest.fixture(name="make_settings")
+def make_settings_fixture():
+    return make_settings
+
+
+def add_users_fast(live: LiveServer, prefix: str, n: int, course: str = "c1") -> list[str]:
+    """``n`` students sharing one password hash (one argon2 hash, not ``n``), for storm tests."""
+    from app.models import User
+    from app.security import hash_password
+
+    password_hash = hash_password(PASSWORD)
+    names = [f"{prefix}-{uuid.uuid4().hex[:6]}-{i}" for i in range(n)]
+    with live.app.state.db.session() as db:
+        course_id = bootstrap.add_user(db, names[0], PASSWORD, "student", course).course_id
+        db.add_all([User(username=name, password_hash=password_hash, role="student", course_id=course_id)
+                    for name in names[1:]])
+    return names
+
+
+@pytest.fixture(name="add_users_fast")
+def add_users_fast_fixture():
+    return add_users_fast
+
 
 # Helpers as fixtures (the test modules are imported with --import-mode=importlib).
 
