@@ -19,8 +19,10 @@ wrong passwords costs a database read each, not an argon2 check.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
-from collections.abc import Callable
+from collections import OrderedDict
+from collections.abc import AsyncIterator, Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
@@ -59,7 +61,9 @@ class HashGate:
         """How long the queue takes to drain at the current rate."""
         return (self.waiting + self.running + 1) * self.mean_s / self.slots
 
-    async def run(self, fn: Callable[..., T], *args: Any) -> T:
+    @contextlib.asynccontextmanager
+    async def slot(self) -> AsyncIterator[None]:
+        """Hold one of the slots (waiting in the queue for it), or 503 if the queue is full."""
         if self._semaphore.locked() and self.waiting >= self.queue_max:
             raise ServerBusy("Many people are logging in right now; try again in a moment.",
                              retry_after_s=self.retry_after_s())
@@ -69,25 +73,57 @@ class HashGate:
         finally:
             self.waiting -= 1
         self.running += 1
+        try:
+            yield
+        finally:
+            self.running -= 1
+            self._semaphore.release()
+
+    async def check(self, fn: Callable[..., T], *args: Any) -> T:
+        """Run the password check ``fn`` on the gate's threads (call it holding a :meth:`slot`)."""
         start = time.perf_counter()
         try:
             return await asyncio.get_running_loop().run_in_executor(self._threads, fn, *args)
         finally:
-            self.running -= 1
             self.mean_s = 0.9 * self.mean_s + 0.1 * (time.perf_counter() - start)
-            self._semaphore.release()
 
     def close(self) -> None:
         self._threads.shutdown(wait=False, cancel_futures=True)
 
 
 class FailureLimits:
-    """Failed logins per key (``user:NAME``, ``addr:IP``) in fixed windows, in the database."""
+    """Failed logins per key (``user:NAME``, ``addr:IP``) in fixed windows, in the database.
 
-    def __init__(self, window_s: float, per_account: int, per_address: int):
+    A key found limited is also remembered here until its window ends (at
+    most ``remember`` keys, oldest dropped first), so a flood's every next
+    attempt is refused without a database read; the database stays the truth
+    that all workers share.
+    """
+
+    def __init__(self, window_s: float, per_account: int, per_address: int, remember: int = 10_000):
         self.window_s = window_s
         self.per_account = per_account
         self.per_address = per_address
+        self.remember = remember
+        self._until: OrderedDict[str, float] = OrderedDict()
+
+    def known_wait_s(self, keys: list[str], now: float) -> float:
+        """Seconds left on a limit this worker has already seen (0: ask the database)."""
+        wait = 0.0
+        for key in keys:
+            until = self._until.get(key)
+            if until is not None:
+                if until > now:
+                    wait = max(wait, until - now)
+                else:
+                    del self._until[key]
+        return wait
+
+    def _remember(self, key: str, until: float) -> None:
+        self._until[key] = until
+        self._until.move_to_end(key)
+        while len(self._until) > self.remember:
+            self._until.popitem(last=False)
 
     def _limit(self, key: str) -> int:
         return self.per_account if key.startswith("user:") else self.per_address
@@ -96,8 +132,13 @@ class FailureLimits:
         """Seconds until every key may try again (0: now)."""
         rows = db.scalars(select(LoginFailures).where(LoginFailures.key.in_(keys),
                                                       LoginFailures.window_start_s > now - self.window_s))
-        return max([row.window_start_s + self.window_s - now for row in rows
-                    if row.failures >= self._limit(row.key)], default=0.0)
+        wait = 0.0
+        for row in rows:
+            if row.failures >= self._limit(row.key):
+                until = row.window_start_s + self.window_s
+                self._remember(row.key, until)
+                wait = max(wait, until - now)
+        return wait
 
     def fail(self, db: Session, keys: list[str], now: float) -> None:
         """Count one failure against each key (one upsert each: concurrent failures all count)."""
@@ -115,6 +156,7 @@ class FailureLimits:
 
     def clear(self, db: Session, key: str) -> None:
         db.execute(delete(LoginFailures).where(LoginFailures.key == key))
+        self._until.pop(key, None)
 
 
 class Logins:
@@ -138,16 +180,27 @@ class Logins:
         """Check the password; return the user, a new login token and (cookies) its CSRF token."""
         account = f"user:{username[:64]}"
         keys = [account, f"addr:{address or 'unknown'}"]
-        now = time.time()
 
         def look_up(s: Session) -> tuple[float, User | None]:
-            return self.limits.wait_s(s, keys, now), security.find_user(s, username)
+            return self.limits.wait_s(s, keys, time.time()), security.find_user(s, username)
 
+        def limited(wait: float) -> TooManyRequests:
+            return TooManyRequests(f"Too many failed logins; try again in {max(1, round(wait))} s.",
+                                   retry_after_s=wait)
+
+        wait = self.limits.known_wait_s(keys, time.time())
+        if wait > 0:
+            raise limited(wait)
         wait, user = await self._in_db(look_up)
         if wait > 0:
-            raise TooManyRequests(f"Too many failed logins; try again in {max(1, round(wait))} s.",
-                                  retry_after_s=wait)
-        ok = await self.gate.run(security.verify_password, password, user.password_hash if user else None)
+            raise limited(wait)
+        async with self.gate.slot():
+            # Asked again once a slot is ours: failures counted while this login queued (a flood's)
+            # may have reached the limit, and then it costs no password check.
+            wait = await self._in_db(lambda s: self.limits.wait_s(s, keys, time.time()))
+            if wait > 0:
+                raise limited(wait)
+            ok = await self.gate.check(security.verify_password, password, user.password_hash if user else None)
         if not ok or user is None:
             await self._in_db(lambda s: self.limits.fail(s, keys, time.time()))
             raise NotAuthenticated(BAD_LOGIN, code="bad_credentials")
