@@ -93,3 +93,50 @@ def test_openapi_is_published_at_docs(sqlite_server):
                  "/api/v1/auth/login", "/api/v1/auth/token", "/api/v1/rigs"):
         assert path in paths
     assert {"get", "patch", "delete"} <= set(paths["/api/v1/sessions/{session_id}"])
+
+
+def test_a_body_that_is_not_json_is_415(student):
+    for headers, content in (({"Content-Type": "text/plain"}, b'{"rig": "fractional"}'),
+                             ({"Content-Type": "application/x-www-form-urlencoded"}, b"rig=fractional"),
+                             ({}, b'{"rig": "fractional"}')):
+        err = _envelope(student.post("/sessions", content=content, headers=headers), 415)
+        assert err["code"] == "unsupported_media_type" and err["field"] == "body"
+
+
+def test_malformed_json_says_where(student):
+    err = _envelope(student.post("/sessions", content=b'{"rig": "fractional",\n  "name": oops}',
+                                 headers={"Content-Type": "application/json"}), 422)
+    assert err["field"] == "body"
+    assert err["message"] == "body: not valid JSON at line 2 column 11"
+
+
+def test_other_host_names_are_refused(sqlite_server, student):
+    """DNS rebinding: a page of evil.example resolving to 127.0.0.1 sends Host: evil.example."""
+    port = sqlite_server.base_url.rsplit(":", 1)[1]
+    err = _envelope(student.get("/auth/me", headers={"Host": f"evil.example:{port}"}), 400)
+    assert err["code"] == "bad_host" and "evil.example" in err["message"]
+    for host in (f"localhost:{port}", f"127.0.0.1:{port}", f"[::1]:{port}"):
+        assert student.get("/auth/me", headers={"Host": host}).status_code == 200
+    with sqlite_server.client() as anon:
+        assert anon.get(sqlite_server.base_url + "/docs").status_code == 200  # public, as before
+        assert anon.get(sqlite_server.base_url + "/docs", headers={"Host": "evil.example"}).status_code == 400
+
+
+def test_a_websocket_with_another_host_name_is_refused(sqlite_server, student):
+    import asyncio
+
+    from websockets.asyncio.client import connect
+    from websockets.exceptions import InvalidStatus
+
+    sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    token = student.headers["Authorization"].split(" ", 1)[1]
+    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={token}"
+
+    async def attempt() -> int:
+        try:
+            async with connect(url, additional_headers={"Host": "evil.example"}):
+                return 101
+        except InvalidStatus as exc:
+            return exc.response.status_code
+
+    assert asyncio.run(attempt()) == 403
