@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import AsyncIterator, Callable
@@ -40,6 +42,9 @@ from .settings import Settings
 T = TypeVar("T")
 
 BAD_LOGIN = "Wrong username or password."
+# Password checks run this much nicer than the rest of the server (argon2's lane threads inherit it),
+# so on a busy machine the event loop answering logged-in students gets the CPU first.
+HASH_NICENESS = 10
 # Two threads for the logins' database steps: each takes a millisecond, and two keep
 # a storm of logins from holding more than two of the pool's connections.
 _DB_THREADS = 2
@@ -55,7 +60,8 @@ class HashGate:
         self.running = 0
         self.mean_s = 0.15  # a first guess; learnt from the checks made
         self._semaphore = asyncio.Semaphore(slots)
-        self._threads = ThreadPoolExecutor(max_workers=slots, thread_name_prefix="dynolab-argon2")
+        self._threads = ThreadPoolExecutor(max_workers=slots, thread_name_prefix="dynolab-argon2",
+                                           initializer=_be_nice)
 
     def retry_after_s(self) -> float:
         """How long the queue takes to drain at the current rate."""
@@ -89,6 +95,12 @@ class HashGate:
 
     def close(self) -> None:
         self._threads.shutdown(wait=False, cancel_futures=True)
+
+
+def _be_nice() -> None:
+    # Linux: niceness is per thread (a tid is a pid here) and threads started from this one inherit it.
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), HASH_NICENESS)
 
 
 class FailureLimits:

@@ -33,6 +33,8 @@ KIND_COOKIE = "cookie"
 KIND_BEARER = "bearer"
 
 _hasher = PasswordHash.recommended()
+#: Threads one argon2 check keeps busy (its lanes): 4 with pwdlib's recommended parameters.
+HASH_THREADS: int = getattr(getattr(_hasher.hashers[0], "_hasher", None), "parallelism", 1)
 # Verified against when the username is unknown, so both cases take as long.
 _DUMMY_HASH = _hasher.hash("dynolab-no-such-user")
 

@@ -58,9 +58,10 @@ class Settings(BaseSettings):
         ["localhost", "127.0.0.1", "::1"], description="Host header values (comma-separated, port ignored) the "
         "server answers; any other is refused with 400, against DNS rebinding. `*` allows any.")
 
-    # An argon2 check takes ~120 ms of one core and 64 MiB: more at once than cores only queues in the OS.
+    # An argon2 check keeps 4 threads (its lanes) busy for ~100 ms and takes 64 MiB: more checks at once
+    # than the cores can run only queue in the OS, and starve the event loop that answers everyone else.
     login_hash_concurrency: int | None = Field(None, ge=1, description="Password checks run at once "
-                                               "(default: the machine's cores).")
+                                               "(default: the machine's cores / the hash's 4 lanes, at least 1).")
     login_queue_max: int = Field(200, ge=0, description="Logins waiting for a password check; one more is "
                                  "answered 503 with Retry-After.")
     login_window_s: float = Field(60.0, gt=0, description="Window of the failed-login limits; the longest a "
@@ -87,7 +88,9 @@ class Settings(BaseSettings):
 
     @property
     def hash_concurrency(self) -> int:
-        return self.login_hash_concurrency or os.cpu_count() or 1
+        from .security import HASH_THREADS
+
+        return self.login_hash_concurrency or max(1, (os.cpu_count() or 1) // HASH_THREADS)
 
     @property
     def recordings_dir(self) -> Path:

@@ -14,7 +14,9 @@ import time
 
 import httpx
 
-STORM = 200
+# Every login is a real argon2 check (~0.1 s of both cores each, one at a time): 200 take 20 s on an idle
+# 2-core machine. PostgreSQL's failure was its pool (10 + 20), which 100 at once overrun as surely.
+STORM = {"sqlite": 200, "postgres": 100}
 
 
 async def _log_in(c: httpx.AsyncClient, name: str, password: str) -> list[httpx.Response]:
@@ -53,14 +55,15 @@ async def _storm(live, names: list[str], watcher: dict[str, str]) -> tuple[list[
 
 
 def test_two_hundred_simultaneous_logins_none_is_a_500(live_server, add_users_fast):
-    names = add_users_fast(live_server, "storm", STORM)
+    storm = STORM["postgres" if live_server.settings.database_url.startswith("postgresql") else "sqlite"]
+    names = add_users_fast(live_server, "storm", storm)
     watcher = live_server.bearer(names[0])
     results, latencies = asyncio.run(_storm(live_server, names, watcher))
     every = [r for answers in results for r in answers]
     assert not [r for r in every if r.status_code >= 500 and r.status_code != 503], \
         {r.status_code for r in every}
     assert all(r.headers.get("Retry-After", "").isdigit() for r in every if r.status_code == 503)
-    assert [answers[-1].status_code for answers in results] == [200] * STORM
+    assert [answers[-1].status_code for answers in results] == [200] * storm
     assert all(answers[-1].json()["csrf_token"] for answers in results)
     # The logged-in student was answered all along (before: up to 94 s); the p99 is the benchmark's.
     assert latencies and max(latencies) < 5.0, max(latencies)
