@@ -26,9 +26,9 @@ import time
 from collections import OrderedDict
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
-from sqlalchemy import case, delete, select
+from sqlalchemy import Table, case, delete, select
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session
@@ -155,7 +155,7 @@ class FailureLimits:
     def fail(self, db: Session, keys: list[str], now: float) -> None:
         """Count one failure against each key (one upsert each: concurrent failures all count)."""
         insert = pg_insert if db.get_bind().dialect.name == "postgresql" else sqlite_insert
-        table = LoginFailures.__table__
+        table = cast(Table, LoginFailures.__table__)
         expired = table.c.window_start_s <= now - self.window_s
         for key in keys:
             stmt = insert(table).values(key=key, window_start_s=now, failures=1)

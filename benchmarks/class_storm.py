@@ -243,7 +243,7 @@ async def main(students: int, flood_s: float, baseline_s: float) -> dict:
                 clients = _attackers(server.base + "/api/v1", many)
                 before, _ = await _watch_while(c, token, idle)
                 cpu0, t0 = server.cpu_s(), time.monotonic()
-                during, codes = await _watch_while(c, token, lambda: _flood(clients, flood_s, many))
+                during, codes = await _watch_while(c, token, lambda clients=clients, many=many: _flood(clients, flood_s, many))
                 wall = time.monotonic() - t0  # the flood's last attempts finish after flood_s
                 b, d = _ms(before.latencies), _ms(during.latencies)
                 out[key] = {"seconds": flood_s, "wall_s": round(wall, 2), "answers": codes,

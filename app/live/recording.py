@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 import orjson
 
-from ..files import append_private, open_private, private_dir, touch_private, write_private
+from ..files import (
+    append_private,
+    open_private,
+    private_dir,
+    touch_private,
+    write_private,
+)
 
 SAMPLES = "samples.f64"
 HEADER = "header.json"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
@@ -15,7 +15,7 @@ from ..schemas import LoginPublic, LoginRequest, TokenPublic, UserPublic
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 
-_BUSY = {429: {"model": ErrorEnvelope, "description": "Too many failed logins; `Retry-After` says when to retry."},
+_BUSY: dict[int | str, dict[str, Any]] = {429: {"model": ErrorEnvelope, "description": "Too many failed logins; `Retry-After` says when to retry."},
          503: {"model": ErrorEnvelope, "description": "Too many logins at once; retry after `Retry-After` s."}}
 
 

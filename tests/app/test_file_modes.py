@@ -28,7 +28,7 @@ def test_every_file_is_private_whatever_the_umask(tmp_path, umask, start_live, m
     old = os.umask(umask)
     try:
         live = start_live(make_settings(data, demo=True))
-        name, c = live.user_client()
+        _, c = live.user_client()
         with c:
             sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
             live_dir = live.settings.recordings_dir / sid
