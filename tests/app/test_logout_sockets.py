@@ -65,3 +65,19 @@ def test_logout_closes_the_logins_stream_and_view_sockets_only(sqlite_server):
     assert len([t for t in arrivals["view"] if t > logged_out + 0.1]) <= 2
     # The same student's other login keeps its stream.
     assert len([t for t in arrivals["other"] if t > logged_out + 0.1]) >= 5
+
+
+def test_a_socket_checked_just_before_the_logout_is_refused_when_filed_after_it():
+    """The handshake checks the login, then files the socket: a logout in between must still win."""
+    import pytest
+
+    from app.errors import NotAuthenticated
+    from app.sockets import LoginSockets
+
+    sockets = LoginSockets()
+    assert asyncio.run(sockets.close_login("ended-login", "You logged out.")) == 0
+    with pytest.raises(NotAuthenticated), sockets.track("ended-login", object()):  # type: ignore[arg-type]
+        pass
+    with sockets.track("live-login", object()):  # type: ignore[arg-type]
+        assert sockets.count("live-login") == 1
+    assert sockets.count("live-login") == 0
