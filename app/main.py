@@ -12,7 +12,10 @@ from fastapi import APIRouter, FastAPI
 from . import bootstrap, errors, logs, openapi, pages
 from .db import Database
 from .headers import SecurityHeaders
+from .hosts import AllowedHosts
 from .live.manager import LiveManager
+from .login_sockets import LoginSockets
+from .logins import Logins
 from .routes import auth, rigs, server, sessions, storage, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
@@ -23,13 +26,13 @@ API_PREFIX = "/api/v1"
 def create_app(settings: Settings | None = None) -> FastAPI:
     """A DynoLab app; ``Settings()`` (the ``DYNOLAB_*`` environment) unless given."""
     settings = (settings or Settings()).resolved()
-    db = Database(settings.database_url)
+    db = Database(settings.db_url)
     live = LiveManager(settings, db)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         logs.install()  # here, not at import: uvicorn has configured its loggers by now
-        await asyncio.to_thread(db.create_all)
+        await asyncio.to_thread(db.migrate)  # the schema at the code's head revision, from any earlier one
         if settings.demo:
             def demo():
                 with db.session() as s:
@@ -46,6 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await live.stop()
+            app.state.logins.close()
             db.dispose()
 
     # /docs is app.pages' (Swagger UI served from here, not a CDN); ReDoc would need a CDN too.
@@ -54,9 +58,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = db
     app.state.live = live
+    app.state.logins = Logins(settings, db)
+    app.state.sockets = LoginSockets()
     errors.install(app)
     openapi.install(app)
     app.add_middleware(SecurityHeaders)
+    app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
     api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
     for module in (auth, users, rigs, sessions, server, storage):

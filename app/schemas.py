@@ -8,10 +8,11 @@ same with defaults, units and slider ranges).
 
 from __future__ import annotations
 
+import unicodedata
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from sim.rigs import RIGS
 
@@ -35,6 +36,17 @@ def _setup_ref(schema: dict[str, Any]) -> None:
 
 def _setup_field(description: str | None = None) -> Any:
     return Field(None, json_schema_extra=_setup_ref, description=description)
+
+
+def _single_line(value: str) -> str:
+    # Control characters (newline, tab, escape, ...) would forge lines in the CSV preamble and the page.
+    bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Zl", "Zp")), None)
+    if bad is not None:
+        raise ValueError(f"a session name is one line of text: no control characters (found U+{ord(bad):04X})")
+    return value
+
+
+SessionName = Annotated[str, AfterValidator(_single_line)]
 
 
 class StrictModel(BaseModel):
@@ -83,7 +95,7 @@ class TokenPublic(BaseModel):
 
 class SessionCreate(StrictModel):
     rig: RigName  # type: ignore[valid-type]
-    name: str = Field("", max_length=100)
+    name: SessionName = Field("", max_length=100)
     setup: dict[str, Any] | None = _setup_field()
     run: bool = Field(False, description="Start the rig at once.")
 
@@ -91,7 +103,7 @@ class SessionCreate(StrictModel):
 class SessionUpdate(StrictModel):
     """Fields sent are changed (``setup`` is merged over the current one); ``action`` is applied after them."""
 
-    name: str | None = Field(None, max_length=100)
+    name: SessionName | None = Field(None, max_length=100)
     setup: dict[str, Any] | None = _setup_field()
     action: Literal["run", "stop", "reset"] | None = None
 

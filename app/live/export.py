@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +27,18 @@ def rig_parameters(session: LiveSession) -> dict[str, Any]:
     """The rig's settings (``rig.*``) now, by the paths the API and lab sheets use, each with its unit."""
     return {s.path: {"value": session.setup[s.path], "unit": s.unit}
             for s in session.kind.settings.under("rig")}
+
+
+# What a spreadsheet reads as a formula at the start of a cell.
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]")
+
+
+def spreadsheet_safe(line: str) -> str:
+    """One preamble line that no spreadsheet splits into a formula: control characters become
+    spaces, and a cell (between commas) that would start a formula gets a leading ``'``."""
+    cells = _CONTROL.sub(" ", line).split(",")
+    return ",".join(c if i == 0 or not c.startswith(_FORMULA_START) else "'" + c for i, c in enumerate(cells))
 
 
 @dataclass(frozen=True)
@@ -97,7 +110,8 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
                  segs: list[Segment] | None = None) -> list[str]:
     segs = segments(session, stop) if segs is None else segs
     header = session.recording.header()
-    compact: dict[str, Any] = {"separators": (",", ":")}
+    # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
+    compact: dict[str, Any] = {"separators": (", ", ":")}
     lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
              f"rig: {session.rig}",
              f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
@@ -121,4 +135,4 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
             "; units as in the header row"
         span = f"samples {seg.start}..{seg.stop - 1}" if seg.stop > seg.start else "no samples yet"
         lines.append(f"segment {k}: {span}, from {seg.why}{units}")
-    return lines
+    return [spreadsheet_safe(line) for line in lines]

@@ -56,6 +56,9 @@ class LiveManager:
         # flight and a change that comes after it finds the session gone (404).
         self._turns: dict[str, asyncio.Lock] = {}
         self._last_sync = time.monotonic()
+        # Creates under way per owner: counted against the session limit from the first line of
+        # create(), before its first await, so concurrent creates cannot all pass the check.
+        self._creating: dict[int, int] = {}
 
     # Life cycle.
 
@@ -161,10 +164,23 @@ class LiveManager:
 
     async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool) -> LiveSession:
         kind = self.kind(rig)
+        # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
             owned = sum(1 for s in self.sessions.values() if s.owner_id == user.id)
+            owned += self._creating.get(user.id, 0)
             if owned >= self.settings.max_sessions_per_student:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
+        self._creating[user.id] = self._creating.get(user.id, 0) + 1
+        try:
+            return await self._create(user, kind, name, changes, run)
+        finally:
+            self._creating[user.id] -= 1
+            if not self._creating[user.id]:
+                del self._creating[user.id]
+
+    async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any],
+                      run: bool) -> LiveSession:
+        rig = kind.name
         setup = self._validated(kind, changes, None)
         if run:
             self._check_can_run(user)
@@ -185,12 +201,14 @@ class LiveManager:
             self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))
         self.sessions[session_id] = session
-        await self._db(self.store.save, session.snapshot())
         if run:
             try:
                 await self._run(session, user)
-            finally:
-                await self._db(self.store.save, session.snapshot())
+            except BaseException:
+                # A create that is refused (the run limit, reached meanwhile) leaves nothing behind.
+                await self.delete(session, saved=False)
+                raise
+        await self._save(session)
         return session
 
     def _turn(self, session: LiveSession) -> asyncio.Lock:
@@ -202,11 +220,16 @@ class LiveManager:
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
             session.touch()
+            # Everything that can refuse the request is checked before anything changes:
+            # a 422 (bad setup) or a 409 (run limit) leaves the session as it was.
+            prepared = await self._prepare(session, changes) if changes is not None else None
+            if action == "run" and session.status != "running":
+                self._check_can_run(user)
             try:
                 if name is not None:
                     session.name = name
-                if changes is not None:
-                    await self._configure(session, changes)
+                if prepared is not None:
+                    await self._configure(session, *prepared)
                 if action == "run":
                     await self._run(session, user)
                 elif action == "stop" and session.status == "running":
@@ -219,7 +242,7 @@ class LiveManager:
                 await self._save(session)
         return session
 
-    async def delete(self, session: LiveSession) -> None:
+    async def delete(self, session: LiveSession, *, saved: bool = True) -> None:
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
@@ -231,7 +254,8 @@ class LiveManager:
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
             await asyncio.to_thread(session.recording.delete)
-            await self._db(self.store.delete, session.id)
+            if saved:
+                await self._db(self.store.delete, session.id)
         self._turns.pop(session.id, None)
 
     # The pieces.
@@ -266,10 +290,12 @@ class LiveManager:
                 if not self.scheduler.has(session):
                     self.scheduler.park(session, batch)
 
-    async def _configure(self, session: LiveSession, changes: dict[str, Any]) -> None:
-        kind = session.kind
-        setup = self._validated(kind, changes, session.setup)
-        config = await asyncio.to_thread(self._config, kind, setup)
+    async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
+        """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
+        setup = self._validated(session.kind, changes, session.setup)
+        return setup, await asyncio.to_thread(self._config, session.kind, setup)
+
+    async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
         await self._ensure_parked(session)
         async with self.scheduler.lock:
             session.set_setup(setup)
@@ -294,13 +320,14 @@ class LiveManager:
             session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
 
     def _check_can_run(self, user: User) -> None:
-        if user.role == "student":
-            running = self.running_of(user.id)
-            limit = self.settings.max_live_per_student
-            if len(running) >= limit:
-                names = ", ".join(s.name or s.id for s in running)
-                raise LimitReached(f"You already have {len(running)} rigs running ({names}); a student may "
-                                   f"run {limit} at once. Stop one first.", field="action")
+        instructor = user.role == "instructor"
+        limit = self.settings.max_live_per_instructor if instructor else self.settings.max_live_per_student
+        running = self.running_of(user.id)
+        if len(running) >= limit:
+            names = ", ".join(s.name or s.id for s in running[:5]) + (", …" if len(running) > 5 else "")
+            raise LimitReached(f"You already have {len(running)} rigs running ({names}); "
+                               f"{'an instructor' if instructor else 'a student'} may run {limit} at once. "
+                               f"Stop one first.", field="action")
         if self.scheduler.running >= self.settings.max_live_total:
             raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
         self.quota.check_can_run(user, self.sessions.values())

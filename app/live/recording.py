@@ -25,6 +25,13 @@ from typing import Any
 import numpy as np
 import orjson
 
+from ..files import (
+    open_private,
+    private_dir,
+    touch_private,
+    write_private,
+)
+
 log = logging.getLogger(__name__)
 
 SAMPLES = "samples.f64"
@@ -55,9 +62,9 @@ class Recording:
 
     @classmethod
     def create(cls, directory: Path, columns: tuple[str, ...], header: dict[str, Any]) -> Recording:
-        directory.mkdir(parents=True, exist_ok=False)
-        (directory / HEADER).write_text(json.dumps({**header, "columns": list(columns)}, indent=2))
-        (directory / SAMPLES).touch()
+        private_dir(directory, exist_ok=False)  # 0700, its files 0600, whatever the umask
+        write_private(directory / HEADER, json.dumps({**header, "columns": list(columns)}, indent=2))
+        touch_private(directory / SAMPLES)
         return cls(directory, columns)
 
     def _open(self) -> int:
@@ -65,8 +72,8 @@ class Recording:
             if self._fd is None:
                 if self._deleted:  # a read racing the delete must not bring the directory back
                     raise FileNotFoundError(f"recording {self.directory.name} was deleted")
-                self.directory.mkdir(parents=True, exist_ok=True)
-                self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o600)
+                private_dir(self.directory)
+                self._fd = open_private(self.path, os.O_RDWR | os.O_APPEND)
             return self._fd
 
     def append(self, rows: np.ndarray) -> None:
@@ -108,7 +115,7 @@ class Recording:
         """Append one event line; False if the disk could not take it (the rest goes on without it)."""
         line = orjson.dumps(event) + b"\n"
         try:
-            fd = os.open(self.directory / EVENTS, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
+            fd = open_private(self.directory / EVENTS, os.O_WRONLY | os.O_APPEND)
         except OSError as exc:
             log.warning("event %s of %s not logged: %s", event.get("event"), self.directory.name, exc)
             return False

@@ -19,7 +19,7 @@ from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 
-from ..deps import CurrentUser, owned_session, websocket_user
+from ..deps import CurrentUser, owned_session, websocket_login
 from ..errors import InvalidInput, TooManyStreams
 from .hub import HOST_GONE_REASON, ViewerHub, view_title
 from .link import HostGone
@@ -68,21 +68,21 @@ def view_page_slash(session_id: str) -> RedirectResponse:
 @router.websocket("/sessions/{session_id}/view")
 async def view_socket(websocket: WebSocket, session_id: str) -> None:
     """The view's socket, relayed to the session's viser server after the same checks as the page."""
-    user = await websocket_user(websocket)
-    session = owned_session(websocket.app.state.live, session_id, user)
+    login = await websocket_login(websocket)
+    session = owned_session(websocket.app.state.live, session_id, login.user)
     if not wants_viser(websocket):
         raise InvalidInput(f"the 3D view speaks the WebSocket subprotocol {SUBPROTOCOL} only "
                            "(reload the page if the server was upgraded)", field="subprotocol")
     try:
-        with websocket.app.state.live.sockets.hold(user.id, session.id):
-            await _relay(websocket, session, session_id)
+        with websocket.app.state.live.sockets.hold(login.user.id, session.id):
+            await _relay(websocket, session, session_id, login.token_hash)
     except TooManyStreams as exc:
         # Accepted with the subprotocol the browser offered, or it reports a failed handshake, not the reason.
         await websocket.accept(subprotocol=SUBPROTOCOL)
         await websocket.close(exc.ws_close_code, exc.message)
 
 
-async def _relay(websocket: WebSocket, session, session_id: str) -> None:
+async def _relay(websocket: WebSocket, session, session_id: str, token_hash: str) -> None:
     hub = viewer_hub(websocket.app)
     try:
         viewer = await hub.acquire(session)
@@ -108,7 +108,8 @@ async def _relay(websocket: WebSocket, session, session_id: str) -> None:
             # a browser closed or reloaded meanwhile has nobody left to answer.
             log.info("the browser of session %s's 3D view left before its server was ready", session_id)
             return
-        await pipe(websocket, viewer.port, closing=closing, secret=viewer.secret)
+        with websocket.app.state.sockets.track(token_hash, websocket):  # logging out closes it (4401)
+            await pipe(websocket, viewer.port, closing=closing, secret=viewer.secret)
     except OSError as exc:  # the viser server went away under us (stopped, deleted, host died)
         log.warning("view relay for session %s lost its server: %s", session_id, _reason(exc))
         with contextlib.suppress(*_BROWSER_GONE):
