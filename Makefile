@@ -25,6 +25,8 @@ run: $(STAMP) $(NODE_STAMP)
 # scripts/test-setup.sh installs Chromium / starts PostgreSQL where it can, and prints
 # DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
 test: $(STAMP) $(NODE_STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest
 
 bench: $(STAMP) $(NODE_STAMP)
