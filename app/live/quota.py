@@ -9,9 +9,9 @@ Instructors have none.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
 
 from ..errors import InsufficientStorage
+from ..models import User
 from .disk import megabytes
 from .session import LiveSession
 
@@ -27,11 +27,11 @@ class StorageQuota:
         #: Owners whose rigs count against it (students), learnt when they run one.
         self._students: set[int] = set()
 
-    def of(self, user: Any) -> int | None:
+    def of(self, user: User) -> int | None:
         """``user``'s quota in bytes, ``None`` for none."""
         return self.quota_bytes if self.quota_bytes and user.role == "student" else None
 
-    def check_can_run(self, user: Any, sessions: Iterable[LiveSession]) -> None:
+    def check_can_run(self, user: User, sessions: Iterable[LiveSession]) -> None:
         quota = self.of(user)
         if quota is None:
             return
