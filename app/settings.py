@@ -40,7 +40,7 @@ class Settings(BaseSettings):
     max_live_per_instructor: int = Field(20, ge=0, description="Running rigs one instructor may have at once.")
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
-                                   "simulated time (1 h of the fractional rig: 403 MB at 1 kHz, 4.0 GB at "
+                                   "simulated time (1 h of the fractional rig: 0.58 GB at 1 kHz, 5.8 GB at "
                                    "10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
     storage_quota_per_student_bytes: int = Field(2 * 1024**3, ge=0, description="Recorded bytes one student "
                                                  "may keep (0: no quota); 200 students fit a 500 GB disk.")

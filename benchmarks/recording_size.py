@@ -28,26 +28,23 @@ from pathlib import Path
 
 import numpy as np
 import zstandard
-from app.live.engines import load_engines
 
 from app.live.recording import Recording
+from sim.rigs import RIGS, RigKind
 
 TICK_S = 0.025
 
 
-def _rows(engine, dt: float | None, seconds: float) -> tuple[np.ndarray, float]:
-    data = engine.defaults()
-    if dt is not None:
-        data["sample_period_s"] = dt
-    setup = engine.validate(data)
+def _rows(engine: RigKind, dt: float | None, seconds: float) -> tuple[np.ndarray, float]:
+    setup = engine.validate({} if dt is None else {"rig": {"sample_period_s": dt}})
     dt = engine.sample_period_s(setup)
-    batch = engine.new_batch([engine.build(setup)], np.random.default_rng(1))
+    batch = engine.batch([engine.config(setup)], np.random.default_rng(1))
     per_tick = round(TICK_S / dt)
     chunks = [batch.advance(per_tick)[0] for _ in range(round(seconds / TICK_S))]
     return np.concatenate(chunks), dt
 
 
-def measure(rig: str, engine, dt: float | None, seconds: float) -> dict:
+def measure(rig: str, engine: RigKind, dt: float | None, seconds: float) -> dict:
     rows, dt = _rows(engine, dt, seconds)
     per_tick = round(TICK_S / dt)
     rig_s = len(rows) * dt
@@ -90,7 +87,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0)
     args = parser.parse_args()
-    engines, _ = load_engines()
+    engines = RIGS
     cases = [("fractional", 1e-3), ("fractional", 1e-4), ("dynamic", None)]
     results = [measure(rig, engines[rig], dt, args.seconds) for rig, dt in cases if rig in engines]
     print(json.dumps({"benchmark": "recording_size", "seconds": args.seconds, "results": results}, indent=2))
