@@ -181,6 +181,10 @@ def _normal_pair(s: int) -> tuple[int, float, float]:
     return s, a * scale, b * scale
 
 
+#: The columns of the laws this loop does not run (RC, ACFC, SPALC, SMC): zero while AFC runs.
+_OTHER_LAWS = (0.0,) * (len(COLUMNS) - COLUMNS.index("afc.theta2") - 1)
+
+
 def python_loop(config: SessionConfig, rng_state: int, n_steps: int) -> np.ndarray:
     """The engine's step for this configuration (PID+AFC, tach velocity, emulated
     brake, no delay), in plain Python floats; rows are ``COLUMNS``."""
@@ -230,7 +234,7 @@ def python_loop(config: SessionConfig, rng_state: int, n_steps: int) -> np.ndarr
                        alc[2] * phi + alc[3] * phidot + blc[1] * t_load)
         tach = tp * tach + (1.0 - tp) * x[2]
         rows.append((t, ref, theta_m, v_m, u_out, t_load / v2nm, e, x[3], x[2], t_load, force_m,
-                     abs(t_load) / p[R.R_BRAKE_K], th1, th2))
+                     abs(t_load) / p[R.R_BRAKE_K], th1, th2, *_OTHER_LAWS))
         t += dt
     return np.array(rows)
 
