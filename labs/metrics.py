@@ -22,7 +22,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sim import metrics as M
-from sim.settings.spec import Value
+from sim.settings.spec import Value, number, whole
 from sim.trace import Trace
 
 Needs = Literal["run", "answer", "recording", "any"]
@@ -44,9 +44,11 @@ class Context:
         return self.trace
 
     def num(self, path: str) -> float:
-        value = self.setup[path]
-        assert isinstance(value, int | float)
-        return float(value)
+        """The number at ``path`` of the setup in force (a SettingError naming it if it is not one)."""
+        return number(self.setup, path)
+
+    def whole(self, path: str) -> int:
+        return whole(self.setup, path)
 
 
 @dataclass(frozen=True)
@@ -70,7 +72,8 @@ METRICS: dict[str, Metric] = {}
 TRUTHS: dict[str, Callable[[Context], float]] = {}
 
 
-def metric(name: str, needs: Needs, unit: str = "", label: str = "") -> Callable[[Callable[..., float]], Callable[..., float]]:
+def metric(name: str, needs: Needs, unit: str = "",
+           label: str = "") -> Callable[[Callable[..., float]], Callable[..., float]]:
     def register(fn: Callable[..., float]) -> Callable[..., float]:
         if name in METRICS:
             raise AssertionError(f"metric {name} registered twice")

@@ -42,7 +42,8 @@ def scenario_setups(sheet: LabSheet, task: Task, student_setup: Mapping[str, Val
     return out
 
 
-def run_scenarios(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]], noise_seed: int) -> list[ScenarioRun]:
+def run_scenarios(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]],
+                  noise_seed: int) -> list[ScenarioRun]:
     """Every scenario (and its baseline, if the task has one) stepped together."""
     assert task.run is not None
     rig = RIGS[sheet.rig]

@@ -66,7 +66,8 @@ def parse_answer(task: Task, answer: Any) -> dict[str, float | str]:
     known = {f.name for f in task.fields}
     for key in answer:
         if key not in known:
-            raise SubmissionFormatError(str(key), f"not an answer field of this task; it has {', '.join(sorted(known))}")
+            raise SubmissionFormatError(str(key),
+                                        f"not an answer field of this task; it has {', '.join(sorted(known))}")
     out: dict[str, float | str] = {}
     for f in task.fields:
         if f.name not in answer:

@@ -9,7 +9,7 @@ the tests grade on several variants.
 from __future__ import annotations
 
 import importlib
-from functools import cache, lru_cache
+from functools import cache
 from pathlib import Path
 
 from ..sheet import LabSheet, load_sheet

@@ -296,3 +296,34 @@ def nest(values: Mapping[str, Value]) -> dict[str, Any]:
             node = node.setdefault(part, {})
         node[leaf] = _json(value)
     return out
+
+
+def number(values: Mapping[str, Value], path: str) -> float:
+    """The setting at ``path`` as a float; :class:`SettingError` naming ``path`` if it is not a number."""
+    value = _get(values, path)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SettingError(path, f"must be a number, got {value!r}")
+    return float(value)
+
+
+def whole(values: Mapping[str, Value], path: str) -> int:
+    """The setting at ``path`` as an int; :class:`SettingError` naming ``path`` unless it is a whole number."""
+    value = _get(values, path)
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
+        raise SettingError(path, f"must be a whole number, got {value!r}")
+    return int(value)
+
+
+def text(values: Mapping[str, Value], path: str) -> str:
+    """The setting at ``path`` as a str (a choice); :class:`SettingError` naming ``path`` if it is not text."""
+    value = _get(values, path)
+    if not isinstance(value, str):
+        raise SettingError(path, f"must be text, got {value!r}")
+    return value
+
+
+def _get(values: Mapping[str, Value], path: str) -> Value:
+    try:
+        return values[path]
+    except KeyError:
+        raise SettingError(path, "has no value in this setup") from None

@@ -10,10 +10,12 @@ would display.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
 from sim.loadcell import LoadCellParams
+from sim.settings import Value, number, whole
 
 from ...metrics import Context, metric, truth
 
@@ -22,12 +24,16 @@ OZ_IN_PER_NM = 141.61193227806
 
 
 def cell(ctx: Context) -> LoadCellParams:
-    names = ("arm_m", "full_scale_n", "conditioner_v_per_n", "gain_error", "offset_v", "nonlinearity", "hysteresis")
-    return LoadCellParams(**{n: ctx.num(f"rig.loadcell.{n}") for n in names})
+    def n(name: str) -> float:
+        return ctx.num(f"rig.loadcell.{name}")
+
+    return LoadCellParams(arm_m=n("arm_m"), full_scale_n=n("full_scale_n"),
+                          conditioner_v_per_n=n("conditioner_v_per_n"), gain_error=n("gain_error"),
+                          offset_v=n("offset_v"), nonlinearity=n("nonlinearity"), hysteresis=n("hysteresis"))
 
 
 def lsb_v(ctx: Context) -> float:
-    return 2 * ctx.num("rig.daq.loadcell_range_v") / 2 ** ctx.num("rig.daq.bits")
+    return lsb_v_of(ctx.setup)
 
 
 def true_counts(ctx: Context, torque_nm: np.ndarray) -> np.ndarray:
@@ -76,5 +82,6 @@ def ring_frequency_hz(ctx: Context) -> float:
     return float(1.0 / (2.0 * np.mean(np.diff(tc[:20]))))
 
 
-def lsb_v_of(values) -> float:  # type: ignore[no-untyped-def]
-    return 2 * float(values["rig.daq.loadcell_range_v"]) / 2 ** int(values["rig.daq.bits"])
+def lsb_v_of(values: Mapping[str, Value]) -> float:
+    """One ADC code of the load-cell channel in volts: 2·range / 2^bits."""
+    return 2 * number(values, "rig.daq.loadcell_range_v") / 2 ** whole(values, "rig.daq.bits")

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings.spec import Values
+from sim.settings import Values, number
 
 from ... import builtin_sheet
 from ...submissions import Recording
@@ -30,7 +30,7 @@ def calibrate(values: Values) -> dict[str, float]:
     out = _run(values, {"load.profile.kind": "table", "load.profile.points": [[t - 0.15, v] for t, v in points],
                         "rig.loadcell.damper": True}, 0.2 * len(volts))
     t = out[:, rig.columns.index("t")]
-    counts = out[:, rig.columns.index("loadcell_force")] * float(values["rig.loadcell.conditioner_v_per_n"]) \
+    counts = out[:, rig.columns.index("loadcell_force")] * number(values, "rig.loadcell.conditioner_v_per_n") \
         / G.lsb_v_of(values)
     torque = out[:, rig.columns.index("brake_torque")]
     settled = ((t % 0.2) > 0.12)

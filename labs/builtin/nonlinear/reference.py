@@ -11,7 +11,7 @@ from ...variants import variant_setup
 def answer(task_id: str, student: str) -> dict[str, Any]:
     v = variant_setup(builtin_sheet("nonlinear"), student)
     pid = {"kp": 12.0, "ki": 4.0, "kd": 4.0, "derivative_filter_rad_s": 20.0}
-    return {
+    answers: dict[str, dict[str, Any]] = {
         "afc": {"setup": {"controller": {"pid": pid, "afc": {"omega_rad_s": v["load.profile.omega_rad_s"],
                                                              "gain": 10.0}}}},
         "rc": {"setup": {"controller": {"rc": {"period_s": 20.0, "cutoff_rad_s": 8.0, "gain": 1.0}}}},
@@ -21,4 +21,5 @@ def answer(task_id: str, student: str) -> dict[str, Any]:
                                            "plant_time_constant_s": v["rig.motor.time_constant_s"]}}},
         "smc": {"setup": {"controller": {"smc": {"law": "boundary_layer", "a1": 1.0, "kv": 0.1, "kc": 2.0,
                                                  "ks": 2.0, "boundary_layer": 2.0}}}},
-    }[task_id]
+    }
+    return answers[task_id]

@@ -1,55 +1,78 @@
 """Sampling and quantisation: closed-form truths for the student's variant, and one found by simulation.
 
 The longest control period is found the way a student would, by running
-the lab's PI speed loop at periods from 1 ms up and taking the longest that
-still meets the overshoot spec; it is cached per (K, τ), since a class of
-students shares few variants' worth of work per grader process.
+the lab's PI speed loop at longer and longer periods and taking the longest
+that still meets the overshoot spec. What sets it is the plant: the ZOH's
+half-period delay eats the phase margin of a loop whose crossover is near
+K·Kp/τ, so the answer scales roughly with τ/K — and the sheet varies τ and K
+widely enough that two students' answers differ by more than the tolerance.
+The search is a bisection over a fine grid (overshoot grows with the period),
+cached per variant: a class shares few variants' worth of work per process.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from functools import lru_cache
 
 import numpy as np
 
 from sim import metrics as M
 from sim.rigs import RIGS
+from sim.settings import Value, number
 
 from ...metrics import Context, truth
 
 #: The lab's PI speed loop and its spec (the sheet's body says the same).
-PI = {"controller.kind": "pid", "controller.loop": "velocity", "controller.pid.kp": 20.0, "controller.pid.ki": 60.0,
-      "controller.pid.kd": 0.0, "reference.kind": "step", "reference.amplitude": 0.4, "reference.start_s": 0.0}
+PI: dict[str, Value] = {"controller.kind": "pid", "controller.loop": "velocity", "controller.pid.kp": 20.0,
+                        "controller.pid.ki": 60.0, "controller.pid.kd": 0.0, "reference.kind": "step",
+                        "reference.amplitude": 0.4, "reference.start_s": 0.0}
 OVERSHOOT_MAX_PCT = 20.0
-PERIODS_S = tuple(float(p) for p in np.round(np.geomspace(1e-3, 0.1, 61), 6))
+#: Periods tried: 7 % apart, half the answer's 15 % tolerance.
+PERIODS_S = tuple(float(p) for p in np.round(np.geomspace(1e-3, 0.3, 86), 6))
+#: What the answer depends on: the plant and what the loop reads it with.
+PLANT_PATHS = ("rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s", "rig.daq.bits")
 SIGNAL_HZ, ALIAS_SAMPLE_HZ = 900.0, 1000.0
 
 
-def overshoot_at(values: dict, period_s: float) -> float:
+def overshoot_at(values: Mapping[str, Value], period_s: float) -> float:
+    """Overshoot (%) of the lab's PI step at control period ``period_s`` on ``values``; inf if it runs away."""
     rig = RIGS["fractional"]
-    v = rig.validate({**PI, "rig.sample_period_s": period_s}, base=values)
+    v = rig.validate({**PI, "rig.sample_period_s": period_s}, base=dict(values))
     n = int(round(3.0 / period_s))
     out = rig.batch([rig.config(v)], np.random.default_rng(0)).advance(n)[0]
     t, w = out[:, rig.columns.index("t")], out[:, rig.columns.index("velocity")]
-    return M.step_info(t, w, float(PI["reference.amplitude"])).overshoot_pct if np.all(np.isfinite(w)) else math.inf
+    if not np.all(np.isfinite(w)):
+        return math.inf
+    return M.step_info(t, w, number(PI, "reference.amplitude")).overshoot_pct
 
 
-@lru_cache(maxsize=256)
-def _longest(k: float, tau: float) -> float:
-    values = RIGS["fractional"].settings.validate({"rig.motor.gain_rad_s_per_v": k, "rig.motor.time_constant_s": tau,
+@lru_cache(maxsize=1024)
+def _longest(plant: tuple[tuple[str, Value], ...]) -> float:
+    values = RIGS["fractional"].settings.validate({**dict(plant), "rig.velocity_window": 4,
                                                    "rig.tach.noise_rad_per_s": 0.0})
-    best = PERIODS_S[0]
-    for p in PERIODS_S:
-        if overshoot_at(values, p) > OVERSHOOT_MAX_PCT:
-            break
-        best = p
-    return best
+    lo, hi = 0, len(PERIODS_S)  # PERIODS_S[lo] meets the spec (at 1 ms it does); PERIODS_S[hi] does not
+    if overshoot_at(values, PERIODS_S[-1]) <= OVERSHOOT_MAX_PCT:
+        return PERIODS_S[-1]
+    hi = len(PERIODS_S) - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if overshoot_at(values, PERIODS_S[mid]) <= OVERSHOOT_MAX_PCT:
+            lo = mid
+        else:
+            hi = mid
+    return PERIODS_S[lo]
+
+
+def longest_period_of(values: Mapping[str, Value]) -> float:
+    """The longest period of :data:`PERIODS_S` at which the PI step overshoots by at most 20 %."""
+    return _longest(tuple((p, values[p]) for p in PLANT_PATHS))
 
 
 @truth("longest_period")
 def longest_period(ctx: Context) -> float:
-    return _longest(ctx.num("rig.motor.gain_rad_s_per_v"), ctx.num("rig.motor.time_constant_s"))
+    return longest_period_of(ctx.setup)
 
 
 @truth("encoder_velocity_resolution")

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
+from sim.settings import number
 from sim.trace import Trace
 
 from ... import builtin_sheet
@@ -36,7 +37,7 @@ def identify_brake(values: dict) -> float:
     """Torque on the load cell (force × arm) over the coil current, at a steady load."""
     tr = _run(values, {"reference.kind": "constant", "reference.amplitude": 6.0, "load.profile.offset": 2.0}, 3.0)
     late = tr["t"] > 2.0
-    arm = float(values["rig.loadcell.arm_m"])  # type: ignore[arg-type]
+    arm = number(values, "rig.loadcell.arm_m")
     return float(np.mean(tr["loadcell_force"][late]) * arm / np.mean(tr["coil_current"][late]))
 
 
