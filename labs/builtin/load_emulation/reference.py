@@ -1,4 +1,10 @@
-"""The instructor's LV gains: the paper's (the experiments' defaults)."""
+"""The instructor's LV gains: the paper's (the experiments' defaults).
+
+For the inertia, K_ω = 50/s brings the speed back within a few time
+constants of 20 ms after the kick, and no angle gain — chasing the angle
+lost while the load machine was saturated would saturate it again. For the
+backlash shaft the angle is what places the gap, so K_θ joins K_ω.
+"""
 
 from __future__ import annotations
 

@@ -39,10 +39,13 @@ def calibrate(values: Values) -> dict[str, float]:
             "oz_in_per_count": float(slope * G.OZ_IN_PER_NM)}
 
 
-def tap_recording(values: Values) -> Recording:
+def tap_recording(values: Values, quiet: bool = True) -> Recording:
+    """A brake step that makes the bare housing ring; ``quiet`` turns the cell's noise off, as the sheet allows."""
     rig = RIGS["fractional"]
-    changes = {"load.profile.kind": "step", "load.profile.amplitude": 3.0, "load.profile.start_s": 0.02,
-               "rig.loadcell.noise_n": 0.0}
+    changes: dict[str, Any] = {"load.profile.kind": "step", "load.profile.amplitude": 3.0,
+                               "load.profile.start_s": 0.02}
+    if quiet:
+        changes["rig.loadcell.noise_n"] = 0.0
     out = _run(values, changes, 0.4)
     return Recording(out, rig.columns, rig.validate(changes, base=values))
 

@@ -62,6 +62,11 @@ WRONG = {
     ("loadcell_calibration", "calibration"): (
         lambda s: {**reference("loadcell_calibration").answer("calibration", s), "offset_counts": 0.0},
         "Calibration error"),
+    ("load_emulation", "inertia"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0}}}},
+                                    "Speed error"),
+    ("load_emulation", "backlash"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0,
+                                                                                "angle_gain_per_s2": 0.0}}}},
+                                     "Angle error"),
     ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
 }
 
@@ -84,6 +89,20 @@ def test_a_tap_window_from_another_setup_is_a_format_error():
     # Someone else's rig is another setup too: the window must be the student's own variant.
     with pytest.raises(labs.SubmissionFormatError):
         grade("loadcell_calibration", "tap", "ada", ref.answer("tap", "ada"), ref.recording("tap", "bo.chen"))
+
+
+def test_a_tap_window_after_the_ringing_has_died_reads_the_noise_and_says_so():
+    """The student's own noisy recording, a window where the housing has stopped ringing: the zero
+    crossings are the cell's noise, kilohertz, not its natural frequency."""
+    ref = reference("loadcell_calibration")
+    rec = ref.tap_recording(labs.variant_setup(labs.builtin_sheet("loadcell_calibration"), "ada"), quiet=False)
+    g = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.25, "end_s": 0.4}}, rec)
+    assert g.score == 0.0
+    (check,) = g.checks
+    assert check.value > 5 * check.target and "Ring frequency" in check.feedback and "asked" in check.feedback
+    # The same recording, the window on the ringing: full marks — the noise alone did not fail it.
+    ok = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.0, "end_s": 0.05}}, rec)
+    assert ok.score == 1.0, failed(ok)
 
 
 def _malformed(lab: str, task: str) -> tuple[object, str]:
