@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SettingError
 from sim.rigs import RIGS
 from sim.settings.spec import Value, Values
 from sim.trace import Trace
@@ -52,10 +51,7 @@ def run_scenarios(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Valu
         rows.append(values)
     if task.run.baseline:
         rows += [rig.settings.validate(dict(task.run.baseline), base=v) for _, v in setups]
-    try:
-        configs = [rig.config(v) for v in rows]
-    except SettingError:
-        raise
+    configs = [rig.config(v) for v in rows]
     periods = {rig.sample_period_s(v) for v in rows}
     if len(periods) != 1:
         raise GraderError(f"{sheet.id}/{task.id}: scenarios must share one control period")
@@ -66,7 +62,10 @@ def run_scenarios(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Valu
     batch = rig.batch(configs, rng)
     out = batch.advance(n_steps)
     units = dict(rig.units)
-    traces = [Trace.from_array(rig.columns, out[i], units) for i in range(len(rows))]
+    # One transposing copy for the whole batch, then every column a contiguous view of it: a column-by-column
+    # copy of the strided rows was a third of a PID grade's time.
+    by_column = np.ascontiguousarray(out.transpose(0, 2, 1))
+    traces = [Trace({name: by_column[i, j] for j, name in enumerate(rig.columns)}, units) for i in range(len(rows))]
     n = len(setups)
     return [ScenarioRun(sc, values, traces[i], traces[n + i] if task.run.baseline else None)
             for i, (sc, values) in enumerate(setups)]
