@@ -22,7 +22,7 @@ def _modes(root: Path) -> dict[str, int]:
 
 
 @pytest.mark.parametrize("umask", [0o000, 0o022])
-def test_every_file_is_private_whatever_the_umask(tmp_path, umask, start_live, make_settings):
+def test_every_file_is_private_whatever_the_umask(tmp_path, umask, start_live, make_settings, wait_for):
     data = tmp_path / "data"
     data.mkdir(mode=0o755)  # an existing, open directory is closed too
     old = os.umask(umask)
@@ -33,6 +33,7 @@ def test_every_file_is_private_whatever_the_umask(tmp_path, umask, start_live, m
             sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
             live_dir = live.settings.recordings_dir / sid
             assert c.get(f"/sessions/{sid}/latest").status_code == 200
+            wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] > 0)  # a sample is on disk
             c.patch(f"/sessions/{sid}", json={"action": "stop"})
     finally:
         os.umask(old)
