@@ -53,7 +53,9 @@ def test_a_made_up_setting_arrives_in_the_api_the_page_the_csv_and_the_cli(brows
         made = c.post("/sessions", json={"rig": "fractional", "setup": {"rig": {"motor": {"brush_drop_v": 0.7}}}})
         assert made.status_code == 201 and made.json()["setup"]["rig"]["motor"]["brush_drop_v"] == 0.7
         csv = c.get(f"/sessions/{made.json()['id']}/recording.csv").text
-        assert '"rig.motor.brush_drop_v":{"value":0.7,"unit":"V"}' in csv
+        line = next(ln for ln in csv.splitlines() if ln.startswith("# rig settings: "))
+        assert json.loads(line.removeprefix("# rig settings: "))["rig.motor.brush_drop_v"] == {"value": 0.7,
+                                                                                             "unit": "V"}
 
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     page = context.new_page()
