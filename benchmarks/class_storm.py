@@ -31,7 +31,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -43,27 +42,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from procstat import free_port, proc_cpu_s, proc_rss_mb  # noqa: E402
 
 PASSWORD = "benchmark-password"
-HZ = os.sysconf("SC_CLK_TCK")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def _proc_cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / HZ
 
 
-def _proc_rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def _make_students(data_dir: Path, n: int) -> list[str]:
@@ -89,7 +76,7 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 
 class Server:
     def __init__(self, data_dir: Path):
-        self.port = _free_port()
+        self.port = free_port()
         env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
         env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0"})
         self.log = open(data_dir / "serve.log", "w")
@@ -107,10 +94,10 @@ class Server:
             time.sleep(0.1)
 
     def cpu_s(self) -> float:
-        return _proc_cpu_s(self.proc.pid)
+        return proc_cpu_s(self.proc.pid)
 
     def rss_mb(self) -> float:
-        return _proc_rss_mb(self.proc.pid)
+        return proc_rss_mb(self.proc.pid)
 
     def stop(self) -> None:
         self.proc.send_signal(signal.SIGINT)

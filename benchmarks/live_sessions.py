@@ -32,7 +32,6 @@ import json
 import os
 import resource
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -46,37 +45,17 @@ from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from procstat import children_cpu_s, free_port, proc_cpu_s, proc_rss_mb  # noqa: E402
 
 PASSWORD = "benchmark-password"
-HZ = os.sysconf("SC_CLK_TCK")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def _proc_cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / HZ
 
 
-def _children_cpu_s(pid: int) -> float:
-    """CPU of the server's running child processes (the viewer host), which ``_proc_cpu_s`` misses."""
-    total = 0.0
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        for child in (task / "children").read_text().split():
-            with contextlib.suppress(OSError):
-                total += _proc_cpu_s(int(child))
-    return total
 
 
-def _proc_rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def _self_cpu_s() -> float:
@@ -103,7 +82,7 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 
 class Server:
     def __init__(self, data_dir: Path, tick_s: float | None):
-        self.port = _free_port()
+        self.port = free_port()
         env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
         env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", "DYNOLAB_IDLE_TIMEOUT_S": "600"})
         if tick_s:
@@ -223,16 +202,16 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
                 st.measuring = True
                 st.start_index = st.next or 0
             stats0 = await _server_stats(http, watcher)
-            cpu0, self0, t0 = _proc_cpu_s(server.proc.pid), _self_cpu_s(), time.monotonic()
-            kids0 = _children_cpu_s(server.proc.pid)
+            cpu0, self0, t0 = proc_cpu_s(server.proc.pid), _self_cpu_s(), time.monotonic()
+            kids0 = children_cpu_s(server.proc.pid)
             rss = []
             while time.monotonic() - t0 < seconds:
                 await asyncio.sleep(min(1.0, seconds - (time.monotonic() - t0)))
-                rss.append(_proc_rss_mb(server.proc.pid))
+                rss.append(proc_rss_mb(server.proc.pid))
             wall = time.monotonic() - t0
             stats1 = await _server_stats(http, watcher)
-            cpu1, self1 = _proc_cpu_s(server.proc.pid), _self_cpu_s()
-            kids1 = _children_cpu_s(server.proc.pid)
+            cpu1, self1 = proc_cpu_s(server.proc.pid), _self_cpu_s()
+            kids1 = children_cpu_s(server.proc.pid)
             gc.enable()
             for st in stats:
                 st.measuring = False
@@ -305,11 +284,11 @@ async def main_async(args: argparse.Namespace) -> dict:
                     return r.json()["access_token"]
                 tokens = [await login(name) for name in students]
                 watcher = await login("bench-instructor")
-            cpu0, t0 = _proc_cpu_s(server.proc.pid), time.monotonic()
+            cpu0, t0 = proc_cpu_s(server.proc.pid), time.monotonic()
             await asyncio.sleep(2.0)
-            baseline = {"server_cpu_pct": round(100 * (_proc_cpu_s(server.proc.pid) - cpu0)
+            baseline = {"server_cpu_pct": round(100 * (proc_cpu_s(server.proc.pid) - cpu0)
                                                 / (time.monotonic() - t0), 1),
-                        "server_rss_mb": round(_proc_rss_mb(server.proc.pid), 1)}
+                        "server_rss_mb": round(proc_rss_mb(server.proc.pid), 1)}
             runs = []
             for n in levels:
                 runs.append(await run_level(server, tokens, watcher, n, args.seconds, args.warmup, args.sample_period,
