@@ -1,4 +1,4 @@
-"""The tables: courses, users, their login tokens, failed-login counters, and live-session records.
+"""The tables: courses, users, login tokens, failed-login counters, live sessions, labs and their grading.
 
 The schema is made by the Alembic migrations in ``app/migrations``; a change
 here needs a migration there (a test compares the two).
@@ -9,7 +9,21 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, BigInteger, DateTime, Float, ForeignKey, Integer, String, Text
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 ROLES = ("student", "instructor")
@@ -101,3 +115,114 @@ class SessionRecord(Base):
     seed: Mapped[int] = mapped_column(BigInteger)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    #: A session opened for a lab: its setup starts from the student's variant and the sheet's fixes are locked.
+    lab_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+
+
+class LabSheetRecord(Base):
+    """A lab sheet as uploaded (or built in): its Markdown source is the truth, parsed where it is used."""
+
+    __tablename__ = "lab_sheets"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    version: Mapped[str] = mapped_column(String(64))
+    title: Mapped[str] = mapped_column(String(200))
+    rig: Mapped[str] = mapped_column(String(32))
+    source: Mapped[str] = mapped_column(Text)
+    sha256: Mapped[str] = mapped_column(String(64))
+    builtin: Mapped[bool] = mapped_column(Boolean, default=False)
+    owner_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Publication(Base):
+    """A lab published to a course, with the course's deadline for it."""
+
+    __tablename__ = "lab_publications"
+    __table_args__ = (UniqueConstraint("lab_id", "course_id", name="uq_lab_publications_lab_course"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    lab_id: Mapped[str] = mapped_column(ForeignKey("lab_sheets.id", ondelete="CASCADE"), index=True)
+    course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
+    deadline: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    published_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class VariantRecord(Base):
+    """A student's variant of a lab, drawn once and recorded: what their bench runs and the grader knows."""
+
+    __tablename__ = "lab_variants"
+
+    lab_id: Mapped[str] = mapped_column(ForeignKey("lab_sheets.id", ondelete="CASCADE"), primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), primary_key=True)
+    values: Mapped[dict[str, Any]] = mapped_column(JSON)
+    # The 64-bit draw seeds are unsigned; kept as decimal text so no database truncates them.
+    seed: Mapped[str] = mapped_column(String(24))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+SUBMISSION_STATUSES = ("queued", "running", "graded", "error")
+
+
+class Submission(Base):
+    """One submission; the row is the truth of its grading: the queues only say "look at this row"."""
+
+    __tablename__ = "submissions"
+    __table_args__ = (
+        # A retried POST with the same key finds the first submission instead of spending an attempt.
+        UniqueConstraint("user_id", "idempotency_key", name="uq_submissions_user_idempotency_key"),
+        # Two concurrent POSTs cannot both take attempt n (the attempt limit holds in the database).
+        UniqueConstraint("user_id", "lab_id", "task_id", "attempt", name="uq_submissions_attempt"),
+        CheckConstraint("status IN ('queued', 'running', 'graded', 'error')", name="ck_submissions_status"),
+        CheckConstraint("score IS NULL OR (score >= 0 AND score <= 1)", name="ck_submissions_score"),
+        Index("ix_submissions_status_created", "status", "created_at"),
+        Index("ix_submissions_user_lab_task", "user_id", "lab_id", "task_id"),
+    )
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    lab_id: Mapped[str] = mapped_column(ForeignKey("lab_sheets.id", ondelete="CASCADE"))
+    task_id: Mapped[str] = mapped_column(String(64))
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
+    course_id: Mapped[int | None] = mapped_column(ForeignKey("courses.id"), nullable=True, index=True)
+    attempt: Mapped[int] = mapped_column(Integer)
+    idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    answer: Mapped[Any] = mapped_column(JSON)
+    #: A recording-window task: the window's samples as the server recorded them (npz), so any worker can grade.
+    recording: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    score: Mapped[float | None] = mapped_column(Float, nullable=True)
+    points: Mapped[float | None] = mapped_column(Float, nullable=True)
+    max_points: Mapped[float | None] = mapped_column(Float, nullable=True)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    #: "format" when the grader found the answer malformed (no attempt spent), "grader" when it was ours.
+    error_kind: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    sheet_version: Mapped[str] = mapped_column(String(64))
+    sheet_sha256: Mapped[str] = mapped_column(String(64))
+    variant: Mapped[dict[str, Any]] = mapped_column(JSON)
+    seeds: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
+    code_version: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    graded_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    lease_until: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    worker: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    #: How many times a worker claimed it (more than 1: a worker died, or a regrade).
+    runs: Mapped[int] = mapped_column(Integer, default=0)
+    #: Bumped by a regrade, so a grade written by a run from before it is not taken as the new one.
+    generation: Mapped[int] = mapped_column(Integer, default=0)
+
+
+class GradeOverride(Base):
+    """An instructor's change of a grade, with the reason: the audit log, never edited."""
+
+    __tablename__ = "grade_overrides"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    submission_id: Mapped[str] = mapped_column(ForeignKey("submissions.id", ondelete="CASCADE"), index=True)
+    instructor_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    old_points: Mapped[float | None] = mapped_column(Float, nullable=True)
+    new_points: Mapped[float] = mapped_column(Float)
+    reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
