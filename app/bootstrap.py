@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import secrets
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
@@ -77,8 +78,39 @@ def ensure_demo(db: Session, data_dir: Path) -> dict[str, str] | None:
     accounts = {"instructor": secrets.token_urlsafe(9), "student": secrets.token_urlsafe(9)}
     for name, password in accounts.items():
         add_user(db, name, password, name, DEMO_COURSE)
+    demo = db.scalar(select(Course).where(Course.name == DEMO_COURSE))
+    if demo is not None:
+        from .grading.sheets import ensure_builtins
+
+        ensure_builtins(db)
+        publish_builtins(db, demo)  # the six built-in labs, ready to work on first start
     write_private(data_dir / DEMO_FILE, "".join(f"{name} {password}\n" for name, password in accounts.items()))
     return accounts
+
+
+def ensure_labs(database: Any) -> None:
+    """The built-in labs stored, and published to the demo course the first time it exists without them."""
+    from .grading.sheets import ensure_builtins
+
+    with database.session() as db:
+        added = ensure_builtins(db)
+        course = db.scalar(select(Course).where(Course.name == DEMO_COURSE))
+        if course is not None:
+            publish_builtins(db, course, added)
+
+
+def publish_builtins(db: Session, course: Course, lab_ids: list[str] | None = None) -> None:
+    """Publish the built-in labs (``lab_ids``: those; default all) to ``course``, no deadline."""
+    import labs
+
+    from .models import Publication, utcnow
+
+    ids = lab_ids if lab_ids is not None else [s.id for s in labs.builtin_sheets()]
+    have = set(db.scalars(select(Publication.lab_id).where(Publication.course_id == course.id)))
+    for lab_id in ids:
+        if lab_id not in have:
+            db.add(Publication(lab_id=lab_id, course_id=course.id, published_at=utcnow()))
+    db.flush()
 
 
 def demo_message(accounts: dict[str, str], url: str, data_dir: Path) -> str:

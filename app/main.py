@@ -11,12 +11,14 @@ from fastapi import APIRouter, FastAPI
 
 from . import bootstrap, errors, logs, openapi, pages
 from .db import Database
+from .grading import Grading
+from .grading import sheets as lab_sheets
 from .headers import SecurityHeaders
 from .hosts import AllowedHosts
 from .live.manager import LiveManager
 from .login_sockets import LoginSockets
 from .logins import Logins
-from .routes import auth, rigs, server, sessions, storage, users
+from .routes import auth, courses, labs, rigs, server, sessions, storage, submissions, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
 
@@ -28,11 +30,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = (settings or Settings()).resolved()
     db = Database(settings.db_url)
     live = LiveManager(settings, db)
+    live.lab_locks = lambda lab_id: lab_sheets.lab_locks(db, lab_id)
+    grading = Grading(settings, db)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         logs.install()  # here, not at import: uvicorn has configured its loggers by now
         await asyncio.to_thread(db.migrate)  # the schema at the code's head revision, from any earlier one
+        await asyncio.to_thread(bootstrap.ensure_labs, db)
         if settings.demo:
             def demo():
                 with db.session() as s:
@@ -42,12 +47,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 url = f"http://{settings.host}:{settings.port}/"
                 print(bootstrap.demo_message(accounts, url, settings.data_dir), flush=True)
         await live.start()
+        await grading.start()
         # Everything made so far lives as long as the server: keep it out of the collector's
         # full passes, which otherwise pause every stream for tens of milliseconds.
         gc.freeze()
         try:
             yield
         finally:
+            await grading.stop()
             await live.stop()
             app.state.logins.close()
             db.dispose()
@@ -58,6 +65,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = db
     app.state.live = live
+    app.state.grading = grading
     app.state.logins = Logins(settings, db)
     app.state.sockets = LoginSockets()
     errors.install(app)
@@ -66,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
     api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
-    for module in (auth, users, rigs, sessions, server, storage):
+    for module in (auth, users, rigs, sessions, server, storage, labs, submissions, courses):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

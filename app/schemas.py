@@ -98,6 +98,8 @@ class SessionCreate(StrictModel):
     name: SessionName = Field("", max_length=100)
     setup: dict[str, Any] | None = _setup_field()
     run: bool = Field(False, description="Start the rig at once.")
+    lab: str | None = Field(None, max_length=64, description="Open the session for this lab: the setup starts "
+                            "from your variant and the settings the lab fixes cannot be changed.")
 
 
 class SessionUpdate(StrictModel):
@@ -137,6 +139,7 @@ class SessionPublic(BaseModel):
     columns: list[str]
     units: dict[str, str]
     watchers: int = Field(description="Streams connected now.")
+    lab: str | None = Field(None, description="The lab this session was opened for, if any.")
 
     @field_validator("created_at", "updated_at")
     @classmethod
@@ -149,7 +152,8 @@ class SessionPublic(BaseModel):
                    course=s.course_name, status=s.status, message=s.message, created_at=s.created_at,
                    updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(),
                    samples=s.samples, t_s=s.t_s,
-                   seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers)
+                   seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
+                   lab=s.lab_id)
 
 
 class SessionsPublic(BaseModel):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import secrets
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
@@ -69,6 +69,16 @@ class Settings(BaseSettings):
                                       "this long while its buffer is full is dropped.")
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
+
+    # One process per core is the most that helps; the default leaves the other core to the live rigs.
+    grading_workers: int = Field(1, ge=0, description="Grading processes the server starts (embedded queue); "
+                                 "0: none (`dynolab worker` processes grade instead).")
+    grading_queue: Literal["embedded", "procrastinate"] = Field(
+        "embedded", description="embedded: the server's own worker processes poll the submissions table; "
+        "procrastinate: jobs on the PostgreSQL of database_url, run by `dynolab worker` on any machine.")
+    grading_lease_s: float = Field(120.0, gt=0, description="A grade not written this long after its worker "
+                                   "took it is taken as the worker's death, and the submission is graded again.")
+    grading_poll_s: float = Field(0.1, gt=0, description="How often an idle embedded worker looks for work.")
 
     token_ttl_s: float = Field(8 * 3600.0, gt=0, description="Lifetime of a login cookie or bearer token.")
     cookie_secure: bool = Field(False, description="Mark cookies Secure (set when served over HTTPS).")

@@ -8,7 +8,9 @@ import logging
 import secrets
 import time
 import uuid
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
@@ -39,6 +41,22 @@ def _now() -> datetime:
     return datetime.now(UTC)
 
 
+@dataclass(frozen=True)
+class LabBench:
+    """A session opened for a lab: its setup starts from the student's variant; ``locked`` paths stay as set."""
+
+    lab_id: str
+    base: Values
+    locked: frozenset[str]
+
+
+def _check_locked(session_lab: str, locked: frozenset[str], before: Values, after: Values) -> None:
+    for path in sorted(locked):
+        if after.get(path) != before.get(path):
+            raise InvalidInput(f"{path}: set by the lab {session_lab}; a lab session cannot change it",
+                               field=path)
+
+
 class LiveManager:
     def __init__(self, settings: Settings, db: Database):
         self.settings = settings
@@ -59,6 +77,8 @@ class LiveManager:
         # Creates under way per owner: counted against the session limit from the first line of
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
+        #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
+        self.lab_locks: Callable[[str], frozenset[str]] = lambda lab_id: frozenset()
 
     # Life cycle.
 
@@ -115,6 +135,8 @@ class LiveManager:
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
             recording.log(self._event(session, "restart", message=session.message))
+        if rec.lab_id:
+            session.lab_id, session.locked = rec.lab_id, self.lab_locks(rec.lab_id)
         session.load_last_row()
         self.sessions[session.id] = session
 
@@ -162,7 +184,8 @@ class LiveManager:
 
     # Commands.
 
-    async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool) -> LiveSession:
+    async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool,
+                     lab: LabBench | None = None) -> LiveSession:
         kind = self.kind(rig)
         # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
@@ -172,16 +195,18 @@ class LiveManager:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
         self._creating[user.id] = self._creating.get(user.id, 0) + 1
         try:
-            return await self._create(user, kind, name, changes, run)
+            return await self._create(user, kind, name, changes, run, lab)
         finally:
             self._creating[user.id] -= 1
             if not self._creating[user.id]:
                 del self._creating[user.id]
 
     async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any],
-                      run: bool) -> LiveSession:
+                      run: bool, lab: LabBench | None) -> LiveSession:
         rig = kind.name
-        setup = self._validated(kind, changes, None)
+        setup = self._validated(kind, changes, lab.base if lab else None)
+        if lab is not None:
+            _check_locked(lab.lab_id, lab.locked, lab.base, setup)
         if run:
             self._check_can_run(user)
         config = await asyncio.to_thread(self._config, kind, setup)
@@ -197,6 +222,8 @@ class LiveManager:
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
         session.config = config
+        if lab is not None:
+            session.lab_id, session.locked = lab.lab_id, lab.locked
         async with self.scheduler.lock:
             self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))
@@ -293,6 +320,8 @@ class LiveManager:
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
         setup = self._validated(session.kind, changes, session.setup)
+        if session.lab_id is not None:
+            _check_locked(session.lab_id, session.locked, session.setup, setup)
         return setup, await asyncio.to_thread(self._config, session.kind, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:

@@ -48,6 +48,9 @@ class LiveSession:
         self.updated_at = updated_at
         self.recording = recording
         self.deleted = False
+        #: A lab's session: the lab's id, and the paths (its fixes and the student's variant) PATCH may not change.
+        self.lab_id: str | None = None
+        self.locked: frozenset[str] = frozenset()
         self.set_setup(setup)
         #: Samples published to streams (all of them are in the recording file).
         self.samples = recording.count
@@ -143,4 +146,4 @@ class LiveSession:
         return {"id": self.id, "owner_id": self.owner_id, "course_id": self.course_id, "rig": self.rig,
                 "name": self.name, "status": self.status, "message": self.message,
                 "setup": self.setup_json(), "seed": self.seed, "created_at": self.created_at,
-                "updated_at": self.updated_at}
+                "updated_at": self.updated_at, "lab_id": self.lab_id}

@@ -5,10 +5,11 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated
 
-from fastapi import APIRouter, Query, WebSocket
+from fastapi import APIRouter, Query, Request, WebSocket
 from fastapi.responses import StreamingResponse
 
 from ..deps import CurrentUser, Live, SettingsDep, WebSocketLogin, owned_session
+from ..grading.sheets import lab_bench
 from ..live.export import csv_preamble, header_units, rig_parameters, segments
 from ..live.recording import csv_lines
 from ..live.stream import Stream, parse_columns
@@ -18,9 +19,10 @@ router = APIRouter(prefix="/sessions", tags=["sessions"])
 
 
 @router.post("", response_model=SessionPublic, status_code=201)
-async def create_session(body: SessionCreate, user: CurrentUser, live: Live) -> SessionPublic:
-    """Create a session on a simulated rig (stopped unless ``run`` is true)."""
-    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run)
+async def create_session(body: SessionCreate, user: CurrentUser, live: Live, request: Request) -> SessionPublic:
+    """Create a session on a simulated rig (stopped unless ``run`` is true); ``lab``: on your variant of that lab."""
+    bench = await asyncio.to_thread(lab_bench, request.app.state.db, body.lab, body.rig, user) if body.lab else None
+    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench)
     return SessionPublic.of(session)
 
 

@@ -1,0 +1,26 @@
+"""Is a submission well formed? Asked at the POST, so a malformed one is a 422 and spends no attempt.
+
+labs' facade has ``grade`` (which parses first) but no parse-only call; this
+reaches the same parsers, which is what grading will run, so the POST and
+the worker can never disagree about what is malformed. (Asked of labs: a
+``labs.check_format(sheet, task_id, student, answer, recording)``.)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import labs
+from labs.submissions import parse_answer, parse_setup, parse_window
+
+
+def check_format(sheet: labs.LabSheet, task: labs.Task, student: str, answer: Any,
+                 recording: labs.Recording | None) -> None:
+    """Raise :class:`labs.SubmissionFormatError` (field at fault) unless ``answer`` can be graded."""
+    variant = labs.variant_setup(sheet, student)
+    if task.kind == "answer":
+        parse_answer(task, answer)
+    elif task.kind == "setup":
+        parse_setup(sheet, task, answer, variant)
+    else:
+        parse_window(sheet, task, answer, recording, variant)

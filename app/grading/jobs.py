@@ -1,0 +1,129 @@
+"""``grade_submission(id)``: the one job every backend runs — claim the row, grade it, write the grade once.
+
+The submission row is the truth. A worker claims it with a lease (an
+``UPDATE … WHERE status = 'queued' OR the lease has run out``), so a
+worker that dies mid-grade leaves a row that another worker claims again
+once the lease passes. The grade is written by ``UPDATE … WHERE status !=
+'graded' AND generation = <the one claimed>``: however many times a job
+runs (a redelivered job, a lease that ran out under a slow worker), one
+grade is written, and a run from before a regrade cannot overwrite it.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+from datetime import timedelta
+from typing import Any
+
+import numpy as np
+from sqlalchemy import and_, or_, select, update
+
+import labs
+
+from ..db import Database
+from ..models import LabSheetRecord, Submission, User, utcnow
+from .sheets import parse
+
+log = logging.getLogger(__name__)
+
+#: A job not finished in this long is taken as its worker's death, and run again.
+DEFAULT_LEASE_S = 120.0
+
+
+def pack_recording(recording: labs.Recording) -> bytes:
+    """A window of a student's recording as it is kept in the submission row (npz: any worker can read it)."""
+    out = io.BytesIO()
+    np.savez_compressed(out, samples=recording.samples, columns=np.array(json.dumps(list(recording.columns))),
+                        setup=np.array(json.dumps(dict(recording.setup))))
+    return out.getvalue()
+
+
+def unpack_recording(data: bytes) -> labs.Recording:
+    with np.load(io.BytesIO(data)) as z:
+        return labs.Recording(samples=z["samples"], columns=tuple(json.loads(str(z["columns"]))),
+                              setup=json.loads(str(z["setup"])))
+
+
+def _claimable(now: Any) -> Any:
+    return or_(Submission.status == "queued",
+               and_(Submission.status == "running", Submission.lease_until < now))
+
+
+def claim(db: Database, submission_id: str, worker: str, lease_s: float) -> int | None:
+    """Take the row for ``worker``; its generation, or None if it is not ours to grade (done, or leased)."""
+    now = utcnow()
+    with db.session() as s:
+        taken = s.execute(update(Submission).where(Submission.id == submission_id, _claimable(now))
+                          .values(status="running", worker=worker[:100], started_at=now,
+                                  lease_until=now + timedelta(seconds=lease_s), runs=Submission.runs + 1))
+        if not taken.rowcount:  # type: ignore[attr-defined]
+            return None
+        return s.scalar(select(Submission.generation).where(Submission.id == submission_id))
+
+
+def _grade(db: Database, submission_id: str) -> dict[str, Any]:
+    """The columns to write: the grade, or the error (the student's format or our own)."""
+    with db.session() as s:
+        row = s.get(Submission, submission_id)
+        assert row is not None
+        sheet_record = s.get(LabSheetRecord, row.lab_id)
+        username = s.scalar(select(User.username).where(User.id == row.user_id))
+        answer, task_id, packed = row.answer, row.task_id, row.recording
+    try:
+        if sheet_record is None or username is None:
+            raise labs.GraderError(f"submission {submission_id}: its lab or its student is gone")
+        sheet = parse(sheet_record.source, sheet_record.id)
+        recording = unpack_recording(packed) if packed is not None else None
+        grade = labs.grade(sheet, task_id, username, answer, recording)
+    except labs.SubmissionFormatError as exc:
+        # Caught at the POST almost always; what only a run finds (a setup that diverges to NaN
+        # in a hidden scenario) is the student's too, and costs no attempt either.
+        return {"status": "error", "error_kind": "format", "error": str(exc),
+                "result": {"error": {"code": "submission_format", "message": exc.message, "field": exc.field}}}
+    except Exception as exc:
+        log.exception("grading submission %s failed", submission_id)
+        return {"status": "error", "error_kind": "grader", "error": f"{type(exc).__name__}: {exc}",
+                "result": {"error": {"code": "grader", "message": "The grader failed on our side; it has been "
+                                                                  "logged and your attempt is not spent.",
+                                     "field": None}}}
+    doc = grade.to_json()
+    prov = doc["provenance"]
+    return {"status": "graded", "score": grade.score, "points": grade.points, "max_points": grade.max_points,
+            "result": doc, "error": None, "error_kind": None, "sheet_version": str(prov["version"]),
+            "sheet_sha256": prov["sheet_sha256"], "seeds": prov["seeds"], "code_version": prov["code_version"]}
+
+
+def _finish(db: Database, submission_id: str, generation: int) -> bool:
+    values = _grade(db, submission_id)
+    with db.session() as s:
+        written = s.execute(update(Submission)
+                            .where(Submission.id == submission_id, Submission.status != "graded",
+                                   Submission.generation == generation)
+                            .values(**values, graded_at=utcnow(), lease_until=None))
+        return bool(written.rowcount)  # type: ignore[attr-defined]
+
+
+def grade_submission(db: Database, submission_id: str, worker: str = "inline",
+                     lease_s: float = DEFAULT_LEASE_S) -> bool:
+    """Claim, grade and write submission ``submission_id``; True if this call wrote its grade."""
+    generation = claim(db, submission_id, worker, lease_s)
+    return generation is not None and _finish(db, submission_id, generation)
+
+
+def due(db: Database, limit: int = 8) -> list[str]:
+    """Submissions waiting for a worker (queued, or leased by one that has died), oldest first."""
+    with db.session() as s:
+        return list(s.scalars(select(Submission.id).where(_claimable(utcnow()))
+                              .order_by(Submission.created_at).limit(limit)))
+
+
+def grade_next(db: Database, worker: str, lease_s: float = DEFAULT_LEASE_S) -> bool:
+    """Grade the oldest submission no other worker holds; False if there was none."""
+    for submission_id in due(db):
+        generation = claim(db, submission_id, worker, lease_s)
+        if generation is not None:
+            _finish(db, submission_id, generation)
+            return True
+    return False  # none, or every one was taken by another worker between the query and the claim

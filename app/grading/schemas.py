@@ -1,0 +1,173 @@
+"""The labs and grading API's bodies: XCreate / XPublic, with the examples the OpenAPI page shows."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from ..schemas import StrictModel
+
+SubmissionStatus = Literal["queued", "running", "graded", "error"]
+
+
+def _utc(value: datetime | None) -> datetime | None:
+    # SQLite hands back naive datetimes; every one stored is UTC.
+    return value.replace(tzinfo=UTC) if value is not None and value.tzinfo is None else value
+
+
+class LabUpload(StrictModel):
+    """A lab sheet: Markdown with YAML front matter, as ``dynolab lab validate`` reads it."""
+
+    source: str = Field(max_length=200_000, description="The sheet's text.",
+                        examples=["---\nid: my_lab\ntitle: …\nversion: 1\nrig: fractional\n…\n---\n# My lab\n"])
+
+
+class PublishRequest(StrictModel):
+    course: str = Field(max_length=100, examples=["demo"])
+    deadline: datetime | None = Field(None, description="ISO 8601 with a time zone; none: no deadline.",
+                                      examples=["2027-01-15T17:00:00Z"])
+
+    @field_validator("deadline")
+    @classmethod
+    def _aware(cls, value: datetime | None) -> datetime | None:
+        if value is not None and value.tzinfo is None:
+            raise ValueError("give the time zone (e.g. 2027-01-15T17:00:00Z)")
+        return value
+
+
+class PublicationPublic(BaseModel):
+    course: str
+    deadline: datetime | None
+    published_at: datetime
+
+    _z = field_validator("deadline", "published_at")(lambda v: _utc(v))  # type: ignore[misc]
+
+
+class TaskPublic(BaseModel):
+    id: str
+    title: str
+    points: float
+    kind: Literal["answer", "setup", "recording"]
+    submission_schema: dict[str, Any] = Field(description="JSON Schema of the answer this task accepts.")
+    attempts: int | None = Field(description="Attempts allowed (null: no limit).")
+    attempts_used: int
+    attempts_left: int | None
+    cooldown_s: float
+    next_submission_at: datetime | None = Field(description="When the cooldown lets you submit again.")
+    deadline: datetime | None
+    feedback: Literal["immediately", "score_only", "after_deadline"]
+
+
+class LabSummary(BaseModel):
+    id: str
+    title: str
+    version: str
+    rig: str
+    builtin: bool
+    publications: list[PublicationPublic]
+
+
+class LabsPublic(BaseModel):
+    data: list[LabSummary]
+    count: int
+
+
+class LabPublic(LabSummary):
+    markdown: str = Field(description="The sheet's body, Markdown (the page renders it).")
+    fixed: dict[str, Any] = Field(description="Settings the lab fixes (flat dotted paths): locked on a lab session.")
+    randomised: list[str] = Field(description="Paths whose values are your own variant's, to measure on your "
+                                  "bench (the sheet does not reveal them).")
+    tasks: list[TaskPublic]
+
+
+class SubmissionAccepted(BaseModel):
+    id: str
+    status: SubmissionStatus
+    attempt: int
+    replayed: bool = Field(False, description="True when an Idempotency-Key found an earlier submission.")
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"id": "5f0c…", "status": "queued", "attempt": 1,
+                                                               "replayed": False}]})
+
+
+class CheckPublic(BaseModel):
+    """One check: what was measured (``value``), what was asked (``target`` or ``low``/``high``), the points."""
+
+    model_config = ConfigDict(extra="allow")  # metric, low, high, unit, scenario: as the grader gives them
+
+    name: str
+    value: float | None
+    target: Any = None
+    points: float
+    max_points: float | None = None
+    passed: bool
+    feedback: str
+
+
+class OverridePublic(BaseModel):
+    points: float
+    old_points: float | None
+    reason: str
+    by: str | None
+    at: datetime
+
+    _z = field_validator("at")(lambda v: _utc(v))  # type: ignore[misc]
+
+
+class SubmissionPublic(BaseModel):
+    """A submission and its grade, as far as the sheet's feedback rule shows it now."""
+
+    id: str
+    lab: str
+    task: str
+    student: str
+    attempt: int
+    status: SubmissionStatus
+    created_at: datetime
+    graded_at: datetime | None
+    score: float | None = Field(None, description="0–1 (after any override).")
+    points: float | None = None
+    max_points: float | None = None
+    checks: list[CheckPublic] | None = None
+    plots: list[dict[str, Any]] | None = None
+    feedback_after: datetime | None = Field(None, description="The grade is shown after this (the deadline).")
+    error: dict[str, Any] | None = Field(None, description="Why it was not graded: code submission_format "
+                                         "(the answer's fault, no attempt spent) or grader (ours).")
+    override: OverridePublic | None = None
+    provenance: dict[str, Any] | None = None
+
+    _z = field_validator("created_at", "graded_at", "feedback_after")(lambda v: _utc(v))  # type: ignore[misc]
+
+
+class SubmissionsPublic(BaseModel):
+    data: list[SubmissionPublic]
+    count: int
+
+
+class OverrideRequest(StrictModel):
+    points: float = Field(ge=0, examples=[8.5])
+    reason: str = Field(min_length=3, max_length=2000, examples=["Misread units; the method was right."])
+
+
+class RegradePublic(BaseModel):
+    queued: int
+
+
+class GradebookTask(BaseModel):
+    lab: str
+    task: str
+    max_points: float
+
+
+class GradebookRow(BaseModel):
+    student: str
+    points: dict[str, float | None] = Field(description="'lab/task' → best points (after overrides), null: none.")
+    total: float
+
+
+class GradebookPublic(BaseModel):
+    course: str
+    tasks: list[GradebookTask]
+    rows: list[GradebookRow]

@@ -1,0 +1,284 @@
+"""What the grading routes do, synchronously (routes call it in a thread): who may see a lab or a
+submission, the attempt limit and cooldown, the Idempotency-Key, and how a grade is shown."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+import labs
+
+from ..errors import Conflict, Forbidden, InvalidInput, NotFound, TooManyRequests
+from ..models import Course, GradeOverride, LabSheetRecord, Publication, Submission, User, utcnow
+from . import sheets
+from .formats import check_format
+from .schemas import (
+    CheckPublic,
+    LabPublic,
+    LabSummary,
+    OverridePublic,
+    PublicationPublic,
+    SubmissionPublic,
+    TaskPublic,
+)
+
+
+def aware(value: datetime | None) -> datetime | None:
+    return value.replace(tzinfo=UTC) if value is not None and value.tzinfo is None else value
+
+
+def _publications(db: Session, lab_id: str, course_id: int | None = None) -> list[tuple[Publication, str]]:
+    query = select(Publication, Course.name).join(Course, Course.id == Publication.course_id) \
+        .where(Publication.lab_id == lab_id)
+    if course_id is not None:
+        query = query.where(Publication.course_id == course_id)
+    return [(p, name) for p, name in db.execute(query.order_by(Course.name)).all()]
+
+
+def publication_for(db: Session, lab_id: str, user: User) -> Publication | None:
+    if user.course_id is None:
+        return None
+    return db.scalar(select(Publication).where(Publication.lab_id == lab_id, Publication.course_id == user.course_id))
+
+
+def visible_record(db: Session, lab_id: str, user: User) -> LabSheetRecord:
+    """The lab if ``user`` may see it: instructors see every lab, students those published to their course."""
+    record = db.get(LabSheetRecord, lab_id)
+    if record is None or (not user.is_instructor and publication_for(db, lab_id, user) is None):
+        raise NotFound(f"No lab {lab_id}.")
+    return record
+
+
+def summary(db: Session, record: LabSheetRecord, user: User) -> LabSummary:
+    pubs = _publications(db, record.id, None if user.is_instructor else user.course_id)
+    return LabSummary(id=record.id, title=record.title, version=record.version, rig=record.rig,
+                      builtin=record.builtin,
+                      publications=[PublicationPublic(course=name, deadline=aware(p.deadline),
+                                                      published_at=aware(p.published_at))  # type: ignore[arg-type]
+                                    for p, name in pubs])
+
+
+def list_labs(db: Session, user: User) -> list[LabSummary]:
+    records = sheets.select_records(db)
+    if not user.is_instructor:
+        published = set(db.scalars(select(Publication.lab_id).where(Publication.course_id == user.course_id)))
+        records = [r for r in records if r.id in published]
+    return [summary(db, r, user) for r in records]
+
+
+def deadline_of(task: labs.Task, publication: Publication | None) -> datetime | None:
+    """The task's own deadline, else the course's for the lab."""
+    return aware(task.deadline) or (aware(publication.deadline) if publication is not None else None)
+
+
+def _counted(user_id: int, lab_id: str, task_id: str) -> Any:
+    # A format error found by a worker spends no attempt, like one found at the POST.
+    return (Submission.user_id == user_id, Submission.lab_id == lab_id, Submission.task_id == task_id,
+            func.coalesce(Submission.error_kind, "") != "format")
+
+
+def attempts_used(db: Session, user_id: int, lab_id: str, task_id: str) -> tuple[int, datetime | None]:
+    count, last = db.execute(select(func.count(), func.max(Submission.created_at))
+                             .where(*_counted(user_id, lab_id, task_id))).one()
+    return int(count), aware(last)
+
+
+def lab_detail(db: Session, record: LabSheetRecord, user: User) -> LabPublic:
+    sheet = sheets.sheet_of(record)
+    pub = publication_for(db, record.id, user)
+    if not user.is_instructor:
+        sheets.variant_of(db, sheet, user)  # drawn and recorded the first time the student opens the lab
+    tasks = []
+    for task in sheet.tasks:
+        used, last = attempts_used(db, user.id, record.id, task.id)
+        next_at = last + timedelta(seconds=task.cooldown_s) if last is not None and task.cooldown_s else None
+        tasks.append(TaskPublic(
+            id=task.id, title=task.title, points=task.points, kind=task.kind,
+            submission_schema=api_schema(sheet, task), attempts=task.attempts, attempts_used=used,
+            attempts_left=None if task.attempts is None else max(0, task.attempts - used),
+            cooldown_s=task.cooldown_s, next_submission_at=next_at if next_at and next_at > utcnow() else None,
+            deadline=deadline_of(task, pub), feedback=task.feedback))
+    base = summary(db, record, user)
+    return LabPublic(**base.model_dump(), markdown=sheet.body, fixed=dict(sheet.fixed),
+                     randomised=[r.path for r in sheet.randomise], tasks=tasks)
+
+
+WINDOW_SCHEMA: dict[str, Any] = {
+    "type": "object", "additionalProperties": False, "required": ["session_id", "from_index", "to_index"],
+    "properties": {"session_id": {"type": "string", "description": "One of your lab sessions of this lab."},
+                   "from_index": {"type": "integer", "minimum": 0, "description": "First sample of the window."},
+                   "to_index": {"type": "integer", "minimum": 1, "description": "One past its last sample."}}}
+
+
+def api_schema(sheet: labs.LabSheet, task: labs.Task) -> dict[str, Any]:
+    """What the API takes for ``task``: the sheet's schema, except a recording window is named by sample index
+    in one of the student's own sessions (the server reads the samples; none are uploaded)."""
+    if task.kind == "recording":
+        return WINDOW_SCHEMA
+    return labs.submission_schema(sheet, task.id)
+
+
+def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idempotency_key: str | None,
+           recording: labs.Recording | None = None) -> tuple[Submission, bool]:
+    """File a submission (queued) or find the one an Idempotency-Key names; (row, replayed)."""
+    if idempotency_key is not None:
+        found = _by_key(db, user, idempotency_key, lab_id, task_id)
+        if found is not None:
+            return found, True
+    record = visible_record(db, lab_id, user)
+    sheet = sheets.sheet_of(record)
+    try:
+        task = sheet.task(task_id)
+    except KeyError:
+        raise NotFound(f"Lab {lab_id} has no task {task_id}.") from None
+    pub = publication_for(db, lab_id, user)
+    deadline = deadline_of(task, pub)
+    now = utcnow()
+    if deadline is not None and now > deadline and not user.is_instructor:
+        raise Conflict(f"The deadline of {lab_id}/{task_id} was {deadline.isoformat()}; no more submissions.",
+                       code="deadline")
+    try:
+        check_format(sheet, task, user.username, answer, recording)
+    except labs.SubmissionFormatError as exc:
+        raise InvalidInput(str(exc), field=exc.field or None, code="submission_format") from None
+    used, last = attempts_used(db, user.id, lab_id, task_id)
+    if task.attempts is not None and used >= task.attempts:
+        raise Conflict(f"You have used all {task.attempts} attempts at {lab_id}/{task_id}.", code="attempts")
+    if last is not None and task.cooldown_s and (now - last).total_seconds() < task.cooldown_s:
+        wait = task.cooldown_s - (now - last).total_seconds()
+        raise TooManyRequests(f"{lab_id}/{task_id} has a {task.cooldown_s:g} s cooldown between attempts; "
+                              f"try again in {wait:.0f} s.", retry_after_s=wait, code="cooldown")
+    variant = sheets.variant_of(db, sheet, user)
+    highest = db.scalar(select(func.max(Submission.attempt)).where(
+        Submission.user_id == user.id, Submission.lab_id == lab_id, Submission.task_id == task_id)) or 0
+    row = Submission(id=uuid.uuid4().hex, lab_id=lab_id, task_id=task_id, user_id=user.id, course_id=user.course_id,
+                     attempt=highest + 1, idempotency_key=idempotency_key, answer=answer,
+                     recording=_packed(recording), status="queued", sheet_version=str(sheet.version),
+                     sheet_sha256=sheet.sha256, variant=variant, created_at=now, runs=0, generation=0)
+    try:
+        with db.begin_nested():
+            db.add(row)
+    except IntegrityError:
+        if idempotency_key is not None:
+            found = _by_key(db, user, idempotency_key, lab_id, task_id)
+            if found is not None:
+                return found, True
+        raise Conflict("Another submission of yours to this task was filed at the same moment; look at your "
+                       "submissions before sending it again.", code="attempts") from None
+    return row, False
+
+
+def _packed(recording: labs.Recording | None) -> bytes | None:
+    from .jobs import pack_recording
+
+    return pack_recording(recording) if recording is not None else None
+
+
+def _by_key(db: Session, user: User, key: str, lab_id: str, task_id: str) -> Submission | None:
+    found = db.scalar(select(Submission).where(Submission.user_id == user.id, Submission.idempotency_key == key))
+    if found is not None and (found.lab_id, found.task_id) != (lab_id, task_id):
+        raise Conflict(f"Idempotency-Key {key!r} was used for a submission to {found.lab_id}/{found.task_id}.",
+                       field="Idempotency-Key", code="idempotency_key")
+    return found
+
+
+def get_submission(db: Session, submission_id: str, user: User) -> Submission:
+    """The submission if ``user`` may see it: its student, or an instructor of its course; else 404."""
+    row = db.get(Submission, submission_id)
+    if row is not None and (row.user_id == user.id or (user.is_instructor and user.course_id is not None
+                                                        and row.course_id == user.course_id)):
+        return row
+    raise NotFound(f"No submission {submission_id}.")
+
+
+def latest_override(db: Session, submission_id: str) -> OverridePublic | None:
+    found = db.execute(select(GradeOverride, User.username).outerjoin(User, User.id == GradeOverride.instructor_id)
+                       .where(GradeOverride.submission_id == submission_id)
+                       .order_by(GradeOverride.id.desc()).limit(1)).first()
+    if found is None:
+        return None
+    o, by = found
+    return OverridePublic(points=o.new_points, old_points=o.old_points, reason=o.reason, by=by,
+                          at=aware(o.created_at))  # type: ignore[arg-type]
+
+
+def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
+    """The submission as ``viewer`` may see it now: instructors all of it, students per the sheet's rule."""
+    student = db.scalar(select(User.username).where(User.id == row.user_id)) or "?"
+    out: dict[str, Any] = {"id": row.id, "lab": row.lab_id, "task": row.task_id, "student": student,
+                           "attempt": row.attempt, "status": row.status, "created_at": aware(row.created_at),
+                           "graded_at": aware(row.graded_at)}
+    if row.status == "error":
+        out["error"] = (row.result or {}).get("error")
+    if row.status != "graded" or row.result is None:
+        return SubmissionPublic(**out)
+    doc = dict(row.result)
+    override = latest_override(db, row.id)
+    if override is not None and doc.get("max_points"):
+        doc["points"] = override.points
+        doc["score"] = min(1.0, override.points / doc["max_points"])
+    if not viewer.is_instructor:
+        record = db.get(LabSheetRecord, row.lab_id)
+        if record is not None:
+            sheet = sheets.sheet_of(record)
+            try:
+                task = sheet.task(row.task_id)
+            except KeyError:
+                task = None
+            if task is not None:
+                deadline = deadline_of(task, publication_for(db, row.lab_id, viewer))
+                past = deadline is None or utcnow() > deadline
+                doc = labs.visible(doc, task, past)
+                if task.feedback == "after_deadline" and not past:
+                    doc["feedback_after"] = deadline
+    out.update(score=doc.get("score"), points=doc.get("points"), max_points=doc.get("max_points"),
+               feedback_after=doc.get("feedback_after"), override=override)
+    if "checks" in doc:
+        out["checks"] = [CheckPublic(**c) for c in doc["checks"]]
+        out["plots"] = doc.get("plots")
+        out["provenance"] = doc.get("provenance")
+    return SubmissionPublic(**out)
+
+
+def instructor_of(user: User, course: str) -> None:
+    if not user.is_instructor or user.course_name != course:
+        raise Forbidden(f"Only an instructor of {course} may do this.")
+
+
+def course_row(db: Session, name: str) -> Course:
+    row = db.scalar(select(Course).where(Course.name == name))
+    if row is None:
+        raise NotFound(f"No course {name}.")
+    return row
+
+
+def publish(db: Session, user: User, lab_id: str, course: str, deadline: datetime | None) -> Publication:
+    instructor_of(user, course)
+    record = sheets.get_record(db, lab_id)
+    course_id = course_row(db, course).id
+    pub = db.scalar(select(Publication).where(Publication.lab_id == record.id, Publication.course_id == course_id))
+    if pub is None:
+        pub = Publication(lab_id=record.id, course_id=course_id, published_at=utcnow())
+        db.add(pub)
+    pub.deadline = deadline
+    db.flush()
+    return pub
+
+
+def override(db: Session, user: User, submission_id: str, points: float, reason: str) -> Submission:
+    row = get_submission(db, submission_id, user)
+    if not user.is_instructor:
+        raise Forbidden("Only instructors may override a grade.")
+    if row.status != "graded" or row.max_points is None:
+        raise Conflict("Only a graded submission's grade can be overridden.", code="not_graded")
+    if points > row.max_points:
+        raise InvalidInput(f"points: at most {row.max_points:g}, the task's", field="points")
+    previous = latest_override(db, row.id)
+    db.add(GradeOverride(submission_id=row.id, instructor_id=user.id, new_points=points, reason=reason,
+                         old_points=previous.points if previous is not None else row.points, created_at=utcnow()))
+    return row

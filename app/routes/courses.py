@@ -1,0 +1,45 @@
+"""A course's gradebook (JSON or CSV) and one student's submissions."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Query
+from fastapi.responses import Response
+from sqlalchemy import select
+
+from ..deps import CurrentUser, DbSession
+from ..errors import NotFound
+from ..grading import gradebook as book
+from ..grading import service
+from ..grading.schemas import GradebookPublic, SubmissionsPublic
+from ..models import Submission, User
+
+router = APIRouter(prefix="/courses", tags=["courses"])
+
+
+@router.get("/{course}/gradebook", response_model=GradebookPublic,
+            responses={200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with ?format=csv."}})
+def read_gradebook(course: str, user: CurrentUser, db: DbSession,
+                   format: Literal["json", "csv"] = Query("json")) -> GradebookPublic | Response:
+    """Best points of every student on every task of the labs published to the course (instructors)."""
+    service.instructor_of(user, course)
+    result = book.gradebook(db, service.course_row(db, course).id, course)
+    if format == "csv":
+        return Response(book.as_csv(result), media_type="text/csv",
+                        headers={"Content-Disposition": f'attachment; filename="gradebook-{course}.csv"'})
+    return result
+
+
+@router.get("/{course}/students/{username}/submissions", response_model=SubmissionsPublic)
+def student_submissions(course: str, username: str, user: CurrentUser, db: DbSession) -> SubmissionsPublic:
+    """A student's submissions, newest first: the student's own, or any of the course's for its instructor."""
+    if not (user.username == username and user.course_name == course):
+        service.instructor_of(user, course)
+    student = db.scalar(select(User).where(User.username == username))
+    if student is None or student.course_name != course:
+        raise NotFound(f"No student {username} in {course}.")
+    rows = db.scalars(select(Submission).where(Submission.user_id == student.id)
+                      .order_by(Submission.created_at.desc()))
+    data = [service.public(db, r, user) for r in rows]
+    return SubmissionsPublic(data=data, count=len(data))

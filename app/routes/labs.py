@@ -1,0 +1,87 @@
+"""Lab sheets: list, read (with your attempts and your variant's fixed part), upload, replace, publish, regrade."""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter, Request
+
+import labs
+
+from ..deps import CurrentUser, DbSession, Instructor
+from ..errors import Conflict, Forbidden, InvalidInput
+from ..grading import gradebook, service, sheets
+from ..models import LabSheetRecord
+from ..grading.schemas import LabPublic, LabsPublic, LabUpload, PublicationPublic, PublishRequest, RegradePublic
+
+router = APIRouter(prefix="/labs", tags=["labs"])
+
+
+def _parsed(source: str, lab_id: str = "upload") -> labs.LabSheet:
+    """The uploaded sheet, or a 422 listing every issue with its line (``field``: the first's)."""
+    try:
+        return sheets.parse(source, lab_id)
+    except labs.SheetError as exc:
+        first = exc.issues[0] if exc.issues else None
+        lines = "; ".join(f"line {i.line}: {i.field}: {i.message}" for i in exc.issues)
+        raise InvalidInput(f"The lab sheet has {len(exc.issues)} problem(s): {lines}",
+                           field=first.field if first else "source", code="sheet") from None
+
+
+@router.get("", response_model=LabsPublic)
+def list_labs(user: CurrentUser, db: DbSession) -> LabsPublic:
+    """Labs you can work (students: those published to your course; instructors: all)."""
+    data = service.list_labs(db, user)
+    return LabsPublic(data=data, count=len(data))
+
+
+@router.get("/{lab_id}", response_model=LabPublic)
+def read_lab(lab_id: str, user: CurrentUser, db: DbSession) -> LabPublic:
+    """The sheet (Markdown), what it fixes, each task's submission JSON Schema, attempts left, cooldown, deadline."""
+    return service.lab_detail(db, service.visible_record(db, lab_id, user), user)
+
+
+@router.post("", response_model=LabPublic, status_code=201)
+def upload_lab(body: LabUpload, user: Instructor, db: DbSession) -> LabPublic:
+    """Upload a new lab sheet (instructors); every problem is reported with its line."""
+    sheet = _parsed(body.source)
+    if db.get(LabSheetRecord, sheet.id) is not None:
+        raise Conflict(f"There is already a lab {sheet.id}; PUT /labs/{sheet.id} replaces it.", field="id")
+    record = sheets.store(db, sheet, body.source, owner_id=user.id)
+    return service.lab_detail(db, record, user)
+
+
+@router.put("/{lab_id}", response_model=LabPublic)
+def replace_lab(lab_id: str, body: LabUpload, user: Instructor, db: DbSession) -> LabPublic:
+    """Replace a sheet you uploaded (its id must stay); then regrade to apply it to earlier submissions."""
+    record = sheets.get_record(db, lab_id)
+    if record.builtin or record.owner_id != user.id:
+        raise Forbidden(f"{lab_id} is {'built in' if record.builtin else 'another instructor’s'}; upload a copy "
+                        f"under a new id instead.")
+    sheet = _parsed(body.source, lab_id)
+    if sheet.id != lab_id:
+        raise InvalidInput(f"id: the sheet says {sheet.id!r}, the URL {lab_id!r}", field="id")
+    sheets.store(db, sheet, body.source, owner_id=user.id, record=record)
+    return service.lab_detail(db, record, user)
+
+
+@router.post("/{lab_id}/publish", response_model=PublicationPublic)
+def publish_lab(lab_id: str, body: PublishRequest, user: Instructor, db: DbSession) -> PublicationPublic:
+    """Publish the lab to your course with a deadline (again: change the deadline)."""
+    pub = service.publish(db, user, lab_id, body.course, body.deadline)
+    return PublicationPublic(course=body.course, deadline=service.aware(pub.deadline),
+                             published_at=service.aware(pub.published_at))  # type: ignore[arg-type]
+
+
+@router.post("/{lab_id}/regrade", response_model=RegradePublic, status_code=202)
+async def regrade_lab(lab_id: str, user: Instructor, request: Request) -> RegradePublic:
+    """Grade your course's submissions of the lab again (after fixing its sheet); the new grades replace the old."""
+
+    def run() -> list[str]:
+        with request.app.state.db.session() as db:
+            sheets.get_record(db, lab_id)
+            return gradebook.regrade(db, lab_id, user.course_id)
+
+    ids = await asyncio.to_thread(run)
+    await request.app.state.grading.enqueue(ids)
+    return RegradePublic(queued=len(ids))

@@ -1,0 +1,69 @@
+"""Shared by the grading tests: publishing, submitting and waiting for a grade over real HTTP."""
+
+from __future__ import annotations
+
+import time
+import uuid
+from typing import Any
+
+import httpx
+
+import labs
+
+PI_SPEED = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}}}}
+# Too little gain: slow and with a steady-state error, so it loses the settling and error checks.
+PI_WEAK = {"setup": {"controller": {"pid": {"kp": 0.05, "ki": 0.0, "kd": 0.0}}}}
+
+
+def builtin_source(lab_id: str) -> str:
+    from labs.builtin import sheet_path
+
+    return sheet_path(lab_id).read_text(encoding="utf-8")
+
+
+def copy_of(lab_id: str, *, attempts: int | None = None, cooldown_s: float | None = None,
+            feedback: str | None = None) -> tuple[str, str]:
+    """(new id, source) of a built-in sheet under a fresh id, with its tasks' limits changed."""
+    new_id = f"{lab_id}_{uuid.uuid4().hex[:6]}"
+    text = builtin_source(lab_id).replace(f"id: {lab_id}\n", f"id: {new_id}\n", 1)
+    lines = []
+    for line in text.splitlines(keepends=True):
+        stripped = line.strip()
+        indent = line[:len(line) - len(line.lstrip())]
+        if attempts is not None and stripped.startswith("attempts:"):
+            line = f"{indent}attempts: {attempts}\n"
+        elif cooldown_s is not None and stripped.startswith("cooldown_s:"):
+            line = f"{indent}cooldown_s: {cooldown_s}\n"
+        elif feedback is not None and stripped.startswith("feedback: ") and not stripped.startswith("feedback: \""):
+            line = f"{indent}feedback: {feedback}\n"
+        lines.append(line)
+    source = "".join(lines)
+    assert labs.parse_sheet(source).id == new_id
+    return new_id, source
+
+
+def upload_and_publish(instructor: httpx.Client, source: str, course: str = "c1",
+                       deadline: str | None = None) -> str:
+    r = instructor.post("/labs", json={"source": source})
+    assert r.status_code == 201, r.text
+    lab_id = r.json()["id"]
+    r = instructor.post(f"/labs/{lab_id}/publish", json={"course": course, "deadline": deadline})
+    assert r.status_code == 200, r.text
+    return lab_id
+
+
+def submit(client: httpx.Client, lab_id: str, task_id: str, answer: Any, key: str | None = None) -> httpx.Response:
+    headers = {"Idempotency-Key": key} if key else {}
+    return client.post(f"/labs/{lab_id}/tasks/{task_id}/submissions", json=answer, headers=headers)
+
+
+def wait_graded(client: httpx.Client, submission_id: str, timeout_s: float = 90.0) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        r = client.get(f"/submissions/{submission_id}")
+        assert r.status_code == 200, r.text
+        body = r.json()
+        if body["status"] in ("graded", "error"):
+            return body
+        time.sleep(0.1)
+    raise AssertionError(f"submission {submission_id} not graded in {timeout_s} s: {body}")

@@ -1,0 +1,209 @@
+"""The grading API over real HTTP on SQLite and PostgreSQL, with the server's own worker process."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import sys
+from pathlib import Path
+
+import pytest
+
+_spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
+H = importlib.util.module_from_spec(_spec)
+sys.modules["grading_helpers"] = H
+_spec.loader.exec_module(H)
+
+SERVER_SETTINGS = {"grading_workers": 1}
+
+
+@pytest.fixture(scope="module")
+def course(live_server):
+    """An instructor and two students of one course, and an unlimited copy of the PID lab published to it."""
+    course = f"c-{id(live_server) % 100000}"
+    _, teacher = live_server.user_client("instructor", course, "teacher")
+    alice, a = live_server.user_client("student", course, "alice")
+    bob, b = live_server.user_client("student", course, "bob")
+    lab_id, source = H.copy_of("pid_tuning", attempts=3, cooldown_s=0)
+    H.upload_and_publish(teacher, source, course)
+    yield {"course": course, "teacher": teacher, "alice": (alice, a), "bob": (bob, b), "lab": lab_id}
+    for c in (teacher, a, b):
+        c.close()
+
+
+def test_a_student_sees_only_published_labs_with_schema_and_attempts(live_server, course):
+    _, a = course["alice"]
+    listed = {lab["id"] for lab in a.get("/labs").json()["data"]}
+    assert course["lab"] in listed
+    _, lone = live_server.user_client("student", "elsewhere", "carol")
+    with lone:
+        assert course["lab"] not in {lab["id"] for lab in lone.get("/labs").json()["data"]}
+        assert lone.get(f"/labs/{course['lab']}").status_code == 404
+    lab = a.get(f"/labs/{course['lab']}").json()
+    task = next(t for t in lab["tasks"] if t["id"] == "speed_step")
+    assert task["attempts"] == 3 and task["attempts_left"] == 3 and task["kind"] == "setup"
+    assert task["submission_schema"]["type"] == "object"
+    assert lab["fixed"]["controller.kind"] == "pid"
+    assert "rig.motor.gain_rad_s_per_v" in lab["randomised"]
+    assert "# " in lab["markdown"]
+
+
+def _sheet(course):
+    return labs.parse_sheet(H.builtin_source("pid_tuning").replace("id: pid_tuning", f"id: {course['lab']}"))
+
+
+def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
+    """What the worker writes is exactly what ``dynolab lab grade`` gives for that student's variant."""
+    alice, a = course["alice"]
+    r = H.submit(a, course["lab"], "speed_step", H.PI_SPEED)
+    assert r.status_code == 202, r.text
+    assert r.json()["status"] == "queued" and r.json()["attempt"] == 1
+    graded = H.wait_graded(a, r.json()["id"])
+    assert graded["status"] == "graded", graded
+    offline = labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED)
+    assert offline.score >= 0.9  # the reference gains, on a ±10 % variant
+    assert graded["score"] == offline.score and graded["points"] == offline.points
+    assert graded["max_points"] == 10
+    assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
+    names = {c["name"] for c in graded["checks"]}
+    assert {"overshoot", "settling", "steady-state error"} <= names
+    assert all({"value", "points", "passed", "feedback"} <= set(c) for c in graded["checks"])
+    assert graded["plots"] and graded["plots"][0]["t"]
+    assert graded["provenance"]["sheet"] == course["lab"]
+
+
+def test_a_wrong_answer_gets_its_specific_feedback(course):
+    _, a = course["alice"]
+    r = H.submit(a, course["lab"], "position_step", H.PI_WEAK)
+    graded = H.wait_graded(a, r.json()["id"])
+    assert graded["status"] == "graded" and graded["score"] < 1.0
+    failed = [c for c in graded["checks"] if not c["passed"]]
+    assert failed and all(c["feedback"] for c in failed)
+
+
+def test_idempotency_key_replay_returns_the_same_submission_and_spends_nothing(course):
+    _, a = course["alice"]
+    before = _used(a, course["lab"], "load_step")
+    first = H.submit(a, course["lab"], "load_step", H.PI_SPEED, key="retry-1")
+    again = H.submit(a, course["lab"], "load_step", H.PI_SPEED, key="retry-1")
+    assert first.status_code == again.status_code == 202
+    assert again.json()["id"] == first.json()["id"] and again.json()["replayed"] is True
+    assert _used(a, course["lab"], "load_step") == before + 1
+    other = H.submit(a, course["lab"], "speed_step", H.PI_SPEED, key="retry-1")
+    assert other.status_code == 409 and other.json()["error"]["field"] == "Idempotency-Key"
+
+
+def _used(client, lab_id, task_id) -> int:
+    lab = client.get(f"/labs/{lab_id}").json()
+    return next(t for t in lab["tasks"] if t["id"] == task_id)["attempts_used"]
+
+
+def test_a_malformed_answer_is_422_and_costs_no_attempt(course):
+    _, a = course["alice"]
+    before = _used(a, course["lab"], "derivative_filter")
+    for bad, field in [({"setup": {"controller": {"pid": {"kp": "fast"}}}}, "setup.controller.pid.kp"),
+                       ({"setup": {"controller": {"kind": "smc"}}}, "setup.controller.kind"),
+                       ({"gains": 1}, "setup")]:
+        r = H.submit(a, course["lab"], "derivative_filter", bad)
+        assert r.status_code == 422, r.text
+        assert r.json()["error"]["code"] == "submission_format"
+        assert r.json()["error"]["field"] == field, r.json()
+    assert _used(a, course["lab"], "derivative_filter") == before
+    student, _ = course["alice"]
+    subs = course["teacher"].get(f"/courses/{course['course']}/students/{student}/submissions").json()["data"]
+    assert not [s for s in subs if s["task"] == "derivative_filter"]
+
+
+def test_the_attempt_limit_is_409_with_a_message(course):
+    _, b = course["bob"]
+    for i in range(3):
+        assert H.submit(b, course["lab"], "derivative_filter", H.PI_SPEED).status_code == 202
+    r = H.submit(b, course["lab"], "derivative_filter", H.PI_SPEED)
+    assert r.status_code == 409 and r.json()["error"]["code"] == "attempts"
+    assert "3 attempts" in r.json()["error"]["message"]
+
+
+def test_a_cooldown_is_429_with_retry_after(live_server, course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=600)
+    H.upload_and_publish(course["teacher"], source, course["course"])
+    _, b = course["bob"]
+    assert H.submit(b, lab_id, "speed_step", H.PI_SPEED).status_code == 202
+    r = H.submit(b, lab_id, "speed_step", H.PI_SPEED)
+    assert r.status_code == 429 and r.json()["error"]["code"] == "cooldown"
+    assert 590 <= int(r.headers["Retry-After"]) <= 600
+
+
+def test_a_student_never_sees_another_students_submissions(course):
+    alice, a = course["alice"]
+    bob, b = course["bob"]
+    mine = H.submit(a, course["lab"], "speed_step", H.PI_SPEED, key="alice-private").json()["id"]
+    assert b.get(f"/submissions/{mine}").status_code == 404
+    assert b.get(f"/courses/{course['course']}/students/{alice}/submissions").status_code == 403
+    own = b.get(f"/courses/{course['course']}/students/{bob}/submissions").json()["data"]
+    assert own and all(s["student"] == bob for s in own)
+    assert course["teacher"].get(f"/submissions/{mine}").status_code == 200
+
+
+def test_gradebook_csv_parses_back_with_the_right_numbers_and_overrides_count(course):
+    alice, a = course["alice"]
+    teacher, lab = course["teacher"], course["lab"]
+    sid = H.submit(a, lab, "speed_step", H.PI_SPEED, key="for-the-book").json()["id"]
+    H.wait_graded(a, sid)
+    # Every submission of the course graded before the book is read.
+    for name in (course["alice"][0], course["bob"][0]):
+        for s in teacher.get(f"/courses/{course['course']}/students/{name}/submissions").json()["data"]:
+            H.wait_graded(teacher, s["id"])
+    r = teacher.post(f"/submissions/{sid}/override", json={"points": 7.5, "reason": "late by a minute"})
+    assert r.status_code == 200, r.text
+    assert r.json()["override"]["reason"] == "late by a minute" and r.json()["points"] == 7.5
+    book = teacher.get(f"/courses/{course['course']}/gradebook").json()
+    r = teacher.get(f"/courses/{course['course']}/gradebook", params={"format": "csv"})
+    assert r.headers["content-type"].startswith("text/csv")
+    rows = list(csv.reader(io.StringIO(r.text)))
+    header, maxima, body = rows[0], rows[1], rows[2:]
+    assert header[0] == "student" and header[-1] == "total" and maxima[0] == "max_points"
+    by_student = {row[0]: dict(zip(header, row)) for row in body}
+    for row in book["rows"]:
+        parsed = by_student[row["student"]]
+        for key, points in row["points"].items():
+            assert (parsed[key] == "") == (points is None)
+            if points is not None:
+                assert float(parsed[key]) == pytest.approx(points)
+        assert float(parsed["total"]) == pytest.approx(row["total"])
+    # alice: full marks twice on speed_step, one overridden to 7.5 — the best (10) counts.
+    assert float(by_student[alice][f"{lab}/speed_step"]) == 10.0
+    assert course["alice"][1].post(f"/submissions/{sid}/override",
+                                   json={"points": 10, "reason": "me"}).status_code == 403
+    assert teacher.post(f"/submissions/{sid}/override", json={"points": 99, "reason": "too many"}).status_code == 422
+
+
+def test_an_upload_with_errors_is_422_naming_the_line(course):
+    _, source = H.copy_of("pid_tuning")
+    broken = source.replace("points: 10\n", "points: lots\n", 1)
+    r = course["teacher"].post("/labs", json={"source": broken})
+    assert r.status_code == 422, r.text
+    err = r.json()["error"]
+    line = broken.splitlines().index("    points: lots") + 1
+    assert f"line {line}" in err["message"] and "points" in err["field"]
+    assert course["alice"][1].post("/labs", json={"source": source}).status_code == 403
+
+
+def test_a_lab_session_starts_from_the_variant_and_refuses_fixed_settings(course):
+    alice, a = course["alice"]
+    r = a.post("/sessions", json={"rig": "fractional", "lab": course["lab"]})
+    assert r.status_code == 201, r.text
+    s = r.json()
+    assert s["lab"] == course["lab"]
+    variant = labs.variant_setup(_sheet(course), alice)
+    assert s["setup"]["rig"]["motor"]["gain_rad_s_per_v"] == pytest.approx(variant["rig.motor.gain_rad_s_per_v"])
+    r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"sample_period_s": 0.002}}})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "rig.sample_period_s"
+    r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"motor": {"gain_rad_s_per_v": 1.0}}}})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "rig.motor.gain_rad_s_per_v"
+    assert a.patch(f"/sessions/{s['id']}", json={"setup": {"controller": {"pid": {"kp": 3.0}}}}).status_code == 200
+    assert a.post("/sessions", json={"rig": "dynamic", "lab": course["lab"]}).status_code == 422
+    a.delete(f"/sessions/{s['id']}")
+
+
+import labs  # noqa: E402
