@@ -170,6 +170,9 @@ def _add_server_commands(sub: argparse._SubParsersAction) -> None:
     except ImportError:
         return
     add_commands(sub)
+    from .grading_cli import add_commands as add_grading_commands
+
+    add_grading_commands(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

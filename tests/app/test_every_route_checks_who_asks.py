@@ -34,7 +34,15 @@ def test_the_api_publishes_the_routes_the_issue_names(sqlite_server):
     for expected in [("POST", "/api/v1/sessions"), ("GET", "/api/v1/sessions"),
                      ("GET", "/api/v1/sessions/{session_id}"),
                      ("PATCH", "/api/v1/sessions/{session_id}"), ("DELETE", "/api/v1/sessions/{session_id}"),
-                     ("GET", "/api/v1/sessions/{session_id}/recording.csv")]:
+                     ("GET", "/api/v1/sessions/{session_id}/recording.csv"),
+                     ("GET", "/api/v1/labs"), ("GET", "/api/v1/labs/{lab_id}"), ("POST", "/api/v1/labs"),
+                     ("PUT", "/api/v1/labs/{lab_id}"), ("POST", "/api/v1/labs/{lab_id}/publish"),
+                     ("POST", "/api/v1/labs/{lab_id}/regrade"),
+                     ("POST", "/api/v1/labs/{lab_id}/tasks/{task_id}/submissions"),
+                     ("GET", "/api/v1/submissions/{submission_id}"),
+                     ("POST", "/api/v1/submissions/{submission_id}/override"),
+                     ("GET", "/api/v1/courses/{course}/gradebook"),
+                     ("GET", "/api/v1/courses/{course}/students/{username}/submissions")]:
         assert expected in seen
 
 

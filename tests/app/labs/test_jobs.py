@@ -1,0 +1,102 @@
+"""grade_submission writes one grade however often it runs: twice in a row, after a lease ran out under a
+slow worker, or from before a regrade. On SQLite and PostgreSQL, no server."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+
+import pytest
+from sqlalchemy import create_engine, select, text
+
+from app import bootstrap
+from app.db import Database
+from app.grading import gradebook, jobs, service, sheets
+from app.models import Course, Submission
+
+PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+PI = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0}}}}
+
+
+@pytest.fixture(params=["sqlite", "postgres"], scope="module")
+def db(request, tmp_path_factory) -> Iterator[Database]:
+    if request.param == "sqlite":
+        database = Database(f"sqlite:///{tmp_path_factory.mktemp('jobs') / 'j.sqlite3'}")
+        database.migrate()
+        yield database
+        database.dispose()
+        return
+    schema = f"dynolab_jobs_{uuid.uuid4().hex[:12]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
+    database = Database(f"{PG_ADMIN_URL}?options=-csearch_path%3D{schema}")
+    database.migrate()
+    try:
+        yield database
+    finally:
+        database.dispose()
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP SCHEMA "{schema}" CASCADE'))
+        admin.dispose()
+
+
+def _submission(db: Database) -> str:
+    with db.session() as s:
+        sheets.ensure_builtins(s)
+        user = bootstrap.add_user(s, f"s-{uuid.uuid4().hex[:6]}", "password-1", "student", "jobs")
+        course = s.scalar(select(Course).where(Course.name == "jobs"))
+        bootstrap.publish_builtins(s, course, ["pid_tuning"])
+        row, _ = service.submit(s, user, "pid_tuning", "position_step", PI, None)
+        return row.id
+
+
+def _row(db: Database, sid: str) -> Submission:
+    with db.session() as s:
+        return s.get(Submission, sid)
+
+
+def test_a_job_run_twice_writes_one_grade(db):
+    sid = _submission(db)
+    assert jobs.grade_submission(db, sid, "w1") is True
+    first = _row(db, sid)
+    assert first.status == "graded" and first.runs == 1 and first.worker == "w1"
+    assert jobs.grade_submission(db, sid, "w2") is False
+    again = _row(db, sid)
+    assert (again.graded_at, again.worker, again.runs, again.points) == (first.graded_at, "w1", 1, first.points)
+
+
+def test_a_lease_that_ran_out_lets_another_worker_in_and_only_one_grade_is_written(db):
+    sid = _submission(db)
+    gen_a = jobs.claim(db, sid, "slow", lease_s=-1.0)  # a lease already over: the worker is taken for dead
+    assert gen_a is not None
+    assert jobs.claim(db, sid, "other", lease_s=60.0) == gen_a  # re-claimed, same generation
+    assert jobs.claim(db, sid, "third", lease_s=60.0) is None  # a live lease keeps everyone else out
+    assert jobs._finish(db, sid, gen_a) is True  # the slow one finishes first: its grade stands
+    assert jobs._finish(db, sid, gen_a) is False  # the other's write finds it graded
+    row = _row(db, sid)
+    assert row.status == "graded" and row.runs == 2
+
+
+def test_a_run_from_before_a_regrade_cannot_write_over_it(db):
+    sid = _submission(db)
+    stale = jobs.claim(db, sid, "before", lease_s=60.0)
+    assert jobs._finish(db, sid, stale) is True
+    course_id = _row(db, sid).course_id
+    with db.session() as s:
+        assert sid in gradebook.regrade(s, "pid_tuning", course_id)
+    assert _row(db, sid).status == "queued" and _row(db, sid).generation == stale + 1
+    assert jobs._finish(db, sid, stale) is False  # the old generation's write is refused
+    assert jobs.grade_submission(db, sid, "after") is True
+    row = _row(db, sid)
+    assert row.status == "graded" and row.worker == "after"
+
+
+def test_grade_next_takes_the_oldest_due_row_until_none_is_due(db):
+    a, b = _submission(db), _submission(db)
+    while jobs.grade_next(db, "n1"):
+        pass
+    assert _row(db, a).status == _row(db, b).status == "graded"
+    assert _row(db, a).graded_at <= _row(db, b).graded_at
+    assert jobs.due(db) == []
