@@ -65,11 +65,10 @@ async def ensure_schema(app: procrastinate.App) -> None:
     found = await connector.execute_query_one_async("SELECT to_regclass('procrastinate_jobs') IS NOT NULL AS x")
     if found["x"]:
         return
-    async with connector.pool.connection() as conn:
-        async with conn.transaction():
-            # Two processes starting at once: the second waits here, then finds the tables.
-            await conn.execute("SELECT pg_advisory_xact_lock(740733)")
-            cur = await conn.execute("SELECT to_regclass('procrastinate_jobs') IS NOT NULL")
-            row = await cur.fetchone()
-            if not row[0]:
-                await conn.execute(app.schema_manager.get_schema())
+    async with connector.pool.connection() as conn, conn.transaction():
+        # Two processes starting at once: the second waits here, then finds the tables.
+        await conn.execute("SELECT pg_advisory_xact_lock(740733)")
+        cur = await conn.execute("SELECT to_regclass('procrastinate_jobs') IS NOT NULL")
+        row = await cur.fetchone()
+        if not row[0]:
+            await conn.execute(app.schema_manager.get_schema())

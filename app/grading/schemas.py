@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from ..schemas import StrictModel
 
 SubmissionStatus = Literal["queued", "running", "graded", "error"]
 
 
-def _utc(value: datetime | None) -> datetime | None:
+def _utc(value: datetime) -> datetime:
     # SQLite hands back naive datetimes; every one stored is UTC.
-    return value.replace(tzinfo=UTC) if value is not None and value.tzinfo is None else value
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value
+
+
+Utc = Annotated[datetime, AfterValidator(_utc)]
 
 
 class LabUpload(StrictModel):
@@ -39,10 +42,8 @@ class PublishRequest(StrictModel):
 
 class PublicationPublic(BaseModel):
     course: str
-    deadline: datetime | None
-    published_at: datetime
-
-    _z = field_validator("deadline", "published_at")(lambda v: _utc(v))  # type: ignore[misc]
+    deadline: Utc | None
+    published_at: Utc
 
 
 class TaskPublic(BaseModel):
@@ -55,8 +56,8 @@ class TaskPublic(BaseModel):
     attempts_used: int
     attempts_left: int | None
     cooldown_s: float
-    next_submission_at: datetime | None = Field(description="When the cooldown lets you submit again.")
-    deadline: datetime | None
+    next_submission_at: Utc | None = Field(description="When the cooldown lets you submit again.")
+    deadline: Utc | None
     feedback: Literal["immediately", "score_only", "after_deadline"]
 
 
@@ -111,9 +112,7 @@ class OverridePublic(BaseModel):
     old_points: float | None
     reason: str
     by: str | None
-    at: datetime
-
-    _z = field_validator("at")(lambda v: _utc(v))  # type: ignore[misc]
+    at: Utc
 
 
 class SubmissionPublic(BaseModel):
@@ -125,20 +124,18 @@ class SubmissionPublic(BaseModel):
     student: str
     attempt: int
     status: SubmissionStatus
-    created_at: datetime
-    graded_at: datetime | None
+    created_at: Utc
+    graded_at: Utc | None
     score: float | None = Field(None, description="0–1 (after any override).")
     points: float | None = None
     max_points: float | None = None
     checks: list[CheckPublic] | None = None
     plots: list[dict[str, Any]] | None = None
-    feedback_after: datetime | None = Field(None, description="The grade is shown after this (the deadline).")
+    feedback_after: Utc | None = Field(None, description="The grade is shown after this (the deadline).")
     error: dict[str, Any] | None = Field(None, description="Why it was not graded: code submission_format "
                                          "(the answer's fault, no attempt spent) or grader (ours).")
     override: OverridePublic | None = None
     provenance: dict[str, Any] | None = None
-
-    _z = field_validator("created_at", "graded_at", "feedback_after")(lambda v: _utc(v))  # type: ignore[misc]
 
 
 class SubmissionsPublic(BaseModel):

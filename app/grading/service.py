@@ -59,7 +59,7 @@ def summary(db: Session, record: LabSheetRecord, user: User) -> LabSummary:
     return LabSummary(id=record.id, title=record.title, version=record.version, rig=record.rig,
                       builtin=record.builtin,
                       publications=[PublicationPublic(course=name, deadline=aware(p.deadline),
-                                                      published_at=aware(p.published_at))  # type: ignore[arg-type]
+                                                      published_at=aware(p.published_at))
                                     for p, name in pubs])
 
 
@@ -204,7 +204,7 @@ def latest_override(db: Session, submission_id: str) -> OverridePublic | None:
         return None
     o, by = found
     return OverridePublic(points=o.new_points, old_points=o.old_points, reason=o.reason, by=by,
-                          at=aware(o.created_at))  # type: ignore[arg-type]
+                          at=aware(o.created_at))
 
 
 def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:

@@ -11,8 +11,8 @@ import labs
 from ..deps import CurrentUser, DbSession, Instructor
 from ..errors import Conflict, Forbidden, InvalidInput
 from ..grading import gradebook, service, sheets
-from ..models import LabSheetRecord
 from ..grading.schemas import LabPublic, LabsPublic, LabUpload, PublicationPublic, PublishRequest, RegradePublic
+from ..models import LabSheetRecord
 
 router = APIRouter(prefix="/labs", tags=["labs"])
 
@@ -70,7 +70,7 @@ def publish_lab(lab_id: str, body: PublishRequest, user: Instructor, db: DbSessi
     """Publish the lab to your course with a deadline (again: change the deadline)."""
     pub = service.publish(db, user, lab_id, body.course, body.deadline)
     return PublicationPublic(course=body.course, deadline=service.aware(pub.deadline),
-                             published_at=service.aware(pub.published_at))  # type: ignore[arg-type]
+                             published_at=service.aware(pub.published_at))
 
 
 @router.post("/{lab_id}/regrade", response_model=RegradePublic, status_code=202)
