@@ -125,8 +125,9 @@ def stop_server(server: uvicorn.Server, thread: threading.Thread) -> None:
 
 def make_settings(tmp: Path, database_url: str | None = None, **overrides: Any) -> Settings:
     # No free-space floor and a small disk reserve: the suite must not depend on (or eat) the machine's disk.
+    # No grading worker process unless a test asks for one (SERVER_SETTINGS): each costs a spawn and a warm-up.
     base = {"data_dir": tmp, "database_url": database_url, "demo": False, "tick_s": 0.02,
-            "disk_free_floor_bytes": 0, "disk_reserve_bytes": 1 << 20}
+            "disk_free_floor_bytes": 0, "disk_reserve_bytes": 1 << 20, "grading_workers": 0}
     return Settings(**{**base, **overrides})
 
 

@@ -207,3 +207,51 @@ def test_a_lab_session_starts_from_the_variant_and_refuses_fixed_settings(course
 
 
 import labs  # noqa: E402
+
+
+def test_feedback_score_only_hides_the_checks_from_the_student_not_the_instructor(course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0, feedback="score_only")
+    H.upload_and_publish(course["teacher"], source, course["course"])
+    _, a = course["alice"]
+    sid = H.submit(a, lab_id, "speed_step", H.PI_SPEED).json()["id"]
+    seen = H.wait_graded(a, sid)
+    assert seen["status"] == "graded" and seen["score"] is not None
+    assert seen["checks"] is None and seen["plots"] is None
+    full = course["teacher"].get(f"/submissions/{sid}").json()
+    assert full["checks"] and full["score"] == seen["score"]
+
+
+def test_after_the_deadline_no_submission_is_taken(course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0)
+    H.upload_and_publish(course["teacher"], source, course["course"], deadline="2020-01-01T00:00:00Z")
+    _, a = course["alice"]
+    lab = a.get(f"/labs/{lab_id}").json()
+    assert lab["tasks"][0]["deadline"].startswith("2020-01-01")
+    r = H.submit(a, lab_id, "speed_step", H.PI_SPEED)
+    assert r.status_code == 409 and r.json()["error"]["code"] == "deadline"
+
+
+def test_replacing_a_sheet_and_regrading_gives_every_submission_the_new_grade(course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0)
+    teacher = course["teacher"]
+    H.upload_and_publish(teacher, source, course["course"])
+    _, a = course["alice"]
+    sid = H.submit(a, lab_id, "position_step", H.PI_WEAK).json()["id"]
+    before = H.wait_graded(a, sid)
+    assert before["score"] < 1.0
+    # The instructor finds the position spec too strict for these gains: a settling limit of 10 s.
+    fixed = source.replace("band_pct: 2}, at_most: 2.0,", "band_pct: 2}, at_most: 10.0,", 1)
+    assert fixed != source
+    r = teacher.put(f"/labs/{lab_id}", json={"source": fixed})
+    assert r.status_code == 200, r.text
+    assert teacher.put(f"/labs/{lab_id}", json={"source": source.replace(lab_id, lab_id + "x")}).status_code == 422
+    r = teacher.post(f"/labs/{lab_id}/regrade")
+    assert r.status_code == 202 and r.json()["queued"] >= 1
+    after = H.wait_graded(a, sid)
+    assert after["provenance"]["sheet_sha256"] != before["provenance"]["sheet_sha256"]
+    settle_before = next(c for c in before["checks"] if c["name"] == "settling")
+    settle_after = next(c for c in after["checks"] if c["name"] == "settling")
+    assert settle_after["value"] == settle_before["value"]  # the same run, judged by the new limit
+    assert settle_after["high"] == 10.0
+    assert a.post(f"/labs/{lab_id}/regrade").status_code == 403
+    assert teacher.put("/labs/pid_tuning", json={"source": fixed}).status_code == 403  # built in: not replaced

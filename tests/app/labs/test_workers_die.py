@@ -134,6 +134,15 @@ def test_two_dynolab_workers_share_a_surge_through_procrastinate(postgres_url, m
         assert all(r.runs == 1 for r in rows), "each graded once"
         by_worker = {r.worker for r in rows}
         assert len(by_worker) == 2 and all(w.startswith("procrastinate-") for w in by_worker), by_worker
+        # A row committed with no job (the server died between the commit and the defer): the sweeper defers it.
+        from app.grading import service
+        from app.models import User
+
+        with db.session() as s:
+            user = s.scalar(select(User).where(User.username == names[0]))
+            orphan, _ = service.submit(s, user, lab_id, "derivative_filter", H.PI_SPEED, None)
+            orphan_id = orphan.id
+        wait_for(lambda: _row(db, orphan_id).status == "graded", timeout=60, interval=0.25)
     finally:
         for w in workers:
             w.send_signal(signal.SIGTERM)
