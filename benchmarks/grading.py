@@ -145,10 +145,20 @@ async def _surge(base: str, tokens: dict[str, str], jobs: list[tuple[str, str, s
     limits = httpx.Limits(max_connections=64, max_keepalive_connections=64)
     async with httpx.AsyncClient(base_url=base, timeout=120, limits=limits) as client:
         async def post(student: str, lab: str, task: str, answer: dict):
+            # As a script should: a dropped connection is retried with the same Idempotency-Key,
+            # which returns the submission the first try may have filed, never a second one.
+            headers = {"Authorization": f"Bearer {tokens[student]}", "Idempotency-Key": f"{student}/{task}"}
             sent = time.time()
-            r = await client.post(f"/labs/{lab}/tasks/{task}/submissions", json=answer,
-                                  headers={"Authorization": f"Bearer {tokens[student]}"})
-            return sent, time.time(), r.status_code, (r.json().get("id") if r.status_code == 202 else r.text)
+            for retry in range(4):
+                try:
+                    r = await client.post(f"/labs/{lab}/tasks/{task}/submissions", json=answer, headers=headers)
+                    break
+                except httpx.TransportError:
+                    if retry == 3:
+                        raise
+                    await asyncio.sleep(0.5)
+            return (sent, time.time(), r.status_code, (r.json().get("id") if r.status_code == 202 else r.text),
+                    retry)
 
         return await asyncio.gather(*(post(*job) for job in jobs))
 
@@ -197,6 +207,9 @@ def run_queue(workers: int, n: int, timeout_s: float) -> dict:
                 time.sleep(0.25)
         finally:
             server.stop()
+            log_text = (data / f"serve-{workers}.log").read_text()
+    if log_text.strip():
+        print(f"--- server log ({workers} workers) ---\n{log_text[-3000:]}", file=sys.stderr)
     sent = {r[3]: r[0] for r in results if r[2] == 202}
     latency = [(graded[i][0].timestamp() - sent[i]) for i in graded]
     last = max((g[0].timestamp() for g in graded.values()), default=float("nan"))
@@ -204,6 +217,7 @@ def run_queue(workers: int, n: int, timeout_s: float) -> dict:
     return {"workers": workers, "submissions": len(jobs), "accepted": len(ids), "graded": len(graded),
             "errors": sum(1 for g in graded.values() if g[1] == "error"),
             "non_202": sorted({r[2] for r in results if r[2] != 202}),
+            "retried_posts": sum(1 for r in results if r[4]),
             "posts_wall_s": round(posted - began, 3),
             "post_p50_s": _pct([r[1] - r[0] for r in results], 50),
             "post_p99_s": _pct([r[1] - r[0] for r in results], 99),
