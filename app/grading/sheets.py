@@ -9,6 +9,7 @@ recorded here on first use; a sheet whose text changes redraws it.
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy import select
@@ -16,10 +17,6 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
-from labs.builtin import sheet_path
-
-# Not in labs' facade yet: the per-student seed a variant is drawn from (recorded with the variant).
-from labs.variants import variant_seed
 
 from ..errors import NotFound
 from ..models import LabSheetRecord, User, VariantRecord, utcnow
@@ -61,7 +58,7 @@ def ensure_builtins(db: Session) -> list[str]:
     for sheet in labs.builtin_sheets():
         if db.get(LabSheetRecord, sheet.id) is not None:
             continue
-        source = sheet_path(sheet.id).read_text(encoding="utf-8")
+        source = Path(sheet.file).read_text(encoding="utf-8")
         try:
             with db.begin_nested():
                 store(db, parse(source, sheet.id), source, owner_id=None, builtin=True)
@@ -74,7 +71,8 @@ def ensure_builtins(db: Session) -> list[str]:
 def variant_of(db: Session, sheet: labs.LabSheet, user: User) -> dict[str, Any]:
     """``user``'s variant of ``sheet`` (randomised paths → values), recorded on first use."""
     values = labs.draw_variant(sheet, user.username)
-    seed = str(variant_seed(sheet, user.username))
+    # The draw is a function of the lab's seed and the student's name (labs.variants): that seed is recorded.
+    seed = str(sheet.seed)
     row = db.get(VariantRecord, (sheet.id, user.id))
     if row is None:
         try:

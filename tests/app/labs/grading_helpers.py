@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -16,9 +17,7 @@ PI_WEAK = {"setup": {"controller": {"pid": {"kp": 0.05, "ki": 0.0, "kd": 0.0}}}}
 
 
 def builtin_source(lab_id: str) -> str:
-    from labs.builtin import sheet_path
-
-    return sheet_path(lab_id).read_text(encoding="utf-8")
+    return Path(labs.builtin_sheet(lab_id).file).read_text(encoding="utf-8")
 
 
 def copy_of(lab_id: str, *, attempts: int | None = None, cooldown_s: float | None = None,
