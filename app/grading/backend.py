@@ -17,6 +17,9 @@ from .jobs import due
 
 log = logging.getLogger(__name__)
 
+#: Submissions filed at once. A surge is CPU and SQLite's one write lock: 40 request threads taking turns at
+#: the GIL hold that lock while descheduled, and the workers' claims queue behind them.
+FILING_AT_ONCE = 2
 #: A queued row older than this with no job (the server died between the commit and the defer) is deferred again.
 SWEEP_S = 5.0
 
@@ -27,6 +30,7 @@ class Grading:
         self.pool: WorkerPool | None = None
         self.queue: Any = None  # procrastinate.App
         self._sweeper: asyncio.Task | None = None
+        self.filing = asyncio.Semaphore(FILING_AT_ONCE)
 
     async def start(self) -> None:
         s = self.settings

@@ -153,12 +153,14 @@ def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idem
         wait = task.cooldown_s - (now - last).total_seconds()
         raise TooManyRequests(f"{lab_id}/{task_id} has a {task.cooldown_s:g} s cooldown between attempts; "
                               f"try again in {wait:.0f} s.", retry_after_s=wait, code="cooldown")
-    variant = sheets.variant_of(db, sheet, user)
+    packed = _packed(recording)
     highest = db.scalar(select(func.max(Submission.attempt)).where(
         Submission.user_id == user.id, Submission.lab_id == lab_id, Submission.task_id == task_id)) or 0
+    # Every read above, the writes last: SQLite's one write lock is held only from here to the commit.
+    variant = sheets.variant_of(db, sheet, user)
     row = Submission(id=uuid.uuid4().hex, lab_id=lab_id, task_id=task_id, user_id=user.id, course_id=user.course_id,
                      attempt=highest + 1, idempotency_key=idempotency_key, answer=answer,
-                     recording=_packed(recording), status="queued", sheet_version=str(sheet.version),
+                     recording=packed, status="queued", sheet_version=str(sheet.version),
                      sheet_sha256=sheet.sha256, variant=variant, created_at=now, runs=0, generation=0)
     try:
         with db.begin_nested():

@@ -44,7 +44,8 @@ async def submit(lab_id: str, task_id: str, request: Request, user: CurrentUser,
             row, replayed = service.submit(db, user, lab_id, task_id, answer, idempotency_key, recording)
             return (row.id, row.status, row.attempt), replayed
 
-    (sid, status, attempt), replayed = await asyncio.to_thread(file)
+    async with app.state.grading.filing:
+        (sid, status, attempt), replayed = await asyncio.to_thread(file)
     if not replayed:
         await app.state.grading.enqueue([sid])
     return SubmissionAccepted(id=sid, status=status, attempt=attempt, replayed=replayed)
