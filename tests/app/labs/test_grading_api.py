@@ -171,8 +171,10 @@ def test_gradebook_csv_parses_back_with_the_right_numbers_and_overrides_count(co
             if points is not None:
                 assert float(parsed[key]) == pytest.approx(points)
         assert float(parsed["total"]) == pytest.approx(row["total"])
-    # alice: full marks twice on speed_step, one overridden to 7.5 — the best (10) counts.
-    assert float(by_student[alice][f"{lab}/speed_step"]) == 10.0
+    # alice: the reference gains on speed_step several times, one overridden to 7.5 — the best (her variant's
+    # offline grade, 7.5 only if that were lower) counts.
+    best = max(labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED).points, 7.5)
+    assert float(by_student[alice][f"{lab}/speed_step"]) == pytest.approx(best)
     assert course["alice"][1].post(f"/submissions/{sid}/override",
                                    json={"points": 10, "reason": "me"}).status_code == 403
     assert teacher.post(f"/submissions/{sid}/override", json={"points": 99, "reason": "too many"}).status_code == 422
