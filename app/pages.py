@@ -1,9 +1,9 @@
-"""The browser pages: the lab bench and its static files.
+"""The browser pages: the lab bench, the labs beside it, the instructor's page, and their static files.
 
 Plain files from ``static/``, no build step. uPlot comes from the npm
 registry (``npm ci`` at the repository root installs what
 ``package-lock.json`` pins) and is served from ``node_modules`` under
-``/static/vendor/uplot/``; if it was never installed, that answer is a 503
+``/static/vendor/uplot/`` (and marked, the lab sheets' Markdown renderer, under ``/static/vendor/marked/``); if it was never installed, that answer is a 503
 that says so rather than a page that silently draws no plots. Swagger UI
 for ``/docs`` comes the same way (``/static/vendor/swagger-ui/``), so the
 API's page works on a machine without internet, where FastAPI's default
@@ -23,6 +23,8 @@ STATIC_DIR = ROOT / "static"
 VENDOR = {
     # name in the URL: (where npm puts it, the files served, what it is for)
     "uplot": (ROOT / "node_modules" / "uplot" / "dist", {"uPlot.esm.js", "uPlot.min.css"}, "uPlot"),
+    # The lab pages render a sheet's Markdown in the browser (the API gives Markdown); raw HTML is escaped.
+    "marked": (ROOT / "node_modules" / "marked" / "lib", {"marked.esm.js"}, "marked"),
     "swagger-ui": (ROOT / "node_modules" / "swagger-ui-dist",
                    {"swagger-ui-bundle.js", "swagger-ui.css", "favicon-32x32.png"}, "Swagger UI"),
 }
@@ -59,6 +61,24 @@ def bench() -> Response:
 @router.get("/lab")
 def bench_alias() -> RedirectResponse:
     return RedirectResponse("/", status_code=307)
+
+
+@router.get("/labs")
+def lab_list() -> Response:
+    """The labs published to the student's course."""
+    return _file(STATIC_DIR / "labs.html")
+
+
+@router.get("/labs/{lab_id}")
+def lab_page(lab_id: str) -> Response:
+    """One lab's sheet beside the student's rig for it (the page reads the lab id from its address)."""
+    return _file(STATIC_DIR / "lab.html")
+
+
+@router.get("/instructor")
+def instructor_page() -> Response:
+    """The instructor's page: roster, lab sheets, gradebook, sessions (the API refuses it to students)."""
+    return _file(STATIC_DIR / "instructor.html")
 
 
 @router.get("/docs")

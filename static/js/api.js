@@ -49,8 +49,8 @@ async function parseError(response) {
   return new ApiError(response.status, "http", `The server answered ${response.status} ${response.statusText}.`);
 }
 
-export async function request(method, path, body = undefined) {
-  const headers = { Accept: "application/json" };
+export async function request(method, path, body = undefined, extraHeaders = {}) {
+  const headers = { Accept: "application/json", ...extraHeaders };
   if (body !== undefined) headers["Content-Type"] = "application/json";
   if (!["GET", "HEAD"].includes(method)) {
     const token = cookie(CSRF_COOKIE);
@@ -69,7 +69,8 @@ export async function request(method, path, body = undefined) {
 }
 
 export const get = (path) => request("GET", path);
-export const post = (path, body) => request("POST", path, body ?? {});
+export const post = (path, body, headers = {}) => request("POST", path, body ?? {}, headers);
+export const put = (path, body, headers = {}) => request("PUT", path, body, headers);
 export const patch = (path, body) => request("PATCH", path, body);
 export const del = (path) => request("DELETE", path);
 

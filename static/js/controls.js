@@ -16,14 +16,19 @@ const el = (tag, attrs = {}, ...children) => {
   return node;
 };
 
-const idOf = (key) => `f-${key.replaceAll(".", "-")}`;
+const idOf = (key, prefix = "f") => `${prefix}-${key.replaceAll(".", "-")}`;
 const shown = (field, si) => (typeof si === "number" && field.scale !== 1 ? +(si / field.scale).toPrecision(12) : si);
 const pointsText = (points) => (points ?? []).map(([t, v]) => `${t}, ${v}`).join("\n");
 
 export class SettingsForm {
-  /** `onChange(keys, values)` is called once per edit with the paths it changed. */
-  constructor(form, groups, rig, onChange) {
+  /**
+   * `onChange(keys, values)` is called once per edit with the paths it changed. Options: `idPrefix` for
+   * the fields' ids (two forms on one page), `fixed` the paths a lab sheet fixes (shown, not editable).
+   */
+  constructor(form, groups, rig, onChange, { idPrefix = "f", fixed = [] } = {}) {
     this.form = form;
+    this.idPrefix = idPrefix;
+    this.fixed = new Set(fixed);
     this.groups = groups;
     this.rig = rig;
     this.onChange = onChange;
@@ -43,7 +48,7 @@ export class SettingsForm {
   }
 
   row(field) {
-    const id = idOf(field.key);
+    const id = idOf(field.key, this.idPrefix);
     let row;
     if (field.type === "select") {
       const select = el("select", { id, name: field.key });
@@ -99,6 +104,11 @@ export class SettingsForm {
         el("span", { class: "unit" }));
     }
     if (field.note) row.append(el("small", { class: "note", text: field.note }));
+    if (this.fixed.has(field.key)) {
+      for (const input of row.querySelectorAll("input, select, textarea")) input.disabled = true;
+      row.classList.add("fixed");
+      row.append(el("small", { class: "note fixed-note", text: "fixed by the lab sheet" }));
+    }
     this.rows.set(field.key, { field, row });
     return row;
   }
@@ -130,7 +140,7 @@ export class SettingsForm {
     for (const { field, row } of this.rows.values()) {
       const value = this.values[field.key];
       if (value === undefined) continue;
-      const input = row.querySelector(`#${CSS.escape(idOf(field.key))}`);
+      const input = row.querySelector(`#${CSS.escape(idOf(field.key, this.idPrefix))}`);
       if (field.type === "check") input.checked = Boolean(value);
       else if (field.type === "points") input.value = pointsText(value);
       else input.value = shown(field, value);

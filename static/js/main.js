@@ -4,6 +4,7 @@
 import { del, describe, get, logIn, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
+import { renderNav } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { flatten, groupsFor, toPatch } from "./schema.js";
 import { SampleStream } from "./stream.js";
@@ -85,6 +86,7 @@ async function showBench(user) {
   $("who").hidden = false;
   $("session-pick").hidden = false;
   $("who-name").textContent = `${user.username} (${user.role})`;
+  renderNav(user);  // an instructor is offered the instructor page, a student the labs
   await loadRigs();
   await loadPlots();
   await refreshSessions();

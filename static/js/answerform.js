@@ -1,0 +1,168 @@
+// A task's submit form, built from its JSON Schema (GET /api/v1/labs/{lab}:
+// each task's `schema`, which is also the rule the server's 422 applies):
+// answer fields with their units, a controller setup (the rig's own
+// declarations, x-settings, drawn by the bench's settings form), or a window
+// of one of the student's own recordings.
+
+import { SettingsForm } from "./controls.js";
+import { el } from "./page.js";
+import { OVERLAYS } from "./rigs.js";
+import { fieldOf, parseNumber, toPatch } from "./schema.js";
+
+/** Which kind of submission a schema asks for: "setup", "window" or "answer". */
+export function kindOf(schema) {
+  const props = schema?.properties ?? {};
+  if (props.setup && props.setup["x-settings"]) return "setup";
+  if (props.window || schema?.["x-columns"]) return "window";
+  return "answer";
+}
+
+class AnswerFields {
+  constructor(box, schema, prefix) {
+    this.schema = schema;
+    this.inputs = new Map();
+    for (const [name, prop] of Object.entries(schema.properties ?? {})) {
+      const id = `${prefix}-${name}`;
+      let input;
+      if (prop.enum) {
+        input = el("select", { id, name }, el("option", { value: "", text: "— choose —" }),
+          ...prop.enum.map((v) => el("option", { value: v, text: v })));
+      } else {
+        input = el("input", { id, name, type: "text", inputmode: "decimal", autocomplete: "off",
+          placeholder: prop.type === "integer" ? "a whole number" : "a number" });
+      }
+      box.append(el("label", { class: "answer-field", for: id },
+        el("span", { class: "name", text: prop.title || name }), input,
+        el("span", { class: "unit", text: prop["x-unit"] ?? "" })));
+      this.inputs.set(name, { prop, input });
+    }
+  }
+
+  /** The answer as typed; an empty or unreadable number is sent as typed so the server names it (422). */
+  value() {
+    const out = {};
+    for (const [name, { prop, input }] of this.inputs) {
+      if (prop.enum) {
+        if (input.value !== "") out[name] = input.value;
+        continue;
+      }
+      const text = input.value.trim();
+      if (text === "") continue;
+      const n = parseNumber(text);
+      out[name] = Number.isFinite(n) ? n : text;
+    }
+    return out;
+  }
+
+  mark(field) {
+    for (const [name, { input }] of this.inputs) input.classList.toggle("bad", name === field);
+  }
+}
+
+class SetupFields {
+  constructor(box, schema, prefix, rigInfo, bench) {
+    this.bench = bench;
+    const settings = Object.values(schema.properties.setup["x-settings"]);
+    const overlay = OVERLAYS[rigInfo?.rig] ?? {};
+    const fields = settings.map((s) => fieldOf(s, rigInfo?.loop_unit, overlay));
+    this.keys = fields.map((f) => f.key);
+    const form = el("div", { class: "settings setup-fields" });
+    const copy = el("button", { type: "button", class: "quiet copy", text: "copy from my rig",
+      title: "Put the values your lab rig uses now into this form", onclick: () => this.copyFromRig() });
+    box.append(el("p", { class: "hint" }, `The grader re-runs these settings on your own rig variant, also in runs you have not seen. `, copy), form);
+    this.form = new SettingsForm(form, [{ title: "Your settings", open: true, fields }], rigInfo?.rig, () => {},
+      { idPrefix: prefix });
+    this.copyFromRig();
+  }
+
+  copyFromRig() {
+    const values = this.bench?.values?.();
+    if (values) this.form.load(values);
+  }
+
+  value() {
+    return toPatch(this.form.values, this.keys);
+  }
+
+  mark(field) {
+    const path = String(field ?? "").replace(/^setup\./, "");
+    for (const { field: f, row } of this.form.rows.values()) row.classList.toggle("invalid", f.key === path);
+  }
+}
+
+class WindowFields {
+  constructor(box, schema, prefix, bench) {
+    this.schema = schema;
+    this.bench = bench;
+    const columns = schema["x-columns"] ?? [];
+    const minS = schema["x-min-duration-s"];
+    this.recording = el("select", { id: `${prefix}-recording`, name: "recording" });
+    this.start = el("input", { id: `${prefix}-start`, type: "text", inputmode: "decimal", value: "0" });
+    this.end = el("input", { id: `${prefix}-end`, type: "text", inputmode: "decimal" });
+    this.span = el("span", { class: "hint" });
+    box.append(
+      el("p", { class: "hint", text: `Submit a window of one of your own recordings: the server reads it from its ` +
+        `own copy (nothing is uploaded) and checks it ran under this lab's fixed settings and your variant.` +
+        `${columns.length ? ` It needs ${columns.join(", ")}.` : ""}${minS ? ` At least ${minS} s long.` : ""}` }),
+      el("label", { class: "answer-field", for: this.recording.id }, el("span", { class: "name", text: "Recording" }),
+        this.recording, el("span", { class: "unit" })),
+      el("label", { class: "answer-field", for: this.start.id }, el("span", { class: "name", text: "From" }),
+        this.start, el("span", { class: "unit", text: "s" })),
+      el("label", { class: "answer-field", for: this.end.id }, el("span", { class: "name", text: "To" }),
+        this.end, el("span", { class: "unit", text: "s" })),
+      el("p", {}, el("button", { type: "button", class: "quiet", text: "the whole recording",
+        onclick: () => { this.start.value = "0"; this.end.value = String(+this.duration().toFixed(3)); } }), this.span));
+    this.recording.addEventListener("change", () => this.describe());
+    this.refresh();
+  }
+
+  duration() {
+    const s = this.sessions().find((x) => x.id === this.recording.value);
+    return s ? s.samples * s.sample_period_s : 0;
+  }
+
+  sessions() {
+    return this.bench?.recordings?.() ?? [];
+  }
+
+  /** The student's recordings, the lab's own session first; keeps the choice. */
+  refresh() {
+    const keep = this.recording.value;
+    const sessions = this.sessions();
+    this.recording.replaceChildren(...sessions.map((s) => el("option", { value: s.id,
+      text: `${s.name || s.id.slice(0, 6)} · ${(s.samples * s.sample_period_s).toFixed(1)} s` })));
+    if (keep && sessions.some((s) => s.id === keep)) this.recording.value = keep;
+    this.describe();
+  }
+
+  describe() {
+    const d = this.duration();
+    this.span.textContent = d ? ` (${d.toFixed(1)} s recorded)` : " (nothing recorded yet: run the rig first)";
+    if (!this.end.value && d) this.end.value = String(+d.toFixed(3));
+  }
+
+  value() {
+    const start = parseNumber(this.start.value);
+    const end = parseNumber(this.end.value);
+    return { session_id: this.recording.value, window: { start_s: Number.isFinite(start) ? start : this.start.value,
+      end_s: Number.isFinite(end) ? end : this.end.value } };
+  }
+
+  mark(field) {
+    this.start.classList.toggle("bad", field === "window.start_s");
+    this.end.classList.toggle("bad", field === "window.end_s" || field === "window");
+    this.recording.classList.toggle("bad", String(field ?? "").startsWith("recording") || field === "session_id");
+  }
+}
+
+/**
+ * The fields of a task's form in `box`. `bench` lends the student's lab rig: `values()` its settings
+ * by path, `recordings()` their sessions. Returns {kind, value(), mark(field), refresh()}.
+ */
+export function answerForm(box, schema, prefix, rigInfo, bench) {
+  const kind = kindOf(schema);
+  const fields = kind === "setup" ? new SetupFields(box, schema, prefix, rigInfo, bench)
+    : kind === "window" ? new WindowFields(box, schema, prefix, bench) : new AnswerFields(box, schema, prefix);
+  return { kind, value: () => fields.value(), mark: (f) => fields.mark(f), refresh: () => fields.refresh?.(),
+    fields };
+}

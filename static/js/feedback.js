@@ -1,0 +1,131 @@
+// A grade as its reader may see it: the score, each check's measured value
+// against what was asked with its sentence, and each graded run plotted
+// against the specification's envelope (the grade's plot data) with uPlot.
+// What the sheet lets a student see (all, the score only, nothing before the
+// deadline) is decided by the server; this draws whatever came.
+
+import { el, when } from "./page.js";
+import { fmt } from "./units.js";
+
+const COLOURS = ["#1f6feb", "#9aa4b2", "#e8590c", "#2f9e44", "#ae3ec9"];
+const ENVELOPE = "#c92a2a";
+
+let uPlotModule = null;
+
+/** uPlot, loaded once (null if the server has none: the page then says so instead of drawing). */
+export async function loadUPlot() {
+  if (uPlotModule === null) {
+    try {
+      uPlotModule = (await import("/static/vendor/uplot/uPlot.esm.js")).default;
+    } catch {
+      uPlotModule = false;
+    }
+  }
+  return uPlotModule || null;
+}
+
+const pct = (score) => `${(100 * score).toFixed(score === 1 || score === 0 ? 0 : 1)} %`;
+const num = (v, unit) => (v === null || v === undefined ? "—" : `${fmt(v, Math.abs(v) >= 100 ? 1 : 3)} ${unit ?? ""}`.trim());
+
+/** What a check asked, in words: "≤ 10 %", "≥ 0.05 V·s/rad", "1.52 ± 0.08". */
+export function asked(check) {
+  const unit = check.unit ?? "";
+  if (check.target !== null && check.target !== undefined && check.low !== null && check.high !== null
+      && check.low !== undefined && check.high !== undefined) {
+    return `${num(check.target, unit)} (${fmt(check.low, 3)} … ${fmt(check.high, 3)})`;
+  }
+  if (check.high !== null && check.high !== undefined && (check.low === null || check.low === undefined)) {
+    return `≤ ${num(check.high, unit)}`;
+  }
+  if (check.low !== null && check.low !== undefined && (check.high === null || check.high === undefined)) {
+    return `≥ ${num(check.low, unit)}`;
+  }
+  if (check.low !== null && check.low !== undefined) return `${fmt(check.low, 3)} … ${num(check.high, unit)}`;
+  return check.target === null || check.target === undefined ? "—" : num(check.target, unit);
+}
+
+/** The status line of a submission: queued, running, graded with its score, or our error. */
+export function statusLine(sub) {
+  const attempt = sub.attempt ? `Attempt ${sub.attempt}` : "Submission";
+  const at = sub.created_at ? ` · submitted ${when(sub.created_at)}` : "";
+  if (sub.status === "queued" || sub.status === "running") return `${attempt}: ${sub.status}…${at}`;
+  if (sub.status === "error") {
+    return `${attempt}: the grader failed — that is our fault, not yours; no attempt is counted against you if ` +
+      `the server says so. ${sub.error ?? sub.message ?? ""}`.trim();
+  }
+  if (sub.score === undefined || sub.score === null) {
+    const after = sub.feedback_after ?? sub.deadline;
+    return `${attempt}: graded. The sheet shows this task's feedback ${after ? `after the deadline, ${when(after)}` : "later"}.${at}`;
+  }
+  const override = sub.override ? ` (overridden by ${sub.override.by ?? "the instructor"}: ${sub.override.reason})` : "";
+  return `${attempt}: ${fmt(sub.points, 2)} of ${fmt(sub.max_points, 2)} points, ${pct(sub.score)}${override}${at}`;
+}
+
+function checksTable(checks) {
+  const body = checks.map((c) => el("tr", { class: c.passed ? "pass" : "fail" },
+    el("td", { text: c.passed ? "✓" : "✗", class: "mark", "aria-label": c.passed ? "passed" : "failed" }),
+    el("td", {}, el("strong", { text: c.name }), c.scenario ? el("small", { text: ` · ${c.scenario}` }) : null),
+    el("td", { class: "num", text: num(c.value, c.unit) }),
+    el("td", { class: "num", text: asked(c) }),
+    el("td", { class: "num", text: `${fmt(c.points, 2)} / ${fmt(c.max_points, 2)}` }),
+    el("td", { text: c.feedback ?? "" })));
+  return el("table", { class: "checks" },
+    el("thead", {}, el("tr", {}, ...["", "Check", "Measured", "Asked", "Points", "Feedback"].map((h) => el("th", { text: h })))),
+    el("tbody", {}, ...body));
+}
+
+/** One graded run against its envelope: the response, the reference, the bounds it must keep to. */
+export function drawRun(container, plot, uPlot, units = {}, width = 520) {
+  const names = Object.keys(plot.series ?? {});
+  const env = plot.envelope ?? {};
+  const envNames = Object.keys(env);
+  const signal = names[0];
+  const unit = units[signal] ?? "";
+  const box = el("figure", { class: "run-plot", "data-scenario": plot.scenario },
+    el("figcaption", { text: `${plot.scenario}${plot.hidden ? " (a run you did not see)" : ""} — ${signal}${unit ? ` [${unit}]` : ""}` }));
+  container.append(box);
+  const series = [
+    { label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} s`) },
+    ...names.map((n, i) => ({ label: n, stroke: COLOURS[i % COLOURS.length], width: i === 0 ? 1.5 : 1,
+      dash: n === "reference" ? [4, 3] : undefined, value: (u, v) => (v == null ? "—" : `${fmt(v, 3)} ${unit}`) })),
+    ...envNames.map((n) => ({ label: `envelope (${n})`, stroke: ENVELOPE, width: 1, dash: [6, 4], spanGaps: false,
+      value: (u, v) => (v == null ? "—" : `${fmt(v, 3)} ${unit}`) })),
+  ];
+  const data = [plot.t, ...names.map((n) => plot.series[n]), ...envNames.map((n) => env[n])];
+  if (!uPlot) {
+    box.append(el("p", { class: "plot-error", text: "The plot cannot be drawn: uPlot is not installed on the server." }));
+    return null;
+  }
+  const chart = new uPlot({
+    width, height: 200,
+    legend: { show: true, live: true },
+    cursor: { drag: { x: false, y: false } },
+    scales: { x: { time: false } },
+    axes: [{ values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: 56 }],
+    series,
+  }, data, box);
+  return chart;
+}
+
+/**
+ * Render a submission (GET /submissions/{id}) into `container`: status, checks, plots.
+ * `units` maps a plotted column to its unit (the rig's units).
+ */
+export async function renderSubmission(container, sub, units = {}) {
+  container.replaceChildren();
+  container.dataset.status = sub.status;
+  container.append(el("p", { class: `sub-status ${sub.status}`, text: statusLine(sub) }));
+  if (sub.checks && sub.checks.length) container.append(checksTable(sub.checks));
+  const plots = sub.plots ?? [];
+  if (plots.length) {
+    const uPlot = await loadUPlot();
+    const area = el("div", { class: "run-plots" });
+    container.append(area);
+    const width = Math.max(320, Math.min(560, (container.clientWidth || 560) - 8));
+    for (const plot of plots) drawRun(area, plot, uPlot, units, width);
+  }
+  if (sub.override) {
+    container.append(el("p", { class: "hint", text: `Grade set to ${fmt(sub.override.points, 2)} points by ` +
+      `${sub.override.by ?? "the instructor"}: “${sub.override.reason}”.` }));
+  }
+}

@@ -1,0 +1,213 @@
+// A lab beside the student's rig: the rendered sheet and their variant on
+// the left with each task (attempts left, cooldown, deadline, a submit form
+// built from the task's schema, the feedback the sheet lets them see), and
+// on the right their own rig session for this lab (the sheet's fixed
+// settings greyed out).
+
+import { ApiError, describe, get, post } from "./api.js";
+import { answerForm } from "./answerform.js";
+import { loadUPlot, renderSubmission } from "./feedback.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
+import { RigPanel } from "./rigpanel.js";
+import { deadlineOf, renderSheet } from "./sheetview.js";
+import { fmt } from "./units.js";
+
+const POLL_MS = 400;
+const FEEDBACK_RULE = {
+  immediately: "feedback at once",
+  score_only: "score only",
+  after_deadline: "feedback after the deadline",
+};
+
+const state = { user: null, lab: null, rig: null, panel: null, tasks: new Map() };
+window.__lab = state;
+
+const labId = decodeURIComponent(location.pathname.split("/").filter(Boolean)[1] ?? "");
+const path = (p) => `/labs/${encodeURIComponent(labId)}${p}`;
+const newKey = () => (crypto.randomUUID ? crypto.randomUUID() : `${Date.now()}-${Math.random()}`);
+
+const fixedOf = (lab) => lab.fixed ?? {};
+
+function taskMeta(task) {
+  const parts = [`${fmt(task.points, 0)} points`];
+  const limit = task.attempts ?? task.attempt_limit;
+  if (task.attempts_left !== undefined && task.attempts_left !== null) {
+    parts.push(`${task.attempts_left} of ${limit ?? "?"} attempts left`);
+  } else if (limit) parts.push(`${limit} attempts`);
+  if (task.cooldown_s) parts.push(`${task.cooldown_s} s between attempts`);
+  const next = task.next_submission_at;
+  if (next && new Date(next) > new Date()) parts.push(`next attempt ${when(next)}`);
+  const deadline = task.deadline ?? deadlineOf(state.lab, state.user.course);
+  if (deadline) parts.push(`due ${when(deadline)}`);
+  if (task.feedback) parts.push(FEEDBACK_RULE[task.feedback] ?? task.feedback);
+  return parts.join(" · ");
+}
+
+function renderTask(task) {
+  const prefix = `t-${task.id}`;
+  const fieldsBox = el("div", { class: "task-fields" });
+  const submit = el("button", { type: "submit", class: "go", text: "Submit" });
+  const note = el("p", { class: "submit-note", "aria-live": "polite" });
+  const form = el("form", { class: "task-form", novalidate: true }, fieldsBox, el("div", { class: "submit-row" }, submit, note));
+  const feedback = el("div", { class: "feedback", "aria-live": "polite" });
+  const history = el("select", { class: "history", "aria-label": "Earlier attempts", hidden: true });
+  const meta = el("p", { class: "meta" });
+  const article = el("article", { class: "card task", id: `task-${task.id}`, "data-task": task.id },
+    el("h3", { text: task.title }), meta, form,
+    el("div", { class: "feedback-head" }, el("h4", { text: "Feedback" }), history), feedback);
+  const entry = { task, article, form, submit, note, feedback, history, meta, key: null, submissions: [] };
+  entry.answer = answerForm(fieldsBox, task.submission_schema, prefix, state.rig,
+    { values: () => state.panel?.values(), recordings: () => state.panel?.sessions ?? [] });
+  meta.textContent = taskMeta(task);
+  form.addEventListener("submit", (event) => {
+    event.preventDefault();
+    submitTask(entry);
+  });
+  // Any edit makes a new submission; a retry of the same one (a lost answer) reuses its key.
+  form.addEventListener("input", () => { entry.key = null; });
+  form.addEventListener("change", () => { entry.key = null; });
+  history.addEventListener("change", () => showSubmission(entry, history.value));
+  feedback.append(el("p", { class: "hint", text: "Nothing submitted yet." }));
+  state.tasks.set(task.id, entry);
+  return article;
+}
+
+async function submitTask(entry) {
+  const answer = entry.answer.value();
+  entry.key ??= newKey();
+  entry.submit.disabled = true;
+  entry.note.className = "submit-note";
+  entry.note.textContent = "Sending…";
+  entry.answer.mark(null);
+  try {
+    const sub = await post(path(`/tasks/${encodeURIComponent(entry.task.id)}/submissions`), answer,
+      { "Idempotency-Key": entry.key });
+    entry.key = null;
+    entry.note.textContent = `Submitted (attempt ${sub.attempt ?? "?"}): grading…`;
+    entry.submissions.unshift(sub);
+    renderHistory(entry, sub.id);
+    await follow(entry, sub.id);
+    await refreshLab();
+  } catch (error) {
+    entry.key = null;
+    entry.note.className = "submit-note bad";
+    if (error instanceof ApiError && error.status === 422) {
+      entry.answer.mark(error.field);
+      entry.note.textContent = `Not graded — no attempt spent. ${describe(error)}`;
+    } else if (error instanceof ApiError && (error.status === 409 || error.status === 429)) {
+      const wait = error.retryAfterS ? ` Try again in ${error.retryAfterS} s.` : "";
+      entry.note.textContent = `${error.message}${wait}`;
+    } else {
+      entry.note.textContent = describe(error);
+    }
+  } finally {
+    entry.submit.disabled = false;
+  }
+}
+
+/** Poll a submission until it is graded (or failed), showing each state. */
+async function follow(entry, id) {
+  for (;;) {
+    const sub = await get(`/submissions/${encodeURIComponent(id)}`);
+    await renderSubmission(entry.feedback, sub, state.rig?.units ?? {});
+    if (sub.status !== "queued" && sub.status !== "running") {
+      entry.note.textContent = sub.status === "error" ? "The grader failed on this one (our fault)."
+        : "Graded: see the feedback below.";
+      const i = entry.submissions.findIndex((s) => s.id === id);
+      if (i >= 0) entry.submissions[i] = sub;
+      renderHistory(entry, id);
+      return sub;
+    }
+    await new Promise((r) => setTimeout(r, POLL_MS));
+  }
+}
+
+function renderHistory(entry, selected) {
+  const subs = entry.submissions;
+  entry.history.hidden = subs.length < 2;
+  entry.history.replaceChildren(...subs.map((s) => el("option", { value: s.id,
+    text: `Attempt ${s.attempt ?? "?"}${s.score !== undefined && s.score !== null ? ` · ${(100 * s.score).toFixed(0)} %` : ` · ${s.status}`}` })));
+  if (selected) entry.history.value = selected;
+}
+
+async function showSubmission(entry, id) {
+  const sub = await get(`/submissions/${encodeURIComponent(id)}`);
+  await renderSubmission(entry.feedback, sub, state.rig?.units ?? {});
+}
+
+async function loadSubmissions() {
+  let subs = [];
+  try {
+    const course = state.user.course;
+    if (!course) return;
+    subs = (await get(`/courses/${encodeURIComponent(course)}/students/${encodeURIComponent(state.user.username)}/submissions`)).data;
+  } catch (error) {
+    if (error.status !== 404) showMessage(describe(error));
+    return;
+  }
+  for (const entry of state.tasks.values()) {
+    entry.submissions = subs.filter((s) => (s.lab ?? s.lab_id) === labId && (s.task ?? s.task_id) === entry.task.id)
+      .sort((a, b) => (b.attempt ?? 0) - (a.attempt ?? 0));
+    if (entry.submissions.length) {
+      renderHistory(entry, entry.submissions[0].id);
+      await showSubmission(entry, entry.submissions[0].id);
+    }
+  }
+}
+
+async function refreshLab() {
+  state.lab = await get(path(""));
+  for (const task of state.lab.tasks) {
+    const entry = state.tasks.get(task.id);
+    if (entry) {
+      entry.task = task;
+      entry.meta.textContent = taskMeta(task);
+    }
+  }
+}
+
+/** The student's session for this lab: the one they have, else a new one on their variant. */
+async function labSession(lab) {
+  const sessions = (await get("/sessions")).data;
+  const mine = sessions.find((s) => s.lab === lab.id && s.owner?.id === state.user.id);
+  if (mine) return get(`/sessions/${encodeURIComponent(mine.id)}`);
+  return post("/sessions", { rig: lab.rig, lab: lab.id, name: lab.title.slice(0, 100) });
+}
+
+async function start() {
+  state.user = await requireLogin($("lab"));
+  renderNav(state.user);
+  renderWho(state.user);
+  try {
+    state.lab = await get(path(""));
+  } catch (error) {
+    $("lab-title").textContent = error.status === 404 ? "No such lab" : "The lab cannot be shown";
+    showMessage(describe(error));
+    return;
+  }
+  const rigs = (await get("/rigs")).data;
+  state.rig = rigs.find((r) => r.rig === state.lab.rig);
+  document.title = `DynoLab — ${state.lab.title}`;
+  await renderSheet($("sheet"), state.lab, state.user.course);
+  $("tasks").replaceChildren(...state.lab.tasks.map(renderTask));
+  const uPlot = await loadUPlot();
+  try {
+    const session = await labSession(state.lab);
+    $("rig-name").textContent = session.name;
+    state.panel = new RigPanel({ status: $("status"), run: $("run"), stop: $("stop"), reset: $("reset"),
+      apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
+    state.rig, session, Object.keys(fixedOf(state.lab)), uPlot);
+    state.panel.onRecordings = () => { for (const e of state.tasks.values()) e.answer.refresh(); };
+    await state.panel.refreshRecordings();
+    setInterval(() => { if (document.visibilityState === "visible") state.panel.refreshRecordings().catch(() => {}); }, 3000);
+    // The setup forms start from the rig's values (the student tunes there, then submits).
+    for (const e of state.tasks.values()) if (e.answer.kind === "setup") e.answer.fields.copyFromRig();
+  } catch (error) {
+    $("status").textContent = `Your rig for this lab cannot be opened: ${describe(error)}`;
+    showMessage(describe(error));
+  }
+  await loadSubmissions();
+  state.ready = true;
+}
+
+start().catch((error) => showMessage(describe(error)));

@@ -1,0 +1,30 @@
+// The labs published to the student's course: each with its rig, deadline
+// and tasks, linking to the sheet beside the student's rig.
+
+import { describe, get } from "./api.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
+import { deadlineOf, RIG_NAMES } from "./sheetview.js";
+
+async function start() {
+  const user = await requireLogin($("labs"));
+  renderNav(user);
+  renderWho(user);
+  const labs = (await get("/labs")).data;
+  $("labs-title").textContent = user.course ? `Labs of ${user.course}` : "Labs";
+  $("labs-hint").textContent = labs.length ? "Open a lab to work it on your own rig beside its sheet."
+    : "No lab is published to your course yet.";
+  if (user.role === "instructor") {
+    $("labs-hint").append(" ", el("a", { href: "/instructor", text: "Manage labs on the instructor page." }));
+  }
+  $("lab-list").replaceChildren(...labs.map((lab) => {
+    const deadline = deadlineOf(lab, user.course);
+    const tasks = lab.tasks?.length;
+    return el("li", { class: "card lab-item", "data-lab": lab.id },
+      el("a", { href: `/labs/${encodeURIComponent(lab.id)}`, class: "lab-link", text: lab.title }),
+      el("span", { class: "meta", text: [RIG_NAMES[lab.rig] ?? lab.rig, tasks ? `${tasks} tasks` : null,
+        deadline ? `due ${when(deadline)}` : "no deadline"].filter(Boolean).join(" · ") }));
+  }));
+  window.__labs = { labs, ready: true };
+}
+
+start().catch((error) => showMessage(describe(error)));

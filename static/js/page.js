@@ -1,0 +1,120 @@
+// What every page shares: the one message strip under the top bar, the
+// login card, the top bar's links (an instructor is offered the instructor
+// page, a student the lab list) and a tiny DOM helper.
+
+import { describe, get, logIn, post } from "./api.js";
+
+// How long a message stays unless dismissed: news briefly, a problem long enough to read.
+const MESSAGE_MS = { info: 5000, error: 15000 };
+
+export const $ = (id) => document.getElementById(id);
+
+/** `el("td", {class: "x", text: "…"}, child, …)`: text is set as text, never parsed as HTML. */
+export function el(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null || v === false) continue;
+    if (k === "class") node.className = v;
+    else if (k === "text") node.textContent = v;
+    else if (k.startsWith("on")) node.addEventListener(k.slice(2), v);
+    else node.setAttribute(k, v === true ? "" : v);
+  }
+  node.append(...children.filter((c) => c !== null && c !== undefined));
+  return node;
+}
+
+/** One message at a time, in one place under the top bar; each can be dismissed and goes by itself. */
+export function showMessage(text, kind = "error") {
+  const box = el("div", { class: `message ${kind === "info" ? "info" : ""}`, role: kind === "info" ? "status" : "alert" },
+    el("span", { text }), el("button", { type: "button", text: "×", "aria-label": "Dismiss", onclick: () => box.remove() }));
+  $("messages").replaceChildren(box);
+  setTimeout(() => box.remove(), MESSAGE_MS[kind] ?? MESSAGE_MS.error);
+}
+
+export function clearMessages() {
+  $("messages").replaceChildren();
+}
+
+/** The top bar's links for this user: the pages their role uses, the current one marked. */
+export function renderNav(user, nav = $("nav")) {
+  if (!nav) return;
+  const links = [["/", "Bench"], ["/labs", "Labs"]];
+  if (user.role === "instructor") links.push(["/instructor", "Instructor page"]);
+  nav.replaceChildren(...links.map(([href, text]) => {
+    const here = href === "/" ? location.pathname === "/" : location.pathname.startsWith(href);
+    return el("a", { href, text, class: here ? "here" : undefined, "aria-current": here ? "page" : undefined });
+  }));
+  nav.hidden = false;
+}
+
+/** The top bar's "who" with its logout. */
+export function renderWho(user, onLogout) {
+  $("who-name").textContent = `${user.username} (${user.role}${user.course ? `, ${user.course}` : ""})`;
+  $("who").hidden = false;
+  $("logout").onclick = async () => {
+    try {
+      await post("/auth/logout");
+    } finally {
+      onLogout?.();
+      location.reload();
+    }
+  };
+}
+
+/**
+ * The logged-in user, or — after a login card the user fills in — the one who logs in. `main` is the
+ * page's content, hidden while the card shows.
+ */
+export async function requireLogin(main) {
+  try {
+    return await get("/auth/me");
+  } catch (error) {
+    if (error.status !== 401) throw error;
+  }
+  main.hidden = true;
+  const form = el("form", { class: "card", id: "login-form" },
+    el("h2", { text: "Log in to the lab" }),
+    el("label", {}, "User name ", el("input", { name: "username", autocomplete: "username", required: true })),
+    el("label", {}, "Password ", el("input", { name: "password", type: "password", autocomplete: "current-password",
+      required: true })),
+    el("button", { type: "submit", text: "Log in" }));
+  const card = el("main", { class: "login", id: "login-view" }, form);
+  main.before(card);
+  return new Promise((resolve) => {
+    form.addEventListener("submit", async (event) => {
+      event.preventDefault();
+      const data = new FormData(form);
+      try {
+        await logIn(data.get("username"), data.get("password"),
+          (s) => showMessage(`Many students are logging in; trying again in ${Math.ceil(s)} s…`, "info"));
+        clearMessages();
+        card.remove();
+        main.hidden = false;
+        resolve(await get("/auth/me"));
+      } catch (error) {
+        showMessage(error.status === 401 ? "Wrong user name or password." : describe(error));
+      }
+    });
+  });
+}
+
+/** Run `action`, showing any failure as a message; returns its result or undefined. */
+export async function guarded(action) {
+  try {
+    return await action();
+  } catch (error) {
+    showMessage(describe(error));
+    return undefined;
+  }
+}
+
+/** A date and time as the reader's clock shows it, with how far off it is. */
+export function when(iso) {
+  if (!iso) return "—";
+  const date = new Date(iso);
+  const s = (date.getTime() - Date.now()) / 1000;
+  const a = Math.abs(s);
+  const span = a < 90 ? `${Math.round(a)} s` : a < 5400 ? `${Math.round(a / 60)} min`
+    : a < 172800 ? `${Math.round(a / 3600)} h` : `${Math.round(a / 86400)} days`;
+  return `${date.toLocaleString()} (${s >= 0 ? `in ${span}` : `${span} ago`})`;
+}

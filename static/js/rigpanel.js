@@ -1,0 +1,134 @@
+// The student's own rig for one lab, beside its sheet: run / stop / reset,
+// the live plots, the settings form (the sheet's fixed settings shown but
+// not editable) and the session's recordings. The same parts as the bench
+// (controls.js, plots.js, stream.js), one session.
+
+import { describe, get, patch } from "./api.js";
+import { SettingsForm } from "./controls.js";
+import { el, showMessage } from "./page.js";
+import { LivePlots } from "./plots.js";
+import { flatten, groupsFor, toPatch } from "./schema.js";
+import { SampleStream } from "./stream.js";
+
+const APPLY_DELAY_MS = 250;
+
+export class RigPanel {
+  /** `parts`: {status, run, stop, reset, apply, form, plots, recordings}; `fixed`: the sheet's paths. */
+  constructor(parts, rigInfo, session, fixed, uPlot) {
+    this.parts = parts;
+    this.rigInfo = rigInfo;
+    this.session = session;
+    this.pending = new Set();
+    this.samples = session.samples;
+    this.sessions = [];
+    this.onRecordings = () => {};
+    this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, (keys) => this.queue(keys),
+      { idPrefix: "rig", fixed });
+    this.form.onInvalid = (msg) => showMessage(msg);
+    this.form.load(flatten(session.setup));
+    if (uPlot) {
+      this.plots = new LivePlots(parts.plots, uPlot);
+      this.plots.configure(session.rig);
+      this.plots.setWindow(10);
+      this.plots.reset(session.sample_period_s);
+      this.plots.loop = session.setup.controller?.loop ?? "velocity";
+      if (this.form.values["rig.loadcell.arm_m"] !== undefined) this.plots.loadcellArmM = this.form.values["rig.loadcell.arm_m"];
+    } else {
+      parts.plots.replaceChildren(el("p", { class: "plot-error", text: "The plots cannot be drawn: uPlot is not " +
+        "installed on the server (run `npm ci`). The rig still runs and records." }));
+    }
+    parts.run.onclick = () => this.act("run");
+    parts.stop.onclick = () => this.act("stop");
+    parts.reset.onclick = () => this.act("reset");
+    this.renderStatus(session);
+    this.open();
+  }
+
+  /** The settings in force, by path (SI). */
+  values() {
+    return { ...this.form.values };
+  }
+
+  open() {
+    this.stream?.close();
+    const dt = this.session.sample_period_s;
+    const from = Math.max(0, this.samples - Math.ceil(10 / dt));
+    const columns = this.plots ? this.plots.columns().filter((c) => this.session.columns.includes(c)) : ["t"];
+    this.stream = new SampleStream(this.session.id, columns, {
+      samples: (start, data, gap) => {
+        this.plots?.add(start, data, gap);
+        this.samples = start + (data.t ? data.t.length : 0);
+      },
+      status: (frame) => {
+        this.session.status = frame.status;
+        this.renderStatus({ ...this.session, ...frame });
+      },
+      error: (message) => showMessage(message),
+    }, from);
+  }
+
+  renderStatus(session) {
+    const b = el("span", { class: "state", text: session.status ?? "unknown" });
+    this.parts.status.replaceChildren("Rig ", b, session.message ? ` — ${session.message}` : "");
+    const running = session.status === "running";
+    this.parts.run.disabled = running;
+    this.parts.stop.disabled = !running;
+  }
+
+  queue(keys) {
+    for (const k of keys) this.pending.add(k);
+    clearTimeout(this.timer);
+    this.parts.apply.textContent = "…";
+    this.parts.apply.className = "apply";
+    this.timer = setTimeout(() => this.apply(), APPLY_DELAY_MS);
+  }
+
+  async apply() {
+    const keys = [...this.pending];
+    this.pending.clear();
+    try {
+      this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, toPatch(this.form.values, keys));
+      if (keys.includes("rig.sample_period_s")) this.plots?.reset(this.session.sample_period_s);
+      if (this.plots) this.plots.loop = this.session.setup.controller?.loop ?? "velocity";
+      this.parts.apply.textContent = "Applied ✓";
+      this.renderStatus(this.session);
+    } catch (error) {
+      this.parts.apply.textContent = `Not applied: ${describe(error)}`;
+      this.parts.apply.className = "apply bad";
+      showMessage(`Not applied: ${describe(error)}`);
+    }
+  }
+
+  async act(action) {
+    try {
+      this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, { action });
+      if (action === "reset") {
+        this.plots?.reset(this.session.sample_period_s);
+        showMessage("Reset: the rig is at rest at t = 0 (the recording goes on).", "info");
+      }
+      this.renderStatus(this.session);
+      await this.refreshRecordings();
+    } catch (error) {
+      showMessage(describe(error));
+    }
+  }
+
+  /** The student's own sessions (their recordings), this lab's first. */
+  async refreshRecordings() {
+    const all = (await get("/sessions")).data;
+    const mine = all.filter((s) => s.owner?.id === this.session.owner?.id);
+    mine.sort((a, b) => (b.id === this.session.id) - (a.id === this.session.id));
+    const here = mine.find((s) => s.id === this.session.id);
+    if (here) here.samples = Math.max(here.samples, this.samples);
+    this.sessions = mine;
+    this.parts.recordings.replaceChildren(...mine.map((s) => el("li", { class: s.id === this.session.id ? "current" : undefined },
+      el("span", { text: `${s.name || s.id.slice(0, 6)}${s.lab ? "" : " (bench)"} · ${(s.samples * s.sample_period_s).toFixed(1)} s` }),
+      el("a", { href: `/api/v1/sessions/${encodeURIComponent(s.id)}/recording.csv`, download: "", text: "CSV" }))));
+    this.onRecordings(mine);
+    return mine;
+  }
+
+  close() {
+    this.stream?.close();
+  }
+}
