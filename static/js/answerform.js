@@ -13,7 +13,7 @@ import { fieldOf, parseNumber, toPatch } from "./schema.js";
 export function kindOf(schema) {
   const props = schema?.properties ?? {};
   if (props.setup && props.setup["x-settings"]) return "setup";
-  if (props.window || schema?.["x-columns"]) return "window";
+  if (props.window || props.session_id || schema?.["x-columns"]) return "window";
   return "answer";
 }
 
@@ -94,30 +94,31 @@ class WindowFields {
   constructor(box, schema, prefix, bench) {
     this.schema = schema;
     this.bench = bench;
-    const columns = schema["x-columns"] ?? [];
-    const minS = schema["x-min-duration-s"];
     this.recording = el("select", { id: `${prefix}-recording`, name: "recording" });
     this.start = el("input", { id: `${prefix}-start`, type: "text", inputmode: "decimal", value: "0" });
     this.end = el("input", { id: `${prefix}-end`, type: "text", inputmode: "decimal" });
     this.span = el("span", { class: "hint" });
     box.append(
-      el("p", { class: "hint", text: `Submit a window of one of your own recordings: the server reads it from its ` +
-        `own copy (nothing is uploaded) and checks it ran under this lab's fixed settings and your variant.` +
-        `${columns.length ? ` It needs ${columns.join(", ")}.` : ""}${minS ? ` At least ${minS} s long.` : ""}` }),
+      el("p", { class: "hint", text: "Submit a window of one of your recordings of this lab: the server reads the " +
+        "samples from its own copy (nothing is uploaded) and checks they ran under the lab's settings." }),
       el("label", { class: "answer-field", for: this.recording.id }, el("span", { class: "name", text: "Recording" }),
         this.recording, el("span", { class: "unit" })),
       el("label", { class: "answer-field", for: this.start.id }, el("span", { class: "name", text: "From" }),
-        this.start, el("span", { class: "unit", text: "s" })),
+        this.start, el("span", { class: "unit", text: "s into the recording" })),
       el("label", { class: "answer-field", for: this.end.id }, el("span", { class: "name", text: "To" }),
-        this.end, el("span", { class: "unit", text: "s" })),
+        this.end, el("span", { class: "unit", text: "s into the recording" })),
       el("p", {}, el("button", { type: "button", class: "quiet", text: "the whole recording",
         onclick: () => { this.start.value = "0"; this.end.value = String(+this.duration().toFixed(3)); } }), this.span));
     this.recording.addEventListener("change", () => this.describe());
     this.refresh();
   }
 
+  chosen() {
+    return this.sessions().find((x) => x.id === this.recording.value);
+  }
+
   duration() {
-    const s = this.sessions().find((x) => x.id === this.recording.value);
+    const s = this.chosen();
     return s ? s.samples * s.sample_period_s : 0;
   }
 
@@ -125,7 +126,7 @@ class WindowFields {
     return this.bench?.recordings?.() ?? [];
   }
 
-  /** The student's recordings, the lab's own session first; keeps the choice. */
+  /** The student's recordings of this lab; keeps the choice. */
   refresh() {
     const keep = this.recording.value;
     const sessions = this.sessions();
@@ -141,17 +142,23 @@ class WindowFields {
     if (!this.end.value && d) this.end.value = String(+d.toFixed(3));
   }
 
+  /** {session_id, from_index, to_index}: the seconds typed as sample indices of the recording (to: one past). */
   value() {
+    const s = this.chosen();
+    const dt = s?.sample_period_s ?? 1e-3;
     const start = parseNumber(this.start.value);
     const end = parseNumber(this.end.value);
-    return { session_id: this.recording.value, window: { start_s: Number.isFinite(start) ? start : this.start.value,
-      end_s: Number.isFinite(end) ? end : this.end.value } };
+    const index = (x, text) => (Number.isFinite(x) ? Math.round(x / dt) : text);
+    let to = index(end, this.end.value);
+    if (typeof to === "number" && s) to = Math.min(to, s.samples);
+    return { session_id: this.recording.value, from_index: index(start, this.start.value), to_index: to };
   }
 
   mark(field) {
-    this.start.classList.toggle("bad", field === "window.start_s");
-    this.end.classList.toggle("bad", field === "window.end_s" || field === "window");
-    this.recording.classList.toggle("bad", String(field ?? "").startsWith("recording") || field === "session_id");
+    const f = String(field ?? "");
+    this.start.classList.toggle("bad", f === "from_index" || f === "window.start_s");
+    this.end.classList.toggle("bad", f === "to_index" || f === "window.end_s" || f === "window");
+    this.recording.classList.toggle("bad", f.startsWith("recording") || f === "session_id");
   }
 }
 

@@ -40,6 +40,7 @@ async function parseError(response) {
   if (body && body.error) {
     const error = new ApiError(response.status, body.error.code, body.error.message, body.error.field ?? null);
     error.retryAfterS = Number(response.headers.get("Retry-After")) || null;
+    error.detail = body.error;  // the envelope as sent: some errors carry more (a sheet's issues at their lines)
     return error;
   }
   if (body && body.detail) {

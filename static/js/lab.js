@@ -57,7 +57,8 @@ function renderTask(task) {
     el("div", { class: "feedback-head" }, el("h4", { text: "Feedback" }), history), feedback);
   const entry = { task, article, form, submit, note, feedback, history, meta, key: null, submissions: [] };
   entry.answer = answerForm(fieldsBox, task.submission_schema, prefix, state.rig,
-    { values: () => state.panel?.values(), recordings: () => state.panel?.sessions ?? [] });
+    { values: () => state.panel?.values(),
+      recordings: () => (state.panel?.sessions ?? []).filter((s) => s.lab === labId || s.id === state.panel.session.id) });
   meta.textContent = taskMeta(task);
   form.addEventListener("submit", (event) => {
     event.preventDefault();

@@ -1,0 +1,162 @@
+// The instructor's gradebook: best points per student and task (after
+// overrides) with each task's average; for one task the distribution of its
+// points and each check's average and pass rate; any submission with its
+// plots, and a grade override with its reason (kept in the audit log).
+
+import { describe, get, post } from "./api.js";
+import { loadUPlot, renderSubmission } from "./feedback.js";
+import { $, el, showMessage } from "./page.js";
+import { parseNumber } from "./schema.js";
+import { fmt } from "./units.js";
+
+const BINS = 10;
+const state = { course: null, book: null, units: {}, chosen: null, subs: new Map(), dist: null };
+export const gradebookState = state;
+window.__gradebook = state;
+
+const keyOf = (t) => `${t.lab}/${t.task}`;
+const mean = (xs) => (xs.length ? xs.reduce((a, b) => a + b, 0) / xs.length : null);
+const subsPath = (student) => `/courses/${encodeURIComponent(state.course)}/students/${encodeURIComponent(student)}/submissions`;
+
+function renderBook() {
+  const { tasks, rows } = state.book;
+  const head = el("tr", {}, el("th", { text: "Student" }),
+    ...tasks.map((t) => el("th", { class: "num", title: `${t.lab} / ${t.task}`, text: `${t.lab} / ${t.task} (${fmt(t.max_points, 0)})` })),
+    el("th", { class: "num", text: "Total" }));
+  const body = rows.map((r) => el("tr", { "data-student": r.student }, el("td", { text: r.student }),
+    ...tasks.map((t) => {
+      const v = r.points[keyOf(t)];
+      return el("td", { class: `num${v === null || v === undefined ? "" : " cell"}`, "data-key": keyOf(t),
+        text: v === null || v === undefined ? "—" : fmt(v, 2),
+        onclick: v === null || v === undefined ? undefined : () => openSubmissions(r.student, t) });
+    }),
+    el("td", { class: "num", text: fmt(r.total, 2) })));
+  const avg = el("tr", {}, el("td", { text: "Average (of those graded)" }), ...tasks.map((t) => {
+    const got = rows.map((r) => r.points[keyOf(t)]).filter((v) => v !== null && v !== undefined);
+    const m = mean(got);
+    return el("td", { class: "num", text: m === null ? "—" : `${fmt(m, 2)} (${got.length})` });
+  }), el("td", { class: "num", text: fmt(mean(rows.map((r) => r.total)) ?? 0, 2) }));
+  const table = el("table", { class: "grid", id: "gradebook" }, el("thead", {}, head), el("tbody", {}, ...body), el("tfoot", {}, avg));
+  $("gradebook-box").replaceChildren(rows.length ? table : el("p", { class: "hint", text: "No students in the course yet." }));
+  const sel = $("dist-task");
+  const keep = sel.value;
+  sel.replaceChildren(...tasks.map((t) => el("option", { value: keyOf(t), text: `${t.lab} / ${t.task}` })));
+  if (keep && tasks.some((t) => keyOf(t) === keep)) sel.value = keep;
+}
+
+/** The newest graded submission of each student for the task, for its checks (fetched per student). */
+async function latestGraded(task) {
+  const out = [];
+  for (const r of state.book.rows) {
+    if (r.points[keyOf(task)] === null || r.points[keyOf(task)] === undefined) continue;
+    const subs = await studentSubs(r.student);
+    const mine = subs.filter((s) => s.lab === task.lab && s.task === task.task && s.status === "graded");
+    mine.sort((a, b) => b.attempt - a.attempt);
+    if (mine.length) out.push(mine[0]);
+  }
+  return out;
+}
+
+async function studentSubs(student) {
+  if (!state.subs.has(student)) state.subs.set(student, (await get(subsPath(student))).data);
+  return state.subs.get(student);
+}
+
+/** The task's distribution of best points (a bar chart) and each check's average and pass rate. */
+async function renderTask() {
+  const key = $("dist-task").value;
+  const task = state.book.tasks.find((t) => keyOf(t) === key);
+  if (!task) return;
+  const pts = state.book.rows.map((r) => r.points[key]).filter((v) => v !== null && v !== undefined);
+  const width = task.max_points / BINS;
+  const counts = Array(BINS).fill(0);
+  for (const p of pts) counts[Math.min(BINS - 1, Math.floor(p / width))] += 1;
+  const x = counts.map((_, i) => (i + 0.5) * width);
+  const uPlot = await loadUPlot();
+  const box = $("dist-plot");
+  box.replaceChildren(el("p", { class: "hint", text: `${pts.length} graded of ${state.book.rows.length} students; ` +
+    `average ${pts.length ? fmt(mean(pts), 2) : "—"} of ${fmt(task.max_points, 0)} points.` }));
+  state.dist = { task: key, counts };
+  if (uPlot) {
+    new uPlot({
+      width: Math.max(300, Math.min(520, box.clientWidth || 480)), height: 170,
+      legend: { show: false },
+      scales: { x: { time: false, range: [0, task.max_points] }, y: { range: [0, Math.max(1, ...counts) + 0.5] } },
+      axes: [{ label: "points", size: 36 }, { label: "students", size: 40, incrs: [1, 2, 5, 10, 20, 50] }],
+      series: [{}, { label: "students", fill: "#1f6feb55", stroke: "#1f6feb", paths: uPlot.paths.bars({ size: [0.9, 100] }),
+        points: { show: false } }],
+    }, [x, counts], box);
+  }
+  const graded = await latestGraded(task);
+  const byCheck = new Map();
+  for (const sub of graded) {
+    for (const c of sub.checks ?? []) {
+      const name = c.scenario ? `${c.name} · ${c.scenario}` : c.name;
+      if (!byCheck.has(name)) byCheck.set(name, { points: [], passed: 0, max: c.max_points, values: [] });
+      const b = byCheck.get(name);
+      b.points.push(c.points);
+      if (c.passed) b.passed += 1;
+      if (c.value !== null && c.value !== undefined) b.values.push(c.value);
+    }
+  }
+  $("check-table").replaceChildren(
+    el("thead", {}, el("tr", {}, ...["Check", "Average points", "Passed", "Average measured"].map((h) => el("th", { text: h })))),
+    el("tbody", {}, ...[...byCheck].map(([name, b]) => el("tr", {}, el("td", { text: name }),
+      el("td", { class: "num", text: `${fmt(mean(b.points), 2)} / ${fmt(b.max, 2)}` }),
+      el("td", { class: "num", text: `${b.passed} of ${b.points.length}` }),
+      el("td", { class: "num", text: b.values.length ? fmt(mean(b.values), 3) : "—" })))));
+}
+
+async function openSubmissions(student, task) {
+  state.subs.delete(student);
+  const subs = (await studentSubs(student)).filter((s) => s.lab === task.lab && s.task === task.task);
+  subs.sort((a, b) => b.attempt - a.attempt);
+  $("sub-who").textContent = `${student} · ${task.lab} / ${task.task}`;
+  const list = $("sub-list");
+  list.replaceChildren(...subs.map((s) => el("option", { value: s.id,
+    text: `Attempt ${s.attempt} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${fmt(s.points, 2)} points` : ""}` })));
+  list.hidden = subs.length === 0;
+  if (subs.length) await showSubmission(subs[0].id);
+}
+
+async function showSubmission(id) {
+  const sub = await get(`/submissions/${encodeURIComponent(id)}`);
+  state.chosen = sub;
+  $("sub-list").value = id;
+  await renderSubmission($("sub-box"), sub, state.units);
+  $("override-form").hidden = sub.status !== "graded";
+  $("ov-points").value = sub.points ?? "";
+}
+
+async function override(event) {
+  event.preventDefault();
+  const sub = state.chosen;
+  const points = parseNumber($("ov-points").value);
+  const reason = $("ov-reason").value.trim();
+  try {
+    await post(`/submissions/${encodeURIComponent(sub.id)}/override`, { points: Number.isFinite(points) ? points : $("ov-points").value, reason });
+    showMessage(`Grade of ${sub.student}'s attempt ${sub.attempt} set to ${fmt(points, 2)} points: “${reason}”.`, "info");
+    $("ov-reason").value = "";
+    await refreshGradebook();
+    await showSubmission(sub.id);
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+export async function refreshGradebook() {
+  state.book = await get(`/courses/${encodeURIComponent(state.course)}/gradebook`);
+  state.subs.clear();
+  renderBook();
+  await renderTask();
+}
+
+export async function initGradebook(user, units) {
+  state.course = user.course;
+  state.units = units;
+  $("csv").href = `/api/v1/courses/${encodeURIComponent(user.course)}/gradebook?format=csv`;
+  $("csv").setAttribute("download", `gradebook-${user.course}.csv`);
+  $("dist-task").addEventListener("change", () => renderTask().catch((e) => showMessage(describe(e))));
+  $("sub-list").addEventListener("change", (e) => showSubmission(e.target.value).catch((err) => showMessage(describe(err))));
+  $("override-form").addEventListener("submit", override);
+}

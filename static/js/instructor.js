@@ -1,0 +1,66 @@
+// The instructor's page (not the student's bench): lab sheets, gradebook,
+// roster and the course's rig sessions with their owners, one tab each.
+
+import { describe, get } from "./api.js";
+import { initGradebook, refreshGradebook } from "./gradebook.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage } from "./page.js";
+import { initRoster, refreshRoster } from "./roster.js";
+import { initSheets, setStudents } from "./sheets.js";
+
+const state = { user: null, tab: "sheets", ready: false };
+window.__instructor = state;
+
+const LOADERS = {
+  sheets: async () => {},
+  gradebook: () => refreshGradebook(),
+  roster: () => refreshRoster(setStudents),
+  sessions: () => refreshSessions(),
+};
+
+async function show(tab) {
+  state.tab = tab;
+  for (const b of document.querySelectorAll(".tabs button")) b.setAttribute("aria-selected", String(b.dataset.tab === tab));
+  for (const p of document.querySelectorAll("[role=tabpanel]")) p.hidden = p.id !== `tab-${tab}`;
+  history.replaceState(null, "", `#${tab}`);
+  try {
+    await LOADERS[tab]();
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+async function refreshSessions() {
+  const sessions = (await get("/sessions")).data;
+  const head = el("tr", {}, ...["Owner", "Name", "Rig", "Lab", "Status", "Recorded", "Created", ""].map((h) => el("th", { text: h })));
+  $("sessions-table").replaceChildren(el("thead", {}, head), el("tbody", {}, ...sessions.map((s) => el("tr", { "data-session": s.id },
+    el("td", { text: s.owner?.username ?? "?" }), el("td", { text: s.name || s.id.slice(0, 8) }), el("td", { text: s.rig }),
+    el("td", { text: s.lab ?? "—" }), el("td", { text: s.status }),
+    el("td", { class: "num", text: `${(s.samples * s.sample_period_s).toFixed(1)} s` }),
+    el("td", { text: s.created_at ? new Date(s.created_at).toLocaleString() : "" }),
+    el("td", {}, el("a", { href: `/api/v1/sessions/${encodeURIComponent(s.id)}/recording.csv`, download: "", text: "CSV" }))))));
+}
+
+async function start() {
+  const main = $("instructor");
+  state.user = await requireLogin(main);
+  renderNav(state.user);
+  renderWho(state.user);
+  if (state.user.role !== "instructor") {
+    main.replaceChildren(el("div", { class: "narrow" }, el("h2", { text: "This page is for instructors" }),
+      el("p", {}, "Your labs are on ", el("a", { href: "/labs", text: "the lab list" }), ".")));
+    return;
+  }
+  const rigs = (await get("/rigs")).data;
+  const units = Object.assign({}, ...rigs.map((r) => r.units));
+  for (const b of document.querySelectorAll(".tabs button")) b.addEventListener("click", () => show(b.dataset.tab));
+  $("sessions-refresh").addEventListener("click", () => refreshSessions().catch((e) => showMessage(describe(e))));
+  initRoster(state.user, setStudents);
+  await initGradebook(state.user, units);
+  await initSheets(state.user);
+  await refreshRoster(setStudents);
+  const wanted = location.hash.slice(1);
+  await show(LOADERS[wanted] ? wanted : "sheets");
+  state.ready = true;
+}
+
+start().catch((error) => showMessage(describe(error)));

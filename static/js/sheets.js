@@ -1,0 +1,255 @@
+// The instructor's lab sheets: the course's sheets and where each is
+// published; an editor (start from a built-in or a file) whose errors are
+// shown at their lines; a preview as a chosen student sees the sheet; publish
+// with a deadline; regrade everything after a fix.
+
+import { ApiError, describe, get, post, put } from "./api.js";
+import { $, el, showMessage, when } from "./page.js";
+import { renderSheet } from "./sheetview.js";
+
+const TEMPLATE = `---
+id: my_lab
+title: My lab
+version: 1
+rig: fractional
+seed: 1
+fixes:
+  rig.sample_period_s: 0.001
+  controller.kind: open_loop
+randomise:
+  rig.motor.gain_rad_s_per_v: {relative: 0.1}
+tasks:
+  - id: gain
+    title: The motor's gain from a voltage step
+    points: 10
+    attempts: 3
+    feedback: immediately
+    submit:
+      answer:
+        K: {type: number, unit: (rad/s)/V, label: Motor gain K}
+    checks:
+      - {name: K, metric: answer_relative_error_pct, args: {field: K, truth: motor_gain}, at_most: 3, points: 10,
+         label: Error in K}
+---
+# My lab
+
+Step the amplifier's voltage and find your motor's gain K.
+`;
+
+const state = { user: null, labs: [], current: null, issues: [], students: [] };
+export const sheetsState = state;
+
+/** A sheet's problems from a 422: the envelope's list if it has one, else its message's "file:line: field: text" lines. */
+export function issuesOf(error) {
+  const d = error.detail ?? {};
+  const list = d.issues ?? d.details ?? d.errors;
+  if (Array.isArray(list)) return list.map((i) => ({ line: i.line ?? null, field: i.field ?? "", message: i.message ?? String(i) }));
+  return String(error.message).split("\n").map((line) => {
+    const m = /^(?:[^:\n]*?):(\d+): ([^:]*): (.*)$/.exec(line);
+    return m ? { line: Number(m[1]), field: m[2], message: m[3] } : { line: null, field: error.field ?? "", message: line };
+  });
+}
+
+function lineCount() {
+  return $("source").value.split("\n").length;
+}
+
+/** The gutter's numbers, error lines marked; the textarea is as tall as its text, so both scroll as one. */
+function renderGutter() {
+  const bad = new Map(state.issues.filter((i) => i.line).map((i) => [i.line, i]));
+  const n = lineCount();
+  const gutter = $("gutter");
+  gutter.replaceChildren(...Array.from({ length: n }, (_, k) => {
+    const issue = bad.get(k + 1);
+    const span = el("span", { class: issue ? "err" : undefined, title: issue ? `${issue.field}: ${issue.message}` : undefined,
+      "data-line": String(k + 1), text: String(k + 1) });
+    return el("div", {}, span);
+  }));
+  const area = $("source");
+  area.style.height = "auto";
+  area.style.height = `${area.scrollHeight}px`;
+}
+
+/** Put the cursor on line `n` and scroll it into view. */
+function goToLine(n) {
+  const area = $("source");
+  const lines = area.value.split("\n");
+  const start = lines.slice(0, n - 1).reduce((a, l) => a + l.length + 1, 0);
+  area.focus();
+  area.setSelectionRange(start, start + (lines[n - 1]?.length ?? 0));
+  const lineH = parseFloat(getComputedStyle(area).lineHeight) || 17;
+  $("editor").scrollTop = Math.max(0, (n - 4) * lineH);
+}
+
+function showIssues(issues) {
+  state.issues = issues;
+  $("issues").replaceChildren(...issues.map((i) => el("li", {},
+    i.line ? el("a", { href: "#", text: `line ${i.line}`, onclick: (e) => { e.preventDefault(); goToLine(i.line); } }) : "",
+    `${i.line ? ": " : ""}${i.field ? `${i.field}: ` : ""}${i.message}`)));
+  renderGutter();
+}
+
+function sourceId() {
+  const m = /^id:\s*([^\s#]+)/m.exec($("source").value);
+  return m ? m[1].replace(/^["']|["']$/g, "") : null;
+}
+
+async function validate() {
+  const source = $("source").value;
+  try {
+    const result = await post("/labs/validate", { source });
+    showIssues([]);
+    $("save-state").textContent = `Valid: ${result.title ?? result.id ?? "the sheet"} (${result.tasks?.length ?? "?"} tasks).`;
+    return true;
+  } catch (error) {
+    if (error instanceof ApiError && error.status === 422) {
+      const issues = issuesOf(error);
+      showIssues(issues);
+      $("save-state").textContent = `${issues.length} problem${issues.length === 1 ? "" : "s"}: see the marked lines.`;
+      return false;
+    }
+    showMessage(describe(error));
+    return false;
+  }
+}
+
+async function save() {
+  const source = $("source").value;
+  const id = sourceId();
+  const exists = id && state.labs.some((l) => l.id === id);
+  try {
+    const lab = exists ? await put(`/labs/${encodeURIComponent(id)}`, { source }) : await post("/labs", { source });
+    showIssues([]);
+    $("save-state").textContent = `Saved ${lab.id}, version ${lab.version}.`;
+    await refresh();
+    select(lab.id);
+    return lab;
+  } catch (error) {
+    if (error instanceof ApiError && error.status === 422) {
+      const issues = issuesOf(error);
+      showIssues(issues);
+      $("save-state").textContent = `Not saved: ${issues.length} problem${issues.length === 1 ? "" : "s"} (marked).`;
+    } else showMessage(describe(error));
+    return null;
+  }
+}
+
+async function loadSource(id) {
+  if (!id) {
+    $("source").value = TEMPLATE;
+  } else {
+    try {
+      const got = await get(`/labs/${encodeURIComponent(id)}/source`);
+      $("source").value = typeof got === "string" ? got : got.source;
+    } catch (error) {
+      showMessage(`The sheet's text cannot be loaded: ${describe(error)}`);
+      return;
+    }
+  }
+  $("editing").textContent = id ? `(from ${id})` : "(a new sheet)";
+  showIssues([]);
+  $("save-state").textContent = "";
+}
+
+function select(id) {
+  state.current = id;
+  $("preview-lab").textContent = id ? `(${id})` : "";
+  for (const tr of $("sheet-table").querySelectorAll("tr[data-lab]")) tr.classList.toggle("current", tr.dataset.lab === id);
+}
+
+async function preview() {
+  if (!state.current) return showMessage("Pick a sheet in the table (or save one) first.");
+  const student = $("preview-student").value;
+  const query = student ? `?as_student=${encodeURIComponent(student)}` : "";
+  try {
+    const lab = await get(`/labs/${encodeURIComponent(state.current)}/preview${query}`);
+    const box = $("preview-box");
+    const sheet = el("div", { class: "sheet" });
+    box.replaceChildren(el("p", { class: "hint", text: student ? `As ${student} sees it (their variant):` : "As a student sees it:" }), sheet);
+    await renderSheet(sheet, lab, state.user.course, lab.variant);
+    sheet.append(el("h3", { text: "Tasks" }), el("ul", {}, ...lab.tasks.map((t) => el("li", {},
+      `${t.title} — ${t.points} points, ${t.kind}, ${t.attempts ?? "unlimited"} attempts, feedback ${t.feedback}`))));
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+async function publish() {
+  if (!state.current) return showMessage("Pick a sheet in the table (or save one) first.");
+  const local = $("pub-deadline").value;
+  const deadline = local ? new Date(local).toISOString() : null;
+  const course = $("pub-course").value.trim() || state.user.course;
+  try {
+    await post(`/labs/${encodeURIComponent(state.current)}/publish`, { course, deadline });
+    $("publish-state").textContent = `Published ${state.current} to ${course}, ${deadline ? `deadline ${when(deadline)}` : "no deadline"}.`;
+    await refresh();
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+async function regrade(id) {
+  if (!window.confirm(`Regrade every submission of ${id} with its current sheet?`)) return;
+  try {
+    const r = await post(`/labs/${encodeURIComponent(id)}/regrade`);
+    showMessage(`${r.queued} submission${r.queued === 1 ? "" : "s"} of ${id} queued for regrading.`, "info");
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+function renderTable() {
+  const head = el("tr", {}, ...["Lab", "Title", "Rig", "Version", "Published", ""].map((h) => el("th", { text: h })));
+  const rows = state.labs.map((lab) => {
+    const pubs = (lab.publications ?? []).map((p) => `${p.course}${p.deadline ? `, due ${new Date(p.deadline).toLocaleString()}` : ""}`);
+    return el("tr", { "data-lab": lab.id, class: lab.id === state.current ? "current" : undefined },
+      el("td", {}, el("code", { text: lab.id })), el("td", { text: lab.title }), el("td", { text: lab.rig }),
+      el("td", { text: `${lab.version}${lab.builtin ? " (built-in)" : ""}` }),
+      el("td", { text: pubs.join("; ") || "not published" }),
+      el("td", {},
+        el("button", { type: "button", class: "quiet", text: "select", onclick: () => select(lab.id) }),
+        el("button", { type: "button", class: "quiet", text: "edit", onclick: async () => { await loadSource(lab.id); select(lab.id); } }),
+        el("button", { type: "button", class: "quiet", text: "regrade all", onclick: () => regrade(lab.id) })));
+  });
+  $("sheet-table").replaceChildren(el("thead", {}, head), el("tbody", {}, ...rows));
+  const pick = $("sheet-pick");
+  const keep = pick.value;
+  pick.replaceChildren(el("option", { value: "", text: "a new sheet" }),
+    ...state.labs.map((l) => el("option", { value: l.id, text: `${l.id}${l.builtin ? " (built-in)" : ""}` })));
+  pick.value = keep;
+}
+
+export async function refresh() {
+  state.labs = (await get("/labs")).data;
+  renderTable();
+}
+
+export function setStudents(students) {
+  state.students = students;
+  const sel = $("preview-student");
+  const keep = sel.value;
+  sel.replaceChildren(el("option", { value: "", text: "(any student)" }),
+    ...students.map((s) => el("option", { value: s.username, text: s.username })));
+  sel.value = keep;
+}
+
+export async function initSheets(user) {
+  state.user = user;
+  $("pub-course").value = user.course ?? "";
+  $("source").value = TEMPLATE;
+  $("source").addEventListener("input", renderGutter);
+  $("sheet-pick").addEventListener("change", (e) => loadSource(e.target.value));
+  $("sheet-file").addEventListener("change", async (e) => {
+    const file = e.target.files[0];
+    if (!file) return;
+    $("source").value = await file.text();
+    $("editing").textContent = `(from ${file.name})`;
+    showIssues([]);
+  });
+  $("validate").addEventListener("click", validate);
+  $("save").addEventListener("click", save);
+  $("preview").addEventListener("click", preview);
+  $("publish").addEventListener("click", publish);
+  renderGutter();
+  await refresh();
+}
