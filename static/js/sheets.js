@@ -39,15 +39,18 @@ Step the amplifier's voltage and find your motor's gain K.
 const state = { user: null, labs: [], current: null, issues: [], students: [] };
 export const sheetsState = state;
 
-/** A sheet's problems from a 422: the envelope's list if it has one, else its message's "file:line: field: text" lines. */
+/**
+ * A sheet's problems from its 422: the envelope's list if it has one, else its message's
+ * "line N: field: text" parts ("The lab sheet has 2 problem(s): line 3: id: …; line 9: tasks[0].points: …").
+ */
 export function issuesOf(error) {
   const d = error.detail ?? {};
-  const list = d.issues ?? d.details ?? d.errors;
+  const list = d.issues ?? d.details;
   if (Array.isArray(list)) return list.map((i) => ({ line: i.line ?? null, field: i.field ?? "", message: i.message ?? String(i) }));
-  return String(error.message).split("\n").map((line) => {
-    const m = /^(?:[^:\n]*?):(\d+): ([^:]*): (.*)$/.exec(line);
-    return m ? { line: Number(m[1]), field: m[2], message: m[3] } : { line: null, field: error.field ?? "", message: line };
-  });
+  const text = String(error.message);
+  const found = [...text.matchAll(/line (\d+): ([^:]+): (.*?)(?=; line \d+: |$)/gs)]
+    .map((m) => ({ line: Number(m[1]), field: m[2], message: m[3] }));
+  return found.length ? found : [{ line: null, field: error.field ?? "", message: text }];
 }
 
 function lineCount() {
@@ -160,7 +163,7 @@ function select(id) {
 async function preview() {
   if (!state.current) return showMessage("Pick a sheet in the table (or save one) first.");
   const student = $("preview-student").value;
-  const query = student ? `?as_student=${encodeURIComponent(student)}` : "";
+  const query = student ? `?student=${encodeURIComponent(student)}` : "";
   try {
     const lab = await get(`/labs/${encodeURIComponent(state.current)}/preview${query}`);
     const box = $("preview-box");

@@ -1,0 +1,83 @@
+"""An instructor's tools for a sheet before it is published: validate a text, read a sheet's text, preview it.
+
+The instructor's page needs these beside the upload (POST/PUT /labs): a
+check that stores nothing, the source to edit (a built-in's included), and
+the sheet as a chosen student would see it, with that student's variant.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Query
+from pydantic import BaseModel, Field
+from sqlalchemy import select
+
+import labs
+
+from ..deps import DbSession, Instructor
+from ..errors import InvalidInput, NotFound
+from ..grading import service, sheets
+from ..grading.schemas import LabPublic, LabUpload
+from ..models import User
+
+router = APIRouter(prefix="/labs", tags=["labs"])
+
+
+class SheetChecked(BaseModel):
+    id: str
+    title: str
+    version: str
+    rig: str
+    tasks: list[str] = Field(description="The tasks' ids, in the sheet's order.")
+
+
+class SheetSource(BaseModel):
+    id: str
+    builtin: bool
+    source: str = Field(description="The sheet's whole text: YAML front matter and Markdown.")
+
+
+class LabPreview(LabPublic):
+    student: str | None = Field(description="Whose variant this is (null: none chosen).")
+    variant: dict[str, Any] = Field(description="That student's drawn values of the randomised settings (flat paths).")
+
+
+def _issues(exc: labs.SheetError) -> InvalidInput:
+    lines = "; ".join(f"line {i.line}: {i.field}: {i.message}" for i in exc.issues)
+    first = exc.issues[0] if exc.issues else None
+    return InvalidInput(f"The lab sheet has {len(exc.issues)} problem(s): {lines}",
+                        field=first.field if first else "source", code="sheet")
+
+
+@router.post("/validate", response_model=SheetChecked)
+def validate_sheet(body: LabUpload, user: Instructor) -> SheetChecked:
+    """Check a sheet's text without storing it: 422 with every problem at its line, else what it holds."""
+    try:
+        sheet = labs.parse_sheet(body.source, "upload.md")
+    except labs.SheetError as exc:
+        raise _issues(exc) from None
+    return SheetChecked(id=sheet.id, title=sheet.title, version=str(sheet.version), rig=sheet.rig,
+                        tasks=[t.id for t in sheet.tasks])
+
+
+@router.get("/{lab_id}/source", response_model=SheetSource)
+def read_source(lab_id: str, user: Instructor, db: DbSession) -> SheetSource:
+    """A stored sheet's whole text, to edit (instructors)."""
+    record = sheets.get_record(db, lab_id)
+    return SheetSource(id=record.id, builtin=record.builtin, source=record.source)
+
+
+@router.get("/{lab_id}/preview", response_model=LabPreview)
+def preview_lab(lab_id: str, user: Instructor, db: DbSession,
+                student: str | None = Query(None, max_length=64, description="A student of your course.")) -> LabPreview:
+    """The lab as a student of your course sees it, with that student's variant (drawn, not recorded)."""
+    record = sheets.get_record(db, lab_id)
+    detail = service.lab_detail(db, record, user)
+    variant: dict[str, Any] = {}
+    if student:
+        found = db.scalar(select(User).where(User.username == student, User.course_id == user.course_id))
+        if found is None:
+            raise NotFound(f"No student {student} in your course.", field="student")
+        variant = dict(labs.draw_variant(sheets.sheet_of(record), student))
+    return LabPreview(**detail.model_dump(), student=student, variant=variant)
