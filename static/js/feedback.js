@@ -24,6 +24,8 @@ export async function loadUPlot() {
   return uPlotModule || null;
 }
 
+/** Points as a reader writes them: 5, 7.5, 3.33. */
+export const pts = (v) => (v === null || v === undefined ? "—" : String(+Number(v).toFixed(2)));
 const pct = (score) => `${(100 * score).toFixed(score === 1 || score === 0 ? 0 : 1)} %`;
 const num = (v, unit) => (v === null || v === undefined ? "—" : `${fmt(v, Math.abs(v) >= 100 ? 1 : 3)} ${unit ?? ""}`.trim());
 
@@ -58,7 +60,7 @@ export function statusLine(sub) {
     return `${attempt}: graded. The sheet shows this task's feedback ${after ? `after the deadline, ${when(after)}` : "later"}.${at}`;
   }
   const override = sub.override ? ` (overridden by ${sub.override.by ?? "the instructor"}: ${sub.override.reason})` : "";
-  return `${attempt}: ${fmt(sub.points, 2)} of ${fmt(sub.max_points, 2)} points, ${pct(sub.score)}${override}${at}`;
+  return `${attempt}: ${pts(sub.points)} of ${pts(sub.max_points)} points, ${pct(sub.score)}${override}${at}`;
 }
 
 function checksTable(checks) {
@@ -67,7 +69,7 @@ function checksTable(checks) {
     el("td", {}, el("strong", { text: c.name }), c.scenario ? el("small", { text: ` · ${c.scenario}` }) : null),
     el("td", { class: "num", text: num(c.value, c.unit) }),
     el("td", { class: "num", text: asked(c) }),
-    el("td", { class: "num", text: `${fmt(c.points, 2)} / ${fmt(c.max_points, 2)}` }),
+    el("td", { class: "num", text: `${pts(c.points)} / ${pts(c.max_points)}` }),
     el("td", { text: c.feedback ?? "" })));
   return el("table", { class: "checks" },
     el("thead", {}, el("tr", {}, ...["", "Check", "Measured", "Asked", "Points", "Feedback"].map((h) => el("th", { text: h })))),
@@ -125,7 +127,7 @@ export async function renderSubmission(container, sub, units = {}) {
     for (const plot of plots) drawRun(area, plot, uPlot, units, width);
   }
   if (sub.override) {
-    container.append(el("p", { class: "hint", text: `Grade set to ${fmt(sub.override.points, 2)} points by ` +
+    container.append(el("p", { class: "hint", text: `Grade set to ${pts(sub.override.points)} points by ` +
       `${sub.override.by ?? "the instructor"}: “${sub.override.reason}”.` }));
   }
 }

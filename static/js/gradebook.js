@@ -4,7 +4,7 @@
 // plots, and a grade override with its reason (kept in the audit log).
 
 import { describe, get, post } from "./api.js";
-import { loadUPlot, renderSubmission } from "./feedback.js";
+import { loadUPlot, pts, renderSubmission } from "./feedback.js";
 import { $, el, showMessage } from "./page.js";
 import { parseNumber } from "./schema.js";
 import { fmt } from "./units.js";
@@ -20,24 +20,31 @@ const subsPath = (student) => `/courses/${encodeURIComponent(state.course)}/stud
 
 function renderBook() {
   const { tasks, rows } = state.book;
-  const head = el("tr", {}, el("th", { text: "Student" }),
-    ...tasks.map((t) => el("th", { class: "num", title: `${t.lab} / ${t.task}`, text: `${t.lab} / ${t.task} (${fmt(t.max_points, 0)})` })),
-    el("th", { class: "num", text: "Total" }));
+  // Two header rows: each lab over its tasks, then each task with its points.
+  const labs = [];
+  for (const t of tasks) {
+    if (labs.length && labs[labs.length - 1].lab === t.lab) labs[labs.length - 1].n += 1;
+    else labs.push({ lab: t.lab, n: 1 });
+  }
+  const head = [el("tr", {}, el("th", { rowspan: "2", text: "Student" }),
+    ...labs.map((l) => el("th", { colspan: String(l.n), class: "lab-head", text: l.lab })),
+    el("th", { rowspan: "2", class: "num", text: "Total" })),
+  el("tr", {}, ...tasks.map((t) => el("th", { class: "num", title: `${t.lab} / ${t.task}`, text: `${t.task} (${pts(t.max_points)})` })))];
   const body = rows.map((r) => el("tr", { "data-student": r.student }, el("td", { text: r.student }),
     ...tasks.map((t) => {
       const v = r.points[keyOf(t)];
       return el("td", { class: `num${v === null || v === undefined ? "" : " cell"}`, "data-key": keyOf(t),
-        text: v === null || v === undefined ? "—" : fmt(v, 2),
+        text: pts(v),
         onclick: v === null || v === undefined ? undefined : () => openSubmissions(r.student, t) });
     }),
-    el("td", { class: "num", text: fmt(r.total, 2) })));
+    el("td", { class: "num", text: pts(r.total) })));
   const avg = el("tr", {}, el("td", { text: "Average (of those graded)" }), ...tasks.map((t) => {
     const got = rows.map((r) => r.points[keyOf(t)]).filter((v) => v !== null && v !== undefined);
     const m = mean(got);
-    return el("td", { class: "num", text: m === null ? "—" : `${fmt(m, 2)} (${got.length})` });
-  }), el("td", { class: "num", text: fmt(mean(rows.map((r) => r.total)) ?? 0, 2) }));
-  const table = el("table", { class: "grid", id: "gradebook" }, el("thead", {}, head), el("tbody", {}, ...body), el("tfoot", {}, avg));
-  $("gradebook-box").replaceChildren(rows.length ? table : el("p", { class: "hint", text: "No students in the course yet." }));
+    return el("td", { class: "num", text: m === null ? "—" : `${pts(m)} (${got.length})` });
+  }), el("td", { class: "num", text: pts(mean(rows.map((r) => r.total)) ?? 0) }));
+  const table = el("table", { class: "grid", id: "gradebook" }, el("thead", {}, ...head), el("tbody", {}, ...body), el("tfoot", {}, avg));
+  $("gradebook-box").replaceChildren(rows.length ? el("div", { class: "scroll-x" }, table) : el("p", { class: "hint", text: "No students in the course yet." }));
   const sel = $("dist-task");
   const keep = sel.value;
   sel.replaceChildren(...tasks.map((t) => el("option", { value: keyOf(t), text: `${t.lab} / ${t.task}` })));
@@ -67,15 +74,15 @@ async function renderTask() {
   const key = $("dist-task").value;
   const task = state.book.tasks.find((t) => keyOf(t) === key);
   if (!task) return;
-  const pts = state.book.rows.map((r) => r.points[key]).filter((v) => v !== null && v !== undefined);
+  const got = state.book.rows.map((r) => r.points[key]).filter((v) => v !== null && v !== undefined);
   const width = task.max_points / BINS;
   const counts = Array(BINS).fill(0);
-  for (const p of pts) counts[Math.min(BINS - 1, Math.floor(p / width))] += 1;
+  for (const p of got) counts[Math.min(BINS - 1, Math.floor(p / width))] += 1;
   const x = counts.map((_, i) => (i + 0.5) * width);
   const uPlot = await loadUPlot();
   const box = $("dist-plot");
-  box.replaceChildren(el("p", { class: "hint", text: `${pts.length} graded of ${state.book.rows.length} students; ` +
-    `average ${pts.length ? fmt(mean(pts), 2) : "—"} of ${fmt(task.max_points, 0)} points.` }));
+  box.replaceChildren(el("p", { class: "hint", text: `${got.length} graded of ${state.book.rows.length} students; ` +
+    `average ${got.length ? pts(mean(got)) : "—"} of ${pts(task.max_points)} points.` }));
   state.dist = { task: key, counts };
   if (uPlot) {
     new uPlot({
@@ -102,21 +109,21 @@ async function renderTask() {
   $("check-table").replaceChildren(
     el("thead", {}, el("tr", {}, ...["Check", "Average points", "Passed", "Average measured"].map((h) => el("th", { text: h })))),
     el("tbody", {}, ...[...byCheck].map(([name, b]) => el("tr", {}, el("td", { text: name }),
-      el("td", { class: "num", text: `${fmt(mean(b.points), 2)} / ${fmt(b.max, 2)}` }),
+      el("td", { class: "num", text: `${pts(mean(b.points))} / ${pts(b.max)}` }),
       el("td", { class: "num", text: `${b.passed} of ${b.points.length}` }),
       el("td", { class: "num", text: b.values.length ? fmt(mean(b.values), 3) : "—" })))));
 }
 
-async function openSubmissions(student, task) {
+async function openSubmissions(student, task, chosen = null) {
   state.subs.delete(student);
   const subs = (await studentSubs(student)).filter((s) => s.lab === task.lab && s.task === task.task);
   subs.sort((a, b) => b.attempt - a.attempt);
   $("sub-who").textContent = `${student} · ${task.lab} / ${task.task}`;
   const list = $("sub-list");
   list.replaceChildren(...subs.map((s) => el("option", { value: s.id,
-    text: `Attempt ${s.attempt} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${fmt(s.points, 2)} points` : ""}` })));
+    text: `Attempt ${s.attempt} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${pts(s.points)} points` : ""}` })));
   list.hidden = subs.length === 0;
-  if (subs.length) await showSubmission(subs[0].id);
+  if (subs.length) await showSubmission(chosen ?? subs[0].id);
 }
 
 async function showSubmission(id) {
@@ -135,10 +142,10 @@ async function override(event) {
   const reason = $("ov-reason").value.trim();
   try {
     await post(`/submissions/${encodeURIComponent(sub.id)}/override`, { points: Number.isFinite(points) ? points : $("ov-points").value, reason });
-    showMessage(`Grade of ${sub.student}'s attempt ${sub.attempt} set to ${fmt(points, 2)} points: “${reason}”.`, "info");
+    showMessage(`Grade of ${sub.student}'s attempt ${sub.attempt} set to ${pts(points)} points: “${reason}”.`, "info");
     $("ov-reason").value = "";
     await refreshGradebook();
-    await showSubmission(sub.id);
+    await openSubmissions(sub.student, { lab: sub.lab, task: sub.task }, sub.id);
   } catch (error) {
     showMessage(describe(error));
   }

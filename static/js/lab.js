@@ -94,7 +94,12 @@ async function submitTask(entry) {
     entry.note.className = "submit-note bad";
     if (error instanceof ApiError && error.status === 422) {
       entry.answer.mark(error.field);
-      entry.note.textContent = `Not graded — no attempt spent. ${describe(error)}`;
+      // The field by its label as the form shows it ("Time constant τ: missing"), not its key twice.
+      const props = entry.task.submission_schema?.properties ?? {};
+      const label = props[error.field]?.title;
+      const text = label && error.message.startsWith(`${error.field}:`)
+        ? `${label}:${error.message.slice(error.field.length + 1)}` : error.message;
+      entry.note.textContent = `Not graded — no attempt spent. ${text}`;
     } else if (error instanceof ApiError && (error.status === 409 || error.status === 429)) {
       const wait = error.retryAfterS ? ` Try again in ${error.retryAfterS} s.` : "";
       entry.note.textContent = `${error.message}${wait}`;

@@ -1,0 +1,262 @@
+"""Labs in the browser, as an instructor and a student meet them, on one real server.
+
+The instructor publishes a lab (a sheet written from the page's template:
+an error shown at its line, fixed, previewed as a chosen student, published
+with a deadline); a student works built-in labs beside their own rig
+(an answer task, with a format error that costs no attempt first, and a
+controller-setup task whose grade is plotted against its envelope); the
+gradebook shows the grade and exports it as CSV. Screenshots go to
+out/browser/ (look at them).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from app.bootstrap import DEMO_FILE
+
+pytestmark = pytest.mark.browser
+
+TIMEOUT_MS = 20_000
+#: A grade waits for a worker process (its first run compiles the rig's kernels).
+GRADE_MS = 120_000
+
+
+@pytest.fixture(scope="module")
+def lab_server(serve, tmp_path_factory) -> Iterator[object]:
+    data = tmp_path_factory.mktemp("labs-data")
+    with serve(data) as bench:
+        bench.accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
+        yield bench
+
+
+def open_page(browser, width=1400, height=900):
+    context = browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True)
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    return context, page, errors
+
+
+def log_in_at_bench(page, server, who: str) -> None:
+    page.goto(server.base_url + "/")
+    page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
+    page.fill("input[name=username]", who)
+    page.fill("input[name=password]", server.accounts[who])
+    page.click("#login-form button[type=submit]")
+    page.wait_for_selector("#nav a", timeout=TIMEOUT_MS)
+
+
+def api_client(server, who: str) -> httpx.Client:
+    token = httpx.post(f"{server.base_url}/api/v1/auth/token",
+                       data={"username": who, "password": server.accounts[who]}).json()["access_token"]
+    return httpx.Client(base_url=f"{server.base_url}/api/v1", headers={"Authorization": f"Bearer {token}"},
+                        timeout=30)
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, lab_server, shots):
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "instructor")
+        # At / an instructor is offered the instructor page in the top bar.
+        link = page.locator("#nav a:has-text('Instructor page')")
+        assert link.count() == 1
+        link.click()
+        page.wait_for_function("() => window.__instructor && window.__instructor.ready", timeout=TIMEOUT_MS)
+        assert page.url.endswith("/instructor#sheets")
+        # The built-in labs are listed, published to the demo course.
+        page.wait_for_selector("#sheet-table tr[data-lab=pid_tuning]", timeout=TIMEOUT_MS)
+        assert "demo" in page.inner_text("#sheet-table tr[data-lab=pid_tuning]")
+
+        # The page's template with an unknown rig: the error is shown at that line, in the list and the gutter.
+        source = page.input_value("#source")
+        bad = source.replace("rig: fractional", "rig: tractor")
+        page.fill("#source", bad)
+        page.click("#validate")
+        page.wait_for_selector("#issues li", timeout=TIMEOUT_MS)
+        rig_line = line_of(bad, "rig: tractor")
+        issues = page.inner_text("#issues")
+        assert f"line {rig_line}" in issues and "rig" in issues, issues
+        marked = page.eval_on_selector_all("#gutter .err", "els => els.map(e => Number(e.dataset.line))")
+        assert marked == [rig_line], marked
+        shots(page, "instructor-sheet-error-at-its-line")
+
+        # Fixed: valid, saved, listed.
+        page.fill("#source", source)
+        page.click("#validate")
+        page.wait_for_function("() => document.getElementById('save-state').textContent.startsWith('Valid')",
+                               timeout=TIMEOUT_MS)
+        assert page.locator("#gutter .err").count() == 0 and page.locator("#issues li").count() == 0
+        page.click("#save")
+        page.wait_for_selector("#sheet-table tr[data-lab=my_lab]", timeout=TIMEOUT_MS)
+        assert "Saved my_lab" in page.inner_text("#save-state")
+
+        # Preview as the demo student: their own variant of the randomised gain.
+        page.select_option("#preview-student", "student")
+        page.click("#preview")
+        page.wait_for_selector("#preview-box .lab-title", timeout=TIMEOUT_MS)
+        preview = page.inner_text("#preview-box")
+        assert "My lab" in preview and "student" in preview and "rig.motor.gain_rad_s_per_v" in preview, preview
+        gain = float(preview.split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
+        assert 1.52 * 0.9 <= gain <= 1.52 * 1.1 and gain != 1.52, gain
+
+        # Published with a deadline: the table says so, and the student sees it in their lab list.
+        page.fill("#pub-deadline", "2031-06-30T17:00")
+        page.click("#publish")
+        page.wait_for_function("() => document.getElementById('publish-state').textContent.includes('Published my_lab')",
+                               timeout=TIMEOUT_MS)
+        page.wait_for_function("() => document.querySelector('#sheet-table tr[data-lab=my_lab]').textContent.includes('2031')",
+                               timeout=TIMEOUT_MS)
+        shots(page, "instructor-sheet-published", full_page=True)
+        with api_client(lab_server, "student") as student:
+            mine = {lab["id"]: lab for lab in student.get("/labs").json()["data"]}
+        assert "my_lab" in mine and mine["my_lab"]["publications"][0]["deadline"].startswith("2031-06-30")
+        assert not errors, errors
+    finally:
+        context.close()
+
+
+def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab_server, shots):
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "student")
+        assert page.locator("#nav a:has-text('Instructor page')").count() == 0
+        page.click("#nav a:has-text('Labs')")
+        page.wait_for_function("() => window.__labs && window.__labs.ready", timeout=TIMEOUT_MS)
+        assert page.locator(".lab-item[data-lab=system_id]").count() == 1
+        page.click(".lab-item[data-lab=system_id] a")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+
+        # The sheet is rendered Markdown; the student's own rig for the lab is beside it, its fixed settings greyed.
+        assert page.locator("#sheet .sheet-body h1").inner_text() == "System identification"
+        assert page.locator("#sheet .sheet-body code").count() >= 1
+        fixed = page.locator("#settings .field.fixed")
+        assert fixed.count() >= 1
+        assert page.is_disabled("#rig-rig-sample_period_s")
+        lab_session = page.evaluate("() => window.__lab.panel.session")
+        assert lab_session["lab"] == "system_id"
+        page.click("#run")
+        page.wait_for_function("() => window.__lab.panel.session.status === 'running'", timeout=TIMEOUT_MS)
+
+        task = "#task-motor"
+        meta = page.inner_text(f"{task} .meta")
+        assert "5 of 5 attempts left" in meta and "60 s between attempts" in meta, meta
+
+        # A malformed answer (τ missing): a readable 422 that says no attempt was spent.
+        page.fill("#t-motor-K", "1,5")  # a decimal comma reads as 1.5
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_selector(f"{task} .submit-note.bad", timeout=TIMEOUT_MS)
+        note = page.inner_text(f"{task} .submit-note")
+        assert "no attempt spent" in note and "Time constant τ: missing" in note, note
+        assert "bad" in page.get_attribute("#t-motor-tau", "class")
+        assert "5 of 5 attempts left" in page.inner_text(f"{task} .meta")
+        shots(page, "student-format-error")
+
+        # A graded answer: each check's measured value and sentence; one attempt spent.
+        page.fill("#t-motor-tau", "1.0")
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_selector(f"{task} .feedback[data-status=graded] table.checks", timeout=GRADE_MS)
+        rows = page.locator(f"{task} table.checks tbody tr")
+        assert rows.count() == 2
+        text = page.inner_text(f"{task} .feedback")
+        assert "of 10 points" in text, text
+        names = page.eval_on_selector_all(f"{task} table.checks tbody td:nth-child(2)", "els => els.map(e => e.textContent)")
+        assert names == ["K", "tau"], names
+        page.wait_for_function("(t) => document.querySelector(t + ' .meta').textContent.includes('4 of 5 attempts left')",
+                               arg=task, timeout=TIMEOUT_MS)
+        shots(page, "student-answer-graded")
+        page.click("#stop")
+
+        # A controller-setup task: the setup comes from the rig's form; the grade plots each run against its envelope.
+        page.goto(lab_server.base_url + "/labs/pid_tuning")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        for path in ("rig-sample_period_s", "rig-velocity_source", "controller-kind"):
+            assert page.is_disabled(f"#rig-{path}"), path
+        page.fill("#rig-controller-pid-kp", "2")
+        page.press("#rig-controller-pid-kp", "Enter")
+        page.wait_for_function("() => document.getElementById('apply-state').textContent.includes('Applied')",
+                               timeout=TIMEOUT_MS)
+        task = "#task-speed_step"
+        page.click(f"{task} .copy")
+        assert page.input_value("#t-speed_step-controller-pid-kp") == "2"
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
+        captions = page.eval_on_selector_all(f"{task} .run-plot figcaption", "els => els.map(e => e.textContent)")
+        assert any("hidden" not in c and "5 rad/s" in c for c in captions), captions
+        assert any("did not see" in c for c in captions), captions
+        legend = page.eval_on_selector_all(f"{task} .run-plot:first-child .u-legend th",
+                                           "els => els.map(e => e.textContent.trim())")
+        assert "velocity" in legend and any(name.startswith("envelope") for name in legend), legend
+        assert page.locator(f"{task} table.checks tbody tr").count() >= 3
+        page.locator(f"{task} .feedback").scroll_into_view_if_needed()
+        shots(page, "student-setup-graded-with-envelope")
+        assert not errors, errors
+    finally:
+        context.close()
+
+
+def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shots):
+    # The student's grade, made through the API, so this test stands by itself.
+    with api_client(lab_server, "student") as student:
+        sub = student.post("/labs/system_id/tasks/brake/submissions", json={"k_brake": 0.01}).json()
+        assert sub["status"] in ("queued", "running", "graded"), sub
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "instructor")
+        page.goto(lab_server.base_url + "/instructor#gradebook")
+        page.wait_for_function("() => window.__instructor && window.__instructor.ready", timeout=TIMEOUT_MS)
+        cell = "#gradebook tr[data-student=student] td[data-key='system_id/brake']"
+        for _ in range(60):
+            page.wait_for_selector(cell, timeout=TIMEOUT_MS)
+            if page.inner_text(cell) != "—":
+                break
+            page.wait_for_timeout(1000)
+            page.click(".tabs button[data-tab=gradebook]")
+        shown = page.inner_text(cell)
+        assert shown != "—", shown
+        assert "Average" in page.inner_text("#gradebook tfoot")
+
+        # The distribution of the task's points, its checks, and the submission with an override.
+        page.select_option("#dist-task", "system_id/brake")
+        page.wait_for_selector("#dist-plot canvas", timeout=TIMEOUT_MS)
+        page.wait_for_selector("#check-table tbody tr", timeout=TIMEOUT_MS)
+        page.click(cell)
+        page.wait_for_selector("#sub-box .sub-status", timeout=TIMEOUT_MS)
+        assert "student" in page.inner_text("#sub-who")
+        page.fill("#ov-points", "4.5")
+        page.fill("#ov-reason", "Right method; the units were misread.")
+        page.click("#override-form button[type=submit]")
+        page.wait_for_function(f"() => document.querySelector(\"{cell}\").textContent === '4.5'", timeout=TIMEOUT_MS)
+        page.wait_for_selector("#sub-box .sub-status:has-text('Right method')", timeout=TIMEOUT_MS)
+        assert "4.5 of 5 points" in page.inner_text("#sub-box .sub-status")
+        shots(page, "instructor-gradebook", full_page=True)
+
+        # The CSV export, parsed back: the overridden grade is in it.
+        with page.expect_download() as download:
+            page.click("#csv")
+        rows = list(csv.reader(io.StringIO(Path(download.value.path()).read_text(encoding="utf-8"))))
+        header, maxima, *students = rows
+        col = header.index("system_id/brake")
+        assert maxima[0] == "max_points" and float(maxima[col]) == 5
+        student_row = next(r for r in students if r[0] == "student")
+        assert float(student_row[col]) == pytest.approx(4.5)
+
+        # The sessions tab names each session's owner.
+        page.click(".tabs button[data-tab=sessions]")
+        page.wait_for_selector("#sessions-table tbody tr", timeout=TIMEOUT_MS)
+        owners = page.eval_on_selector_all("#sessions-table tbody tr td:first-child", "els => els.map(e => e.textContent)")
+        assert "student" in owners, owners
+        shots(page, "instructor-sessions")
+        assert not errors, errors
+    finally:
+        context.close()
