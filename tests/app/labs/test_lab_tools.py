@@ -1,0 +1,50 @@
+"""The instructor's sheet tools over real HTTP: validate without storing, read a sheet's text, preview as a student."""
+
+from __future__ import annotations
+
+import labs
+from labs.builtin import sheet_path
+
+SERVER_SETTINGS = {"grading_workers": 1}
+
+
+def test_validate_names_every_problem_at_its_line_and_stores_nothing(sqlite_server):
+    _, teacher = sqlite_server.user_client("instructor", "tools", "teacher")
+    with teacher:
+        source = sheet_path("system_id").read_text(encoding="utf-8").replace("id: system_id\n", "id: tools_lab\n", 1)
+        bad = source.replace("rig: fractional", "rig: tractor").replace("points: 5\n", "points: -5\n", 1)
+        r = teacher.post("/labs/validate", json={"source": bad})
+        assert r.status_code == 422, r.text
+        error = r.json()["error"]
+        assert error["code"] == "sheet" and error["field"] == "rig"
+        rig_line = next(i for i, line in enumerate(bad.splitlines(), 1) if line == "rig: tractor")
+        assert f"line {rig_line}: rig: " in error["message"]
+        assert "2 problem(s)" in error["message"] or "problem(s)" in error["message"]
+        r = teacher.post("/labs/validate", json={"source": source})
+        assert r.status_code == 200, r.text
+        assert r.json() == {"id": "tools_lab", "title": labs.parse_sheet(source).title, "version": "1",
+                            "rig": "fractional", "tasks": ["motor", "brake"]}
+        assert teacher.get("/labs/tools_lab").status_code == 404  # validated, not stored
+
+
+def test_source_and_preview_with_a_students_variant_for_instructors_only(sqlite_server):
+    _, teacher = sqlite_server.user_client("instructor", "tools2", "teacher")
+    name, student = sqlite_server.user_client("student", "tools2", "pupil")
+    with teacher, student:
+        r = teacher.get("/labs/system_id/source")
+        assert r.status_code == 200, r.text
+        assert r.json()["builtin"] is True
+        assert r.json()["source"] == sheet_path("system_id").read_text(encoding="utf-8")
+        r = teacher.get("/labs/system_id/preview", params={"student": name})
+        assert r.status_code == 200, r.text
+        body = r.json()
+        sheet = labs.builtin_sheet("system_id")
+        assert body["student"] == name and body["variant"] == dict(labs.draw_variant(sheet, name))
+        assert set(body["variant"]) == {"rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s",
+                                        "rig.brake.rated_torque_nm"}
+        assert [t["id"] for t in body["tasks"]] == ["motor", "brake"]
+        assert teacher.get("/labs/system_id/preview", params={"student": "nobody-here"}).status_code == 404
+        for path in ("/labs/system_id/source", "/labs/system_id/preview"):
+            r = student.get(path)
+            assert r.status_code == 403 and r.json()["error"]["code"] == "forbidden", (path, r.text)
+        assert student.post("/labs/validate", json={"source": "x"}).status_code == 403
