@@ -108,7 +108,7 @@ class WindowFields {
       el("label", { class: "answer-field", for: this.end.id }, el("span", { class: "name", text: "To" }),
         this.end, el("span", { class: "unit", text: "s into the recording" })),
       el("p", {}, el("button", { type: "button", class: "quiet", text: "the whole recording",
-        onclick: () => { this.start.value = "0"; this.end.value = String(+this.duration().toFixed(3)); } }), this.span));
+        onclick: () => { this.start.value = "0"; this.end.value = String(+this.duration().toPrecision(9)); } }), this.span));
     this.recording.addEventListener("change", () => this.describe());
     this.refresh();
   }
@@ -139,7 +139,7 @@ class WindowFields {
   describe() {
     const d = this.duration();
     this.span.textContent = d ? ` (${d.toFixed(1)} s recorded)` : " (nothing recorded yet: run the rig first)";
-    if (!this.end.value && d) this.end.value = String(+d.toFixed(3));
+    if (!this.end.value && d) this.end.value = String(+d.toPrecision(9));
   }
 
   /** {session_id, from_index, to_index}: the seconds typed as sample indices of the recording (to: one past). */

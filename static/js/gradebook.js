@@ -38,7 +38,7 @@ function renderBook() {
         onclick: v === null || v === undefined ? undefined : () => openSubmissions(r.student, t) });
     }),
     el("td", { class: "num", text: pts(r.total) })));
-  const avg = el("tr", {}, el("td", { text: "Average (of those graded)" }), ...tasks.map((t) => {
+  const avg = el("tr", {}, el("td", { text: "Average", title: "over the students graded (how many in brackets)" }), ...tasks.map((t) => {
     const got = rows.map((r) => r.points[keyOf(t)]).filter((v) => v !== null && v !== undefined);
     const m = mean(got);
     return el("td", { class: "num", text: m === null ? "—" : `${pts(m)} (${got.length})` });

@@ -200,6 +200,62 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         assert page.locator(f"{task} table.checks tbody tr").count() >= 3
         page.locator(f"{task} .feedback").scroll_into_view_if_needed()
         shots(page, "student-setup-graded-with-envelope")
+
+        # "Submit this recording window": a window of the lab session's own recording, named by sample index.
+        page.goto(lab_server.base_url + "/labs/loadcell_calibration")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        page.click("#run")
+        page.wait_for_function("() => window.__lab.panel.samples > 600", timeout=TIMEOUT_MS)
+        page.click("#stop")
+        page.wait_for_function("() => window.__lab.panel.session.status === 'stopped'", timeout=TIMEOUT_MS)
+        page.evaluate("() => window.__lab.panel.refreshRecordings()")
+        task = "#task-tap"
+        session_id = page.evaluate("() => window.__lab.panel.session.id")
+        assert page.input_value("#t-tap-recording") == session_id
+        page.click(f"{task} button:has-text('the whole recording')")
+        dt = page.evaluate("() => window.__lab.panel.session.sample_period_s")
+        page.fill("#t-tap-start", "0.01")
+        answer = page.evaluate("() => window.__lab.tasks.get('tap').answer.value()")
+        assert answer["session_id"] == session_id and answer["from_index"] == round(0.01 / dt), answer
+        assert answer["to_index"] == page.evaluate("() => window.__lab.panel.sessions[0].samples"), answer
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_function("(t) => { const f = document.querySelector(t + ' .feedback'); const n = document.querySelector(t + ' .submit-note');"
+                               " return f.dataset.status === 'graded' || n.classList.contains('bad'); }", arg=task, timeout=GRADE_MS)
+        note = page.inner_text(f"{task} .submit-note")
+        assert "Graded" in note, note
+        assert page.locator(f"{task} table.checks tbody tr").count() >= 1
+        shots(page, "student-recording-window-graded")
+        assert not errors, errors
+    finally:
+        context.close()
+
+
+def test_an_instructor_adds_students_and_imports_a_csv_roster(browser, lab_server, shots):
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "instructor")
+        page.goto(lab_server.base_url + "/instructor#roster")
+        page.wait_for_function("() => window.__instructor && window.__instructor.ready", timeout=TIMEOUT_MS)
+        page.fill("#new-username", "ada")
+        page.fill("#new-password", "ada-password-1")
+        page.click("#add-student button[type=submit]")
+        page.wait_for_selector("#roster-table tr[data-user=ada]", timeout=TIMEOUT_MS)
+        # A header line, a student with a password, one without (made up, shown once), a bad name, a taken name.
+        page.fill("#roster-csv", "username,password\nbrian,brian-pass-22\ncleo\nnot a name,whatever1\nada,again-pass-3\n")
+        page.click("#import")
+        page.wait_for_selector("#import-result tbody tr", timeout=TIMEOUT_MS)
+        results = page.eval_on_selector_all("#import-result tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))")
+        by_name = {r[0]: r for r in results}
+        assert by_name["brian"][2] == "added" and by_name["cleo"][2] == "added"
+        made_up = by_name["cleo"][1]
+        assert len(made_up) == 12
+        assert by_name["not a name"][2].startswith("not added") and "already" in by_name["ada"][2]
+        for name in ("brian", "cleo"):
+            page.wait_for_selector(f"#roster-table tr[data-user={name}]", timeout=TIMEOUT_MS)
+        # The made-up password works.
+        r = httpx.post(f"{lab_server.base_url}/api/v1/auth/token", data={"username": "cleo", "password": made_up})
+        assert r.status_code == 200, r.text
+        shots(page, "instructor-roster-import")
         assert not errors, errors
     finally:
         context.close()
@@ -257,6 +313,13 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
         owners = page.eval_on_selector_all("#sessions-table tbody tr td:first-child", "els => els.map(e => e.textContent)")
         assert "student" in owners, owners
         shots(page, "instructor-sessions")
+
+        # Regrade all (after fixing a sheet): queued, and graded again to the same points.
+        page.click(".tabs button[data-tab=sheets]")
+        page.once("dialog", lambda d: d.accept())
+        page.click("#sheet-table tr[data-lab=system_id] button:has-text('regrade all')")
+        page.wait_for_selector("#messages .message.info:has-text('queued for regrading')", timeout=TIMEOUT_MS)
+        assert "system_id" in page.inner_text("#messages")
         assert not errors, errors
     finally:
         context.close()
