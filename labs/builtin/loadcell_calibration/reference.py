@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings.spec import Values
+from sim.settings import Values, number
 
 from ... import builtin_sheet
 from ...submissions import Recording
@@ -30,7 +30,7 @@ def calibrate(values: Values) -> dict[str, float]:
     out = _run(values, {"load.profile.kind": "table", "load.profile.points": [[t - 0.15, v] for t, v in points],
                         "rig.loadcell.damper": True}, 0.2 * len(volts))
     t = out[:, rig.columns.index("t")]
-    counts = out[:, rig.columns.index("loadcell_force")] * float(values["rig.loadcell.conditioner_v_per_n"]) \
+    counts = out[:, rig.columns.index("loadcell_force")] * number(values, "rig.loadcell.conditioner_v_per_n") \
         / G.lsb_v_of(values)
     torque = out[:, rig.columns.index("brake_torque")]
     settled = ((t % 0.2) > 0.12)
@@ -39,10 +39,13 @@ def calibrate(values: Values) -> dict[str, float]:
             "oz_in_per_count": float(slope * G.OZ_IN_PER_NM)}
 
 
-def tap_recording(values: Values) -> Recording:
+def tap_recording(values: Values, quiet: bool = True) -> Recording:
+    """A brake step that makes the bare housing ring; ``quiet`` turns the cell's noise off, as the sheet allows."""
     rig = RIGS["fractional"]
-    changes = {"load.profile.kind": "step", "load.profile.amplitude": 3.0, "load.profile.start_s": 0.02,
-               "rig.loadcell.noise_n": 0.0}
+    changes: dict[str, Any] = {"load.profile.kind": "step", "load.profile.amplitude": 3.0,
+                               "load.profile.start_s": 0.02}
+    if quiet:
+        changes["rig.loadcell.noise_n"] = 0.0
     out = _run(values, changes, 0.4)
     return Recording(out, rig.columns, rig.validate(changes, base=values))
 
