@@ -194,7 +194,7 @@ async function start() {
   const rigs = (await get("/rigs")).data;
   state.rig = rigs.find((r) => r.rig === state.lab.rig);
   document.title = `DynoLab — ${state.lab.title}`;
-  await renderSheet($("sheet"), state.lab, state.user.course);
+  await renderSheet($("sheet"), state.lab, state.user.course, null, state.rig);
   $("tasks").replaceChildren(...state.lab.tasks.map(renderTask));
   const uPlot = await loadUPlot();
   try {

@@ -55,7 +55,9 @@ export function clearMessages() {
   $("messages").replaceChildren();
 }
 
-const sessionLabel = (s) => s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`;
+// An instructor's list holds the course's sessions too: those say whose they are.
+const sessionLabel = (s) => `${s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
+  s.owner && state.user && s.owner.id !== state.user.id ? ` (${s.owner.username})` : ""}`;
 
 async function guarded(action) {
   try {

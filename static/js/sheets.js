@@ -169,7 +169,8 @@ async function preview() {
     const box = $("preview-box");
     const sheet = el("div", { class: "sheet" });
     box.replaceChildren(el("p", { class: "hint", text: student ? `As ${student} sees it (their variant):` : "As a student sees it:" }), sheet);
-    await renderSheet(sheet, lab, state.user.course, lab.variant);
+    const rigs = (await get("/rigs")).data;
+    await renderSheet(sheet, lab, state.user.course, lab.variant, rigs.find((r) => r.rig === lab.rig));
     sheet.append(el("h3", { text: "Tasks" }), el("ul", {}, ...lab.tasks.map((t) => el("li", {},
       `${t.title} — ${t.points} points, ${t.kind}, ${t.attempts ?? "unlimited"} attempts, feedback ${t.feedback}`))));
   } catch (error) {
