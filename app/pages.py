@@ -3,7 +3,8 @@
 Plain files from ``static/``, no build step. uPlot comes from the npm
 registry (``npm ci`` at the repository root installs what
 ``package-lock.json`` pins) and is served from ``node_modules`` under
-``/static/vendor/uplot/`` (and marked, the lab sheets' Markdown renderer, under ``/static/vendor/marked/``); if it was never installed, that answer is a 503
+``/static/vendor/uplot/`` (marked, the lab sheets' Markdown renderer, under
+``/static/vendor/marked/``); if it was never installed, that answer is a 503
 that says so rather than a page that silently draws no plots. Swagger UI
 for ``/docs`` comes the same way (``/static/vendor/swagger-ui/``), so the
 API's page works on a machine without internet, where FastAPI's default

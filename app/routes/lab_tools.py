@@ -70,7 +70,8 @@ def read_source(lab_id: str, user: Instructor, db: DbSession) -> SheetSource:
 
 @router.get("/{lab_id}/preview", response_model=LabPreview)
 def preview_lab(lab_id: str, user: Instructor, db: DbSession,
-                student: str | None = Query(None, max_length=64, description="A student of your course.")) -> LabPreview:
+                student: str | None = Query(None, max_length=64, description="A student of your course."),
+                ) -> LabPreview:
     """The lab as a student of your course sees it, with that student's variant (drawn, not recorded)."""
     record = sheets.get_record(db, lab_id)
     detail = service.lab_detail(db, record, user)
