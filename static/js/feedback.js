@@ -52,8 +52,12 @@ export function statusLine(sub) {
   const at = sub.created_at ? ` · submitted ${when(sub.created_at)}` : "";
   if (sub.status === "queued" || sub.status === "running") return `${attempt}: ${sub.status}…${at}`;
   if (sub.status === "error") {
-    return `${attempt}: the grader failed — that is our fault, not yours; no attempt is counted against you if ` +
-      `the server says so. ${sub.error ?? sub.message ?? ""}`.trim();
+    const e = sub.error ?? {};
+    if (e.code === "submission_format") {
+      return `${attempt}: not graded — no attempt spent. ${e.message ?? ""}${e.field ? ` (${e.field})` : ""}`;
+    }
+    return `${attempt}: the grader failed on our side, not yours — ${e.message ?? "no reason given"}. ` +
+      "Your instructor can regrade it.";
   }
   if (sub.score === undefined || sub.score === null) {
     const after = sub.feedback_after ?? sub.deadline;
