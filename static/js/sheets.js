@@ -119,7 +119,13 @@ async function validate() {
 async function save() {
   const source = $("source").value;
   const id = sourceId();
-  const exists = id && state.labs.some((l) => l.id === id);
+  const stored = id && state.labs.find((l) => l.id === id);
+  const exists = Boolean(stored);
+  if (stored?.builtin) {
+    $("save-state").textContent = `${id} is a built-in sheet: change its id (line ${
+      $("source").value.split("\n").findIndex((l) => l.startsWith("id:")) + 1}) to save your copy.`;
+    return null;
+  }
   try {
     const lab = exists ? await put(`/labs/${encodeURIComponent(id)}`, { source }) : await post("/labs", { source });
     showIssues([]);

@@ -175,6 +175,14 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.wait_for_function("(t) => document.querySelector(t + ' .meta').textContent.includes('4 of 5 attempts left')",
                                arg=task, timeout=TIMEOUT_MS)
         shots(page, "student-answer-graded")
+
+        # A "score only" task: the score, no checks.
+        page.fill("#t-brake-k_brake", "1.0")  # far off: no points, so the gradebook test's override is the best
+        page.click("#task-brake button[type=submit]")
+        page.wait_for_selector("#task-brake .feedback[data-status=graded]", timeout=GRADE_MS)
+        assert "of 5 points" in page.inner_text("#task-brake .sub-status")
+        assert page.locator("#task-brake table.checks").count() == 0
+        assert "score only" in page.inner_text("#task-brake .meta")
         page.click("#stop")
 
         # A controller-setup task: the setup comes from the rig's form; the grade plots each run against its envelope.
@@ -225,6 +233,14 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         assert "Graded" in note, note
         assert page.locator(f"{task} table.checks tbody tr").count() >= 1
         shots(page, "student-recording-window-graded")
+
+        # On a tablet the sheet and the rig stack; nothing sticks out sideways.
+        page.set_viewport_size({"width": 800, "height": 1100})
+        page.wait_for_timeout(300)
+        assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
+        sheet, rig = (page.eval_on_selector(sel, "e => e.getBoundingClientRect().top") for sel in (".sheet-col", ".rig-col"))
+        assert rig > sheet
+        shots(page, "student-lab-800")
         assert not errors, errors
     finally:
         context.close()
@@ -266,6 +282,9 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
     with api_client(lab_server, "student") as student:
         sub = student.post("/labs/system_id/tasks/brake/submissions", json={"k_brake": 0.01}).json()
         assert sub["status"] in ("queued", "running", "graded"), sub
+        pid = {"setup": {"controller": {"pid": {"kp": 4.0, "ki": 2.0, "kd": 0.0}}}}
+        r = student.post("/labs/pid_tuning/tasks/position_step/submissions", json=pid)
+        assert r.status_code == 202, r.text
     context, page, errors = open_page(browser)
     try:
         log_in_at_bench(page, lab_server, "instructor")
@@ -296,6 +315,20 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
         page.wait_for_selector("#sub-box .sub-status:has-text('Right method')", timeout=TIMEOUT_MS)
         assert "4.5 of 5 points" in page.inner_text("#sub-box .sub-status")
         shots(page, "instructor-gradebook", full_page=True)
+
+        # A run-graded submission opens with its plots against the envelope.
+        run_cell = "#gradebook tr[data-student=student] td[data-key='pid_tuning/position_step']"
+        for _ in range(60):
+            if page.inner_text(run_cell) != "—":
+                break
+            page.wait_for_timeout(1000)
+            page.click(".tabs button[data-tab=gradebook]")
+        page.click(run_cell)
+        page.wait_for_selector("#sub-box .run-plot canvas", timeout=TIMEOUT_MS)
+        assert "pid_tuning / position_step" in page.inner_text("#sub-who")
+        assert page.locator("#sub-box .run-plot").count() == 2  # the 2 rad step and the hidden 3 rad one
+        page.locator("#sub-box").scroll_into_view_if_needed()
+        shots(page, "instructor-submission-with-plots")
 
         # The CSV export, parsed back: the overridden grade is in it.
         with page.expect_download() as download:
