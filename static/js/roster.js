@@ -57,6 +57,12 @@ async function importRoster(onStudents) {
     el("thead", {}, el("tr", {}, ...["User", "Password", "Result"].map((h) => el("th", { text: h })))),
     el("tbody", {}, ...results.map(([u, p, r]) => el("tr", { class: r === "added" ? "pass" : "fail" },
       el("td", { text: u }), el("td", {}, el("code", { text: p })), el("td", { text: r })))));
+  const made = results.filter((r) => r[2] === "added" && r[1] !== "(as given)");
+  if (made.length) {
+    const csv = `username,password\n${made.map(([u, p]) => `${u},${p}`).join("\n")}\n`;
+    $("import-result").append(el("caption", {}, el("a", { href: `data:text/csv;charset=utf-8,${encodeURIComponent(csv)}`,
+      download: "new-passwords.csv", id: "new-passwords", text: "download the made-up passwords (CSV)" })));
+  }
   showMessage(`${added} of ${results.length} students added.${results.some((r) => r[1] && r[1] !== "(as given)")
     ? " Made-up passwords are shown once: copy them now." : ""}`, added === results.length ? "info" : "error");
   await refreshRoster(onStudents);

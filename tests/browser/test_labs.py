@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -268,6 +269,8 @@ def test_an_instructor_adds_students_and_imports_a_csv_roster(browser, lab_serve
         assert by_name["not a name"][2].startswith("not added") and "already" in by_name["ada"][2]
         for name in ("brian", "cleo"):
             page.wait_for_selector(f"#roster-table tr[data-user={name}]", timeout=TIMEOUT_MS)
+        href = page.get_attribute("#new-passwords", "href")
+        assert "cleo" in urllib.parse.unquote(href) and made_up in urllib.parse.unquote(href)
         # The made-up password works.
         r = httpx.post(f"{lab_server.base_url}/api/v1/auth/token", data={"username": "cleo", "password": made_up})
         assert r.status_code == 200, r.text
