@@ -359,3 +359,33 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
         assert not errors, errors
     finally:
         context.close()
+
+
+def test_a_lab_page_opened_without_a_login_asks_for_one_and_students_are_kept_off_the_instructor_page(
+        browser, lab_server, shots):
+    context, page, errors = open_page(browser, 1280, 800)
+    try:
+        page.goto(lab_server.base_url + "/labs/system_id")
+        page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
+        assert page.is_hidden("#lab")
+        page.fill("input[name=username]", "student")
+        page.fill("input[name=password]", "not-the-password")
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#messages .message:has-text('Wrong user name or password')", timeout=TIMEOUT_MS)
+        page.fill("input[name=password]", lab_server.accounts["student"])
+        page.click("#login-form button[type=submit]")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        assert page.locator("#login-form").count() == 0 and page.is_visible("#lab")
+        assert page.inner_text("#sheet h2.lab-title") == "System identification of your motor and brake"
+        # The same lab session as before: one per student and lab.
+        labs_sessions = page.evaluate("() => window.__lab.panel.sessions.filter((s) => s.lab === 'system_id').length")
+        assert labs_sessions == 1
+        page.goto(lab_server.base_url + "/labs/no_such_lab")
+        page.wait_for_selector("#messages .message", timeout=TIMEOUT_MS)
+        assert page.inner_text("#lab-title") == "No such lab"
+        page.goto(lab_server.base_url + "/instructor")
+        page.wait_for_selector("text=This page is for instructors", timeout=TIMEOUT_MS)
+        shots(page, "student-at-instructor-page")
+        assert not errors, errors
+    finally:
+        context.close()
