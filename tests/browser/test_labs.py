@@ -92,7 +92,8 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         assert marked == [rig_line], marked
         shots(page, "instructor-sheet-error-at-its-line")
 
-        # Fixed: valid, saved, listed.
+        # Fixed: valid, saved, listed. (Its body has raw HTML and a script link: shown as text, not run.)
+        source += '\n<img src=x onerror="window.__xss = 1"> and [a link](javascript:window.__xss=2)\n'
         page.fill("#source", source)
         page.click("#validate")
         page.wait_for_function("() => document.getElementById('save-state').textContent.startsWith('Valid')",
@@ -108,6 +109,9 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         page.wait_for_selector("#preview-box .lab-title", timeout=TIMEOUT_MS)
         preview = page.inner_text("#preview-box")
         assert "My lab" in preview and "student" in preview and "rig.motor.gain_rad_s_per_v" in preview, preview
+        assert '<img src=x onerror="window.__xss = 1">' in preview
+        assert page.locator("#preview-box img, #preview-box a[href^=javascript]").count() == 0
+        assert page.evaluate("() => window.__xss") is None
         gain = float(preview.split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
         assert 1.52 * 0.9 <= gain <= 1.52 * 1.1 and gain != 1.52, gain
 
