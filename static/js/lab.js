@@ -200,6 +200,8 @@ async function start() {
   try {
     const session = await labSession(state.lab);
     $("rig-name").textContent = session.name;
+    $("view-open").href = `/sessions/${encodeURIComponent(session.id)}/view/`;
+    $("view-open").hidden = false;
     state.panel = new RigPanel({ status: $("status"), run: $("run"), stop: $("stop"), reset: $("reset"),
       apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
     state.rig, session, Object.keys(fixedOf(state.lab)), uPlot);

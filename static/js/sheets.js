@@ -5,6 +5,7 @@
 
 import { ApiError, describe, get, post, put } from "./api.js";
 import { $, el, showMessage, when } from "./page.js";
+import { answerForm } from "./answerform.js";
 import { renderSheet } from "./sheetview.js";
 
 const TEMPLATE = `---
@@ -177,8 +178,17 @@ async function preview() {
     box.replaceChildren(el("p", { class: "hint", text: student ? `As ${student} sees it (their variant):` : "As a student sees it:" }), sheet);
     const rigs = (await get("/rigs")).data;
     await renderSheet(sheet, lab, state.user.course, lab.variant, rigs.find((r) => r.rig === lab.rig));
-    sheet.append(el("h3", { text: "Tasks" }), el("ul", {}, ...lab.tasks.map((t) => el("li", {},
-      `${t.title} — ${t.points} points, ${t.kind}, ${t.attempts ?? "unlimited"} attempts, feedback ${t.feedback}`))));
+    // Each task's form as the student gets it, built from its schema; nothing here submits.
+    const rig = rigs.find((r) => r.rig === lab.rig);
+    for (const t of lab.tasks) {
+      const fields = el("div", { class: "task-fields" });
+      box.append(el("article", { class: "card task", "data-task": t.id }, el("h3", { text: t.title }),
+        el("p", { class: "meta", text: `${t.points} points · ${t.attempts ?? "unlimited"} attempts` +
+          `${t.cooldown_s ? ` · ${t.cooldown_s} s between attempts` : ""} · feedback ${t.feedback.replace("_", " ")}` }),
+        fields));
+      answerForm(fields, t.submission_schema, `p-${t.id}`, rig, null);
+      for (const input of fields.querySelectorAll("input, select, textarea, button")) input.disabled = true;
+    }
   } catch (error) {
     showMessage(describe(error));
   }

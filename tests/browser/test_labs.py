@@ -109,6 +109,7 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         page.wait_for_selector("#preview-box .lab-title", timeout=TIMEOUT_MS)
         preview = page.inner_text("#preview-box")
         assert "My lab" in preview and "student" in preview and "rig.motor.gain_rad_s_per_v" in preview, preview
+        assert page.is_disabled("#p-gain-K")  # the task's form as the student gets it, not submittable
         assert '<img src=x onerror="window.__xss = 1">' in preview
         assert page.locator("#preview-box img, #preview-box a[href^=javascript]").count() == 0
         assert page.evaluate("() => window.__xss") is None
