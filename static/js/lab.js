@@ -215,6 +215,8 @@ async function start() {
     showMessage(describe(error));
   }
   await loadSubmissions();
+  // The cooldown's and the deadline's "in 40 s" count down without a reload.
+  setInterval(() => { for (const e of state.tasks.values()) e.meta.textContent = taskMeta(e.task); }, 5000);
   state.ready = true;
 }
 
