@@ -64,7 +64,9 @@ class SetupFields {
     this.bench = bench;
     const settings = Object.values(schema.properties.setup["x-settings"]);
     const overlay = OVERLAYS[rigInfo?.rig] ?? {};
-    const fields = settings.map((s) => fieldOf(s, rigInfo?.loop_unit, overlay));
+    // Every setting the task allows is shown: the task's own run decides the controller (say AFC), which the
+    // student's bench may not have chosen, so "applies when controller.kind is afc" must not hide it here.
+    const fields = settings.map((s) => ({ ...fieldOf(s, rigInfo?.loop_unit, overlay), when: () => true }));
     this.keys = fields.map((f) => f.key);
     const form = el("div", { class: "settings setup-fields" });
     const copy = el("button", { type: "button", class: "quiet copy", text: "copy from my rig",

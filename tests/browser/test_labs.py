@@ -215,6 +215,12 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.locator(f"{task} .feedback").scroll_into_view_if_needed()
         shots(page, "student-setup-graded-with-envelope")
 
+        # A task whose run picks its own controller (AFC) offers that controller's settings, whatever the bench runs.
+        page.goto(lab_server.base_url + "/labs/nonlinear")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        assert page.is_visible("#t-afc-controller-afc-omega_rad_s")
+        assert page.is_visible("#t-smc-controller-smc-k")
+
         # "Submit this recording window": a window of the lab session's own recording, named by sample index.
         page.goto(lab_server.base_url + "/labs/loadcell_calibration")
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
