@@ -206,6 +206,17 @@ async function start() {
       apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
     state.rig, session, Object.keys(fixedOf(state.lab)), uPlot);
     state.panel.onRecordings = () => { for (const e of state.tasks.values()) e.answer.refresh(); };
+    const windowTask = [...state.tasks.values()].find((e) => e.answer.kind === "window");
+    if (windowTask) {
+      // "Submit this recording window", from the rig's recordings: that recording, chosen in the task's form.
+      state.panel.onSubmitWindow = (id) => {
+        windowTask.answer.refresh();
+        windowTask.answer.fields.recording.value = id;
+        windowTask.answer.fields.describe();
+        windowTask.article.scrollIntoView({ block: "start" });
+        windowTask.answer.fields.start.focus();
+      };
+    }
     await state.panel.refreshRecordings();
     setInterval(() => { if (document.visibilityState === "visible") state.panel.refreshRecordings().catch(() => {}); }, 3000);
     // The setup forms start from the rig's values (the student tunes there, then submits).

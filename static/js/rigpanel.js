@@ -22,6 +22,8 @@ export class RigPanel {
     this.samples = session.samples;
     this.sessions = [];
     this.onRecordings = () => {};
+    /** Set by the lab page when a task grades a recording window: `(sessionId) => …`. */
+    this.onSubmitWindow = null;
     this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, (keys) => this.queue(keys),
       { idPrefix: "rig", fixed });
     this.form.onInvalid = (msg) => showMessage(msg);
@@ -123,6 +125,10 @@ export class RigPanel {
     this.sessions = mine;
     this.parts.recordings.replaceChildren(...mine.map((s) => el("li", { class: s.id === this.session.id ? "current" : undefined },
       el("span", { text: `${s.name || s.id.slice(0, 6)}${s.lab ? "" : " (bench)"} · ${(s.samples * s.sample_period_s).toFixed(1)} s` }),
+      this.onSubmitWindow && s.lab === this.session.lab
+        ? el("button", { type: "button", class: "quiet submit-window", text: "submit a window…",
+          title: "Choose this recording in the task that grades a recording window",
+          onclick: () => this.onSubmitWindow(s.id) }) : null,
       el("a", { href: `/api/v1/sessions/${encodeURIComponent(s.id)}/recording.csv`, download: "", text: "CSV" }))));
     this.onRecordings(mine);
     return mine;

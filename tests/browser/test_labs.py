@@ -232,6 +232,9 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         task = "#task-tap"
         session_id = page.evaluate("() => window.__lab.panel.session.id")
         assert page.input_value("#t-tap-recording") == session_id
+        page.click("#recordings li.current .submit-window")  # from the rig's recordings list
+        assert page.input_value("#t-tap-recording") == session_id
+        assert page.evaluate("() => document.activeElement.id") == "t-tap-start"
         page.click(f"{task} button:has-text('the whole recording')")
         dt = page.evaluate("() => window.__lab.panel.session.sample_period_s")
         page.fill("#t-tap-start", "0.01")
