@@ -127,7 +127,7 @@ export async function renderSubmission(container, sub, units = {}) {
     const uPlot = await loadUPlot();
     const area = el("div", { class: "run-plots" });
     container.append(area);
-    const width = Math.max(320, Math.min(560, (container.clientWidth || 560) - 8));
+    const width = Math.max(320, Math.min(680, (container.clientWidth || 560) - 12));
     for (const plot of plots) drawRun(area, plot, uPlot, units, width);
   }
   if (sub.override) {
