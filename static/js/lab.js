@@ -90,7 +90,9 @@ async function submitTask(entry) {
     await follow(entry, sub.id);
     await refreshLab();
   } catch (error) {
-    entry.key = null;
+    // Refused (4xx): the next press is a new submission. Lost on the way (network, 5xx): pressing again
+    // resends the same Idempotency-Key, so a submission that did arrive is not filed, or spent, twice.
+    if (error instanceof ApiError && error.status < 500) entry.key = null;
     entry.note.className = "submit-note bad";
     if (error instanceof ApiError && error.status === 422) {
       entry.answer.mark(error.field);
