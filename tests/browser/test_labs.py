@@ -403,3 +403,40 @@ def test_a_lab_page_opened_without_a_login_asks_for_one_and_students_are_kept_of
         assert not errors, errors
     finally:
         context.close()
+
+
+def test_a_submission_whose_answer_was_lost_is_resent_with_its_key_and_filed_once(browser, lab_server):
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "student")
+        page.goto(lab_server.base_url + "/labs/system_id")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        before = page.evaluate("() => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used")
+        keys: list[str] = []
+
+        def lose_the_answer(route):
+            # The server gets the POST and files it; the browser never hears back.
+            keys.append(route.request.headers["idempotency-key"])
+            route.fetch()
+            route.abort()
+
+        page.route("**/labs/system_id/tasks/brake/submissions", lose_the_answer)
+        page.fill("#t-brake-k_brake", "2.0")
+        page.click("#task-brake button[type=submit]")
+        page.wait_for_selector("#task-brake .submit-note.bad", timeout=TIMEOUT_MS)
+        assert "cannot be reached" in page.inner_text("#task-brake .submit-note")
+        page.unroute("**/labs/system_id/tasks/brake/submissions")
+        sent: list[str] = []
+        page.on("request", lambda r: sent.append(r.headers.get("idempotency-key", "")) if r.method == "POST" else None)
+        page.click("#task-brake button[type=submit]")
+        page.wait_for_selector("#task-brake .feedback[data-status=graded]", timeout=GRADE_MS)
+        assert sent == keys, (sent, keys)  # the same key again
+        page.wait_for_function("(n) => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used > n",
+                               arg=before, timeout=TIMEOUT_MS)
+        assert page.evaluate("() => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used") == before + 1
+        with api_client(lab_server, "student") as student:
+            mine = student.get("/courses/demo/students/student/submissions").json()["data"]
+        assert len([s for s in mine if s["task"] == "brake" and s["lab"] == "system_id"]) == before + 1
+        assert not errors, errors
+    finally:
+        context.close()
