@@ -440,3 +440,32 @@ def test_a_submission_whose_answer_was_lost_is_resent_with_its_key_and_filed_onc
         assert not errors, errors
     finally:
         context.close()
+
+
+def test_feedback_after_the_deadline_is_held_back_and_says_when(browser, lab_server):
+    from labs.builtin import sheet_path
+
+    source = (sheet_path("system_id").read_text(encoding="utf-8").replace("id: system_id\n", "id: sysid_late\n", 1)
+              .replace("feedback: immediately", "feedback: after_deadline")
+              .replace("feedback: score_only", "feedback: after_deadline"))
+    with api_client(lab_server, "instructor") as teacher:
+        assert teacher.post("/labs", json={"source": source}).status_code == 201
+        r = teacher.post("/labs/sysid_late/publish", json={"course": "demo", "deadline": "2031-06-30T17:00:00Z"})
+        assert r.status_code == 200, r.text
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "student")
+        page.goto(lab_server.base_url + "/labs/sysid_late")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        assert "feedback after the deadline" in page.inner_text("#task-motor .meta")
+        page.fill("#t-motor-K", "1.5")
+        page.fill("#t-motor-tau", "1.0")
+        page.click("#task-motor button[type=submit]")
+        page.wait_for_selector("#task-motor .feedback[data-status=graded]", timeout=GRADE_MS)
+        status = page.inner_text("#task-motor .sub-status")
+        assert "after the deadline" in status and "2031" in status, status
+        assert page.locator("#task-motor table.checks, #task-motor .run-plot").count() == 0
+        assert "points" not in status
+        assert not errors, errors
+    finally:
+        context.close()
