@@ -25,10 +25,12 @@ export class SettingsForm {
    * `onChange(keys, values)` is called once per edit with the paths it changed. Options: `idPrefix` for
    * the fields' ids (two forms on one page), `fixed` the paths a lab sheet fixes (shown, not editable).
    */
-  constructor(form, groups, rig, onChange, { idPrefix = "f", fixed = [] } = {}) {
+  constructor(form, groups, rig, onChange, { idPrefix = "f", fixed = [], own = [] } = {}) {
     this.form = form;
     this.idPrefix = idPrefix;
     this.fixed = new Set(fixed);
+    /** Paths a lab draws for each student (their variant): locked too, and their values not shown. */
+    this.own = new Set(own);
     this.groups = groups;
     this.rig = rig;
     this.onChange = onChange;
@@ -104,10 +106,17 @@ export class SettingsForm {
         el("span", { class: "unit" }));
     }
     if (field.note) row.append(el("small", { class: "note", text: field.note }));
-    if (this.fixed.has(field.key)) {
+    if (this.fixed.has(field.key) || this.own.has(field.key)) {
       for (const input of row.querySelectorAll("input, select, textarea")) input.disabled = true;
       row.classList.add("fixed");
-      row.append(el("small", { class: "note fixed-note", text: "fixed by the lab sheet" }));
+      const own = this.own.has(field.key);
+      if (own) {
+        for (const input of row.querySelectorAll("input")) input.value = "";
+        const slider = row.querySelector("input[type=range]");
+        if (slider) slider.hidden = true;  // at the declared default, it would mislead
+      }
+      row.append(el("small", { class: "note fixed-note",
+        text: own ? "your rig's own value: measure it" : "fixed by the lab sheet" }));
     }
     this.rows.set(field.key, { field, row });
     return row;
@@ -139,7 +148,7 @@ export class SettingsForm {
     Object.assign(this.values, values);
     for (const { field, row } of this.rows.values()) {
       const value = this.values[field.key];
-      if (value === undefined) continue;
+      if (value === undefined || this.own.has(field.key)) continue;
       const input = row.querySelector(`#${CSS.escape(idOf(field.key, this.idPrefix))}`);
       if (field.type === "check") input.checked = Boolean(value);
       else if (field.type === "points") input.value = pointsText(value);

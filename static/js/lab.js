@@ -206,7 +206,7 @@ async function start() {
     $("view-open").hidden = false;
     state.panel = new RigPanel({ status: $("status"), run: $("run"), stop: $("stop"), reset: $("reset"),
       apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
-    state.rig, session, Object.keys(fixedOf(state.lab)), uPlot);
+    state.rig, session, Object.keys(fixedOf(state.lab)), uPlot, state.lab.randomised ?? []);
     state.panel.onRecordings = () => { for (const e of state.tasks.values()) e.answer.refresh(); };
     const windowTask = [...state.tasks.values()].find((e) => e.answer.kind === "window");
     if (windowTask) {

@@ -13,8 +13,8 @@ import { SampleStream } from "./stream.js";
 const APPLY_DELAY_MS = 250;
 
 export class RigPanel {
-  /** `parts`: {status, run, stop, reset, apply, form, plots, recordings}; `fixed`: the sheet's paths. */
-  constructor(parts, rigInfo, session, fixed, uPlot) {
+  /** `parts`: {status, run, stop, reset, apply, form, plots, recordings}; `fixed`: the sheet's paths; `own`: its randomised ones. */
+  constructor(parts, rigInfo, session, fixed, uPlot, own = []) {
     this.parts = parts;
     this.rigInfo = rigInfo;
     this.session = session;
@@ -25,7 +25,7 @@ export class RigPanel {
     /** Set by the lab page when a task grades a recording window: `(sessionId) => …`. */
     this.onSubmitWindow = null;
     this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, (keys) => this.queue(keys),
-      { idPrefix: "rig", fixed });
+      { idPrefix: "rig", fixed, own });
     this.form.onInvalid = (msg) => showMessage(msg);
     this.form.load(flatten(session.setup));
     if (uPlot) {

@@ -149,6 +149,9 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         fixed = page.locator("#settings .field.fixed")
         assert fixed.count() >= 1
         assert page.is_disabled("#rig-rig-sample_period_s")
+        # The student's own (randomised) parameters are locked too, and not given away by the form.
+        assert page.is_disabled("#rig-rig-motor-gain_rad_s_per_v")
+        assert page.input_value("#rig-rig-motor-gain_rad_s_per_v") == ""
         lab_session = page.evaluate("() => window.__lab.panel.session")
         assert lab_session["lab"] == "system_id"
         page.click("#run")
