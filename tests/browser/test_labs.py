@@ -124,6 +124,21 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         page.wait_for_function("() => document.querySelector('#sheet-table tr[data-lab=my_lab]').textContent.includes('2031')",
                                timeout=TIMEOUT_MS)
         shots(page, "instructor-sheet-published", full_page=True)
+
+        # A sheet from a file, and a built-in's text to start from (saved only as a copy under a new id).
+        from labs.builtin import sheet_path
+
+        page.set_input_files("#sheet-file", str(sheet_path("sampling")))
+        page.wait_for_function("() => document.getElementById('source').value.includes('id: sampling')", timeout=TIMEOUT_MS)
+        assert "sheet.md" in page.inner_text("#editing")
+        page.select_option("#sheet-pick", "pid_tuning")
+        page.wait_for_function("() => document.getElementById('source').value.includes('id: pid_tuning')",
+                               timeout=TIMEOUT_MS)
+        assert page.input_value("#source") == sheet_path("pid_tuning").read_text(encoding="utf-8")
+        page.click("#save")
+        page.wait_for_function("() => document.getElementById('save-state').textContent.includes('built-in')",
+                               timeout=TIMEOUT_MS)
+        assert "change its id (line 2)" in page.inner_text("#save-state")
         with api_client(lab_server, "student") as student:
             mine = {lab["id"]: lab for lab in student.get("/labs").json()["data"]}
         assert "my_lab" in mine and mine["my_lab"]["publications"][0]["deadline"].startswith("2031-06-30")
