@@ -40,6 +40,7 @@ async function parseError(response) {
   if (body && body.error) {
     const error = new ApiError(response.status, body.error.code, body.error.message, body.error.field ?? null);
     error.retryAfterS = Number(response.headers.get("Retry-After")) || null;
+    error.detail = body.error;  // the envelope as sent: some errors carry more (a sheet's issues at their lines)
     return error;
   }
   if (body && body.detail) {
@@ -49,8 +50,8 @@ async function parseError(response) {
   return new ApiError(response.status, "http", `The server answered ${response.status} ${response.statusText}.`);
 }
 
-export async function request(method, path, body = undefined) {
-  const headers = { Accept: "application/json" };
+export async function request(method, path, body = undefined, extraHeaders = {}) {
+  const headers = { Accept: "application/json", ...extraHeaders };
   if (body !== undefined) headers["Content-Type"] = "application/json";
   if (!["GET", "HEAD"].includes(method)) {
     const token = cookie(CSRF_COOKIE);
@@ -69,7 +70,8 @@ export async function request(method, path, body = undefined) {
 }
 
 export const get = (path) => request("GET", path);
-export const post = (path, body) => request("POST", path, body ?? {});
+export const post = (path, body, headers = {}) => request("POST", path, body ?? {}, headers);
+export const put = (path, body, headers = {}) => request("PUT", path, body, headers);
 export const patch = (path, body) => request("PATCH", path, body);
 export const del = (path) => request("DELETE", path);
 

@@ -4,6 +4,7 @@
 import { del, describe, get, logIn, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
+import { renderNav } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { flatten, groupsFor, toPatch } from "./schema.js";
 import { SampleStream } from "./stream.js";
@@ -54,7 +55,9 @@ export function clearMessages() {
   $("messages").replaceChildren();
 }
 
-const sessionLabel = (s) => s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`;
+// An instructor's list holds the course's sessions too: those say whose they are.
+const sessionLabel = (s) => `${s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
+  s.owner && state.user && s.owner.id !== state.user.id ? ` (${s.owner.username})` : ""}`;
 
 async function guarded(action) {
   try {
@@ -85,6 +88,7 @@ async function showBench(user) {
   $("who").hidden = false;
   $("session-pick").hidden = false;
   $("who-name").textContent = `${user.username} (${user.role})`;
+  renderNav(user);  // an instructor is offered the instructor page, a student the labs
   await loadRigs();
   await loadPlots();
   await refreshSessions();
