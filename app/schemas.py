@@ -147,10 +147,12 @@ class SessionPublic(BaseModel):
         return value if value.tzinfo is not None else value.replace(tzinfo=UTC)
 
     @classmethod
-    def of(cls, s: Any) -> SessionPublic:
+    def of(cls, s: Any, viewer: Any = None) -> SessionPublic:
+        """``viewer`` a student: a lab session's own (randomised) parameters are null, as the sheet asks."""
+        student = viewer is not None and viewer.role == "student"
         return cls(id=s.id, name=s.name, rig=s.rig, owner=OwnerPublic(id=s.owner_id, username=s.owner_name),
                    course=s.course_name, status=s.status, message=s.message, created_at=s.created_at,
-                   updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(),
+                   updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(for_student=student),
                    samples=s.samples, t_s=s.t_s,
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
                    lab=s.lab_id)

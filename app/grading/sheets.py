@@ -90,6 +90,11 @@ def student_setup(sheet: labs.LabSheet, username: str) -> dict[str, Any]:
     return dict(labs.variant_setup(sheet, username))
 
 
+def hidden_paths(sheet: labs.LabSheet) -> frozenset[str]:
+    """The student's own parameters: the sheet asks them to measure these, so their values are not shown to them."""
+    return frozenset(r.path for r in sheet.randomise)
+
+
 def locked_paths(sheet: labs.LabSheet) -> frozenset[str]:
     """What a student's lab session may not change: what the sheet fixes and what it randomises."""
     return frozenset(sheet.fixed) | frozenset(r.path for r in sheet.randomise)
@@ -110,11 +115,15 @@ def lab_bench(database: Any, lab_id: str, rig: str, user: User) -> Any:
         if sheet.rig != rig:
             raise InvalidInput(f"rig: lab {lab_id} runs on the {sheet.rig} rig, not {rig}", field="rig")
         variant_of(db, sheet, user)
-    return LabBench(lab_id=sheet.id, base=labs.variant_setup(sheet, user.username), locked=locked_paths(sheet))
+    return LabBench(lab_id=sheet.id, base=labs.variant_setup(sheet, user.username), locked=locked_paths(sheet),
+                    hidden=hidden_paths(sheet))
 
 
-def lab_locks(database: Any, lab_id: str) -> frozenset[str]:
-    """The locked paths of lab ``lab_id``'s sessions (none if the lab is gone)."""
+def lab_locks(database: Any, lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
+    """The locked and the hidden paths of lab ``lab_id``'s sessions (none if the lab is gone)."""
     with database.session() as db:
         record = db.get(LabSheetRecord, lab_id)
-        return locked_paths(sheet_of(record)) if record is not None else frozenset()
+        if record is None:
+            return frozenset(), frozenset()
+        sheet = sheet_of(record)
+        return locked_paths(sheet), hidden_paths(sheet)

@@ -23,10 +23,21 @@ from sim.errors import SettingError
 from .session import LiveSession
 
 
-def rig_parameters(session: LiveSession) -> dict[str, Any]:
-    """The rig's settings (``rig.*``) now, by the paths the API and lab sheets use, each with its unit."""
-    return {s.path: {"value": session.setup[s.path], "unit": s.unit}
+def rig_parameters(session: LiveSession, for_student: bool = False) -> dict[str, Any]:
+    """The rig's settings (``rig.*``) now, by the paths the API and lab sheets use, each with its unit.
+
+    For the student of a lab session, their own parameters are null: the sheet asks them to measure those.
+    """
+    hidden = session.hidden if for_student else frozenset()
+    return {s.path: {"value": None if s.path in hidden else session.setup[s.path], "unit": s.unit}
             for s in session.kind.settings.under("rig")}
+
+
+def _masked(setup: Any, hidden: frozenset[str], prefix: str = "") -> Any:
+    """A logged (nested) setup with the ``hidden`` paths null."""
+    if not isinstance(setup, dict):
+        return None if prefix in hidden else setup
+    return {k: _masked(v, hidden, f"{prefix}.{k}" if prefix else k) for k, v in setup.items()}
 
 
 # What a spreadsheet reads as a formula at the start of a cell.
@@ -107,7 +118,7 @@ def header_units(segs: list[Segment], columns: tuple[str, ...]) -> dict[str, str
 
 
 def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
-                 segs: list[Segment] | None = None) -> list[str]:
+                 segs: list[Segment] | None = None, for_student: bool = False) -> list[str]:
     segs = segments(session, stop) if segs is None else segs
     header = session.recording.header()
     # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
@@ -125,7 +136,8 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
             break
         detail = ""
         if "setup" in event:
-            detail = " " + json.dumps(event["setup"], **compact)
+            shown = _masked(event["setup"], session.hidden) if for_student else event["setup"]
+            detail = " " + json.dumps(shown, **compact)
         elif event.get("message"):
             detail = " — " + event["message"]
         lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {event.get('event', '?')}{detail}")

@@ -48,6 +48,8 @@ class LabBench:
     lab_id: str
     base: Values
     locked: frozenset[str]
+    #: The student's own (randomised) parameters, which the session shows them as null.
+    hidden: frozenset[str] = frozenset()
 
 
 def _check_locked(session_lab: str, locked: frozenset[str], before: Values, after: Values) -> None:
@@ -78,7 +80,8 @@ class LiveManager:
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
         #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
-        self.lab_locks: Callable[[str], frozenset[str]] = lambda lab_id: frozenset()
+        self.lab_locks: Callable[[str], tuple[frozenset[str], frozenset[str]]] = \
+            lambda lab_id: (frozenset(), frozenset())
 
     # Life cycle.
 
@@ -136,7 +139,8 @@ class LiveManager:
                                f"({recording.count} samples). Run starts the rig again from rest.")
             recording.log(self._event(session, "restart", message=session.message))
         if rec.lab_id:
-            session.lab_id, session.locked = rec.lab_id, self.lab_locks(rec.lab_id)
+            session.lab_id = rec.lab_id
+            session.locked, session.hidden = self.lab_locks(rec.lab_id)
         session.load_last_row()
         self.sessions[session.id] = session
 
@@ -223,7 +227,7 @@ class LiveManager:
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
         session.config = config
         if lab is not None:
-            session.lab_id, session.locked = lab.lab_id, lab.locked
+            session.lab_id, session.locked, session.hidden = lab.lab_id, lab.locked, lab.hidden
         async with self.scheduler.lock:
             self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))

@@ -51,6 +51,8 @@ class LiveSession:
         #: A lab's session: the lab's id, and the paths (its fixes and the student's variant) PATCH may not change.
         self.lab_id: str | None = None
         self.locked: frozenset[str] = frozenset()
+        #: The student's own parameters in a lab session: what they are asked to measure, shown to them as null.
+        self.hidden: frozenset[str] = frozenset()
         self.set_setup(setup)
         #: Samples published to streams (all of them are in the recording file).
         self.samples = recording.count
@@ -73,7 +75,10 @@ class LiveSession:
         self.sample_period_s = self.kind.sample_period_s(setup)
         self.units = self.kind.column_units(setup)
 
-    def setup_json(self) -> dict[str, Any]:
+    def setup_json(self, for_student: bool = False) -> dict[str, Any]:
+        """The setup, nested; for the student working a lab, their own parameters as null."""
+        if for_student and self.hidden:
+            return nest({p: (None if p in self.hidden else v) for p, v in self.setup.items()})  # type: ignore[misc]
         return nest(self.setup)
 
     @property

@@ -23,13 +23,13 @@ async def create_session(body: SessionCreate, user: CurrentUser, live: Live, req
     """Create a session on a simulated rig (stopped unless ``run`` is true); ``lab``: on your variant of that lab."""
     bench = await asyncio.to_thread(lab_bench, request.app.state.db, body.lab, body.rig, user) if body.lab else None
     session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench)
-    return SessionPublic.of(session)
+    return SessionPublic.of(session, user)
 
 
 @router.get("", response_model=SessionsPublic)
 async def list_sessions(user: CurrentUser, live: Live) -> SessionsPublic:
     """Your sessions; for an instructor, also every session of the course."""
-    sessions = [SessionPublic.of(s) for s in live.visible_to(user)]
+    sessions = [SessionPublic.of(s, user) for s in live.visible_to(user)]
     return SessionsPublic(data=sessions, count=len(sessions))
 
 
@@ -39,7 +39,7 @@ async def read_session(session_id: str, user: CurrentUser, live: Live) -> Sessio
     session = owned_session(live, session_id, user)
     if session.owner_id == user.id:
         session.touch()
-    return SessionPublic.of(session)
+    return SessionPublic.of(session, user)
 
 
 @router.patch("/{session_id}", response_model=SessionPublic)
@@ -47,7 +47,7 @@ async def update_session(session_id: str, body: SessionUpdate, user: CurrentUser
     """Change the name or the setup (the settings sent, merged), then run, stop or reset."""
     session = owned_session(live, session_id, user, write=True)
     await live.update(session, user, body.setup, body.name, body.action)
-    return SessionPublic.of(session)
+    return SessionPublic.of(session, user)
 
 
 @router.delete("/{session_id}", status_code=204)
@@ -73,9 +73,10 @@ async def download_recording(session_id: str, user: CurrentUser, live: Live) -> 
     """The recording so far as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples."""
     session = owned_session(live, session_id, user)
     stop = session.samples
-    rig = await asyncio.to_thread(rig_parameters, session)
+    student = user.role == "student"
+    rig = await asyncio.to_thread(rig_parameters, session, student)
     segs = await asyncio.to_thread(segments, session, stop)
-    preamble = csv_preamble(session, stop, rig, segs)
+    preamble = csv_preamble(session, stop, rig, segs, for_student=student)
     headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
     lines = csv_lines(session.recording, preamble, header_units(segs, session.columns), stop,
                       [seg.start for seg in segs])

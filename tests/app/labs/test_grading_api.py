@@ -198,7 +198,15 @@ def test_a_lab_session_starts_from_the_variant_and_refuses_fixed_settings(course
     s = r.json()
     assert s["lab"] == course["lab"]
     variant = labs.variant_setup(_sheet(course), alice)
-    assert s["setup"]["rig"]["motor"]["gain_rad_s_per_v"] == pytest.approx(variant["rig.motor.gain_rad_s_per_v"])
+    # The rig is the variant, but its own parameters are what the student is asked to measure: not shown to them,
+    # in the session or in the recording's preamble; their instructor sees them.
+    assert "rig.motor.gain_rad_s_per_v" in {r.path for r in _sheet(course).randomise}
+    assert s["setup"]["rig"]["motor"]["gain_rad_s_per_v"] is None
+    assert a.get(f"/sessions/{s['id']}").json()["setup"]["rig"]["motor"]["gain_rad_s_per_v"] is None
+    preamble = [ln for ln in a.get(f"/sessions/{s['id']}/recording.csv").text.splitlines() if ln.startswith("#")]
+    assert str(round(variant["rig.motor.gain_rad_s_per_v"], 4)) not in "\n".join(preamble)
+    seen = course["teacher"].get(f"/sessions/{s['id']}").json()["setup"]["rig"]["motor"]["gain_rad_s_per_v"]
+    assert seen == pytest.approx(variant["rig.motor.gain_rad_s_per_v"])
     r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"sample_period_s": 0.002}}})
     assert r.status_code == 422 and r.json()["error"]["field"] == "rig.sample_period_s"
     r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"motor": {"gain_rad_s_per_v": 1.0}}}})
