@@ -28,10 +28,13 @@ def log_in(page, bench) -> None:
 
 
 def open_rig(page, rig: str) -> None:
+    """A new session of ``rig``, selected and loaded (not merely an older one of the same rig)."""
+    known = page.evaluate("() => window.__bench.sessions.map((s) => s.id)")
     page.select_option("#rig-kind", rig)
     page.click("#new-session")
-    page.wait_for_function(f"() => window.__bench.session.rig === '{rig}' && window.__bench.form.rig === '{rig}'",
-                           timeout=TIMEOUT_MS)
+    page.wait_for_function("""(known) => { const s = window.__bench.session;
+        return s && !known.includes(s.id) && window.__bench.form.rig === s.rig; }""", arg=known, timeout=TIMEOUT_MS)
+    assert page.evaluate("() => window.__bench.session.rig") == rig
 
 
 def controls(page) -> dict[str, dict]:
