@@ -71,6 +71,11 @@ def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     assert all({"value", "points", "passed", "feedback"} <= set(c) for c in graded["checks"])
     assert graded["plots"] and graded["plots"][0]["t"]
     assert graded["provenance"]["sheet"] == course["lab"]
+    # The student's own parameters stay theirs to measure; their instructor sees the whole provenance.
+    assert "variant" not in graded["provenance"] and "seeds" not in graded["provenance"]
+    seen = course["teacher"].get(f"/submissions/{r.json()['id']}").json()["provenance"]
+    assert seen["variant"]["rig"]["motor"]["gain_rad_s_per_v"] == pytest.approx(
+        labs.variant_setup(_sheet(course), alice)["rig.motor.gain_rad_s_per_v"])
 
 
 def test_a_wrong_answer_gets_its_specific_feedback(course):
