@@ -26,6 +26,7 @@ from app.settings import Settings
 CHROMIUM = os.environ.get("DYNOLAB_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+LOGIN_TIMEOUT_MS = 20_000
 OUT_DIR = Path(__file__).resolve().parents[2] / "out" / "browser"
 
 
@@ -35,6 +36,17 @@ class Bench:
     app: object
     username: str
     password: str
+
+    def log_in(self, page, username: str | None = None, password: str | None = None) -> None:
+        """Log in at the bench's page (the demo student unless told) and wait for its rig, form and plots."""
+        page.goto(self.base_url + "/")
+        page.wait_for_selector("#login-form", state="visible", timeout=LOGIN_TIMEOUT_MS)
+        page.fill("input[name=username]", username or self.username)
+        page.fill("input[name=password]", password or self.password)
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#bench", state="visible", timeout=LOGIN_TIMEOUT_MS)
+        page.wait_for_function("() => window.__bench.session && window.__bench.form && window.__bench.plots",
+                               timeout=LOGIN_TIMEOUT_MS)
 
 
 @contextmanager

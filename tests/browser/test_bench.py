@@ -17,14 +17,6 @@ SHAFT = """() => { const m = window.__viserMutable; const n = m && m.nodeRefFrom
   return n ? n.quaternion.toArray() : null; }"""
 
 
-def log_in(page, bench) -> None:
-    page.goto(bench.base_url + "/")
-    page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
-    page.fill("input[name=username]", bench.username)
-    page.fill("input[name=password]", bench.password)
-    page.click("#login-form button[type=submit]")
-    page.wait_for_selector("#bench", state="visible", timeout=TIMEOUT_MS)
-    page.wait_for_function("() => window.__bench.session && window.__bench.plots", timeout=TIMEOUT_MS)
 
 
 def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
@@ -33,7 +25,7 @@ def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         page.click("#run")
         page.wait_for_function("() => window.__bench.session.status === 'running'", timeout=TIMEOUT_MS)
         page.wait_for_function("() => window.__bench.plots.points > 50", timeout=TIMEOUT_MS)
@@ -86,7 +78,7 @@ def test_tablet_width_and_readable_errors(browser, bench_server, shots):
     context = browser.new_context(viewport={"width": 800, "height": 1100})
     page = context.new_page()
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
         assert overflow <= 0, f"the page is {overflow} px wider than an 800 px tablet"
 

@@ -18,13 +18,6 @@ TIMEOUT_MS = 20_000
 DISPLAY_UNITS = {"rig.sample_period_s": "ms"}
 
 
-def log_in(page, bench) -> None:
-    page.goto(bench.base_url + "/")
-    page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
-    page.fill("input[name=username]", bench.username)
-    page.fill("input[name=password]", bench.password)
-    page.click("#login-form button[type=submit]")
-    page.wait_for_function("() => window.__bench.session && window.__bench.form", timeout=TIMEOUT_MS)
 
 
 def open_rig(page, rig: str) -> None:
@@ -56,7 +49,7 @@ def test_every_setting_is_a_control_with_its_unit_shown_only_when_it_applies(bro
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         open_rig(page, rig)
         kind = RIGS[rig]
         values = kind.settings.defaults()
@@ -93,7 +86,7 @@ def test_the_dynamic_rig_sets_its_load_with_units_and_shows_its_own_captions(bro
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     page = context.new_page()
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         open_rig(page, "dynamic")
         assert "oz-in" not in page.inner_text("#unit-note") and "N·m" in page.inner_text("#unit-note")
         assert "load machine" in page.inner_text("#view-hint")

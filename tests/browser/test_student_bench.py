@@ -25,14 +25,6 @@ def open_bench(browser, width=1280, height=720):
     return context, page, errors
 
 
-def log_in(page, bench, username=None, password=None) -> None:
-    page.goto(bench.base_url + "/")
-    page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
-    page.fill("input[name=username]", username or bench.username)
-    page.fill("input[name=password]", password or bench.password)
-    page.click("#login-form button[type=submit]")
-    page.wait_for_selector("#bench", state="visible", timeout=TIMEOUT_MS)
-    page.wait_for_function("() => window.__bench.session && window.__bench.plots", timeout=TIMEOUT_MS)
 
 
 def new_session(page) -> str:
@@ -69,7 +61,7 @@ def test_a_wrong_password_then_a_good_login_leaves_no_stale_message(browser, ben
         page.wait_for_selector("#messages .message:has-text('Wrong user name or password')", timeout=TIMEOUT_MS)
         assert page.locator("#messages .message button[aria-label=Dismiss]").count() == 1
         shots(page, "login-wrong-password")
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         assert page.locator("#messages .message:has-text('Wrong user name')").count() == 0
         # One message at a time, in the page's flow: never over the first chart.
         page.click("#new-session")
@@ -89,7 +81,7 @@ def test_the_first_login_opens_one_session(browser, bench_server):
         bootstrap.add_user(db, name, "first-login-pass", "student", "demo")
     context, page, errors = open_bench(browser)
     try:
-        log_in(page, bench_server, name, "first-login-pass")
+        bench_server.log_in(page, name, "first-login-pass")
         page.wait_for_timeout(500)
         assert page.evaluate("() => window.__bench.sessions.length") == 1
         assert page.inner_text("#session-name").startswith("Motor + brake")
@@ -110,7 +102,7 @@ CLIPPED = """() => [...window.__bench.plots.charts.values()].flatMap(({ chart, p
 def test_plots_have_legends_ranges_that_read_and_history_after_a_reload(browser, bench_server, shots):
     context, page, errors = open_bench(browser)
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         sid = new_session(page)
         page.select_option("#plot-window", "5")
         # A constant brake load of 3 V ≙ 0.075 N·m: its chart reads 0.075, not a ±1 axis around 0.
@@ -176,7 +168,7 @@ def test_plots_have_legends_ranges_that_read_and_history_after_a_reload(browser,
 def test_sessions_renamed_deleted_and_the_recordings_list_keeps_up(browser, bench_server, shots):
     context, page, errors = open_bench(browser)
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         sid = new_session(page)
         page.click("#rename")
         page.fill("#rename-input", "Step test, Kp 12")
@@ -234,7 +226,7 @@ def test_sessions_renamed_deleted_and_the_recordings_list_keeps_up(browser, benc
 def test_tablet_keeps_messages_and_legends_readable(browser, bench_server, shots):
     context, page, errors = open_bench(browser, 800, 1100)
     try:
-        log_in(page, bench_server)
+        bench_server.log_in(page)
         assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
         assert not page.evaluate(CLIPPED)
         shots(page, "bench-800-student")
