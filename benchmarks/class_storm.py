@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
 import os
 import signal
@@ -42,7 +41,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from procstat import free_port, proc_cpu_s, proc_rss_mb  # noqa: E402
+from procstat import launch_server, proc_cpu_s, proc_rss_mb  # noqa: E402
 
 PASSWORD = "benchmark-password"
 
@@ -76,22 +75,8 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 
 class Server:
     def __init__(self, data_dir: Path):
-        self.port = free_port()
-        env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
-        env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0"})
-        self.log = open(data_dir / "serve.log", "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(self.port),
-                                      "--log-level", "warning"], cwd=ROOT, env=env, stdout=self.log,
-                                     stderr=subprocess.STDOUT)
+        self.proc, self.port, self.log = launch_server(data_dir, {})
         self.base = f"http://127.0.0.1:{self.port}"
-        deadline = time.monotonic() + 120
-        while True:
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(self.base + "/api/v1/auth/me", timeout=1).status_code == 401:
-                    return
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("server did not start; see " + self.log.name)
-            time.sleep(0.1)
 
     def cpu_s(self) -> float:
         return proc_cpu_s(self.proc.pid)

@@ -45,7 +45,7 @@ from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from procstat import children_cpu_s, free_port, proc_cpu_s, proc_rss_mb  # noqa: E402
+from procstat import children_cpu_s, launch_server, proc_cpu_s, proc_rss_mb  # noqa: E402
 
 PASSWORD = "benchmark-password"
 
@@ -82,24 +82,11 @@ def _make_students(data_dir: Path, n: int) -> list[str]:
 
 class Server:
     def __init__(self, data_dir: Path, tick_s: float | None):
-        self.port = free_port()
-        env = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
-        env.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", "DYNOLAB_IDLE_TIMEOUT_S": "600"})
+        env = {"DYNOLAB_IDLE_TIMEOUT_S": "600"}
         if tick_s:
             env["DYNOLAB_TICK_S"] = str(tick_s)
-        self.log = open(data_dir / "serve.log", "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(self.port),
-                                      "--log-level", "warning"], cwd=ROOT, env=env, stdout=self.log,
-                                     stderr=subprocess.STDOUT)
+        self.proc, self.port, self.log = launch_server(data_dir, env)
         self.base = f"http://127.0.0.1:{self.port}"
-        deadline = time.monotonic() + 120
-        while True:
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(self.base + "/api/v1/auth/me", timeout=1).status_code == 401:
-                    return
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("server did not start; see " + self.log.name)
-            time.sleep(0.1)
 
     def stop(self) -> None:
         self.proc.send_signal(signal.SIGINT)

@@ -1,11 +1,19 @@
-"""What the benchmarks read of a server process on loopback: a free port, its CPU seconds and RSS."""
+"""A `dynolab serve` on loopback for the benchmarks, and what they read of it: its CPU seconds and RSS."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
+from typing import IO
+
+import httpx
+
+ROOT = Path(__file__).resolve().parents[1]
 
 HZ = os.sysconf("SC_CLK_TCK")
 
@@ -37,3 +45,21 @@ def proc_rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
     return float("nan")
+
+
+def launch_server(data_dir: Path, env: dict[str, str]) -> tuple[subprocess.Popen, int, IO[str]]:
+    """``dynolab serve`` on a free loopback port with its own data directory; returns once it answers."""
+    port = free_port()
+    full = {k: v for k, v in os.environ.items() if not k.startswith("DYNOLAB_") or k == "DYNOLAB_NUMBA_CACHE"}
+    full.update({"DYNOLAB_DATA_DIR": str(data_dir), "DYNOLAB_DEMO": "0", **env})
+    log = open(data_dir / "serve.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--log-level", "warning"],
+                            cwd=ROOT, env=full, stdout=log, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 120
+    while True:
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(f"http://127.0.0.1:{port}/api/v1/auth/me", timeout=1).status_code == 401:
+                return proc, port, log
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError("server did not start; see " + log.name)
+        time.sleep(0.1)
