@@ -1,4 +1,5 @@
-"""The tables: courses, users, login tokens, failed-login counters, live sessions, labs and their grading.
+"""The tables: courses, users, login tokens, failed-login counters, live sessions, labs and their grading,
+registered hardware rigs and their bookings.
 
 The schema is made by the Alembic migrations in ``app/migrations``; a change
 here needs a migration there (a test compares the two).
@@ -117,6 +118,9 @@ class SessionRecord(Base):
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     #: A session opened for a lab: its setup starts from the student's variant and the sheet's fixes are locked.
     lab_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    #: A session on a registered hardware rig (null: the simulator).
+    hardware_id: Mapped[int | None] = mapped_column(ForeignKey("hardware_rigs.id", ondelete="SET NULL"),
+                                                    nullable=True)
 
 
 class LabSheetRecord(Base):
@@ -225,4 +229,43 @@ class GradeOverride(Base):
     old_points: Mapped[float | None] = mapped_column(Float, nullable=True)
     new_points: Mapped[float] = mapped_column(Float)
     reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class HardwareRig(Base):
+    """A physical rig an instructor registered for their course: its board is at ``address``
+    (a serial port path, or ``socket://127.0.0.1:PORT`` for the emulator)."""
+
+    __tablename__ = "hardware_rigs"
+    __table_args__ = (UniqueConstraint("course_id", "name", name="uq_hardware_rigs_course_name"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(64))
+    kind: Mapped[str] = mapped_column(String(32))
+    address: Mapped[str] = mapped_column(String(300))
+    course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
+    created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Booking(Base):
+    """One time slot of one rig for one user. The slots are a fixed grid, so the unique
+    (rig, start) is the whole of "one owner at a time": two bookings of one slot cannot both commit."""
+
+    __tablename__ = "rig_bookings"
+    __table_args__ = (
+        UniqueConstraint("rig_id", "starts_at", name="uq_rig_bookings_rig_slot"),
+        CheckConstraint("ends_at > starts_at", name="ck_rig_bookings_span"),
+        Index("ix_rig_bookings_rig_ends", "rig_id", "ends_at"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    rig_id: Mapped[int] = mapped_column(ForeignKey("hardware_rigs.id", ondelete="CASCADE"))
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    starts_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    ends_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    #: Who booked it (the student, or an instructor for them).
+    booked_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    #: Set when an instructor pre-empted it: the slot stays closed to students, the booking is over.
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)

@@ -19,7 +19,7 @@ from app.models import Base
 
 PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 TABLES = {"courses", "users", "auth_tokens", "live_sessions", "login_failures", "lab_sheets", "lab_publications",
-          "lab_variants", "submissions", "grade_overrides"}
+          "lab_variants", "submissions", "grade_overrides", "hardware_rigs", "rig_bookings"}
 
 
 @pytest.fixture(params=["sqlite", "postgres"])
@@ -51,7 +51,7 @@ def _tables(db: Database) -> set[str]:
 def test_empty_to_head_to_base(database: Database):
     assert _tables(database) == set()
     database.migrate()
-    assert database.revision() == "0003"
+    assert database.revision() == "0004"
     assert _tables(database) == TABLES
     with database.engine.connect() as conn:
         # What the models declare is what the migrations made: no column, index or type apart.
@@ -85,7 +85,7 @@ def test_a_database_from_before_migrations_is_adopted(database: Database):
         conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
                           "VALUES (1, 'veteran', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
     database.migrate()
-    assert database.revision() == "0003"
+    assert database.revision() == "0004"
     with database.engine.connect() as conn:
         assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
