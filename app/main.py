@@ -13,12 +13,13 @@ from . import bootstrap, errors, logs, openapi, pages
 from .db import Database
 from .grading import Grading
 from .grading import sheets as lab_sheets
+from .hardware_rigs.service import bind as bind_hardware
 from .headers import SecurityHeaders
 from .hosts import AllowedHosts
 from .live.manager import LiveManager
 from .login_sockets import LoginSockets
 from .logins import Logins
-from .routes import auth, courses, lab_tools, labs, rigs, server, sessions, storage, submissions, users
+from .routes import auth, courses, hardware, lab_tools, labs, rigs, server, sessions, storage, submissions, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
 
@@ -31,6 +32,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     db = Database(settings.db_url)
     live = LiveManager(settings, db)
     live.lab_locks = lambda lab_id: lab_sheets.lab_locks(db, lab_id)
+    live.hardware_bind = lambda rig_id, user: bind_hardware(db, rig_id, user)
     grading = Grading(settings, db)
 
     @asynccontextmanager
@@ -74,7 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
     api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
-    for module in (auth, users, rigs, sessions, server, storage, lab_tools, labs, submissions, courses):
+    for module in (auth, users, rigs, hardware, sessions, server, storage, lab_tools, labs, submissions, courses):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

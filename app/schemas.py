@@ -100,6 +100,8 @@ class SessionCreate(StrictModel):
     run: bool = Field(False, description="Start the rig at once.")
     lab: str | None = Field(None, max_length=64, description="Open the session for this lab: the setup starts "
                             "from your variant and the settings the lab fixes cannot be changed.")
+    hardware: int | None = Field(None, ge=1, description="Run it on this registered hardware rig (GET "
+                                 "/hardware), in a slot you have booked; null: the simulator.")
 
 
 class SessionUpdate(StrictModel):
@@ -121,6 +123,11 @@ class OwnerPublic(BaseModel):
     username: str
 
 
+class HardwareRef(BaseModel):
+    id: int
+    name: str
+
+
 class SessionPublic(BaseModel):
     id: str
     name: str
@@ -140,6 +147,9 @@ class SessionPublic(BaseModel):
     units: dict[str, str]
     watchers: int = Field(description="Streams connected now.")
     lab: str | None = Field(None, description="The lab this session was opened for, if any.")
+    hardware: HardwareRef | None = Field(None, description="The hardware rig it drives (null: the simulator).")
+    link: dict[str, Any] | None = Field(None, description="A hardware rig's board link as last measured: state, "
+                                        "fault, jitter_p50_s, jitter_p99_s (s), missed_deadlines.")
 
     @field_validator("created_at", "updated_at")
     @classmethod
@@ -155,7 +165,9 @@ class SessionPublic(BaseModel):
                    updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(for_student=student),
                    samples=s.samples, t_s=s.t_s,
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
-                   lab=s.lab_id)
+                   lab=s.lab_id,
+                   hardware=HardwareRef(id=s.hardware.rig_id, name=s.hardware.rig_name) if s.hardware else None,
+                   link=s.link)
 
 
 class SessionsPublic(BaseModel):

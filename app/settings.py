@@ -70,6 +70,16 @@ class Settings(BaseSettings):
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
 
+    # Hardware rigs: half-hour slots on a fixed grid (a lab's usual stretch at the bench).
+    rig_slot_s: float = Field(1800.0, ge=1.0, le=86400.0, description="Length of one booking slot of a "
+                              "hardware rig; slots start at whole multiples of it (UTC).")
+    rig_booking_horizon_s: float = Field(7 * 86400.0, gt=0, description="How far ahead a hardware rig's "
+                                         "slots may be booked.")
+    rig_bookings_per_student: int = Field(2, ge=1, description="Slots of one hardware rig a student may hold "
+                                          "at once (the current one and those to come).")
+    rig_unwatched_stop_s: float = Field(30.0, gt=0, description="A hardware rig whose student's last page "
+                                        "has gone for this long is stopped (motor off, brake released).")
+
     # One process per core is the most that helps; the default leaves the other core to the live rigs.
     grading_workers: int = Field(1, ge=0, description="Grading processes the server starts (embedded queue); "
                                  "0: none (`dynolab worker` processes grade instead).")

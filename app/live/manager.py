@@ -21,11 +21,12 @@ from sim.rigs import RIGS, RigKind
 from sim.settings import Values
 
 from ..db import Database
-from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
-from ..models import SessionRecord, User
+from ..errors import Conflict, InsufficientStorage, InvalidInput, LimitReached, NotFound
+from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
 from .disk import DiskGuard, is_disk_full, megabytes
+from .hardware import HardwareBinding, close_board, link_of, link_summary, open_board
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
@@ -82,12 +83,16 @@ class LiveManager:
         #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
         self.lab_locks: Callable[[str], tuple[frozenset[str], frozenset[str]]] = \
             lambda lab_id: (frozenset(), frozenset())
+        #: The rig and the caller's booking on now (or the 4xx that refuses): set by the app, from the database.
+        self.hardware_bind: Callable[[int, User], HardwareBinding] = _no_hardware
+        #: Boards being closed: shutdown waits for them, so no rig is left driven.
+        self._closing: set[asyncio.Future] = set()
 
     # Life cycle.
 
     async def start(self) -> None:
-        for rec, owner_name, course_name in await self._db(self.store.load_all):
-            self._restore(rec, owner_name, course_name)
+        for rec, owner_name, course_name, rig in await self._db(self.store.load_all):
+            self._restore(rec, owner_name, course_name, rig)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
         # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
         server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
@@ -106,7 +111,11 @@ class LiveManager:
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
                 s.recording.log(self._event(s, "stop", message=s.message))
                 s.changed()
+            if s.hardware is not None:
+                self._let_go(s)  # the rig stopped, its port free, before the server goes
             s.recording.close()
+        if self._closing:
+            await asyncio.gather(*self._closing, return_exceptions=True)
         if self._pending:
             await asyncio.gather(*self._pending, return_exceptions=True)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
@@ -117,7 +126,8 @@ class LiveManager:
         for kind in self.kinds.values():
             kind.batch([kind.config(kind.settings.defaults())], np.random.default_rng(0)).advance(2)
 
-    def _restore(self, rec: SessionRecord, owner_name: str, course_name: str | None) -> None:
+    def _restore(self, rec: SessionRecord, owner_name: str, course_name: str | None,
+                 rig: HardwareRig | None = None) -> None:
         kind = self.kinds.get(rec.rig)
         if kind is None:
             log.warning("session %s is of rig %s, which this server cannot run; left out", rec.id, rec.rig)
@@ -138,6 +148,8 @@ class LiveManager:
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
             recording.log(self._event(session, "restart", message=session.message))
+        if rig is not None:
+            session.hardware = HardwareBinding(rig.id, rig.name, rig.address)
         if rec.lab_id:
             session.lab_id = rec.lab_id
             session.locked, session.hidden = self.lab_locks(rec.lab_id)
@@ -189,7 +201,7 @@ class LiveManager:
     # Commands.
 
     async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool,
-                     lab: LabBench | None = None) -> LiveSession:
+                     lab: LabBench | None = None, hardware: HardwareBinding | None = None) -> LiveSession:
         kind = self.kind(rig)
         # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
@@ -199,14 +211,14 @@ class LiveManager:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
         self._creating[user.id] = self._creating.get(user.id, 0) + 1
         try:
-            return await self._create(user, kind, name, changes, run, lab)
+            return await self._create(user, kind, name, changes, run, lab, hardware)
         finally:
             self._creating[user.id] -= 1
             if not self._creating[user.id]:
                 del self._creating[user.id]
 
     async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any],
-                      run: bool, lab: LabBench | None) -> LiveSession:
+                      run: bool, lab: LabBench | None, hardware: HardwareBinding | None) -> LiveSession:
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
@@ -215,10 +227,12 @@ class LiveManager:
             self._check_can_run(user)
         config = await asyncio.to_thread(self._config, kind, setup)
         seed = secrets.randbits(62)
-        batch = await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
+        # A board is connected only while its session runs (in _run): a stopped session leaves the rig free.
+        batch = None if hardware else await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
         session_id = uuid.uuid4().hex
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
-                  "created_at": _now().isoformat(), "seed": seed}
+                  "created_at": _now().isoformat(), "seed": seed,
+                  **({"hardware": hardware.rig_name} if hardware else {})}
         recording = await asyncio.to_thread(Recording.create, self.settings.recordings_dir / session_id,
                                             kind.columns, header)
         now = _now()
@@ -226,10 +240,12 @@ class LiveManager:
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
         session.config = config
+        session.hardware = hardware
         if lab is not None:
             session.lab_id, session.locked, session.hidden = lab.lab_id, lab.locked, lab.hidden
-        async with self.scheduler.lock:
-            self.scheduler.park(session, batch)
+        if batch is not None:
+            async with self.scheduler.lock:
+                self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))
         self.sessions[session_id] = session
         if run:
@@ -278,6 +294,8 @@ class LiveManager:
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
             async with self.scheduler.lock:
+                if session.hardware is not None and session.status == "running":
+                    self._halt(session, "stopped", "Deleted.", "stop")  # the board stopped and let go
                 self.scheduler.drop(session)
                 session.deleted = True
                 self.sessions.pop(session.id, None)
@@ -329,14 +347,18 @@ class LiveManager:
         return setup, await asyncio.to_thread(self._config, session.kind, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
-        await self._ensure_parked(session)
+        if session.hardware is None:
+            await self._ensure_parked(session)
         async with self.scheduler.lock:
             session.set_setup(setup)
             session.config = config
-            self.scheduler.configure(session, config)
+            if self.scheduler.has(session):  # a board not connected takes the setup when it next runs
+                self.scheduler.configure(session, config)
             session.recording.log(self._event(session, "setup", setup=session.setup_json()))
 
     async def _run(self, session: LiveSession, user: User) -> None:
+        if session.hardware is not None:
+            return await self._run_board(session, user)
         # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
         restored = not self.scheduler.has(session) and session.samples > 0
         await self._ensure_parked(session)
@@ -351,6 +373,77 @@ class LiveManager:
             session.status, session.message = "running", ""
             # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
             session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
+
+    async def _run_board(self, session: LiveSession, user: User) -> None:
+        """Run on the board: the caller's booking must be on now, and no other session may hold the rig."""
+        if session.status == "running" or session.deleted:
+            return
+        assert session.hardware is not None
+        binding = await asyncio.to_thread(self.hardware_bind, session.hardware.rig_id, user)
+        holder = self._holder(binding.rig_id)
+        if holder is not None and holder is not session:
+            raise Conflict(f"The rig {binding.rig_name} is already driven by your session "
+                           f"{holder.name or holder.id}; stop that one first.", field="action")
+        self._check_can_run(user)
+        if session.config is None:
+            session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
+        session.hardware = binding
+        board = await asyncio.to_thread(open_board, binding, session.config)
+        async with self.scheduler.lock:
+            if session.status == "running" or session.deleted or self._holder(binding.rig_id) not in (None, session):
+                self._close_later(board)
+                return
+            self._check_can_run(user)
+            self.scheduler.park(session, board)
+            self.scheduler.join(session)
+            session.status, session.message = "running", ""
+            session.link = link_of(board)
+            # A board connected afresh starts its clock at 0: a new segment of the recording.
+            session.recording.log(self._event(session, "run", from_rest=True, hardware=binding.rig_name))
+
+    def _holder(self, rig_id: int) -> LiveSession | None:
+        """The session connected to the board of rig ``rig_id``, if any."""
+        return next((s for s in self.sessions.values() if s.hardware is not None and s.hardware.rig_id == rig_id
+                     and self.scheduler.has(s)), None)
+
+    def _close_later(self, board: Any, *, estop: bool = False) -> None:
+        future = asyncio.ensure_future(asyncio.to_thread(close_board, board, estop=estop))
+        self._closing.add(future)
+        future.add_done_callback(self._closing.discard)
+
+    def _let_go(self, session: LiveSession, *, estop: bool = False) -> None:
+        """Take a hardware session's board out of the scheduler and close it (caller holds the lock); the
+        link's last figures go into the recording's log, so the run keeps its jitter."""
+        board = self.scheduler.drop(session)
+        if board is None:
+            return
+        session.link = link_of(board) or session.link
+        session.recording.log(self._event(session, "link", message=link_summary(session.link),
+                                          link=session.link))
+        self._close_later(board, estop=estop)
+
+    def rig_session(self, rig_id: int) -> LiveSession | None:
+        """The session driving hardware rig ``rig_id`` now."""
+        return self._holder(rig_id)
+
+    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False,
+                          event: str = "preempt") -> LiveSession | None:
+        """Stop whatever session drives the rig (pre-empted, e-stopped, the rig deleted), with ``message``."""
+        async with self.scheduler.lock:
+            session = self._holder(rig_id)
+            if session is not None:
+                self._halt(session, "stopped", message, event, estop=estop)
+                self._persist_later(session)
+        return session
+
+    async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
+        """E-stop: the session's board if one drives the rig, else a connection of its own for the command."""
+        session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
+        if session is None:
+            config = self.kinds["fractional"].config(self.kinds["fractional"].settings.defaults())
+            board = await asyncio.to_thread(open_board, binding, config)
+            await asyncio.to_thread(close_board, board, estop=True)
+        return session
 
     def _check_can_run(self, user: User) -> None:
         instructor = user.role == "instructor"
@@ -370,20 +463,26 @@ class LiveManager:
         async with self.scheduler.lock:
             self._halt(session, status, message, event)
 
-    def _halt(self, session: LiveSession, status: Status, message: str, event: str) -> None:
-        """Stop stepping ``session`` (caller holds the lock); its state and recording stay."""
+    def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
+              estop: bool = False) -> None:
+        """Stop stepping ``session`` (caller holds the lock); its state and recording stay.
+        A hardware rig is stopped and its port let go."""
         if session.status == "running":
             self.scheduler.leave(session)
         session.status, session.message = status, message
         session.updated_at = _now()
         session.recording.log(self._event(session, event, message=message))
+        if session.hardware is not None:
+            self._let_go(session, estop=estop)
         session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
         session.changed()
 
     async def _reset(self, session: LiveSession) -> None:
-        await self._ensure_parked(session)
+        if session.hardware is None:
+            await self._ensure_parked(session)
         async with self.scheduler.lock:
-            self.scheduler.reset(session)
+            if self.scheduler.has(session):  # a board not connected is at rest already
+                self.scheduler.reset(session)
             if session.status == "faulted":
                 session.status = "stopped"
             # The page says "reset" for a moment; a message here would stay until the next run.
@@ -428,9 +527,15 @@ class LiveManager:
                                   f"Stopped: the server could not write your recording ({error.strerror}); it "
                                   f"is kept up to t = {t:.3f} s."))
                     continue
-                due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
-                session.publish(session.samples, rows, due)
-                if bad:
+                session.publish(session.samples, rows, res.last_due_s(len(rows)))
+                if bad and session.hardware is not None:
+                    t = session.t_s or 0.0
+                    link = link_of(group.batch) if group.batch is not None else None
+                    fault = (link or {}).get("fault") or "the board reported a fault"
+                    halts.append((session, "faulted", "fault",
+                                  f"Stopped at t = {t:.3f} s: {fault}. The rig is safe (motor off, brake "
+                                  f"released) and the recording up to then is kept; press Start to reconnect."))
+                elif bad:
                     t = float(rows[-1, 0]) if len(rows) else float("nan")
                     halts.append((session, "faulted", "fault",
                                   f"Stopped at t = {t:.3f} s: the rig's state diverged (speed beyond 10⁶ rad/s or "
@@ -467,6 +572,7 @@ class LiveManager:
                         self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
                                                  f"it; the recording is kept.", "idle")
                         self._persist_later(s)
+        await self._watch_boards(now)
         await self._enforce_quota()
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)
@@ -476,6 +582,32 @@ class LiveManager:
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
             await self.scheduler.run_in_engine(_sync_all, running)
 
+    async def _watch_boards(self, now_mono: float) -> None:
+        """Each second: read every board's link figures; stop a rig whose booking has ended or whose
+        student's last page has been gone for ``rig_unwatched_stop_s``."""
+        boards = [s for s in self.sessions.values() if s.hardware is not None and s.status == "running"]
+        if not boards:
+            return
+        wall = _now()
+        gone_s = self.settings.rig_unwatched_stop_s
+        async with self.scheduler.lock:
+            for s in boards:
+                if s.status != "running" or s.hardware is None:
+                    continue
+                s.link = link_of(self.scheduler.batch_of(s)) or s.link
+                ends = s.hardware.booking_ends_at
+                if ends is not None and wall >= ends:
+                    self._halt(s, "stopped", f"Your booked slot of {s.hardware.rig_name} ended at "
+                                             f"{ends:%H:%M} UTC: the rig is stopped (motor off, brake released) "
+                                             f"and your recording is kept.", "booking_end")
+                elif s.subscribers == 0 and now_mono - s.last_activity > gone_s:
+                    self._halt(s, "stopped", f"Stopped: no page of yours has shown this rig for {gone_s:g} s, so "
+                                             f"the rig is stopped (motor off, brake released); the recording is "
+                                             f"kept.", "unwatched")
+                else:
+                    continue
+                self._persist_later(s)
+
     async def _enforce_quota(self) -> None:
         over = self.quota.over(self.sessions.values())
         if over:
@@ -484,6 +616,10 @@ class LiveManager:
                     if s.status == "running":
                         self._halt(s, "stopped", self.quota.stop_message(), "quota")
                         self._persist_later(s)
+
+
+def _no_hardware(rig_id: int, user: User) -> HardwareBinding:
+    raise NotFound(f"No hardware rig {rig_id}.")
 
 
 def _sync_all(recordings: list[Recording]) -> None:

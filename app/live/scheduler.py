@@ -2,7 +2,11 @@
 
 Running sessions are grouped by (rig, sample period, memory class); each group is one
 batch of the engine, advanced by one compiled call per tick by as many
-periods as real time has moved on since the group began. The compiled
+periods as real time has moved on since the group began. A session on a
+hardware rig is a group of its own, never joined with another: its batch is
+the board, whose ``advance`` hands back the samples the board measured since
+the last call (as many as the board's clock made, not necessarily the
+periods asked for). The compiled
 kernels release the GIL, so the stepping and the recording writes run on a
 worker thread while the event loop goes on sending frames.
 """
@@ -34,8 +38,10 @@ MAX_CATCH_UP_S = 1.0
 class Group:
     """The running sessions of one (rig, sample period, memory class): one batch, one clock."""
 
-    def __init__(self, dt: float):
+    def __init__(self, dt: float, measured: bool = False):
         self.dt = dt
+        #: A hardware rig's group: its rows are what the board measured, due when they arrive.
+        self.measured = measured
         self.members: list[LiveSession] = []
         self.batch: RigBatch | None = None
         # Step k is due at epoch + k·dt: stepped by the monotonic clock, reported in wall-clock time.
@@ -77,6 +83,14 @@ class StepResult:
     first_step: int
     rows: list[np.ndarray]
     bad: list[bool]
+    #: Wall-clock (Unix) time the step came back: when a measured group's newest sample was due.
+    wall_s: float = 0.0
+
+    def last_due_s(self, n_rows: int) -> float:
+        """When the newest of ``n_rows`` rows was due in real time."""
+        if self.group.measured:
+            return self.wall_s
+        return self.group.epoch_s + (self.first_step + n_rows - 1) * self.group.dt
 
 
 @dataclass
@@ -87,7 +101,8 @@ class SchedulerStats:
     max_step_s: float = 0.0
 
 
-GroupKey = tuple[str, float, bool]
+#: (rig, sample period, long memory) for simulated rows; (rig, sample period, "hw:<session>") for a board.
+GroupKey = tuple[str, float, bool | str]
 
 
 class Scheduler:
@@ -128,6 +143,8 @@ class Scheduler:
         self._parked[session.id] = batch
 
     def key_of(self, session: LiveSession) -> GroupKey:
+        if session.hardware is not None:
+            return (session.rig, session.sample_period_s, f"hw:{session.id}")
         long = session.kind.memory_samples(session.config) > self.long_memory_samples
         return (session.rig, session.sample_period_s, long)
 
@@ -137,7 +154,7 @@ class Scheduler:
         key = self.key_of(session)
         group = self.groups.get(key)
         if group is None:
-            group = self.groups[key] = Group(session.sample_period_s)
+            group = self.groups[key] = Group(session.sample_period_s, measured=session.hardware is not None)
         group.join(session, row)
         self._running[session.id] = key
 
@@ -151,10 +168,10 @@ class Scheduler:
         if not group.members:
             del self.groups[key]
 
-    def drop(self, session: LiveSession) -> None:
-        """Forget a deleted session's rig."""
+    def drop(self, session: LiveSession) -> RigBatch | None:
+        """Forget a session's rig (deleted, or a board let go); the batch it had, if any."""
         self.leave(session)
-        self._parked.pop(session.id, None)
+        return self._parked.pop(session.id, None)
 
     def configure(self, session: LiveSession, config: Any) -> None:
         """The session's rig takes ``config`` now (the session's setup must already say so)."""
@@ -170,6 +187,10 @@ class Scheduler:
     def reset(self, session: LiveSession) -> None:
         batch, i = self._place(session)
         batch.reset(i)
+
+    def batch_of(self, session: LiveSession) -> RigBatch:
+        """The batch holding the session's rig (for a board: the board itself)."""
+        return self._place(session)[0]
 
     def _place(self, session: LiveSession) -> tuple[RigBatch, int]:
         key = self._running.get(session.id)
@@ -263,5 +284,5 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
             except OSError:  # a full disk: nothing of this tick was kept; the manager stops the rigs
                 mine = mine[:0]
             rows.append(mine)
-        results.append(StepResult(group, first, rows, bad))
+        results.append(StepResult(group, first, rows, bad, time.time()))
     return results

@@ -21,6 +21,7 @@ import numpy as np
 from sim.rigs import RigKind
 from sim.settings import Values, nest
 
+from .hardware import HardwareBinding
 from .recording import Recording
 
 Status = Literal["running", "stopped", "faulted"]
@@ -53,6 +54,10 @@ class LiveSession:
         self.locked: frozenset[str] = frozenset()
         #: The student's own parameters in a lab session: what they are asked to measure, shown to them as null.
         self.hidden: frozenset[str] = frozenset()
+        #: The registered hardware rig this session drives (None: the simulator).
+        self.hardware: HardwareBinding | None = None
+        #: Its board link's latest figures (state, fault, jitter, missed deadlines), while it has run.
+        self.link: dict[str, Any] | None = None
         self.set_setup(setup)
         #: Samples published to streams (all of them are in the recording file).
         self.samples = recording.count
@@ -144,11 +149,12 @@ class LiveSession:
     def status_frame(self) -> dict[str, Any]:
         return {"type": "status", "status": "deleted" if self.deleted else self.status, "message": self.message,
                 "samples": self.samples, "sample_period_s": self.sample_period_s, "columns": list(self.columns),
-                "units": self.units}
+                "units": self.units, "link": self.link}
 
     def snapshot(self) -> dict[str, Any]:
         """What the database keeps of this session."""
         return {"id": self.id, "owner_id": self.owner_id, "course_id": self.course_id, "rig": self.rig,
                 "name": self.name, "status": self.status, "message": self.message,
                 "setup": self.setup_json(), "seed": self.seed, "created_at": self.created_at,
-                "updated_at": self.updated_at, "lab_id": self.lab_id}
+                "updated_at": self.updated_at, "lab_id": self.lab_id,
+                "hardware_id": self.hardware.rig_id if self.hardware else None}

@@ -7,7 +7,7 @@ from typing import Any
 from sqlalchemy import delete, select
 
 from ..db import Database
-from ..models import Course, SessionRecord, User
+from ..models import Course, HardwareRig, SessionRecord, User
 
 
 class SessionStore:
@@ -16,13 +16,14 @@ class SessionStore:
     def __init__(self, db: Database):
         self.db = db
 
-    def load_all(self) -> list[tuple[SessionRecord, str, str | None]]:
+    def load_all(self) -> list[tuple[SessionRecord, str, str | None, HardwareRig | None]]:
         with self.db.session() as db:
-            query = (select(SessionRecord, User.username, Course.name)
+            query = (select(SessionRecord, User.username, Course.name, HardwareRig)
                      .join(User, User.id == SessionRecord.owner_id)
                      .outerjoin(Course, Course.id == SessionRecord.course_id)
+                     .outerjoin(HardwareRig, HardwareRig.id == SessionRecord.hardware_id)
                      .order_by(SessionRecord.created_at))
-            return [(rec, username, course) for rec, username, course in db.execute(query).all()]
+            return [(rec, username, course, rig) for rec, username, course, rig in db.execute(query).all()]
 
     def save(self, snapshot: dict[str, Any]) -> None:
         with self.db.session() as db:

@@ -9,7 +9,10 @@ from fastapi import APIRouter, Query, Request, WebSocket
 from fastapi.responses import StreamingResponse
 
 from ..deps import CurrentUser, Live, SettingsDep, WebSocketLogin, owned_session
+from ..errors import InvalidInput
 from ..grading.sheets import lab_bench
+from ..hardware_rigs.service import HARDWARE_KINDS
+from ..hardware_rigs.service import bind as bind_hardware
 from ..live.export import csv_preamble, header_units, rig_parameters, segments
 from ..live.recording import csv_lines
 from ..live.stream import Stream, parse_columns
@@ -20,9 +23,15 @@ router = APIRouter(prefix="/sessions", tags=["sessions"])
 
 @router.post("", response_model=SessionPublic, status_code=201)
 async def create_session(body: SessionCreate, user: CurrentUser, live: Live, request: Request) -> SessionPublic:
-    """Create a session on a simulated rig (stopped unless ``run`` is true); ``lab``: on your variant of that lab."""
+    """Create a session (stopped unless ``run`` is true) on the simulator, or on a hardware rig in your booked
+    slot (``hardware``); ``lab``: on your variant of that lab."""
     bench = await asyncio.to_thread(lab_bench, request.app.state.db, body.lab, body.rig, user) if body.lab else None
-    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench)
+    board = None
+    if body.hardware is not None:
+        board = await asyncio.to_thread(bind_hardware, request.app.state.db, body.hardware, user)
+        if body.rig not in HARDWARE_KINDS:
+            raise InvalidInput(f"rig: a hardware rig is a {', '.join(HARDWARE_KINDS)} rig", field="rig")
+    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench, board)
     return SessionPublic.of(session, user)
 
 

@@ -1,0 +1,1 @@
+"""Registered hardware rigs and their booking queue (the database side; the board link is app.live.hardware)."""

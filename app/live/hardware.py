@@ -1,0 +1,102 @@
+"""A live session on a registered hardware rig: which rig and booking it holds, and the board link.
+
+The board is one more backend of sim's batch interface (``hardware.connect``
+gives a one-row :class:`sim.batch.RigBatch`), so the scheduler, streams and
+recordings drive it as they drive the simulator. What differs is kept here:
+a hardware session holds its board only while it runs (a stopped session
+leaves the serial port, and so the rig, free), its run needs the booking of
+the slot that is on now, and its link's health (jitter, missed deadlines,
+faults) is read from the board and shown with the run.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from ..errors import AppError
+
+log = logging.getLogger(__name__)
+
+
+class RigUnreachable(AppError):
+    """The board of a registered rig did not answer (or refused the handshake)."""
+
+    status = 503
+    code = "rig_unreachable"
+
+
+@dataclass(frozen=True)
+class HardwareBinding:
+    """The registered rig a session runs on and, while it may run, the booking that lets it."""
+
+    rig_id: int
+    rig_name: str
+    address: str
+    booking_id: int | None = None
+    booking_ends_at: datetime | None = None
+
+
+def open_board(binding: HardwareBinding, config: Any) -> Any:
+    """Connect to the rig's board and configure it (blocking: call it on a thread)."""
+    import hardware  # the hardware layer (pyserial); the app is the only part that uses it
+
+    try:
+        return hardware.connect(binding.address, config)
+    except Exception as exc:  # the hardware layer's errors (serial, handshake, version) all land here
+        log.warning("rig %s (%s) did not answer: %s", binding.rig_name, binding.address, exc)
+        raise RigUnreachable(f"The rig {binding.rig_name} did not answer: {exc}. Nothing was sent to it; try "
+                             f"again, or tell your instructor.", field="hardware") from exc
+
+
+def _get(status: Any, *names: str) -> Any:
+    for name in names:
+        if isinstance(status, dict) and name in status:
+            return status[name]
+        if hasattr(status, name):
+            return getattr(status, name)
+    return None
+
+
+def link_of(board: Any) -> dict[str, Any] | None:
+    """The board's ``status()`` as the API shows it: state, fault, jitter p50/p99 (s), missed deadlines."""
+    try:
+        status = board.status()
+    except Exception:  # a link that broke mid-read says so through faulted(); the figures wait
+        log.exception("reading a board's status failed")
+        return None
+    state = _get(status, "link", "state", "link_state")
+    missed = _get(status, "missed_deadlines", "missed")
+    p50 = _get(status, "jitter_p50_s")
+    p99 = _get(status, "jitter_p99_s")
+    return {"state": str(state) if state is not None else "unknown",
+            "fault": _get(status, "fault", "last_fault", "fault_message"),
+            "jitter_p50_s": float(p50) if p50 is not None else None,
+            "jitter_p99_s": float(p99) if p99 is not None else None,
+            "missed_deadlines": int(missed or 0)}
+
+
+def link_summary(link: dict[str, Any] | None) -> str:
+    """One line for the CSV preamble and the page: "loop jitter p50 0.012 ms, p99 0.180 ms; 0 missed deadlines"."""
+    if not link:
+        return "no link figures"
+    def ms(v: float | None) -> str:
+        return f"{1e3 * v:.3f} ms" if v is not None else "?"
+    return (f"loop jitter p50 {ms(link.get('jitter_p50_s'))}, p99 {ms(link.get('jitter_p99_s'))}; "
+            f"{link.get('missed_deadlines', 0)} missed deadlines")
+
+
+def close_board(board: Any, *, estop: bool = False) -> None:
+    """Stop the rig and let its port go (blocking). An e-stop first when asked; closing alone stops the
+    motor and releases the brake (the board's safe state), and a board no longer there is already safe."""
+    try:
+        if estop:
+            board.estop()
+    except Exception:
+        log.exception("e-stop of a board failed")
+    try:
+        board.close()
+    except Exception:
+        log.exception("closing a board failed")
