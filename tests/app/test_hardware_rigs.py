@@ -115,7 +115,8 @@ def test_slots_show_free_booked_and_yours_and_only_the_instructor_sees_who(cours
     assert slots["count"] == 6 and slots["slot_s"] == SLOT_S
     assert datetime.fromisoformat(slots["data"][0]["starts_at"]) == _now_slot()
     for s in slots["data"]:
-        assert datetime.fromisoformat(s["ends_at"]) - datetime.fromisoformat(s["starts_at"]) == timedelta(seconds=SLOT_S)
+        span = datetime.fromisoformat(s["ends_at"]) - datetime.fromisoformat(s["starts_at"])
+        assert span == timedelta(seconds=SLOT_S)
     hit = next(s for s in slots["data"] if datetime.fromisoformat(s["starts_at"]) == later)
     assert hit == {"starts_at": hit["starts_at"], "ends_at": hit["ends_at"], "status": "booked", "booking": None,
                    "user": None}
