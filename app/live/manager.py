@@ -21,12 +21,13 @@ from sim.rigs import RIGS, RigKind
 from sim.settings import Values
 
 from ..db import Database
-from ..errors import Conflict, InsufficientStorage, InvalidInput, LimitReached, NotFound
+from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
+from .boards import BoardSessions
 from .disk import DiskGuard, is_disk_full, megabytes
-from .hardware import HardwareBinding, close_board, link_of, link_summary, open_board
+from .hardware import HardwareBinding, link_of
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
@@ -60,7 +61,7 @@ def _check_locked(session_lab: str, locked: frozenset[str], before: Values, afte
                                field=path)
 
 
-class LiveManager:
+class LiveManager(BoardSessions):
     def __init__(self, settings: Settings, db: Database):
         self.settings = settings
         self.kinds: dict[str, RigKind] = dict(RIGS)
@@ -374,77 +375,6 @@ class LiveManager:
             # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
             session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
 
-    async def _run_board(self, session: LiveSession, user: User) -> None:
-        """Run on the board: the caller's booking must be on now, and no other session may hold the rig."""
-        if session.status == "running" or session.deleted:
-            return
-        assert session.hardware is not None
-        binding = await asyncio.to_thread(self.hardware_bind, session.hardware.rig_id, user)
-        holder = self._holder(binding.rig_id)
-        if holder is not None and holder is not session:
-            raise Conflict(f"The rig {binding.rig_name} is already driven by your session "
-                           f"{holder.name or holder.id}; stop that one first.", field="action")
-        self._check_can_run(user)
-        if session.config is None:
-            session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
-        session.hardware = binding
-        board = await asyncio.to_thread(open_board, binding, session.config)
-        async with self.scheduler.lock:
-            if session.status == "running" or session.deleted or self._holder(binding.rig_id) not in (None, session):
-                self._close_later(board)
-                return
-            self._check_can_run(user)
-            self.scheduler.park(session, board)
-            self.scheduler.join(session)
-            session.status, session.message = "running", ""
-            session.link = link_of(board)
-            # A board connected afresh starts its clock at 0: a new segment of the recording.
-            session.recording.log(self._event(session, "run", from_rest=True, hardware=binding.rig_name))
-
-    def _holder(self, rig_id: int) -> LiveSession | None:
-        """The session connected to the board of rig ``rig_id``, if any."""
-        return next((s for s in self.sessions.values() if s.hardware is not None and s.hardware.rig_id == rig_id
-                     and self.scheduler.has(s)), None)
-
-    def _close_later(self, board: Any, *, estop: bool = False) -> None:
-        future = asyncio.ensure_future(asyncio.to_thread(close_board, board, estop=estop))
-        self._closing.add(future)
-        future.add_done_callback(self._closing.discard)
-
-    def _let_go(self, session: LiveSession, *, estop: bool = False) -> None:
-        """Take a hardware session's board out of the scheduler and close it (caller holds the lock); the
-        link's last figures go into the recording's log, so the run keeps its jitter."""
-        board = self.scheduler.drop(session)
-        if board is None:
-            return
-        session.link = link_of(board) or session.link
-        session.recording.log(self._event(session, "link", message=link_summary(session.link),
-                                          link=session.link))
-        self._close_later(board, estop=estop)
-
-    def rig_session(self, rig_id: int) -> LiveSession | None:
-        """The session driving hardware rig ``rig_id`` now."""
-        return self._holder(rig_id)
-
-    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False,
-                          event: str = "preempt") -> LiveSession | None:
-        """Stop whatever session drives the rig (pre-empted, e-stopped, the rig deleted), with ``message``."""
-        async with self.scheduler.lock:
-            session = self._holder(rig_id)
-            if session is not None:
-                self._halt(session, "stopped", message, event, estop=estop)
-                self._persist_later(session)
-        return session
-
-    async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
-        """E-stop: the session's board if one drives the rig, else a connection of its own for the command."""
-        session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
-        if session is None:
-            config = self.kinds["fractional"].config(self.kinds["fractional"].settings.defaults())
-            board = await asyncio.to_thread(open_board, binding, config)
-            await asyncio.to_thread(close_board, board, estop=True)
-        return session
-
     def _check_can_run(self, user: User) -> None:
         instructor = user.role == "instructor"
         limit = self.settings.max_live_per_instructor if instructor else self.settings.max_live_per_student
@@ -581,32 +511,6 @@ class LiveManager:
             self._last_sync = now
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
             await self.scheduler.run_in_engine(_sync_all, running)
-
-    async def _watch_boards(self, now_mono: float) -> None:
-        """Each second: read every board's link figures; stop a rig whose booking has ended or whose
-        student's last page has been gone for ``rig_unwatched_stop_s``."""
-        boards = [s for s in self.sessions.values() if s.hardware is not None and s.status == "running"]
-        if not boards:
-            return
-        wall = _now()
-        gone_s = self.settings.rig_unwatched_stop_s
-        async with self.scheduler.lock:
-            for s in boards:
-                if s.status != "running" or s.hardware is None:
-                    continue
-                s.link = link_of(self.scheduler.batch_of(s)) or s.link
-                ends = s.hardware.booking_ends_at
-                if ends is not None and wall >= ends:
-                    self._halt(s, "stopped", f"Your booked slot of {s.hardware.rig_name} ended at "
-                                             f"{ends:%H:%M} UTC: the rig is stopped (motor off, brake released) "
-                                             f"and your recording is kept.", "booking_end")
-                elif s.subscribers == 0 and now_mono - s.last_activity > gone_s:
-                    self._halt(s, "stopped", f"Stopped: no page of yours has shown this rig for {gone_s:g} s, so "
-                                             f"the rig is stopped (motor off, brake released); the recording is "
-                                             f"kept.", "unwatched")
-                else:
-                    continue
-                self._persist_later(s)
 
     async def _enforce_quota(self) -> None:
         over = self.quota.over(self.sessions.values())

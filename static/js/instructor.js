@@ -4,6 +4,7 @@
 import { describe, get } from "./api.js";
 import { initGradebook, refreshGradebook } from "./gradebook.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage } from "./page.js";
+import { initRigs, refreshRigs, setRigStudents } from "./rigadmin.js";
 import { initRoster, refreshRoster } from "./roster.js";
 import { initSheets, setStudents } from "./sheets.js";
 
@@ -13,9 +14,16 @@ window.__instructor = state;
 const LOADERS = {
   sheets: async () => {},
   gradebook: () => refreshGradebook(),
-  roster: () => refreshRoster(setStudents),
+  roster: () => refreshRoster(studentsChanged),
   sessions: () => refreshSessions(),
+  rigs: () => refreshRigs(),
 };
+
+/** The roster's students, for the sheet preview and for booking a rig. */
+function studentsChanged(students) {
+  setStudents(students);
+  setRigStudents(students);
+}
 
 async function show(tab) {
   state.tab = tab;
@@ -54,10 +62,11 @@ async function start() {
   const units = Object.assign({}, ...rigs.map((r) => r.units));
   for (const b of document.querySelectorAll(".tabs button")) b.addEventListener("click", () => show(b.dataset.tab));
   $("sessions-refresh").addEventListener("click", () => refreshSessions().catch((e) => showMessage(describe(e))));
-  initRoster(state.user, setStudents);
+  initRoster(state.user, studentsChanged);
+  initRigs();
   await initGradebook(state.user, units);
   await initSheets(state.user);
-  await refreshRoster(setStudents);
+  await refreshRoster(studentsChanged);
   const wanted = location.hash.slice(1);
   await show(LOADERS[wanted] ? wanted : "sheets");
   state.ready = true;

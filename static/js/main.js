@@ -2,6 +2,7 @@
 // it (plots + 3D view) and download its recording.
 
 import { del, describe, get, logIn, patch, post } from "./api.js";
+import { bookedNow, linkLine, loadHardware, renderSlots, rigLabel } from "./booking.js";
 import { SettingsForm } from "./controls.js";
 import { LivePlots } from "./plots.js";
 import { renderNav } from "./page.js";
@@ -29,6 +30,7 @@ const state = {
   timer: null,
   samples: 0,
   rigs: {},
+  hardware: [],
 };
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
@@ -56,7 +58,7 @@ export function clearMessages() {
 }
 
 // An instructor's list holds the course's sessions too: those say whose they are.
-const sessionLabel = (s) => `${s.name || `${RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
+const sessionLabel = (s) => `${s.name || `${s.hardware?.name ?? RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
   s.owner && state.user && s.owner.id !== state.user.id ? ` (${s.owner.username})` : ""}`;
 
 async function guarded(action) {
@@ -90,6 +92,7 @@ async function showBench(user) {
   $("who-name").textContent = `${user.username} (${user.role})`;
   renderNav(user);  // an instructor is offered the instructor page, a student the labs
   await loadRigs();
+  await loadBackends();
   await loadPlots();
   await refreshSessions();
   // The first login opens a rig session on its own (README's Quick start says so).
@@ -97,7 +100,10 @@ async function showBench(user) {
   else await selectSession(state.sessions[0].id);
   clearInterval(state.listTimer);
   state.listTimer = setInterval(() => {
-    if (document.visibilityState === "visible" && state.user) refreshSessions().catch(() => {});
+    if (document.visibilityState === "visible" && state.user) {
+      refreshSessions().catch(() => {});
+      loadBackends().catch(() => {});
+    }
   }, LIST_REFRESH_MS);
 }
 
@@ -130,6 +136,52 @@ async function loadRigs() {
   }
 }
 
+/** The chooser: the simulator, then each hardware rig of the course with the student's booking. */
+async function loadBackends() {
+  state.hardware = await loadHardware();
+  const select = $("backend");
+  const key = state.hardware.map((r) => `${r.id}|${rigLabel(r)}`).join(";");
+  if (key !== state.backendKey) {
+    state.backendKey = key;
+    const keep = select.value;
+    const sim = document.createElement("option");
+    sim.value = "";
+    sim.textContent = "Simulator";
+    select.replaceChildren(sim, ...state.hardware.map((r) => {
+      const option = document.createElement("option");
+      option.value = String(r.id);
+      option.textContent = rigLabel(r);
+      return option;
+    }));
+    select.value = state.hardware.some((r) => String(r.id) === keep) ? keep : "";
+  }
+  await chooseBackend(false);
+}
+
+const chosenRig = () => state.hardware.find((r) => String(r.id) === $("backend").value) ?? null;
+
+/** A hardware rig chosen: it is a motor + brake rig, and its slots show. */
+async function chooseBackend(redraw = true) {
+  const rig = chosenRig();
+  if (rig) $("rig-kind").value = rig.kind;
+  $("rig-kind").disabled = Boolean(rig);
+  if (redraw || rig?.id !== state.slotsFor) {
+    state.slotsFor = rig?.id;
+    await renderSlots(rig, refreshSlots, onSlotError);
+  }
+}
+
+/** After a booking or a cancel: the chooser's labels and the slots again. */
+async function refreshSlots() {
+  await loadBackends();
+  await renderSlots(chosenRig(), refreshSlots, onSlotError);
+}
+
+function onSlotError(error) {
+  showMessage(describe(error));
+  loadBackends().catch(() => {});
+}
+
 /** The settings form for a rig, from the server's declarations of its settings. */
 function formFor(rig) {
   if (state.form && state.form.rig === rig) return state.form;
@@ -154,6 +206,8 @@ async function refreshSessions() {
   if (current && state.session) {
     state.session.name = current.name;
     state.session.status = current.status;
+    state.session.link = current.link;
+    renderLink(state.session);
   }
   const list = $("session-list");
   // Rebuilt only when something it shows changed, so an open drop-down is not snatched away.
@@ -175,9 +229,16 @@ async function refreshSessions() {
 
 async function newSession() {
   const rig = $("rig-kind").value;
-  const count = state.sessions.filter((s) => s.rig === rig).length;
-  const name = `${RIG_NAMES[rig] ?? rig} ${count + 1}`;
-  const session = await post("/sessions", { rig, name });
+  const hardware = chosenRig();
+  if (hardware && !bookedNow(hardware)) {
+    showMessage(`You have no slot of ${hardware.name} on now: book one in “Booking slots” first.`);
+    return;
+  }
+  const label = hardware ? hardware.name : RIG_NAMES[rig] ?? rig;
+  const count = state.sessions.filter((s) => (hardware ? s.hardware?.id === hardware.id : !s.hardware && s.rig === rig))
+    .length;
+  const name = `${label} ${count + 1}`;
+  const session = await post("/sessions", { rig, name, ...(hardware ? { hardware: hardware.id } : {}) });
   await refreshSessions();
   await selectSession(session.id);
   showMessage(`New session “${name}” opened: rename it above the Start button.`, "info");
@@ -245,6 +306,11 @@ async function selectSession(id) {
   state.session = session;
   $("session-list").value = session.id;
   $("rig-kind").value = session.rig;
+  if (session.hardware && $("backend").value !== String(session.hardware.id)) {
+    $("backend").value = String(session.hardware.id);
+    await chooseBackend();
+  }
+  renderLink(session);
   const form = formFor(session.rig);
   form.load(flatten(session.setup));
   captionsFor(session);
@@ -275,7 +341,11 @@ function openStream(session, samples = session.samples) {
       renderReadout(data);
     },
     status: (frame) => {
-      if (state.session) state.session.status = frame.status;
+      if (state.session) {
+        state.session.status = frame.status;
+        if (frame.link !== undefined) state.session.link = frame.link;
+        renderLink(state.session);
+      }
       renderStatus({ ...state.session, ...frame });
     },
     error: (message) => showMessage(message),
@@ -293,6 +363,13 @@ function renderStatus(session) {
   const running = session.status === "running";
   $("run").disabled = running;
   $("stop").disabled = !running;
+}
+
+/** A hardware session's board link: jitter and missed deadlines of the run, shown with it. */
+function renderLink(session) {
+  const line = session?.hardware ? linkLine(session.link) : "";
+  $("link").textContent = line;
+  $("link").hidden = !line;
 }
 
 function renderReadout(data) {
@@ -398,6 +475,7 @@ function wire() {
     showLogin("You are logged out.");
   }));
   $("new-session").addEventListener("click", () => guarded(newSession));
+  $("backend").addEventListener("change", () => guarded(() => chooseBackend()));
   $("session-list").addEventListener("change", (e) => guarded(() => selectSession(e.target.value)));
   $("run").addEventListener("click", () => act("run"));
   $("stop").addEventListener("click", () => act("stop"));
