@@ -1,0 +1,174 @@
+"""One session, two backends: the same assertions on the simulator and on the emulated board.
+
+As TCLab tests its model and its hardware with one fixture, ``backend`` is
+parametrised over both: a student's session is made the same way except for
+the one switch (``hardware``: a registered rig in the student's booked slot),
+and streams, recordings, stop and the physics are checked the same way. The
+board is the firmware emulator behind the real protocol on a loopback port,
+driven through pyserial by the hardware layer.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+
+#: Quick to stop a board whose page went (the settings' default is 30 s).
+SERVER_SETTINGS = {"rig_unwatched_stop_s": 2.0}
+STEP_RAD_S = 10.0  # the default reference: a 10 rad/s step at t = 0.5 s
+
+
+@dataclass
+class Backend:
+    name: str
+    student: httpx.Client
+    token: str
+    extra: dict[str, Any] = field(default_factory=dict)
+    rig_id: int | None = None
+    teacher: httpx.Client | None = None
+
+
+def _slot_now(slot_s: float) -> str:
+    now = datetime.now(UTC).timestamp()
+    return datetime.fromtimestamp(now - now % slot_s, UTC).isoformat()
+
+
+@contextmanager
+def _backend(kind: str, request, live, address: str | None = None) -> Iterator[Backend]:
+    course = f"be-{kind}-{request.node.name[-12:]}"
+    username, student = live.user_client("student", course, "be")
+    token = live.token(username)
+    try:
+        if kind == "simulator":
+            yield Backend("simulator", student, token)
+        else:
+            address = address or request.getfixturevalue("rig_emulator")
+            _, teacher = live.user_client("instructor", course, "bt")
+            rig = teacher.post("/hardware", json={"name": "Bench 1", "address": address}).json()
+            r = teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": _slot_now(rig["slot_s"]),
+                                                                       "student": username})
+            assert r.status_code == 201, r.text
+            try:
+                yield Backend("board", student, token, {"hardware": rig["id"]}, rig["id"], teacher)
+            finally:
+                teacher.delete(f"/hardware/{rig['id']}")
+                teacher.close()
+    finally:
+        for s in student.get("/sessions").json()["data"]:
+            student.delete(f"/sessions/{s['id']}")
+        student.close()
+
+
+@pytest.fixture(params=["simulator", "board"])
+def backend(request, sqlite_server) -> Iterator[Backend]:
+    """A student ready to open a session on the simulator, or on the emulated board in their booked slot."""
+    with _backend(request.param, request, sqlite_server) as b:
+        yield b
+
+
+@pytest.fixture
+def board(request, sqlite_server) -> Iterator[Backend]:
+    """The board backend alone, for what only a physical rig does."""
+    with _backend("board", request, sqlite_server) as b:
+        yield b
+
+
+def _columns(frames: list[dict[str, Any]], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    samples = [f for f in frames if f["type"] == "samples"]
+    return {n: np.concatenate([np.asarray(f["data"][n], float) for f in samples]) for n in names}
+
+
+def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_server, collect_frames, wait_for):
+    r = backend.student.post("/sessions", json={"rig": "fractional", "name": "step", "run": True,
+                                                **backend.extra})
+    assert r.status_code == 201, r.text
+    s = r.json()
+    assert s["status"] == "running"
+    assert (s["hardware"] is not None) == (backend.name == "board")
+    url = f"{sqlite_server.ws_api}/sessions/{s['id']}/stream?from=0&columns=t,reference,velocity&token={backend.token}"
+    frames = asyncio.run(collect_frames(url, until_samples=3200, seconds=8.0))
+    data = _columns(frames, ("t", "reference", "velocity"))
+    starts = [f["start"] for f in frames if f["type"] == "samples"]
+    lengths = [len(f["data"]["t"]) for f in frames if f["type"] == "samples"]
+    # Every sample once, in order: each frame starts where the one before it ended.
+    assert starts[0] == 0 and all(a + n == b for a, n, b in zip(starts, lengths, starts[1:]))
+    t, ref, v = data["t"], data["reference"], data["velocity"]
+    assert len(t) >= 3000
+    dt = s["sample_period_s"]
+    assert np.all(np.diff(t) > 0) and np.median(np.diff(t)) == pytest.approx(dt, rel=1e-6)
+    # Physics: at rest before the step, then within 3 % of the 10 rad/s step by t = 2.5 s (the PID's
+    # closed loop settles in ≈ 2 s on the 1.52/(1.01 s + 1) plant), whatever the backend.
+    assert np.all(np.abs(v[t < 0.45]) < 0.3)
+    assert np.all(ref[t > 0.55] == pytest.approx(STEP_RAD_S))
+    late = (t > 2.5) & (t < 3.0)
+    assert late.sum() > 100 and abs(v[late].mean() - STEP_RAD_S) < 0.03 * STEP_RAD_S
+
+    stopped = backend.student.patch(f"/sessions/{s['id']}", json={"action": "stop"}).json()
+    assert stopped["status"] == "stopped"
+    csv = backend.student.get(f"/sessions/{s['id']}/recording.csv").text
+    rows = [ln for ln in csv.splitlines() if not ln.startswith("#")]
+    assert len(rows) == stopped["samples"] + 1 >= len(t) + 1
+    if backend.name == "board":
+        # The run's jitter goes with it: in the session, and in the CSV's preamble.
+        link = stopped["link"]
+        assert link is not None and link["jitter_p99_s"] is not None and link["missed_deadlines"] >= 0
+        assert any(ln.startswith("#") and "loop jitter p50" in ln for ln in csv.splitlines())
+        rig = backend.teacher.get(f"/hardware/{backend.rig_id}").json()
+        assert rig["in_use"] is False  # a stopped session leaves the rig free
+    else:
+        assert stopped["link"] is None
+
+
+def test_a_board_session_stops_when_its_page_goes_and_when_pre_empted(board, sqlite_server, collect_frames,
+                                                                        wait_for):
+    backend = board
+    sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, **backend.extra}).json()["id"]
+    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={backend.token}"
+    asyncio.run(collect_frames(url, seconds=0.5))  # a page watched it, then went
+
+    def status() -> dict:
+        return next(x for x in backend.student.get("/sessions").json()["data"] if x["id"] == sid)
+
+    gone = wait_for(lambda: (x := status())["status"] == "stopped" and x, timeout=8)
+    assert "no page of yours" in gone["message"] and "motor off" in gone["message"]
+    # Run again, then the instructor pre-empts: stopped with a message that says so.
+    assert backend.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
+    rig = backend.teacher.get(f"/hardware/{backend.rig_id}").json()
+    assert rig["in_use"] and rig["session"] == sid and rig["link"]["state"]
+    backend.teacher.post(f"/hardware/{backend.rig_id}/preempt")
+    after = status()
+    assert after["status"] == "stopped" and "ended your booking" in after["message"]
+    r = backend.student.patch(f"/sessions/{sid}", json={"action": "run"})
+    assert r.status_code == 409 and r.json()["error"]["code"] == "not_booked"
+
+
+def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_reconnecting_resumes(
+        sqlite_server, emulators, request, wait_for):
+    emulator = emulators()
+    with _backend("board", request, sqlite_server, emulator.address) as b:
+        sid = b.student.post("/sessions", json={"rig": "fractional", "run": True, **b.extra}).json()["id"]
+
+        def status() -> dict:
+            b.student.get(f"/sessions/{sid}")  # a page polling it: not "gone"
+            return next(x for x in b.student.get("/sessions").json()["data"] if x["id"] == sid)
+
+        wait_for(lambda: status()["samples"] > 200, timeout=5)
+        emulator.stop(kill=True)
+        faulted = wait_for(lambda: (x := status())["status"] == "faulted" and x, timeout=10)
+        assert "Stopped at t = " in faulted["message"] and "recording up to then is kept" in faulted["message"]
+        kept = faulted["samples"]
+        rows = [ln for ln in b.student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
+                if not ln.startswith("#")]
+        assert len(rows) == kept + 1 > 200
+        # Plugged back in: Start reconnects, and the recording goes on after what was kept.
+        emulator.start()
+        assert b.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
+        wait_for(lambda: status()["samples"] > kept + 200, timeout=5)
