@@ -124,7 +124,9 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
     # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
     compact: dict[str, Any] = {"separators": (", ", ":")}
     lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
-             f"rig: {session.rig}",
+             f"rig: {session.rig}" + (f" on the hardware rig {session.hardware.rig_name} (the board's samples; "
+                                      f"each run's loop jitter and missed deadlines logged below)"
+                                      if session.hardware else " (simulated)"),
              f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
              f"created: {header.get('created_at', session.created_at.isoformat())}",
              f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
