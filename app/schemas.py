@@ -100,7 +100,7 @@ class SessionCreate(StrictModel):
     run: bool = Field(False, description="Start the rig at once.")
     lab: str | None = Field(None, max_length=64, description="Open the session for this lab: the setup starts "
                             "from your variant and the settings the lab fixes cannot be changed.")
-    hardware: int | None = Field(None, ge=1, description="Run it on this registered hardware rig (GET "
+    hardware: int | None = Field(None, ge=1, le=2**31 - 1, description="Run it on this registered hardware rig (GET "
                                  "/hardware), in a slot you have booked; null: the simulator.")
 
 

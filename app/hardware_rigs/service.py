@@ -129,15 +129,18 @@ def book(db: Session, user: User, rig: HardwareRig, starts_at: datetime, student
     """Book the slot starting at ``starts_at`` for the caller (or, an instructor's, for ``student``)."""
     now = utcnow()
     start = as_utc(starts_at)
+    # The range first: a date far from now is refused before any arithmetic could overflow on it.
+    if start > now + timedelta(seconds=horizon_s):
+        raise InvalidInput(f"starts_at: slots may be booked at most {horizon_s / 86400:g} days ahead",
+                           field="starts_at")
+    if start <= now - timedelta(seconds=slot_s):
+        raise InvalidInput("starts_at: that slot is over", field="starts_at")
     if abs(slot_start(start, slot_s).timestamp() - start.timestamp()) > 1e-3:
         raise InvalidInput(f"starts_at: slots start every {slot_s:g} s (UTC); {start.isoformat()} is not a "
                            f"slot's start", field="starts_at")
     end = start + timedelta(seconds=slot_s)
     if end <= now:
         raise InvalidInput("starts_at: that slot is over", field="starts_at")
-    if start > now + timedelta(seconds=horizon_s):
-        raise InvalidInput(f"starts_at: slots may be booked at most {horizon_s / 86400:g} days ahead",
-                           field="starts_at")
     owner = user
     if student is not None:
         _instructor_of(user, rig)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Path, Query, Request
 
 from ..deps import CurrentUser, Live, SettingsDep
 from ..errors import Forbidden
@@ -30,6 +30,10 @@ from ..models import Booking, HardwareRig, User, utcnow
 from ..settings import Settings
 
 router = APIRouter(prefix="/hardware", tags=["hardware rigs"])
+
+#: Ids are database integers: a path outside them is a 422, not an overflow in the driver.
+RigId = Annotated[int, Path(ge=1, le=2**31 - 1)]
+BookingId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 
 def _booking(b: Booking, rig: HardwareRig, user: User, names: dict[int, str]) -> BookingPublic:
@@ -84,14 +88,14 @@ async def register_hardware(body: HardwareRigCreate, request: Request, user: Cur
 
 
 @router.get("/{rig_id}", response_model=HardwareRigPublic)
-async def read_hardware(rig_id: int, request: Request, user: CurrentUser, live: Live,
+async def read_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live,
                         settings: SettingsDep) -> HardwareRigPublic:
     """One rig of your course."""
     return await _in_db(request, lambda db: _public(db, service.get_rig(db, rig_id, user), user, live, settings))
 
 
 @router.delete("/{rig_id}", status_code=204)
-async def delete_hardware(rig_id: int, request: Request, user: CurrentUser, live: Live) -> None:
+async def delete_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live) -> None:
     """Unregister a rig (instructors): a session driving it stops first; its bookings go."""
     def check(db):
         rig = service.get_rig(db, rig_id, user)
@@ -111,7 +115,7 @@ async def _binding(request: Request, rig_id: int, user: User) -> HardwareBinding
 
 
 @router.post("/{rig_id}/estop", response_model=HardwareRigPublic)
-async def estop_hardware(rig_id: int, request: Request, user: CurrentUser, live: Live,
+async def estop_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live,
                          settings: SettingsDep) -> HardwareRigPublic:
     """Emergency stop (instructors): motor off, brake released, the session driving it stopped."""
     binding = await _binding(request, rig_id, user)
@@ -121,7 +125,7 @@ async def estop_hardware(rig_id: int, request: Request, user: CurrentUser, live:
 
 
 @router.post("/{rig_id}/preempt", response_model=HardwareRigPublic)
-async def preempt_hardware(rig_id: int, request: Request, user: CurrentUser, live: Live,
+async def preempt_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live,
                            settings: SettingsDep) -> HardwareRigPublic:
     """End the booking that is on now (instructors): its session stops safely with a message to the student."""
     await _binding(request, rig_id, user)
@@ -132,7 +136,7 @@ async def preempt_hardware(rig_id: int, request: Request, user: CurrentUser, liv
 
 
 @router.get("/{rig_id}/slots", response_model=SlotsPublic)
-async def list_slots(rig_id: int, request: Request, user: CurrentUser, settings: SettingsDep,
+async def list_slots(rig_id: RigId, request: Request, user: CurrentUser, settings: SettingsDep,
                      hours: Annotated[float, Query(gt=0, le=24 * 14)] = 12.0) -> SlotsPublic:
     """The rig's slots from the one on now to ``hours`` ahead: free, booked, yours, or ended early."""
     def read(db):
@@ -154,7 +158,7 @@ async def list_slots(rig_id: int, request: Request, user: CurrentUser, settings:
 
 
 @router.post("/{rig_id}/bookings", response_model=BookingPublic, status_code=201)
-async def book_slot(rig_id: int, body: BookingCreate, request: Request, user: CurrentUser,
+async def book_slot(rig_id: RigId, body: BookingCreate, request: Request, user: CurrentUser,
                     settings: SettingsDep) -> BookingPublic:
     """Book a free slot for yourself; an instructor may name a student (and give a pre-empted slot's rest)."""
     def write(db):
@@ -167,7 +171,7 @@ async def book_slot(rig_id: int, body: BookingCreate, request: Request, user: Cu
 
 
 @router.delete("/{rig_id}/bookings/{booking_id}", status_code=204)
-async def cancel_booking(rig_id: int, booking_id: int, request: Request, user: CurrentUser, live: Live) -> None:
+async def cancel_booking(rig_id: RigId, booking_id: BookingId, request: Request, user: CurrentUser, live: Live) -> None:
     """Cancel a booking (yours, or any of the course's for its instructor); a session it lets run stops."""
     def write(db):
         rig = service.get_rig(db, rig_id, user)
