@@ -127,7 +127,7 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
         assert stopped["link"] is None
 
 
-def test_a_board_session_stops_when_its_page_goes_and_when_pre_empted(board, sqlite_server, collect_frames,
+def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(board, sqlite_server, collect_frames,
                                                                         wait_for):
     backend = board
     sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, **backend.extra}).json()["id"]
@@ -139,6 +139,14 @@ def test_a_board_session_stops_when_its_page_goes_and_when_pre_empted(board, sql
 
     gone = wait_for(lambda: (x := status())["status"] == "stopped" and x, timeout=8)
     assert "no page of yours" in gone["message"] and "motor off" in gone["message"]
+    # Run again; the instructor's e-stop stops it at once and says so.
+    assert backend.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
+    assert backend.teacher.post(f"/hardware/{backend.rig_id}/estop").json()["in_use"] is False
+    after = status()
+    assert after["status"] == "stopped" and "Emergency stop" in after["message"]
+    # An e-stop of a rig nobody drives reaches the board all the same (a connection of its own).
+    assert backend.teacher.post(f"/hardware/{backend.rig_id}/estop").status_code == 200
+    assert backend.student.post(f"/hardware/{backend.rig_id}/estop").status_code == 403
     # Run again, then the instructor pre-empts: stopped with a message that says so.
     assert backend.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
     rig = backend.teacher.get(f"/hardware/{backend.rig_id}").json()
