@@ -94,3 +94,13 @@ def test_importing_every_sim_module_loads_none_of_them():
     if result.returncode != 0:
         pytest.fail(f"importing sim failed:\n{result.stderr}")
     assert json.loads(result.stdout.strip().splitlines()[-1]) == []
+
+
+def test_the_app_reaches_the_hardware_layer_in_one_place():
+    """Only app/live/hardware.py opens boards: every other part of the app drives a batch, whichever it is."""
+    users = set()
+    for path in sorted((ROOT / "app").rglob("*.py")):
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if any(n == "hardware" or n.startswith("hardware.") for n in names):
+            users.add(str(path.relative_to(ROOT)))
+    assert users == {"app/live/hardware.py"}

@@ -53,7 +53,8 @@ class HardwareRigPublic(BaseModel):
     address: str | None = Field(description="The board's address; shown to instructors only.")
     in_use: bool = Field(description="A session is driving the rig now.")
     session: str | None = Field(None, description="That session's id (instructors only).")
-    link: LinkPublic | None = Field(None, description="Its board link (instructors only).")
+    link: LinkPublic | None = Field(None, description="The board link of the session driving it, or as the "
+                                    "last one left it (instructors only).")
     current: BookingPublic | None = Field(None, description="The booking whose slot is on now (its owner "
                                           "is named to instructors and to the owner).")
     mine: list[BookingPublic] = Field(description="Your bookings of this rig, on now or to come.")

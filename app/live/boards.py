@@ -38,6 +38,8 @@ class BoardSessions:
     sessions: dict[str, LiveSession]
     hardware_bind: Callable[[int, User], HardwareBinding]
     kinds: dict[str, RigKind]
+    #: Each hardware rig's board link as its last session left it (state, fault, jitter), by rig id.
+    rig_links: dict[int, dict[str, Any]]
     _closing: set[asyncio.Future]
 
     # The manager's own, which these use (defined there; LiveManager's come first in its MRO).
@@ -103,6 +105,8 @@ class BoardSessions:
         if board is None:
             return
         session.link = link_of(board) or session.link
+        if session.link and session.hardware is not None:
+            self.rig_links[session.hardware.rig_id] = session.link
         session.recording.log(self._event(session, "link", message=link_summary(session.link),
                                           link=session.link))
         self._close_later(board, estop=estop)
@@ -144,6 +148,8 @@ class BoardSessions:
                 if s.status != "running" or s.hardware is None:
                     continue
                 s.link = link_of(self.scheduler.batch_of(s)) or s.link
+                if s.link:
+                    self.rig_links[s.hardware.rig_id] = s.link
                 ends = s.hardware.booking_ends_at
                 if ends is not None and wall >= ends:
                     self._halt(s, "stopped", f"Your booked slot of {s.hardware.rig_name} ended at "

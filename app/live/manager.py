@@ -88,6 +88,7 @@ class LiveManager(BoardSessions):
         self.hardware_bind: Callable[[int, User], HardwareBinding] = _no_hardware
         #: Boards being closed: shutdown waits for them, so no rig is left driven.
         self._closing: set[asyncio.Future] = set()
+        self.rig_links: dict[int, dict[str, Any]] = {}
 
     # Life cycle.
 

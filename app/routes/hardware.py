@@ -50,7 +50,8 @@ def _public(db, rig: HardwareRig, user: User, live: LiveManager, settings: Setti
     names = service.usernames(db, {b.user_id for b in [*mine, *([current] if current else [])]})
     holder = live.rig_session(rig.id)
     teacher = user.is_instructor
-    link = holder.link if holder is not None else None
+    # While a session drives it, its board's link now; otherwise as the last session left it.
+    link = holder.link if holder is not None and holder.link else live.rig_links.get(rig.id)
     return HardwareRigPublic(id=rig.id, name=rig.name, kind=rig.kind, address=rig.address if teacher else None,
                              in_use=holder is not None, session=holder.id if holder and teacher else None,
                              link=LinkPublic(**link) if link and teacher else None,
