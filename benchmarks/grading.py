@@ -33,11 +33,13 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-import httpx
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+import httpx  # noqa: E402
+import numpy as np  # noqa: E402
+
+import app  # noqa: E402, F401  (first: the floor grades with the server's one BLAS thread, see app/__init__)
 
 PASSWORD = "benchmark-password"
 COURSE = "surge"
