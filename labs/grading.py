@@ -12,9 +12,10 @@ the same submission twice gives the same document.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,12 @@ class Plot:
     series: dict[str, list[float]]
     envelope: dict[str, list[float]] = field(default_factory=dict)
 
+    def to_json(self) -> dict[str, Any]:
+        # Not dataclasses.asdict: it deep-copies every float of the series one by one, a third of a
+        # queued grade's time; these lists are made for this document and shared with nothing.
+        return {"scenario": self.scenario, "hidden": self.hidden, "t": self.t, "series": dict(self.series),
+                "envelope": dict(self.envelope)}
+
 
 @dataclass(frozen=True)
 class Grade:
@@ -57,9 +64,10 @@ class Grade:
     provenance: dict[str, Any]
 
     def to_json(self) -> dict[str, Any]:
-        out = asdict(self)
-        out["checks"] = [c.to_json() for c in self.checks]
-        return out
+        return {"lab": self.lab, "task": self.task, "student": self.student, "score": self.score,
+                "points": self.points, "max_points": self.max_points,
+                "checks": [c.to_json() for c in self.checks], "plots": [p.to_json() for p in self.plots],
+                "provenance": copy.deepcopy(self.provenance)}
 
 
 def _args(check: Check) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.batch import RigBatch
 from sim.rigs import RIGS
 from sim.settings.spec import Value, Values
 from sim.trace import Trace
@@ -60,12 +61,30 @@ def run_scenarios(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Valu
     # One generator per submission, seeded from the student and every scenario's seed: reproducible.
     rng = np.random.default_rng([noise_seed, *(sc.seed for sc, _ in setups)])
     batch = rig.batch(configs, rng)
-    out = batch.advance(n_steps)
+    by_column = _columns_of(batch, len(rows), len(rig.columns), n_steps)
     units = dict(rig.units)
-    # One transposing copy for the whole batch, then every column a contiguous view of it: a column-by-column
-    # copy of the strided rows was a third of a PID grade's time.
-    by_column = np.ascontiguousarray(out.transpose(0, 2, 1))
     traces = [Trace({name: by_column[i, j] for j, name in enumerate(rig.columns)}, units) for i in range(len(rows))]
     n = len(setups)
     return [ScenarioRun(sc, values, traces[i], traces[n + i] if task.run.baseline else None)
             for i, (sc, values) in enumerate(setups)]
+
+
+#: Steps per kernel call while grading: a chunk of every row (1024 × 20 columns × 8 B a row) stays in cache
+#: while it is turned into columns.
+CHUNK_STEPS = 1024
+
+
+def _columns_of(batch: RigBatch, n_rows: int, n_columns: int, n_steps: int) -> np.ndarray:
+    """``(rows, columns, steps)``: every column of every row contiguous, for the metrics.
+
+    The batch writes steps as rows of columns; turning a whole run around at the end (``ascontiguousarray``
+    of the transposed output) was a third of an AFC grade — twice the memory, none of it in cache. Stepping
+    in chunks draws the same noise as one call (sim's batch contract), so the trace is the same.
+    """
+    by_column = np.empty((n_rows, n_columns, n_steps))
+    buffer = np.empty((n_rows, CHUNK_STEPS, n_columns))
+    for start in range(0, n_steps, CHUNK_STEPS):
+        m = min(CHUNK_STEPS, n_steps - start)
+        chunk = batch.advance(m, out=buffer[:, :m]) if m == CHUNK_STEPS else batch.advance(m)
+        by_column[:, :, start:start + m] = chunk.transpose(0, 2, 1)
+    return by_column
