@@ -144,8 +144,13 @@ def _graded_at(db_url: str, ids: list[str]) -> dict[str, datetime]:
 
 
 async def _surge(base: str, tokens: dict[str, str], jobs: list[tuple[str, str, str, dict]]):
-    limits = httpx.Limits(max_connections=64, max_keepalive_connections=64)
-    async with httpx.AsyncClient(base_url=base, timeout=120, limits=limits) as client:
+    # aiohttp, not httpx, for the 600 POSTs: on this machine httpx's client took 9.7 ms of CPU a POST (more
+    # than the server's 7), on the same two cores the server and workers are measured on.
+    import aiohttp
+
+    connector = aiohttp.TCPConnector(limit=64)
+    timeout = aiohttp.ClientTimeout(total=120)
+    async with aiohttp.ClientSession(base_url=base + "/", connector=connector, timeout=timeout) as client:
         async def post(student: str, lab: str, task: str, answer: dict):
             # As a script should: a dropped connection is retried with the same Idempotency-Key,
             # which returns the submission the first try may have filed, never a second one.
@@ -153,14 +158,15 @@ async def _surge(base: str, tokens: dict[str, str], jobs: list[tuple[str, str, s
             sent = time.time()
             for retry in range(4):
                 try:
-                    r = await client.post(f"/labs/{lab}/tasks/{task}/submissions", json=answer, headers=headers)
+                    async with client.post(f"labs/{lab}/tasks/{task}/submissions", json=answer,
+                                           headers=headers) as r:
+                        status, body = r.status, await r.json(content_type=None)
                     break
-                except httpx.TransportError:
+                except aiohttp.ClientConnectionError:
                     if retry == 3:
                         raise
                     await asyncio.sleep(0.5)
-            return (sent, time.time(), r.status_code, (r.json().get("id") if r.status_code == 202 else r.text),
-                    retry)
+            return (sent, time.time(), status, (body.get("id") if status == 202 else body), retry)
 
         return await asyncio.gather(*(post(*job) for job in jobs))
 
