@@ -6,6 +6,7 @@
 
 import { ApiError, describe, get, post } from "./api.js";
 import { answerForm } from "./answerform.js";
+import { linkLine, loadHardware, rigLabel } from "./booking.js";
 import { loadUPlot, renderSubmission } from "./feedback.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
 import { RigPanel } from "./rigpanel.js";
@@ -174,12 +175,41 @@ async function refreshLab() {
   }
 }
 
-/** The student's session for this lab: the one they have, else a new one on their variant. */
+/** The hardware rig the lab is worked on (``?on=ID``), or null: the simulator. */
+const chosenHardware = () => Number(new URLSearchParams(location.search).get("on")) || null;
+
+/** The student's session for this lab on the chosen backend: the one they have, else a new one on their variant. */
 async function labSession(lab) {
+  const hardware = chosenHardware();
   const sessions = (await get("/sessions")).data;
-  const mine = sessions.find((s) => s.lab === lab.id && s.owner?.id === state.user.id);
+  const mine = sessions.find((s) => s.lab === lab.id && s.owner?.id === state.user.id &&
+    (s.hardware?.id ?? null) === hardware);
   if (mine) return get(`/sessions/${encodeURIComponent(mine.id)}`);
-  return post("/sessions", { rig: lab.rig, lab: lab.id, name: lab.title.slice(0, 100) });
+  return post("/sessions", { rig: lab.rig, lab: lab.id, name: lab.title.slice(0, 100),
+    ...(hardware ? { hardware } : {}) });
+}
+
+/** "On: Simulator / Bench 1 (booked 14:00–14:30)": the lab's rig on the simulator or a booked hardware rig. */
+async function renderBackends(lab) {
+  const select = $("lab-backend");
+  const rigs = (await loadHardware()).filter((r) => r.kind === lab.rig);
+  select.append(...rigs.map((r) => el("option", { value: String(r.id), text: rigLabel(r) })));
+  select.value = String(chosenHardware() ?? "");
+  select.onchange = () => {
+    const url = new URL(location.href);
+    if (select.value) url.searchParams.set("on", select.value);
+    else url.searchParams.delete("on");
+    location.assign(url);
+  };
+  select.closest("p").hidden = rigs.length === 0;
+}
+
+/** A hardware session's loop jitter beside its run, refreshed with the session. */
+async function refreshLink(sessionId) {
+  const s = await get(`/sessions/${encodeURIComponent(sessionId)}`);
+  const line = s.hardware ? linkLine(s.link) : "";
+  $("link").textContent = line;
+  $("link").hidden = !line;
 }
 
 async function start() {
@@ -200,8 +230,10 @@ async function start() {
   $("tasks").replaceChildren(...state.lab.tasks.map(renderTask));
   const uPlot = await loadUPlot();
   try {
+    await renderBackends(state.lab);
     const session = await labSession(state.lab);
-    $("rig-name").textContent = session.name;
+    $("rig-name").textContent = session.hardware ? `${session.name} · on ${session.hardware.name}` : session.name;
+    if (session.hardware) setInterval(() => refreshLink(session.id).catch(() => {}), 2000);
     $("view-open").href = `/sessions/${encodeURIComponent(session.id)}/view/`;
     $("view-open").hidden = false;
     state.panel = new RigPanel({ status: $("status"), run: $("run"), stop: $("stop"), reset: $("reset"),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+import httpx
 import pytest
 
 from app.bootstrap import DEMO_FILE
@@ -79,6 +80,37 @@ def test_instructor_registers_and_books_then_the_student_runs_on_the_board(brows
         page.click("#stop")
         page.wait_for_function("() => document.querySelector('#status').innerText.includes('stopped')",
                                timeout=TIMEOUT_MS)
+        assert not errors, errors
+    finally:
+        context.close()
+
+
+def test_the_student_works_a_lab_on_the_booked_board(browser, rig_server, rig_emulator, shots):
+    """The lab page beside the sheet, on the hardware rig instead of the simulator: the same panel."""
+    api = f"{rig_server.base_url}/api/v1"
+    token = httpx.post(f"{api}/auth/token", data={"username": "instructor",
+                                                   "password": rig_server.accounts["instructor"]}).json()
+    teacher = httpx.Client(base_url=api, headers={"Authorization": f"Bearer {token['access_token']}"}, timeout=20)
+    rig = next((r for r in teacher.get("/hardware").json()["data"] if r["name"] == "Bench 2"), None) or \
+        teacher.post("/hardware", json={"name": "Bench 2", "address": rig_emulator}).json()
+    slot = teacher.get(f"/hardware/{rig['id']}/slots").json()["data"][0]
+    if slot["status"] == "free":
+        assert teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": slot["starts_at"],
+                                                                      "student": "student"}).status_code == 201
+    teacher.close()
+    context, page, errors = _page(browser)
+    try:
+        rig_server.log_in(page)
+        page.goto(f"{rig_server.base_url}/labs/pid_tuning?on={rig['id']}")
+        page.wait_for_function("() => window.__lab && window.__lab.ready && window.__lab.panel", timeout=TIMEOUT_MS)
+        assert "on Bench 2" in page.inner_text("#rig-name")
+        assert "(booked " in page.locator("#lab-backend option:checked").inner_text()
+        page.click("#run")
+        page.wait_for_function("() => window.__lab.panel.samples > 1000", timeout=TIMEOUT_MS)
+        page.wait_for_function("() => document.querySelector('#link').innerText.includes('loop jitter p50')",
+                               timeout=TIMEOUT_MS)
+        shots(page, "lab-on-hardware-rig")
+        page.click("#stop")
         assert not errors, errors
     finally:
         context.close()
