@@ -33,6 +33,8 @@ class LinkPublic(BaseModel):
                                        "nominal length (s).")
     jitter_p99_s: float | None = Field(None, description="99th percentile of that deviation (s).")
     missed_deadlines: int = Field(0, description="Control periods that went by without their command.")
+    lost_frames: int = Field(0, description="Sensor frames the board sent that never arrived.")
+    clamps: int = Field(0, description="Commands outside the safety limits, clamped (and never sent as asked).")
 
 
 class BookingPublic(_Utc):

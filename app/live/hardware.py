@@ -12,6 +12,7 @@ faults) is read from the board and shown with the run.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -68,14 +69,26 @@ def link_of(board: Any) -> dict[str, Any] | None:
         log.exception("reading a board's status failed")
         return None
     state = _get(status, "link", "state", "link_state")
-    missed = _get(status, "missed_deadlines", "missed")
-    p50 = _get(status, "jitter_p50_s")
-    p99 = _get(status, "jitter_p99_s")
+    # The loop's timing is the status's ``timing`` (hardware.LoopTiming), or the status itself.
+    timing = _get(status, "timing") or status
+    p50 = _get(timing, "jitter_p50_s")
+    p99 = _get(timing, "jitter_p99_s")
+    fault = _get(status, "fault", "last_fault", "fault_message")
     return {"state": str(state) if state is not None else "unknown",
-            "fault": _get(status, "fault", "last_fault", "fault_message"),
-            "jitter_p50_s": float(p50) if p50 is not None else None,
-            "jitter_p99_s": float(p99) if p99 is not None else None,
-            "missed_deadlines": int(missed or 0)}
+            "fault": str(fault) if fault else None,
+            "jitter_p50_s": _finite(p50),
+            "jitter_p99_s": _finite(p99),
+            "missed_deadlines": int(_get(timing, "missed_deadlines", "missed") or 0),
+            "lost_frames": int(_get(timing, "lost_frames") or 0),
+            "clamps": int(_get(status, "clamps") or 0)}
+
+
+def _finite(value: Any) -> float | None:
+    """A figure the board has measured, or None (not yet: NaN before its first samples)."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def link_summary(link: dict[str, Any] | None) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, WebSocket
@@ -73,6 +74,8 @@ async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
     sample = session.latest()
     if sample is not None:
         sample.pop("index", None)  # said once, as the integer beside it
+        # A hardware rig's columns it cannot measure are NaN: null in JSON.
+        sample = {k: (v if math.isfinite(v) else None) for k, v in sample.items()}
     return {"index": session.samples - 1, "sample": sample}
 
 
