@@ -75,7 +75,8 @@ async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
     if sample is not None:
         sample.pop("index", None)  # said once, as the integer beside it
         # A hardware rig's columns it cannot measure are NaN: null in JSON.
-        sample = {k: (v if math.isfinite(v) else None) for k, v in sample.items()}
+        shown: dict[str, float | None] = {k: (v if math.isfinite(v) else None) for k, v in sample.items()}
+        return {"index": session.samples - 1, "sample": shown}
     return {"index": session.samples - 1, "sample": sample}
 
 
