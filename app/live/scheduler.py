@@ -273,7 +273,7 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
         # A board's rows are measurements: the columns it cannot measure (the model's θ, ω) are NaN by
         # design, and its faults come through faulted(), not through the numbers.
         finite: np.ndarray = np.ones(out.shape[:2], dtype=bool) if group.measured else np.isfinite(out).all(axis=2)
-        broken: np.ndarray = ~finite.all(axis=1)
+        broken = ~np.asarray(finite.all(axis=1))
         bad = (broken | group.batch.faulted()).tolist()
         rows = []
         for i, session in enumerate(group.members):
