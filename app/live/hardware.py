@@ -97,8 +97,11 @@ def link_summary(link: dict[str, Any] | None) -> str:
         return "no link figures"
     def ms(v: float | None) -> str:
         return f"{1e3 * v:.3f} ms" if v is not None else "?"
+    extra = "".join(f", {link[k]} {words}" for k, words in (("lost_frames", "lost frames"),
+                                                              ("clamps", "commands clamped to the limits"))
+                    if link.get(k))
     return (f"loop jitter p50 {ms(link.get('jitter_p50_s'))}, p99 {ms(link.get('jitter_p99_s'))}; "
-            f"{link.get('missed_deadlines', 0)} missed deadlines")
+            f"{link.get('missed_deadlines', 0)} missed deadlines{extra}")
 
 
 def close_board(board: Any, *, estop: bool = False) -> None:

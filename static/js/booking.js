@@ -31,8 +31,10 @@ const ms = (s) => (s === null || s === undefined ? "?" : `${(1e3 * s).toFixed(3)
 export function linkLine(link) {
   if (!link) return "";
   const fault = link.fault ? ` — last fault: ${link.fault}` : "";
+  const extra = [[link.lost_frames, "lost frames"], [link.clamps, "commands clamped to the limits"]]
+    .filter(([n]) => n).map(([n, words]) => `, ${n} ${words}`).join("");
   return `Board link ${link.state}: loop jitter p50 ${ms(link.jitter_p50_s)}, p99 ${ms(link.jitter_p99_s)}; ` +
-    `${link.missed_deadlines} missed deadlines${fault}`;
+    `${link.missed_deadlines} missed deadlines${extra}${fault}`;
 }
 
 /** The rigs of the student's course, for the chooser. */
