@@ -12,6 +12,7 @@ state: motor off, brake released).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
@@ -65,6 +66,9 @@ class BoardSessions:
         if session.status == "running" or session.deleted:
             return
         assert session.hardware is not None
+        if session.hardware.removed:
+            raise Conflict(f"The rig {session.hardware.rig_name} was removed by your instructor; this session keeps "
+                           f"its recording but cannot run again.", field="action")
         binding = await asyncio.to_thread(self.hardware_bind, session.hardware.rig_id, user)
         holder = self._holder(binding.rig_id)
         if holder is not None and holder is not session:
@@ -115,11 +119,16 @@ class BoardSessions:
         """The session driving hardware rig ``rig_id`` now."""
         return self._holder(rig_id)
 
-    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False,
-                          event: str = "preempt") -> LiveSession | None:
-        """Stop whatever session drives the rig (pre-empted, e-stopped, the rig deleted), with ``message``."""
+    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False, event: str = "preempt",
+                          removed: bool = False) -> LiveSession | None:
+        """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``), with ``message``."""
         async with self.scheduler.lock:
             session = self._holder(rig_id)
+            if removed:
+                self.rig_links.pop(rig_id, None)
+                for s in self.sessions.values():
+                    if s.hardware is not None and s.hardware.rig_id == rig_id:
+                        s.hardware = dataclasses.replace(s.hardware, removed=True)
             if session is not None:
                 self._halt(session, "stopped", message, event, estop=estop)
                 self._persist_later(session)

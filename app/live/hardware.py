@@ -38,6 +38,9 @@ class HardwareBinding:
     address: str
     booking_id: int | None = None
     booking_ends_at: datetime | None = None
+    #: The instructor removed the rig: the session keeps its recording, but runs no more and is stored
+    #: without it (the database already dropped the reference).
+    removed: bool = False
 
 
 def open_board(binding: HardwareBinding, config: Any) -> Any:

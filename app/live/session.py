@@ -157,4 +157,4 @@ class LiveSession:
                 "name": self.name, "status": self.status, "message": self.message,
                 "setup": self.setup_json(), "seed": self.seed, "created_at": self.created_at,
                 "updated_at": self.updated_at, "lab_id": self.lab_id,
-                "hardware_id": self.hardware.rig_id if self.hardware else None}
+                "hardware_id": self.hardware.rig_id if self.hardware and not self.hardware.removed else None}

@@ -98,12 +98,13 @@ async def read_hardware(rig_id: RigId, request: Request, user: CurrentUser, live
 @router.delete("/{rig_id}", status_code=204)
 async def delete_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live) -> None:
     """Unregister a rig (instructors): a session driving it stops first; its bookings go."""
-    def check(db):
-        rig = service.get_rig(db, rig_id, user)
-        service.remove(db, user, rig)
-    await _in_db(request, check)
+    await _binding(request, rig_id, user)  # who asks, before anything stops
     await live.end_rig_use(rig_id, "Stopped: your instructor removed this rig; the recording is kept.",
-                           event="removed")
+                           event="removed", removed=True)
+
+    def remove(db):
+        service.remove(db, user, service.get_rig(db, rig_id, user))
+    await _in_db(request, remove)
 
 
 async def _binding(request: Request, rig_id: int, user: User) -> HardwareBinding:

@@ -180,3 +180,16 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
         emulator.start()
         assert b.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
         wait_for(lambda: status()["samples"] > kept + 200, timeout=5)
+
+
+def test_a_rig_removed_mid_run_stops_its_session_which_keeps_its_recording(board, wait_for):
+    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=5)
+    assert board.teacher.delete(f"/hardware/{board.rig_id}").status_code == 204
+    s = board.student.get(f"/sessions/{sid}").json()
+    assert s["status"] == "stopped" and "removed this rig" in s["message"] and s["samples"] > 100
+    r = board.student.patch(f"/sessions/{sid}", json={"action": "run"})
+    assert r.status_code == 409 and "removed" in r.json()["error"]["message"]
+    rows = [ln for ln in board.student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
+            if not ln.startswith("#")]
+    assert len(rows) == s["samples"] + 1
