@@ -32,12 +32,8 @@ from numba import njit
 from . import rig_params as R
 from .brake import MODE_PHYSICAL, coil_voltage_for, hysteresis
 from .controllers import layout as C
-from .controllers.acfc import acfc_estimate, acfc_observe
-from .controllers.afc import afc_step
-from .controllers.pid import clip, pid_step
-from .controllers.repetitive import rc_step
-from .controllers.smc import smc_step
-from .controllers.spalc import spalc_step
+from .controllers.law import COL_AFC, COL_RC, COL_SMC, law_at, observe_at
+from .controllers.pid import clip
 from .daq import quantise
 from .encoder import measure_angle
 from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET, friction, sign, state_load
@@ -56,8 +52,6 @@ def _inlined(dispatcher):
     return _inline(dispatcher.py_func)
 
 
-_afc_step = _inlined(afc_step)
-_pid_step = _inlined(pid_step)
 _normal_pair = _inlined(normal_pair)
 _zoh_step4 = _inlined(zoh_step4)
 
@@ -83,10 +77,7 @@ COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "
            # Each controller's internal signals, named for what they hold; 0 while another law runs.
            "afc.theta1", "afc.theta2", "rc.correction", "acfc.a_hat", "acfc.z", "spalc.a_hat", "spalc.distance",
            "smc.surface")
-#: First internal column of each law that has internal signals (the next holds its second one).
-_COL_AFC, _COL_RC, _COL_ACFC, _COL_SPALC, _COL_SMC = 12, 14, 15, 17, 19
 N_COLUMNS = len(COLUMNS)
-_DIFF_H = 1.0e-3
 
 
 @_inline
@@ -165,6 +156,106 @@ def _velocity(p, x, hist, i, k, theta_m, tach_v):
     return (theta_m - past) / (window * p[R.R_DT])
 
 
+@_inline
+def sense(p, x, hist, i, k, z_tach, z_lc, lc_shaped, lc_off_gain, bits, daq_on, tach_sigma, lc_sigma):
+    """The instruments at the period's start: ``(theta_m, tach_v, v_m, force_m)``, SI.
+
+    ``z_tach``, ``z_lc`` are the period's standard normal deviates; updates the
+    velocity history and the load cell's hysteresis state, so once a period.
+    The flags and constants after them are the row's, passed in so the loop reads them once per call, not once per step.
+    """
+    theta_m = measure_angle(x[X_THETA], p[R.R_ENC_RES], p[R.R_ENC_ON] != 0.0)
+    gain = p[R.R_TACH_GAIN]
+    tach_raw = (x[X_TACH] + tach_sigma * z_tach) * gain
+    tach_v = quantise(tach_raw, p[R.R_TACH_RANGE], bits, daq_on) / gain
+    v_m = _velocity(p, x, hist, i, k, theta_m, tach_v)
+    force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD]
+    if lc_shaped:
+        force = _cell_force(p, x, force)
+    lc_v = (force + lc_sigma * z_lc) * p[R.R_LC_GAIN]
+    if lc_off_gain:
+        lc_v = lc_v * p[R.R_LC_SCALE] + p[R.R_LC_OFFSET]
+    # Read back through the nominal gain: the uncalibrated display.
+    force_m = quantise(lc_v, p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
+    return theta_m, tach_v, v_m, force_m
+
+
+@_inline
+def dac_out(x, u, delay, dac, bits, daq_on):
+    """The controller's command through the one-sample delay (if on) and the DAC (V)."""
+    if delay:
+        u_out = x[X_UPREV]
+        x[X_UPREV] = u
+    else:
+        u_out = u
+    return quantise(clip(u_out, -dac, dac), dac, bits, daq_on)
+
+
+@_inline
+def plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, physical, amp, coil_cmd_v):
+    """Hold ``u_out`` (V at the DAC) over one period: amplifier, load through the
+    brake, motor, load cell, tachometer lag, clock; flag a fault. Return the
+    torque the brake put on the rotor (N·m).
+
+    ``coil_cmd_v < 0``: the brake realises the session's load (as the rig's
+    software computes it from the measured signals); ``>= 0``: the coil is
+    driven with that voltage instead, through the physical brake (a board
+    whose brake amplifier the server commands: :mod:`sim.stepwise`).
+    """
+    u_amp = clip(u_out, -amp, amp)
+    if coil_cmd_v >= 0.0 or physical:
+        if coil_cmd_v >= 0.0:
+            coil_v = coil_cmd_v if coil_cmd_v < p[R.R_COIL_LIMIT] else p[R.R_COIL_LIMIT]
+        else:
+            d = evaluate(load_w, t) + friction(lrow, v_m)
+            if state_terms:
+                d += state_load(lrow, theta_m, v_m)
+            coil_v = coil_voltage_for(d * p[R.R_VOLT_TO_NM], p[R.R_BRAKE_K], p[R.R_COIL_R], p[R.R_COIL_LIMIT])
+        brake_nm = x[X_BRAKE]
+        on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
+        pole = p[R.R_COIL_POLE]
+        x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R]
+        x[X_BRAKE] = hysteresis(x[X_BRAKE], p[R.R_BRAKE_K] * abs(x[X_COIL]), p[R.R_HYST_WIDTH])
+    else:
+        d = evaluate(load_w, t) + friction(lrow, v_m)
+        if state_terms:
+            d += state_load(lrow, theta_m, v_m)
+        t_wanted = d * p[R.R_VOLT_TO_NM]
+        on_rotor = _plant_step(p, x, u_amp, t_wanted, 0.0)
+        x[X_COIL] = abs(t_wanted) / p[R.R_BRAKE_K]
+
+    alc = R.R_ALC
+    phi, phidot = x[X_PHI], x[X_PHIDOT]
+    x[X_PHI] = p[alc] * phi + p[alc + 1] * phidot + p[R.R_BLC] * on_rotor
+    x[X_PHIDOT] = p[alc + 2] * phi + p[alc + 3] * phidot + p[R.R_BLC + 1] * on_rotor
+    tp = p[R.R_TACH_POLE]
+    x[X_TACH] = tp * x[X_TACH] + (1.0 - tp) * x[X_OMEGA]
+    x[X_T] = t + p[R.R_DT]
+    x[X_K] = k + 1
+    if not (math.isfinite(x[X_OMEGA]) and math.isfinite(x[X_THETA]) and abs(x[X_OMEGA]) < 1.0e6):
+        x[X_FAULT] = 1.0
+    return on_rotor
+
+
+@_inline
+def record(p, x, o, t, r, theta_m, v_m, u_out, e, on_rotor, force_m):
+    """The period's row in COLUMNS order, controller-internal columns 0."""
+    o[0] = t
+    o[1] = r
+    o[2] = theta_m
+    o[3] = v_m
+    o[4] = u_out
+    o[5] = on_rotor / p[R.R_VOLT_TO_NM]
+    o[6] = e
+    o[7] = x[X_THETA]
+    o[8] = x[X_OMEGA]
+    o[9] = on_rotor
+    o[10] = force_m
+    o[11] = x[X_COIL]
+    for col in range(COL_AFC, N_COLUMNS):
+        o[col] = 0.0
+
+
 @_loop
 def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
     """Advance all sessions ``n_steps`` periods; write one row per step to out."""
@@ -174,6 +265,7 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
         c = ctrl[i]
         x = x_all[i]
         s = s_all[i]
+        m = mem[i]
         ref_w = waves[i, 0]
         load_w = waves[i, 1]
         lrow = loads[i]
@@ -207,7 +299,6 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             t = x[X_T]
             k = int(x[X_K])
             r = evaluate(ref_w, t)
-            theta_m = measure_angle(x[X_THETA], p[R.R_ENC_RES], p[R.R_ENC_ON] != 0.0)
             # One pair of deviates a step serves both noisy sensors. The next
             # step's pair is drawn now: it does not depend on the state, so
             # the CPU computes it while this step's loop-carried chain
@@ -217,119 +308,21 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
             z_tach, z_lc = next_tach, next_lc
             if noisy:
                 after_next, next_tach, next_lc = _normal_pair(seed)
-            gain = p[R.R_TACH_GAIN]
-            tach_raw = (x[X_TACH] + tach_sigma * z_tach) * gain
-            tach_v = quantise(tach_raw, p[R.R_TACH_RANGE], bits, daq_on) / gain
-            v_m = _velocity(p, x, hist, i, k, theta_m, tach_v)
-            force = x[X_PHI] * p[R.R_LC_FORCE_PER_RAD]
-            if lc_shaped:
-                force = _cell_force(p, x, force)
-            lc_v = (force + lc_sigma * z_lc) * p[R.R_LC_GAIN]
-            if lc_off_gain:
-                lc_v = lc_v * p[R.R_LC_SCALE] + p[R.R_LC_OFFSET]
-            # Read back through the nominal gain: the uncalibrated display.
-            force_m = quantise(lc_v, p[R.R_LC_RANGE], bits, daq_on) / p[R.R_LC_GAIN]
-
-            y = theta_m if position_loop else v_m
-            e = r - y
-            aux1 = 0.0
-            aux2 = 0.0
-            aux_col = -1
-            if kind == C.K_OPEN:
-                u = r
-            elif kind == C.K_PID:
-                u = _pid_step(c, s, e, y, 0.0, dt)
-            elif kind == C.K_AFC:
-                ff = _afc_step(c, s, -e, t, dt)
-                u = _pid_step(c, s, e, y, ff, dt)
-                aux1 = s[C.S_TH1]
-                aux2 = s[C.S_TH2]
-                aux_col = _COL_AFC
-            elif kind == C.K_RC:
-                w = rc_step(c, s, mem[i], k, e)
-                u = _pid_step(c, s, e + w, y, 0.0, dt)
-                aux1 = w
-                aux_col = _COL_RC
-            elif kind == C.K_ACFC:
-                a_hat = acfc_estimate(c, s, v_m)
-                u = _pid_step(c, s, e, y, a_hat * sign(v_m), dt)
-                aux1 = a_hat
-                aux2 = s[C.S_Z]
-                aux_col = _COL_ACFC
-            elif kind == C.K_SPALC:
-                r_plus = evaluate(ref_w, t + _DIFF_H)
-                r_minus = evaluate(ref_w, t - _DIFF_H)
-                r_dot = (r_plus - r_minus) / (2.0 * _DIFF_H)
-                r_ddot = (r_plus - 2.0 * r + r_minus) / (_DIFF_H * _DIFF_H)
-                if s[C.S_STARTED] == 0.0:
-                    s[C.S_THPREV] = theta_m
-                distance = s[C.S_DIST] + abs(theta_m - s[C.S_THPREV])
-                s[C.S_THPREV] = theta_m
-                accel = spalc_step(c, s, mem[i], theta_m - r, v_m - r_dot, v_m, r_ddot, distance)
-                u = clip(c[C.C_PLANT_M] * accel + v_m / c[C.C_PLANT_K], c[C.C_UMIN], c[C.C_UMAX])
-                aux1 = s[C.S_AHAT]
-                aux2 = distance
-                aux_col = _COL_SPALC
-            else:
-                u = clip(smc_step(c, s, theta_m - r, v_m), c[C.C_UMIN], c[C.C_UMAX])
-                aux1 = s[C.S_SURFACE]
-                aux_col = _COL_SMC
-            s[C.S_STARTED] = 1.0
-
-            if delay:
-                u_out = x[X_UPREV]
-                x[X_UPREV] = u
-            else:
-                u_out = u
-            u_out = quantise(clip(u_out, -dac, dac), dac, bits, daq_on)
+            theta_m, tach_v, v_m, force_m = sense(p, x, hist, i, k, z_tach, z_lc, lc_shaped, lc_off_gain, bits,
+                                                  daq_on, tach_sigma, lc_sigma)
+            # The control law (sim.controllers.law): the same code an external loop calls.
+            u, aux1, aux2, aux_col = law_at(c, s, m, k, t, ref_w, r, theta_m, v_m, dt, kind, position_loop)
+            u_out = dac_out(x, u, delay, dac, bits, daq_on)
             if kind == C.K_ACFC:
-                acfc_observe(c, s, v_m, u_out, dt)
-            u_amp = clip(u_out, -amp, amp)
-
-            d = evaluate(load_w, t) + friction(lrow, v_m)
-            if state_terms:
-                d += state_load(lrow, theta_m, v_m)
-            t_wanted = d * p[R.R_VOLT_TO_NM]
-            if physical:
-                brake_nm = x[X_BRAKE]
-                on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
-                coil_v = coil_voltage_for(t_wanted, p[R.R_BRAKE_K], p[R.R_COIL_R], p[R.R_COIL_LIMIT])
-                pole = p[R.R_COIL_POLE]
-                x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R]
-                x[X_BRAKE] = hysteresis(x[X_BRAKE], p[R.R_BRAKE_K] * abs(x[X_COIL]), p[R.R_HYST_WIDTH])
-            else:
-                on_rotor = _plant_step(p, x, u_amp, t_wanted, 0.0)
-                x[X_COIL] = abs(t_wanted) / p[R.R_BRAKE_K]
-
-            alc = R.R_ALC
-            phi, phidot = x[X_PHI], x[X_PHIDOT]
-            x[X_PHI] = p[alc] * phi + p[alc + 1] * phidot + p[R.R_BLC] * on_rotor
-            x[X_PHIDOT] = p[alc + 2] * phi + p[alc + 3] * phidot + p[R.R_BLC + 1] * on_rotor
-            tp = p[R.R_TACH_POLE]
-            x[X_TACH] = tp * x[X_TACH] + (1.0 - tp) * x[X_OMEGA]
-            x[X_T] = t + dt
-            x[X_K] = k + 1
-            if not (math.isfinite(x[X_OMEGA]) and math.isfinite(x[X_THETA]) and abs(x[X_OMEGA]) < 1.0e6):
-                x[X_FAULT] = 1.0
-
+                observe_at(c, s, v_m, u_out, dt)
+            on_rotor = plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, physical, amp,
+                                    -1.0)
+            e = r - (theta_m if position_loop else v_m)
             o = out[i, step]
-            o[0] = t
-            o[1] = r
-            o[2] = theta_m
-            o[3] = v_m
-            o[4] = u_out
-            o[5] = on_rotor / p[R.R_VOLT_TO_NM]
-            o[6] = e
-            o[7] = x[X_THETA]
-            o[8] = x[X_OMEGA]
-            o[9] = on_rotor
-            o[10] = force_m
-            o[11] = x[X_COIL]
-            for col in range(_COL_AFC, N_COLUMNS):
-                o[col] = 0.0
+            record(p, x, o, t, r, theta_m, v_m, u_out, e, on_rotor, force_m)
             if aux_col >= 0:
                 o[aux_col] = aux1
-                if aux_col != _COL_RC and aux_col != _COL_SMC:
+                if aux_col != COL_RC and aux_col != COL_SMC:
                     o[aux_col + 1] = aux2
         # Not after_next: the pre-drawn pair is unused, so n steps in chunks
         # draw the same noise as n steps in one call.

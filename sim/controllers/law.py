@@ -1,0 +1,181 @@
+"""The built-in control laws, one period at a time: the one copy of the control code.
+
+The fused kernel (:mod:`sim.fractional_kernel`) inlines :func:`law_at` into its
+loop; :func:`step` is the same code callable on its own, so an external
+stepper (:mod:`sim.stepwise`), the hardware loop (:mod:`hardware`) or a
+sandbox runs exactly the controller the simulator runs.
+
+Arguments, one session's rows: ``c`` its packed :class:`ControllerSpec`
+(:mod:`.layout`), ``s`` its controller state (mutated), ``mem`` its memory
+row (repetitive control's delay line, SPALC's ring), ``k`` the sample index,
+``t`` the sample time (s), ``ref_wave`` the packed reference waveform,
+``theta_m`` the encoder angle (rad), ``v_m`` the velocity estimate (rad/s),
+``dt`` the control period (s).
+
+Returns ``(u, aux1, aux2, aux_col)``: the command (V, before the DAC) and
+the law's internal signals with the first column of
+:data:`sim.fractional.COLUMNS` they go in (``-1``: none; RC and SMC fill one
+column, the others two).
+
+ACFC's observer advances with the voltage actually applied (after the
+one-sample delay and the DAC), so a loop that runs it calls :func:`observe`
+with that voltage once the period's command is out; for every other law it
+does nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._jit import kernel
+from ..loads import sign
+from ..waveforms import Waveform, evaluate
+from . import layout as C
+from .acfc import acfc_estimate, acfc_observe
+from .afc import afc_step
+from .pid import clip, pid_step
+from .repetitive import rc_step
+from .smc import smc_step
+from .spalc import spalc_step
+from .spec import ControllerSpec
+
+# IR-level inlining, as the fused kernel does for its per-step helpers: law_at
+# is lowered inside the kernel's loop (no NRT there), and with it the two
+# helpers every PID-based law calls each step.
+_inline = njit(inline="always", fastmath=False)
+_afc_step = _inline(afc_step.py_func)
+_pid_step = _inline(pid_step.py_func)
+
+#: First internal column of each law that has internal signals, in sim.fractional.COLUMNS.
+COL_AFC, COL_RC, COL_ACFC, COL_SPALC, COL_SMC = 12, 14, 15, 17, 19
+#: Half-width of the central differences SPALC takes of the reference (s).
+DIFF_H = 1.0e-3
+
+
+@_inline
+def law_at(c, s, mem, k, t, ref_wave, r, theta_m, v_m, dt, kind, position_loop):
+    """:func:`step` with what the fused kernel has at hand: the reference ``r = ref_wave(t)``, the law
+    ``kind = int(c[C_KIND])`` and ``position_loop``, read once per call rather than once per step."""
+    y = theta_m if position_loop else v_m
+    e = r - y
+    aux1 = 0.0
+    aux2 = 0.0
+    aux_col = -1
+    if kind == C.K_OPEN:
+        u = r
+    elif kind == C.K_PID:
+        u = _pid_step(c, s, e, y, 0.0, dt)
+    elif kind == C.K_AFC:
+        ff = _afc_step(c, s, -e, t, dt)
+        u = _pid_step(c, s, e, y, ff, dt)
+        aux1 = s[C.S_TH1]
+        aux2 = s[C.S_TH2]
+        aux_col = COL_AFC
+    elif kind == C.K_RC:
+        w = rc_step(c, s, mem, k, e)
+        u = _pid_step(c, s, e + w, y, 0.0, dt)
+        aux1 = w
+        aux_col = COL_RC
+    elif kind == C.K_ACFC:
+        a_hat = acfc_estimate(c, s, v_m)
+        u = _pid_step(c, s, e, y, a_hat * sign(v_m), dt)
+        aux1 = a_hat
+        aux2 = s[C.S_Z]
+        aux_col = COL_ACFC
+    elif kind == C.K_SPALC:
+        r_plus = evaluate(ref_wave, t + DIFF_H)
+        r_minus = evaluate(ref_wave, t - DIFF_H)
+        r_dot = (r_plus - r_minus) / (2.0 * DIFF_H)
+        r_ddot = (r_plus - 2.0 * r + r_minus) / (DIFF_H * DIFF_H)
+        if s[C.S_STARTED] == 0.0:
+            s[C.S_THPREV] = theta_m
+        distance = s[C.S_DIST] + abs(theta_m - s[C.S_THPREV])
+        s[C.S_THPREV] = theta_m
+        accel = spalc_step(c, s, mem, theta_m - r, v_m - r_dot, v_m, r_ddot, distance)
+        u = clip(c[C.C_PLANT_M] * accel + v_m / c[C.C_PLANT_K], c[C.C_UMIN], c[C.C_UMAX])
+        aux1 = s[C.S_AHAT]
+        aux2 = distance
+        aux_col = COL_SPALC
+    else:
+        u = clip(smc_step(c, s, theta_m - r, v_m), c[C.C_UMIN], c[C.C_UMAX])
+        aux1 = s[C.S_SURFACE]
+        aux_col = COL_SMC
+    s[C.S_STARTED] = 1.0
+    return u, aux1, aux2, aux_col
+
+
+@kernel
+def step(c, s, mem, k, t, ref_wave, theta_m, v_m, dt):
+    """One period of the session's built-in law: ``(u, aux1, aux2, aux_col)`` (see the module)."""
+    return law_at(c, s, mem, k, t, ref_wave, evaluate(ref_wave, t), theta_m, v_m, dt, int(c[C.C_KIND]),
+                  int(c[C.C_LOOP]) == C.LOOP_POSITION)
+
+
+def _observe(c, s, v_m, u_applied, dt):
+    """After the period's command is applied: ACFC's observer sees ``u_applied`` (V); others: nothing."""
+    if int(c[C.C_KIND]) == C.K_ACFC:
+        acfc_observe(c, s, v_m, u_applied, dt)
+
+
+#: The same function twice: IR-inlined into the fused kernel's loop, and compiled (cached) for callers.
+observe_at = _inline(_observe)
+observe = kernel(_observe)
+
+class LawRunner:
+    """One session's built-in controller run from outside a kernel, period by period.
+
+    Holds the packed rows :func:`step` works on and counts the periods (the
+    ``k`` repetitive control indexes its memory with). Used by
+    :mod:`sim.stepwise`'s callers and by the hardware loop.
+    """
+
+    def __init__(self, controller: ControllerSpec, reference: Waveform, dt_s: float):
+        self.state = np.zeros(C.STATE_LEN)
+        self.memory = np.zeros(1)
+        self.k = 0
+        self.aux = (0.0, 0.0, -1)
+        self.controller = controller
+        self.configure(controller, reference, dt_s)
+
+    def configure(self, controller: ControllerSpec, reference: Waveform, dt_s: float) -> None:
+        """A new setup from the next period; the state carries on unless the law changed (as a batch's row)."""
+        self.ctrl = controller.pack(dt_s)
+        self.reference = reference.pack()
+        self.dt_s = dt_s
+        if controller.kind != self.controller.kind:
+            self.state[:] = 0.0
+            self.memory[:] = 0.0
+        needed = controller.memory_len(dt_s)
+        if needed > self.memory.shape[0]:
+            self.memory = np.concatenate([self.memory, np.zeros(needed - self.memory.shape[0])])
+        self.controller = controller
+
+    def reset(self) -> None:
+        """Fresh controller state at k = 0."""
+        self.state[:] = 0.0
+        self.memory[:] = 0.0
+        self.k = 0
+
+    def reference_at(self, t_s: float) -> float:
+        return float(evaluate(self.reference, t_s))
+
+    def __call__(self, t_s: float, theta_m: float, v_m: float) -> float:
+        """The command (V, before the DAC) for the period starting at ``t_s`` with these readings."""
+        u, aux1, aux2, col = step(self.ctrl, self.state, self.memory, self.k, t_s, self.reference, theta_m, v_m,
+                                  self.dt_s)
+        self.k += 1
+        self.aux = (aux1, aux2, col)
+        return float(u)
+
+    def observe(self, v_m: float, u_applied: float) -> None:
+        """The volts actually applied this period (after delay and DAC): ACFC's observer needs them."""
+        observe(self.ctrl, self.state, v_m, u_applied, self.dt_s)
+
+    def fill_internal(self, row: np.ndarray) -> None:
+        """Write the last period's internal signals into a row in sim.fractional.COLUMNS order."""
+        aux1, aux2, col = self.aux
+        if col >= 0:
+            row[col] = aux1
+            if col not in (COL_RC, COL_SMC):
+                row[col + 1] = aux2
