@@ -136,6 +136,12 @@ def cmd_lab(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_rig(args: argparse.Namespace) -> int:
+    from hardware.emulator import main as emulate
+
+    return emulate(list(args.options))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dynolab", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -160,6 +166,13 @@ def build_parser() -> argparse.ArgumentParser:
     lab.add_argument("--task", help="grade: the task's id")
     lab.add_argument("--student", help="grade: whose variant to grade on")
     lab.set_defaults(func=cmd_lab)
+
+    rig = sub.add_parser("rig", help="the hardware path: run the rig board's firmware emulator",
+                         description="dynolab rig emulate [--pty | --port N] [--seed S] [--free-running]: serve the "
+                                     "emulated rig board on 127.0.0.1 and print the address to connect to")
+    rig.add_argument("action", choices=("emulate",))
+    rig.add_argument("options", nargs=argparse.REMAINDER, help="the emulator's options (emulate --help)")
+    rig.set_defaults(func=cmd_rig)
     _add_server_commands(sub)
     return parser
 

@@ -13,8 +13,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SIM = ROOT / "sim"
-FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn"})
-LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn"})
+FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn", "hardware"})
+LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn", "hardware"})
+#: The hardware layer uses sim's interface and its laws, never the labs or the web parts.
+HARDWARE_FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn", "starlette"})
 
 
 def module_name(path: Path) -> str:
@@ -79,6 +81,34 @@ def test_no_labs_module_imports_the_web_app():
     # … and the check would see one: labs may use sim, not the app.
     assert forbidden_in(imported_modules("from app.settings import Settings", "labs.x", False), LABS_FORBIDDEN)
     assert not forbidden_in(imported_modules("from sim import simulate", "labs.x", False), LABS_FORBIDDEN)
+
+
+def test_no_hardware_module_imports_labs_or_the_web_app():
+    sources = sorted((ROOT / "hardware").rglob("*.py"))
+    assert len(sources) >= 5
+    offenders = {}
+    for path in sources:
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if bad := forbidden_in(names, HARDWARE_FORBIDDEN):
+            offenders[str(path.relative_to(ROOT))] = sorted(bad)
+    assert offenders == {}
+    assert forbidden_in(imported_modules("from labs import grade", "hardware.x", False), HARDWARE_FORBIDDEN)
+    assert not forbidden_in(imported_modules("from sim.controllers import law", "hardware.x", False),
+                            HARDWARE_FORBIDDEN)
+
+
+def test_importing_the_hardware_layer_loads_neither_labs_nor_the_web_stack():
+    code = (
+        "import importlib, json, pkgutil, sys\n"
+        "import hardware\n"
+        "for info in pkgutil.walk_packages(hardware.__path__, 'hardware.'):\n"
+        "    importlib.import_module(info.name)\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(HARDWARE_FORBIDDEN)!r})))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    if result.returncode != 0:
+        pytest.fail(f"importing hardware failed:\n{result.stderr}")
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
 
 
 def test_importing_every_sim_module_loads_none_of_them():
