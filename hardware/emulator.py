@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from . import protocol as P
-from .firmware import Firmware
+from .firmware import FREE_RUNNING_GRACE_S, Firmware
 
 #: At most this long between looks at the control channel and the watchdog (s).
 _IDLE_WAIT_S = 0.02
@@ -186,8 +186,9 @@ class BoardEmulator:
         fw = self.firmware
         now = self.now()
         wait = _IDLE_WAIT_S
-        if fw.state == "running" and not fw.free_running:
-            wait = min(wait, max(fw.next_tick_s() - now, 0.0))
+        if fw.state == "running":
+            tick = fw.last_step_s + FREE_RUNNING_GRACE_S if fw.free_running else fw.next_tick_s()
+            wait = min(wait, max(tick - now, 0.0))
         if fw.state == "running" and fw.config is not None:
             wait = min(wait, max(fw.last_command_s + fw.config.watchdog_ms * 1e-3 - now, 0.0) + 1e-4)
         if self.replug_at is not None:

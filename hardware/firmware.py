@@ -12,8 +12,11 @@ Timing: on every tick the period that just ended is stepped with the command
 that answered its sample (or, if that command is late, with the last one:
 ST_LATE), then the new sample is read and sent. A command that arrives before
 the next tick counts as applied from the tick it answers (the latency inside a
-period is not modelled). ``free_running``: a period ends when its command
-arrives instead of on a clock (tests run faster than real time).
+period is not modelled); a command that misses its tick is still applied
+from the next one (the newest command wins). ``free_running``: a period ends
+when its command arrives, or after FREE_RUNNING_GRACE_S of wall time without
+it, instead of on a clock (tests run faster than real time; a lost command
+still costs a held period).
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ MAX_PERIOD_US = 100_000
 MAX_WATCHDOG_MS = 5000
 #: The longest idle stretch the plant is caught up over when streaming starts again (s).
 MAX_COAST_S = 5.0
+#: Free-running: how long a period waits for its command before it ends without it (a lost frame costs this).
+FREE_RUNNING_GRACE_S = 0.01
 _THETA, _TACH, _FORCE = (SENSE_COLUMNS.index(c) for c in ("theta_m", "tach_v", "force_m"))
 
 
@@ -105,13 +110,15 @@ class Firmware:
                 self.last_command_s = now_s
                 if msg.sample == self.sample:
                     self.pending = msg
+                elif msg.sample < self.sample:  # late: its period is over, but it is the newest command there is
+                    self.held = self._limited(msg.motor_code, msg.brake_code)[:2]
             return []
         if isinstance(msg, P.Start):
             if self.config is None or self.state == "tripped":
                 return [P.Error(P.ERR_NOT_CONFIGURED, msg.TYPE)]
             self._coast(now_s)
             self.state, self.sample, self.pending, self.held = "running", 0, None, (0, 0)
-            self.started_at_s = self.last_command_s = now_s
+            self.started_at_s = self.last_command_s = self.last_step_s = now_s
             return [self._read(now_s, 0)]
         if isinstance(msg, P.Stop):
             self._coast(now_s)
@@ -162,7 +169,8 @@ class Firmware:
         if self.state != "running":
             return False
         if self.free_running:
-            return self.pending is not None
+            # Its command, or FREE_RUNNING_GRACE_S of wall time without it (then held, ST_LATE).
+            return self.pending is not None or now_s >= self.last_step_s + FREE_RUNNING_GRACE_S
         return now_s >= self.started_at_s + (self.sample + 1) * self.period_s()
 
     def next_tick_s(self) -> float:
@@ -186,13 +194,8 @@ class Firmware:
             motor_code, brake_code = self.held
             status |= P.ST_LATE
             self.late_count += 1
-        limit_code = code_of(cfg.motor_voltage_max_v, cfg.motor_dac_range_v, DAC_BITS)
-        if abs(motor_code) > limit_code:
-            motor_code = int(math.copysign(limit_code, motor_code))
-            status |= P.ST_MOTOR_CLAMPED
-        if brake_code < 0:
-            brake_code = 0
-            status |= P.ST_BRAKE_CLAMPED
+        motor_code, brake_code, clamped = self._limited(motor_code, brake_code)
+        status |= clamped
         self.held = (motor_code, brake_code)
         self._step(motor_code, brake_code)
         self.last_step_s = now_s
@@ -202,6 +205,19 @@ class Firmware:
         if speed > cfg.speed_max_rad_s:
             return self._trip(P.ST_OVERSPEED, now_s)
         return [frame]
+
+    def _limited(self, motor_code: int, brake_code: int) -> tuple[int, int, int]:
+        """The board's own limits on its outputs: the declared motor voltage, a brake that only brakes."""
+        assert self.config is not None
+        status = 0
+        limit_code = code_of(self.config.motor_voltage_max_v, self.config.motor_dac_range_v, DAC_BITS)
+        if abs(motor_code) > limit_code:
+            motor_code = int(math.copysign(limit_code, motor_code))
+            status |= P.ST_MOTOR_CLAMPED
+        if brake_code < 0:
+            brake_code = 0
+            status |= P.ST_BRAKE_CLAMPED
+        return motor_code, brake_code, status
 
     # ---- the rig -------------------------------------------------------------------------
 

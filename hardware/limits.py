@@ -20,6 +20,8 @@ MOTOR_CURRENT = 1 << 1
 SPEED = 1 << 2
 BRAKE_POWER = 1 << 3
 BRAKE_TEMPERATURE = 1 << 4
+SPEED_GUARD = 0.8
+SPEED_HOLD = 0.97
 NAMES = {MOTOR_VOLTAGE: "motor_voltage_max_v", MOTOR_CURRENT: "motor_current_max_a", SPEED: "speed_max_rad_s",
          BRAKE_POWER: "brake_power_max_w", BRAKE_TEMPERATURE: "brake_temperature_max_c"}
 
@@ -89,8 +91,10 @@ class LimitGuard:
         if not lo <= u <= hi:
             u = min(max(u, lo), hi)
             flags |= MOTOR_CURRENT
-        if abs(omega_rad_s) >= lim.speed_max_rad_s and u * omega_rad_s > 0.0:
-            hold = lim.speed_max_rad_s / m.gain_rad_s_per_v  # the steady-state volts for the limit speed
+        if abs(omega_rad_s) >= SPEED_GUARD * lim.speed_max_rad_s and u * omega_rad_s > 0.0:
+            # From 80 % of the limit on, no more than the volts whose steady speed is 97 % of it: the
+            # first-order plant then creeps up to that speed instead of overshooting into the board's trip.
+            hold = SPEED_HOLD * lim.speed_max_rad_s / m.gain_rad_s_per_v
             if abs(u) > hold:
                 u = math.copysign(hold, u)
                 flags |= SPEED

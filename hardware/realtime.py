@@ -174,6 +174,7 @@ class RealtimeLoop:
 
     def _fault(self, message: str) -> None:
         """Make the rig safe (motor 0 V, brake released), keep the rows, tell the BoardRig."""
+        self._publish()
         if self.link is not None:
             try:
                 self.link.send(P.Stop())
@@ -181,7 +182,6 @@ class RealtimeLoop:
                 pass
             self.link.close()
             self.link = None
-        self._publish()
         self._set_state("faulted")
         self.conn.send(("fault", message))
 
@@ -262,6 +262,8 @@ class RealtimeLoop:
     def _period(self, frame: P.Sensor, arrival: float) -> None:
         s, link = self.session, self.link
         assert link is not None and self.caps is not None
+        if frame.status & P.ST_TRIPPED:  # a trip's frame repeats the sample it tripped in: look first
+            raise BoardTripped(_trip_message(frame.status, self.watchdog_ms, self.limits))
         if frame.sample < self.expected:
             self.reordered += 1
             return
@@ -269,8 +271,6 @@ class RealtimeLoop:
             self.lost += frame.sample - self.expected
             self.missed += frame.sample - self.expected
         self.expected = frame.sample + 1
-        if frame.status & P.ST_TRIPPED:
-            raise BoardTripped(_trip_message(frame.status, self.watchdog_ms, self.limits))
         if frame.status & P.ST_LATE:
             self.missed += 1
         if self.origin is None:
