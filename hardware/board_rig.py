@@ -266,7 +266,8 @@ def connect(address: str, config: SessionConfig, limits: SafetyLimits | None = N
     (the message says what failed) if the board cannot be reached or speaks another protocol version.
 
     ``options``: ``watchdog_ms`` (50), ``link_timeout_s`` (0.1), ``max_bad_frames_per_s`` (20),
-    ``handshake_timeout_s`` (1.0), ``rt_priority`` (None: normal scheduling; an int asks for SCHED_FIFO).
+    ``handshake_timeout_s`` (1.0), ``rt_priority`` (10: the loop asks for SCHED_FIFO at this priority when the
+    board keeps its own clock, i.e. not a free-running emulator; 0 or None: normal scheduling).
     """
     rig = BoardRig.__new__(BoardRig)
     try:

@@ -157,7 +157,12 @@ class BoardEmulator:
     """The firmware behind a transport; :meth:`serve` runs until told to stop."""
 
     def __init__(self, transport: str = "tcp", port: int = 0, seed: int = 0, free_running: bool = False,
-                 control: Connection | None = None):
+                 control: Connection | None = None, rt_priority: int = 0):
+        if rt_priority and not free_running:  # a microcontroller keeps its clock; SCHED_FIFO comes closest
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+            except (PermissionError, OSError):
+                pass
         self.firmware = Firmware(seed=seed, free_running=free_running)
         self.firmware.warm_up()
         self.link: _Pty | _Tcp = _Pty() if transport == "pty" else _Tcp(port)
@@ -278,8 +283,9 @@ class BoardEmulator:
             self.reader = P.FrameReader()
 
 
-def _serve_process(transport: str, port: int, seed: int, free_running: bool, control: Connection) -> None:
-    emulator = BoardEmulator(transport, port, seed, free_running, control)
+def _serve_process(transport: str, port: int, seed: int, free_running: bool, control: Connection,
+                   rt_priority: int) -> None:
+    emulator = BoardEmulator(transport, port, seed, free_running, control, rt_priority)
     control.send(emulator.address)
     emulator.serve()
 
@@ -288,10 +294,12 @@ class EmulatorProcess:
     """An emulator in its own process (its own interpreter: it competes with the server as a board would not,
     but shares no lock with it), with the fault switches and an inspection channel."""
 
-    def __init__(self, transport: str = "tcp", seed: int = 0, free_running: bool = False, port: int = 0):
+    def __init__(self, transport: str = "tcp", seed: int = 0, free_running: bool = False, port: int = 0,
+                 rt_priority: int = 0):
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_serve_process, args=(transport, port, seed, free_running, child),
+        self.process = ctx.Process(target=_serve_process, args=(transport, port, seed, free_running, child,
+                                                                rt_priority),
                                    daemon=True, name="dynolab-rig-emulator")
         self.process.start()
         child.close()
@@ -346,8 +354,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     parser.add_argument("--free-running", action="store_true",
                         help="test mode: a period ends when its command arrives, not on the clock")
+    parser.add_argument("--rt-priority", type=int, default=0,
+                        help="SCHED_FIFO priority for the emulator's clock (needs CAP_SYS_NICE; 0: normal)")
     args = parser.parse_args(argv)
-    emulator = BoardEmulator("pty" if args.pty else "tcp", args.port, args.seed, args.free_running)
+    emulator = BoardEmulator("pty" if args.pty else "tcp", args.port, args.seed, args.free_running,
+                             rt_priority=args.rt_priority)
     print(f"rig board emulator: connect to {emulator.address}", flush=True)
     try:
         emulator.serve()

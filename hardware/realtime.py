@@ -113,13 +113,15 @@ class RealtimeLoop:
         self.caps = self.link.handshake(self.options.get("handshake_timeout_s", 1.0))
         _, rtt = self.link.heartbeat(1)
         self.rows.set("link_rtt_s", rtt)
-        self.rows.set("free_running", float(bool(self.caps.flags & P.CAP_FREE_RUNNING)))
+        free_running = bool(self.caps.flags & P.CAP_FREE_RUNNING)
+        self.rows.set("free_running", float(free_running))
+        scheduler = _real_time_priority(None if free_running else self.options.get("rt_priority", DEFAULT_RT_PRIORITY))
         self.link.send(P.Clear())
         self._configure_board()
         self.conn.send(("ready", {"board": self.caps.name, "protocol": self.caps.version,
                                   "firmware": self.caps.firmware, "encoder_lines": self.caps.encoder_lines,
                                   "adc_bits": self.caps.adc_bits, "dac_bits": self.caps.dac_bits,
-                                  "free_running": bool(self.caps.flags & P.CAP_FREE_RUNNING)}))
+                                  "free_running": free_running, "scheduler": scheduler}))
 
     def _configure_board(self) -> None:
         assert self.link is not None
@@ -352,6 +354,22 @@ class RealtimeLoop:
             rows.set("garbage_bytes", r.garbage_bytes)
 
 
+#: SCHED_FIFO priority of the loop on a board with its own clock (the loop sleeps in select 90 % of a period).
+DEFAULT_RT_PRIORITY = 10
+
+
+def _real_time_priority(priority: int | None) -> str:
+    """Ask for SCHED_FIFO at ``priority`` (None or 0: leave the scheduling alone); the policy in force.
+
+    Not for a free-running emulator: there the loop never sleeps long and would starve the host."""
+    if priority:
+        try:  # needs CAP_SYS_NICE or an RLIMIT_RTPRIO; without it the loop runs at normal priority
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        except (PermissionError, OSError):
+            pass
+    return "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO else "SCHED_OTHER"
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) everything a period calls, so the first period is not late."""
     session = _Session(SessionConfig())
@@ -376,12 +394,6 @@ def _trip_message(status: int, watchdog_ms: int, limits: SafetyLimits) -> str:
 def run(conn: Connection, shm_name: str, capacity: int, address: str, config: SessionConfig,
         limits: SafetyLimits, options: dict[str, Any]) -> None:
     """The process's entry point (multiprocessing target)."""
-    priority = options.get("rt_priority")
-    if priority:
-        try:  # SCHED_FIFO needs CAP_SYS_NICE; without it the loop runs at normal priority
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-        except (PermissionError, OSError):
-            pass
     warm_up()  # a no-op after the forkserver's preload (hardware.preload)
     rows = SharedRows(capacity, len(COLUMNS), name=shm_name)
     loop = RealtimeLoop(conn, rows, address, config, limits, options)
