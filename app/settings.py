@@ -79,6 +79,11 @@ class Settings(BaseSettings):
                                           "at once (the current one and those to come).")
     rig_unwatched_stop_s: float = Field(30.0, gt=0, description="A hardware rig whose student's last page "
                                         "has gone for this long is stopped (motor off, brake released).")
+    # None: the hardware layer's own (the board's watchdog 50 ms, the server's link timeout 100 ms). Longer
+    # only where the board shares its CPU, as the emulator does on a loaded laptop or a CI machine.
+    rig_link_timeout_s: float | None = Field(None, gt=0, le=5.0, description="A silence on a board's link this "
+                                             "long, either way, stops the rig: the board's watchdog (no command) "
+                                             "and the server's timeout (no sensor frame). Unset: 50 ms and 100 ms.")
 
     # One process per core is the most that helps; the default leaves the other core to the live rigs.
     grading_workers: int = Field(1, ge=0, description="Grading processes the server starts (embedded queue); "

@@ -79,7 +79,7 @@ class BoardSessions:
         if session.config is None:
             session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
         session.hardware = binding
-        board = await asyncio.to_thread(open_board, binding, session.config)
+        board = await asyncio.to_thread(open_board, binding, session.config, self.settings.rig_link_timeout_s)
         async with self.scheduler.lock:
             if session.status == "running" or session.deleted or self._holder(binding.rig_id) not in (None, session):
                 self._close_later(board)
@@ -139,7 +139,7 @@ class BoardSessions:
         session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
         if session is None:
             config = self.kinds["fractional"].config(self.kinds["fractional"].settings.defaults())
-            board = await asyncio.to_thread(open_board, binding, config)
+            board = await asyncio.to_thread(open_board, binding, config, self.settings.rig_link_timeout_s)
             await asyncio.to_thread(close_board, board, estop=True)
         return session
 

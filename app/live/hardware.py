@@ -43,12 +43,15 @@ class HardwareBinding:
     removed: bool = False
 
 
-def open_board(binding: HardwareBinding, config: Any) -> Any:
+def open_board(binding: HardwareBinding, config: Any, link_timeout_s: float | None = None) -> Any:
     """Connect to the rig's board and configure it (blocking: call it on a thread)."""
     import hardware  # the hardware layer (pyserial); the app is the only part that uses it
 
+    options: dict[str, Any] = {}
+    if link_timeout_s is not None:
+        options = {"link_timeout_s": link_timeout_s, "watchdog_ms": max(1, round(1e3 * link_timeout_s))}
     try:
-        return hardware.connect(binding.address, config)
+        return hardware.connect(binding.address, config, None, **options)
     except Exception as exc:  # the hardware layer's errors (serial, handshake, version) all land here
         log.warning("rig %s (%s) did not answer: %s", binding.rig_name, binding.address, exc)
         raise RigUnreachable(f"The rig {binding.rig_name} did not answer: {exc}. Nothing was sent to it; try "

@@ -19,9 +19,13 @@ TIMEOUT_MS = 20_000
 @pytest.fixture(scope="module")
 def rig_server(serve, tmp_path_factory) -> Iterator[object]:
     data = tmp_path_factory.mktemp("rig-data")
-    with serve(data) as bench:
-        bench.accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
-        yield bench
+    # The emulated board shares two cores with Chromium and the server (a real board has its own CPU):
+    # a 100 ms pause of its process is the machine, not a board gone.
+    with pytest.MonkeyPatch.context() as env:
+        env.setenv("DYNOLAB_RIG_LINK_TIMEOUT_S", "0.5")
+        with serve(data) as bench:
+            bench.accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
+            yield bench
 
 
 def _page(browser):
@@ -40,11 +44,11 @@ def test_instructor_registers_and_books_then_the_student_runs_on_the_board(brows
         page.goto(rig_server.base_url + "/instructor#rigs")
         page.wait_for_function("() => window.__instructor && window.__instructor.ready", timeout=TIMEOUT_MS)
         page.fill("#rig-name", "Bench 1")
-        page.fill("#rig-address", rig_emulator)
+        page.fill("#rig-address", rig_emulator.address)
         page.click("#register-rig button[type=submit]")
         row = page.locator("#rig-table tr[data-rig='Bench 1']")
         row.wait_for(timeout=TIMEOUT_MS)
-        assert rig_emulator in row.inner_text() and "idle" in row.inner_text()
+        assert rig_emulator.address in row.inner_text() and "idle" in row.inner_text()
         # Book the slot that is on now for the demo student.
         page.select_option("#book-rig", label="Bench 1")
         page.wait_for_function("() => document.querySelector('#book-slot').options.length > 0", timeout=TIMEOUT_MS)
@@ -92,7 +96,7 @@ def test_the_student_works_a_lab_on_the_booked_board(browser, rig_server, rig_em
                                                    "password": rig_server.accounts["instructor"]}).json()
     teacher = httpx.Client(base_url=api, headers={"Authorization": f"Bearer {token['access_token']}"}, timeout=20)
     rig = next((r for r in teacher.get("/hardware").json()["data"] if r["name"] == "Bench 2"), None) or \
-        teacher.post("/hardware", json={"name": "Bench 2", "address": rig_emulator}).json()
+        teacher.post("/hardware", json={"name": "Bench 2", "address": rig_emulator.address}).json()
     slot = teacher.get(f"/hardware/{rig['id']}/slots").json()["data"][0]
     if slot["status"] == "free":
         assert teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": slot["starts_at"],

@@ -11,6 +11,7 @@ driven through pyserial by the hardware layer.
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -20,6 +21,8 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+
+from hardware.emulator import EmulatorProcess
 
 #: Quick to stop a board whose page went (the settings' default is 30 s).
 SERVER_SETTINGS = {"rig_unwatched_stop_s": 2.0}
@@ -34,6 +37,7 @@ class Backend:
     extra: dict[str, Any] = field(default_factory=dict)
     rig_id: int | None = None
     teacher: httpx.Client | None = None
+    emulator: EmulatorProcess | None = None
 
 
 def _slot_now(slot_s: float) -> str:
@@ -42,7 +46,7 @@ def _slot_now(slot_s: float) -> str:
 
 
 @contextmanager
-def _backend(kind: str, request, live, address: str | None = None) -> Iterator[Backend]:
+def _backend(kind: str, request, live, emulator: EmulatorProcess | None = None) -> Iterator[Backend]:
     course = f"be-{kind}-{request.node.name[-12:]}"
     username, student = live.user_client("student", course, "be")
     token = live.token(username)
@@ -50,14 +54,14 @@ def _backend(kind: str, request, live, address: str | None = None) -> Iterator[B
         if kind == "simulator":
             yield Backend("simulator", student, token)
         else:
-            address = address or request.getfixturevalue("rig_emulator")
+            emulator = emulator or request.getfixturevalue("rig_emulator")
             _, teacher = live.user_client("instructor", course, "bt")
-            rig = teacher.post("/hardware", json={"name": "Bench 1", "address": address}).json()
+            rig = teacher.post("/hardware", json={"name": "Bench 1", "address": emulator.address}).json()
             r = teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": _slot_now(rig["slot_s"]),
                                                                        "student": username})
             assert r.status_code == 201, r.text
             try:
-                yield Backend("board", student, token, {"hardware": rig["id"]}, rig["id"], teacher)
+                yield Backend("board", student, token, {"hardware": rig["id"]}, rig["id"], teacher, emulator)
             finally:
                 teacher.delete(f"/hardware/{rig['id']}")
                 teacher.close()
@@ -123,8 +127,21 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
         assert any(ln.startswith("#") and "loop jitter p50" in ln for ln in csv.splitlines())
         rig = backend.teacher.get(f"/hardware/{backend.rig_id}").json()
         assert rig["in_use"] is False  # a stopped session leaves the rig free
+        _assert_safe(backend)
     else:
         assert stopped["link"] is None
+
+
+def _assert_safe(backend: Backend, timeout_s: float = 3.0) -> None:
+    """What the board drives after the server stopped the rig: no motor voltage, the brake released."""
+    assert backend.emulator is not None
+    deadline = time.monotonic() + timeout_s
+    while True:
+        out = backend.emulator.outputs()
+        if out["motor_v"] == 0 and out["brake_coil_v"] == 0:
+            return
+        assert time.monotonic() < deadline, out
+        time.sleep(0.05)
 
 
 def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(board, sqlite_server, collect_frames,
@@ -139,11 +156,13 @@ def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(
 
     gone = wait_for(lambda: (x := status())["status"] == "stopped" and x, timeout=8)
     assert "no page of yours" in gone["message"] and "motor off" in gone["message"]
+    _assert_safe(backend)
     # Run again; the instructor's e-stop stops it at once and says so.
     assert backend.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
     assert backend.teacher.post(f"/hardware/{backend.rig_id}/estop").json()["in_use"] is False
     after = status()
     assert after["status"] == "stopped" and "Emergency stop" in after["message"]
+    _assert_safe(backend)
     # An e-stop of a rig nobody drives reaches the board all the same (a connection of its own).
     assert backend.teacher.post(f"/hardware/{backend.rig_id}/estop").status_code == 200
     assert backend.student.post(f"/hardware/{backend.rig_id}/estop").status_code == 403
@@ -154,6 +173,7 @@ def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(
     backend.teacher.post(f"/hardware/{backend.rig_id}/preempt")
     after = status()
     assert after["status"] == "stopped" and "ended your booking" in after["message"]
+    _assert_safe(backend)
     r = backend.student.patch(f"/sessions/{sid}", json={"action": "run"})
     assert r.status_code == 409 and r.json()["error"]["code"] == "not_booked"
 
@@ -161,7 +181,7 @@ def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(
 def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_reconnecting_resumes(
         sqlite_server, emulators, request, wait_for):
     emulator = emulators()
-    with _backend("board", request, sqlite_server, emulator.address) as b:
+    with _backend("board", request, sqlite_server, emulator) as b:
         sid = b.student.post("/sessions", json={"rig": "fractional", "run": True, **b.extra}).json()["id"]
 
         def status() -> dict:
@@ -169,7 +189,7 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
             return next(x for x in b.student.get("/sessions").json()["data"] if x["id"] == sid)
 
         wait_for(lambda: status()["samples"] > 200, timeout=5)
-        emulator.stop(kill=True)
+        emulator.pull_cable(replug_after_s=1.5)
         faulted = wait_for(lambda: (x := status())["status"] == "faulted" and x, timeout=10)
         assert "Stopped at t = " in faulted["message"] and "recording up to then is kept" in faulted["message"]
         kept = faulted["samples"]
@@ -177,7 +197,7 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
                 if not ln.startswith("#")]
         assert len(rows) == kept + 1 > 200
         # Plugged back in: Start reconnects, and the recording goes on after what was kept.
-        emulator.start()
+        time.sleep(1.5)
         assert b.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
         wait_for(lambda: status()["samples"] > kept + 200, timeout=5)
 

@@ -11,7 +11,7 @@ SERVER_SETTINGS = {"rig_slot_s": 3.0}
 def test_the_rig_stops_when_the_booked_slot_ends(sqlite_server, rig_emulator, wait_for):
     username, student = sqlite_server.user_client("student", "slot-end", "se")
     _, teacher = sqlite_server.user_client("instructor", "slot-end", "te")
-    rig = teacher.post("/hardware", json={"name": "Short", "address": rig_emulator}).json()
+    rig = teacher.post("/hardware", json={"name": "Short", "address": rig_emulator.address}).json()
     now = datetime.now(UTC).timestamp()
     start = now - now % 3.0
     if start + 3.0 - now < 1.5:  # too little of this slot left to start in: the next one
