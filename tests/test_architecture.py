@@ -127,10 +127,11 @@ def test_importing_every_sim_module_loads_none_of_them():
 
 
 def test_the_app_reaches_the_hardware_layer_in_one_place():
-    """Only app/live/hardware.py opens boards: every other part of the app drives a batch, whichever it is."""
+    """Only app/live/hardware.py opens boards (and the CLI starts the emulator): every other part of the app
+    drives a batch, whichever it is."""
     users = set()
     for path in sorted((ROOT / "app").rglob("*.py")):
         names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
         if any(n == "hardware" or n.startswith("hardware.") for n in names):
             users.add(str(path.relative_to(ROOT)))
-    assert users == {"app/live/hardware.py"}
+    assert users == {"app/live/hardware.py", "app/cli.py"}
