@@ -154,17 +154,20 @@ def sqlite_server(tmp_path_factory, request) -> Iterator[LiveServer]:
 
 @pytest.fixture
 def start_live() -> Iterator[Any]:
-    """``start_live(settings)``: another real server (e.g. a second worker on one database), stopped after the test."""
+    """``start_live(settings)``: another real server (e.g. a second worker on one database), stopped after the
+    test; ``live.shut_down()`` stops it before that, as an operator's Ctrl-C does."""
     started: list[tuple[uvicorn.Server, threading.Thread]] = []
 
     def start(settings: Settings) -> LiveServer:
         live, server, thread = start_server(settings)
         started.append((server, thread))
+        live.shut_down = lambda: stop_server(server, thread)  # type: ignore[attr-defined]
         return live
 
     yield start
     for server, thread in reversed(started):
-        stop_server(server, thread)
+        if thread.is_alive():
+            stop_server(server, thread)
 
 
 @pytest.fixture(name="make_settings")
