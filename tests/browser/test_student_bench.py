@@ -152,6 +152,11 @@ def test_plots_have_legends_ranges_that_read_and_history_after_a_reload(browser,
         # A gap in the stream (a client that fell behind) breaks the line instead of joining across it.
         has_null = "() => window.__bench.plots.rings.get('speed').arrays()[2].some((v) => v === null)"
         page.wait_for_function("() => window.__bench.plots.lastT !== undefined", timeout=TIMEOUT_MS)
+        # The stopped run's last frames may still be on their way; one arriving after the made-up frame
+        # goes back in time and (as a reset does) clears the traces, so wait for the stream to go quiet.
+        page.wait_for_function("""() => { const p = window.__bench.plots, now = performance.now();
+          if (p._quietT !== p.lastT) { p._quietT = p.lastT; p._quietSince = now; }
+          return now - p._quietSince > 700; }""", polling=100, timeout=TIMEOUT_MS)
         assert not page.evaluate(has_null)
         page.evaluate("""() => { const p = window.__bench.plots, t0 = p.lastT + 1;
           const t = Array.from({length: 50}, (_, k) => t0 + k * 0.005);
