@@ -101,7 +101,11 @@ class BoardRig:
         self._process.start()
         child.close()
         _OPEN.add(self)
-        self._wait_ready()
+        try:
+            self._wait_ready()
+        except LinkError:
+            self.close()
+            raise
 
     # ---- sim.batch's interface -------------------------------------------------------------
 
@@ -269,13 +273,7 @@ def connect(address: str, config: SessionConfig, limits: SafetyLimits | None = N
     ``handshake_timeout_s`` (1.0), ``rt_priority`` (10: the loop asks for SCHED_FIFO at this priority when the
     board keeps its own clock, i.e. not a free-running emulator; 0 or None: normal scheduling).
     """
-    rig = BoardRig.__new__(BoardRig)
-    try:
-        BoardRig.__init__(rig, address, config, limits, options)
-    except LinkError:
-        rig.close()
-        raise
-    return rig
+    return BoardRig(address, config, limits, options)
 
 
 @atexit.register
