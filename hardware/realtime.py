@@ -148,15 +148,16 @@ class RealtimeLoop:
         while True:
             msgs = link.receive(min(timeout, 0.02))
             now = time.monotonic()
-            # Requests from the BoardRig are rare: look every 2 ms, not every period (a select each).
-            if now - polled > 0.002:
-                polled = now
-                if self.conn.poll() and self._command():
-                    return
             for msg in msgs:
                 if isinstance(msg, P.Sensor):
                     self._period(msg, now)
                     last_good = now
+            # Requests from the BoardRig are rare: look every 2 ms, not every period (a select each), and
+            # between periods, so that a reconfigured board's count never meets a frame of the old run.
+            if now - polled > 0.002:
+                polled = now
+                if self.conn.poll() and self._command():
+                    return
             bad = link.reader.crc_errors + link.reader.bad_frames
             if now - window_start >= 1.0:
                 window_start, window_bad = now, bad

@@ -142,3 +142,28 @@ def test_a_reference_beyond_the_speed_limit_is_held_at_it():
     assert status.fault is None, status.fault  # held below the board's overspeed trip
     assert rows[-500:, C["velocity"]].max() < 4.0 + 0.1
     assert status.clamp_counts["speed_max_rad_s"] > 100
+
+
+def test_a_new_control_period_reconfigures_the_board_and_the_clock_carries_on(emulator):
+    config = speed_step(3.0)
+    with connect(emulator.address, config, **TOLERANT) as rig:
+        first = collect(rig, 200)
+        slower = replace(config, rig=replace(config.rig, sample_period_s=2e-3))
+        rig.configure(0, slower)
+        later = collect(rig, 600)
+        assert rig.status().timing.period_s == 2e-3 and not rig.faulted()[0]
+    steps = np.diff(np.concatenate([first, later])[:, C["t"]])
+    assert np.all(steps > 0)
+    np.testing.assert_allclose(steps[-100:], 2e-3, rtol=1e-9)  # the board ticks at 2 ms now
+
+
+def test_on_a_board_with_its_own_clock_the_loop_measures_its_jitter():
+    with EmulatorProcess("tcp", seed=6) as clocked, connect(clocked.address, speed_step(2.0), **TOLERANT) as rig:
+        assert not rig.status().board["free_running"]
+        wait_for(lambda: False, 0.6)
+        timing = rig.status().timing
+        rows = rig.advance(0)[0]
+    assert 300 < len(rows) < 800  # about one a millisecond of wall time
+    assert timing.samples > 300 and not timing.free_running
+    assert 0.0 <= timing.jitter_p50_s <= timing.jitter_p99_s and timing.jitter_p50_s < 1e-3
+    assert timing.latency_p50_s < 1e-3 and timing.as_dict()["missed_deadlines"] >= 0

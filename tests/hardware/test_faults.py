@@ -113,3 +113,15 @@ def test_sporadic_crc_errors_are_survived_and_counted(board):
     # A frame lost is a period without a command: the board held its outputs (counted as missed).
     assert status.timing.lost_frames >= 1 and status.timing.missed_deadlines >= status.timing.lost_frames
     assert np.all(np.diff(rows[:, T]) > 0)
+
+
+def test_estop_latches_the_board_and_faults_the_rig_until_reconnect(board):
+    with connect(board.address, speed_step(4.0), **TOLERANT) as rig:
+        before = collect(rig, 300)
+        rig.estop()
+        assert rig.faulted()[0] and rig.status().fault.startswith("e-stop")
+        out = board.outputs()
+        assert (out["state"], out["motor_v"], out["brake_coil_v"]) == ("tripped", 0.0, 0.0)
+        rig.reconnect()  # CLEAR, CONFIGURE, START
+        after = collect(rig, 200)
+        assert len(after) >= 200 and after[0, T] > before[-1, T] and board.outputs()["state"] == "running"
