@@ -90,6 +90,7 @@ class BoardRig:
         self._clamp_counts: dict[str, int] = {}
         self._overruns = 0
         self._closed = False
+        self._reset_at: int | None = None
         ctx = mp.get_context("forkserver")
         # Children fork from a server that has imported the loop already: a rig connects in tens of ms, and
         # forking never copies the web server's threads.
@@ -123,7 +124,12 @@ class BoardRig:
         """t = 0 and the encoder's zero here, controller state cleared, timing statistics restarted. The shaft
         is not put at rest: it slows as the new command and friction make it."""
         self._row(i)
+        self._reset_at = None
         self._send("reset")
+        # Wait for the loop to apply it, so the next advance() starts at t = 0 as a simulated row's does.
+        self._wait(lambda: self._reset_at is not None or self._fault is not None, 2.0)
+        if self._reset_at is not None:
+            self._rows.read_count = max(self._rows.read_count, self._reset_at)
 
     def advance(self, n_steps: int, out: np.ndarray | None = None) -> np.ndarray:
         if n_steps < 0:
@@ -235,6 +241,8 @@ class BoardRig:
             self._fault = None
         elif kind == "fault":
             self._fault = message[1]
+        elif kind == "reset":
+            self._reset_at = int(message[1])
         elif kind == "clamp":
             self._last_clamp, self._clamp_counts = message[1], message[2]
 

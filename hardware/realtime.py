@@ -211,6 +211,7 @@ class RealtimeLoop:
             self.guard = LimitGuard(self.limits, args[0].rig.motor, args[0].rig.brake, self.session.dt)
         elif name == "reset":
             self._reset()
+            self.conn.send(("reset", self.rows.written()))  # the rows before this one belong to the old run
         elif name == "estop":
             if self.link is not None:
                 self.link.send(P.EStop())

@@ -83,12 +83,11 @@ def test_it_is_the_batch_interface_for_one_row(emulator):
         assert later[0, C["t"]] > rows[-1, C["t"]]
         assert later[-1, C["reference"]] == 5.0
         assert 4.0 < later[-200:, C["velocity"]].mean() < 5.3  # on its way from below 3 to 5 rad/s
-        # reset: t = 0 and the encoder's zero here, fresh controller.
+        # reset: t = 0 and the encoder's zero here, fresh controller; the next rows start there.
         rig.reset(0)
-        wait_for(lambda: False, 0.05)
         after = collect(rig, 2000)
-        restart = int(np.argmax(np.diff(after[:, C["t"]]) < 0)) + 1
-        assert after[restart, C["t"]] == 0.0 and after[restart, C["position"]] == 0.0
+        assert after[0, C["t"]] == 0.0 and after[0, C["position"]] == 0.0
+        assert np.all(np.diff(after[:, C["t"]]) > 0)
         status = rig.status()
         assert status.link == "running" and status.board["encoder_lines"] == 1024 and status.fault is None
         assert 0 < status.timing.latency_p50_s <= status.timing.latency_p99_s < 0.05
