@@ -53,8 +53,10 @@ def open_board(binding: HardwareBinding, config: Any, link_timeout_s: float | No
     try:
         return hardware.connect(binding.address, config, None, **options)
     except Exception as exc:  # the hardware layer's errors (serial, handshake, version) all land here
-        log.warning("rig %s (%s) did not answer: %s", binding.rig_name, binding.address, exc)
-        raise RigUnreachable(f"The rig {binding.rig_name} did not answer: {exc}. Nothing was sent to it; try "
+        log.warning("rig %s (%s) could not be opened: %s", binding.rig_name, binding.address, exc)
+        # Students never see a board's address (the log keeps it for the operator).
+        said = str(exc).replace(binding.address, "its port")
+        raise RigUnreachable(f"The rig {binding.rig_name} could not be opened: {said}. It was not started; try "
                              f"again, or tell your instructor.", field="hardware") from exc
 
 

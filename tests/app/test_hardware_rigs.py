@@ -3,6 +3,7 @@ and one owner per slot however the requests race."""
 
 from __future__ import annotations
 
+import socket
 import threading
 from datetime import UTC, datetime, timedelta
 
@@ -190,4 +191,25 @@ def test_a_session_on_a_rig_of_another_course_is_not_found(sqlite_server, course
     r = outsider.post("/sessions", json={"rig": "fractional", "hardware": rig["id"]})
     assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
     outsider.close()
+    teacher.delete(f"/hardware/{rig['id']}")
+
+
+def test_a_board_that_does_not_answer_is_a_503_that_says_so_and_leaves_nothing_running(sqlite_server, course):
+    _, teacher, students = course
+    (alice_name, alice), _ = students
+    with socket.socket() as s:  # a port with nobody listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    rig = _register(teacher, "Unplugged", f"socket://127.0.0.1:{port}")
+    r = teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": _now_slot().isoformat(),
+                                                              "student": alice_name})
+    assert r.status_code == 201
+    before = alice.get("/sessions").json()["count"]
+    r = alice.post("/sessions", json={"rig": "fractional", "hardware": rig["id"], "run": True})
+    assert r.status_code == 503, r.text
+    err = r.json()["error"]
+    assert err["code"] == "rig_unreachable" and err["field"] == "hardware" and "Unplugged" in err["message"]
+    assert str(port) not in err["message"] and "socket://" not in err["message"]  # students never see addresses
+    assert alice.get("/sessions").json()["count"] == before  # the refused create left nothing behind
+    assert teacher.get(f"/hardware/{rig['id']}").json()["in_use"] is False
     teacher.delete(f"/hardware/{rig['id']}")
