@@ -82,6 +82,9 @@ def link_of(board: Any) -> dict[str, Any] | None:
     p50 = _get(timing, "jitter_p50_s")
     p99 = _get(timing, "jitter_p99_s")
     fault = _get(status, "fault", "last_fault", "fault_message")
+    address = getattr(board, "address", None)
+    if fault and isinstance(address, str) and address:
+        fault = str(fault).replace(address, "its port")  # shown to the student, who never sees the address
     return {"state": str(state) if state is not None else "unknown",
             "fault": str(fault) if fault else None,
             "jitter_p50_s": _finite(p50),
