@@ -41,6 +41,9 @@ class BoardSessions:
     kinds: dict[str, RigKind]
     #: Each hardware rig's board link as its last session left it (state, fault, jitter), by rig id.
     rig_links: dict[int, dict[str, Any]]
+    #: Rigs whose board a session is opening now (by rig id: the session's id), and what stopped them meanwhile.
+    _opening: dict[int, str]
+    _cancel_open: dict[int, tuple[str, bool]]
     _closing: set[asyncio.Future]
 
     # The manager's own, which these use (defined there; LiveManager's come first in its MRO).
@@ -76,12 +79,33 @@ class BoardSessions:
             raise Conflict(f"The rig {binding.rig_name} is already driven by {which}; stop that one first.",
                            field="action")
         self._check_can_run(user)
-        if session.config is None:
-            session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
-        session.hardware = binding
-        board = await asyncio.to_thread(open_board, binding, session.config, self.settings.rig_link_timeout_s)
+        rig_id = binding.rig_id
+        # Opening a board takes a second or two: the rig is reserved from here (no await since the check),
+        # so a second session cannot open the same port meanwhile, and a pre-emption or an e-stop that
+        # comes meanwhile is kept for when the board answers.
+        if rig_id in self._opening:
+            raise Conflict(f"The rig {binding.rig_name} is being started by another session; try again in a "
+                           f"moment.", field="action")
+        self._opening[rig_id] = session.id
+        try:
+            if session.config is None:
+                session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
+            session.hardware = binding
+            board = await asyncio.to_thread(open_board, binding, session.config, self.settings.rig_link_timeout_s)
+        except BaseException:
+            self._cancel_open.pop(rig_id, None)  # nothing was started: nothing is left to stop
+            raise
+        finally:
+            del self._opening[rig_id]
+        cancelled = self._cancel_open.pop(rig_id, None)
         async with self.scheduler.lock:
-            if session.status == "running" or session.deleted or self._holder(binding.rig_id) not in (None, session):
+            if cancelled is not None:
+                self._close_later(board, estop=cancelled[1])
+                session.message = cancelled[0]
+                session.recording.log(self._event(session, "stop", message=cancelled[0]))
+                session.changed()
+                return
+            if session.status == "running" or session.deleted or self._holder(rig_id) not in (None, session):
                 self._close_later(board)
                 return
             self._check_can_run(user)
@@ -124,12 +148,15 @@ class BoardSessions:
         """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``), with ``message``."""
         async with self.scheduler.lock:
             session = self._holder(rig_id)
+            if session is None and rig_id in self._opening:  # stopped while its board is being opened
+                self._cancel_open[rig_id] = (message, estop)
+                session = self.sessions.get(self._opening[rig_id])
             if removed:
                 self.rig_links.pop(rig_id, None)
                 for s in self.sessions.values():
                     if s.hardware is not None and s.hardware.rig_id == rig_id:
                         s.hardware = dataclasses.replace(s.hardware, removed=True)
-            if session is not None:
+            if session is not None and session.status == "running":
                 self._halt(session, "stopped", message, event, estop=estop)
                 self._persist_later(session)
         return session

@@ -89,6 +89,8 @@ class LiveManager(BoardSessions):
         #: Boards being closed: shutdown waits for them, so no rig is left driven.
         self._closing: set[asyncio.Future] = set()
         self.rig_links: dict[int, dict[str, Any]] = {}
+        self._opening: dict[int, str] = {}
+        self._cancel_open: dict[int, tuple[str, bool]] = {}
 
     # Life cycle.
 

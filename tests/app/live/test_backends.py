@@ -11,6 +11,7 @@ driven through pyserial by the hardware layer.
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -213,3 +214,33 @@ def test_a_rig_removed_mid_run_stops_its_session_which_keeps_its_recording(board
     rows = [ln for ln in board.student.get(f"/sessions/{sid}/recording.csv").text.splitlines()
             if not ln.startswith("#")]
     assert len(rows) == s["samples"] + 1
+
+
+def test_one_board_one_session_even_when_two_start_at_once_and_an_e_stop_while_it_opens(board, wait_for):
+    a, b = (board.student.post("/sessions", json={"rig": "fractional", **board.extra}).json()["id"]
+            for _ in range(2))
+    answers: dict[str, httpx.Response] = {}
+
+    def run(sid: str) -> None:
+        answers[sid] = board.student.patch(f"/sessions/{sid}", json={"action": "run"})
+
+    threads = [threading.Thread(target=run, args=(sid,)) for sid in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    codes = sorted(r.status_code for r in answers.values())
+    assert codes == [200, 409], [r.text for r in answers.values()]
+    assert [r.json()["status"] for r in answers.values() if r.status_code == 200] == ["running"]
+    for sid in (a, b):
+        board.student.patch(f"/sessions/{sid}", json={"action": "stop"})
+    # An e-stop while the board is being opened (it takes a second or so) is not lost: the run ends stopped.
+    starting = threading.Thread(target=run, args=(a,))
+    starting.start()
+    time.sleep(0.3)
+    assert board.teacher.post(f"/hardware/{board.rig_id}/estop").status_code == 200
+    starting.join()
+    s = board.student.get(f"/sessions/{a}").json()
+    assert s["status"] == "stopped" and "Emergency stop" in s["message"], s["message"]
+    _assert_safe(board)
+    assert board.teacher.get(f"/hardware/{board.rig_id}").json()["in_use"] is False
