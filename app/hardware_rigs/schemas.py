@@ -21,7 +21,7 @@ class HardwareRigCreate(StrictModel):
     name: SessionName = Field(min_length=1, max_length=64, description="What students see in the rig chooser.")
     kind: Literal["fractional"] = Field("fractional", description="The rig the board carries.")
     address: str = Field(min_length=1, max_length=300, description="The board's serial port (/dev/ttyUSB0, "
-                         "/dev/serial/by-id/…) or the emulator's socket://127.0.0.1:PORT.")
+                         "/dev/serial/by-id/…), the emulator's --pty path, or its socket://127.0.0.1:PORT.")
 
 
 class LinkPublic(BaseModel):

@@ -13,7 +13,9 @@ addresses), books and cancels their own slots.
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -36,16 +38,27 @@ _SERIAL = re.compile(r"^/dev/[A-Za-z0-9._/+-]{1,200}$")
 _SOCKET = re.compile(r"^socket://(127\.0\.0\.1|localhost|\[::1\]):(\d{1,5})$")
 
 
+def _is_terminal(path: str) -> bool:
+    try:
+        return stat.S_ISCHR(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
 def check_address(address: str) -> str:
-    """A board's address as pyserial opens it: ``/dev/…`` or ``socket://127.0.0.1:PORT``."""
+    """A board's address as pyserial opens it: ``/dev/…`` (plugged in or not), another path that is a
+    terminal device now (the emulator's ``--pty`` link), or ``socket://127.0.0.1:PORT``."""
     address = address.strip()
     if _SERIAL.match(address) and ".." not in address.split("/"):
+        return address
+    if address.startswith("/") and len(address) <= 300 and _is_terminal(address):
         return address
     m = _SOCKET.match(address)
     if m and 0 < int(m.group(2)) < 65536:
         return address
-    raise InvalidInput("address: a serial port (/dev/ttyUSB0, /dev/serial/by-id/…) or the emulator on this "
-                       "machine (socket://127.0.0.1:PORT); other network hosts are refused", field="address")
+    raise InvalidInput("address: a serial port (/dev/ttyUSB0, /dev/serial/by-id/…), a terminal device's path "
+                       "(the emulator's --pty) or the emulator on this machine (socket://127.0.0.1:PORT); other "
+                       "network hosts and files are refused", field="address")
 
 
 def as_utc(value: datetime) -> datetime:

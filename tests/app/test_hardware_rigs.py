@@ -3,6 +3,7 @@ and one owner per slot however the requests race."""
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 from datetime import UTC, datetime, timedelta
@@ -213,3 +214,21 @@ def test_a_board_that_does_not_answer_is_a_503_that_says_so_and_leaves_nothing_r
     assert alice.get("/sessions").json()["count"] == before  # the refused create left nothing behind
     assert teacher.get(f"/hardware/{rig['id']}").json()["in_use"] is False
     teacher.delete(f"/hardware/{rig['id']}")
+
+
+def test_the_emulators_pty_link_registers_and_a_plain_file_does_not(course, tmp_path):
+    _, teacher, _ = course
+    master, slave = os.openpty()
+    try:
+        link = tmp_path / "board"
+        link.symlink_to(os.ttyname(slave))
+        rig = _register(teacher, "Pty", str(link))
+        assert rig["address"] == str(link)
+        teacher.delete(f"/hardware/{rig['id']}")
+    finally:
+        os.close(master)
+        os.close(slave)
+    plain = tmp_path / "notes.txt"
+    plain.write_text("not a port")
+    r = teacher.post("/hardware", json={"name": "File", "address": str(plain)})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "address"
