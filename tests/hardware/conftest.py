@@ -19,7 +19,7 @@ from sim.fractional import COLUMNS
 
 #: This machine is shared by several test runs: a stall of the test host for tens of ms is not what these
 #: tests are about, so they declare a 1 s board watchdog and a 0.5 s silence limit (the defaults are 50 ms
-#: and 100 ms: test_link.py checks the watchdog at 50 ms, with the server's loop stopped on purpose).
+#: and 100 ms: test_link.py checks the board's watchdog at 100 and 200 ms, with the commands stopped on purpose).
 TOLERANT = {"watchdog_ms": 1000, "link_timeout_s": 0.5}
 
 

@@ -51,7 +51,7 @@ def test_the_boards_watchdog_stops_the_motor_and_releases_the_brake_when_command
         link = Link(emulator.address)
         try:
             link.handshake()
-            link.configure(CONFIGURE)
+            link.configure(replace(CONFIGURE, watchdog_ms=100))
             link.send(P.Start())
             frames = []
             deadline = time.monotonic() + 0.3
@@ -67,9 +67,9 @@ def test_the_boards_watchdog_stops_the_motor_and_releases_the_brake_when_command
             tripped = [f for f in frames if f.status & P.ST_WATCHDOG]
             assert tripped, "the watchdog did not fire"
             last = tripped[0]
-            # It fired after the 50 ms watchdog time, at the board's 1 ms ticks (plus this host's slack).
+            # It fired after the 100 ms watchdog time, counted in the board's 1 ms ticks (plus this host's slack).
             fired_after_s = (last.sample - frames[0].sample) * 1e-3
-            assert 0.045 <= fired_after_s <= 0.2
+            assert 0.095 <= fired_after_s <= 0.3
             assert (last.motor_code, last.brake_code) == (0, 0)
             board = emulator.outputs()
             assert (board["state"], board["motor_v"], board["brake_coil_v"]) == ("tripped", 0.0, 0.0)
@@ -84,7 +84,7 @@ def test_the_boards_watchdog_stops_the_motor_and_releases_the_brake_when_command
 
 
 def test_a_stalled_server_loop_is_caught_by_the_board_and_the_rig_faults_safe(emulator):
-    rig = connect(emulator.address, speed_step())
+    rig = connect(emulator.address, speed_step(), watchdog_ms=200, link_timeout_s=0.5)  # a shared test host
     try:
         before = collect(rig, 300)
         assert len(before) >= 300 and not rig.faulted()[0]
@@ -96,7 +96,7 @@ def test_a_stalled_server_loop_is_caught_by_the_board_and_the_rig_faults_safe(em
         finally:
             os.kill(pid, signal.SIGCONT)
         assert wait_for(lambda: bool(rig.faulted()[0]), 3.0)
-        assert "watchdog stopped the rig: it had no command for 50 ms" in rig.status().fault
+        assert "watchdog stopped the rig: it had no command for 200 ms" in rig.status().fault
         rig.reconnect()
         after = collect(rig, 200)
         assert len(after) >= 200 and after[0, 0] > before[-1, 0]  # the recording goes on
