@@ -41,7 +41,7 @@ async function refreshSessions() {
   const sessions = (await get("/sessions")).data;
   const head = el("tr", {}, ...["Owner", "Name", "Rig", "Lab", "Status", "Recorded", "Created", ""].map((h) => el("th", { text: h })));
   $("sessions-table").replaceChildren(el("thead", {}, head), el("tbody", {}, ...sessions.map((s) => el("tr", { "data-session": s.id },
-    el("td", { text: s.owner?.username ?? "?" }), el("td", { text: s.name || s.id.slice(0, 8) }), el("td", { text: s.rig }),
+    el("td", { text: s.owner?.username ?? "?" }), el("td", { text: s.name || s.id.slice(0, 8) }), el("td", { text: s.hardware ? `${s.rig} on ${s.hardware.name}` : s.rig }),
     el("td", { text: s.lab ?? "—" }), el("td", { text: s.status }),
     el("td", { class: "num", text: `${(s.samples * s.sample_period_s).toFixed(1)} s` }),
     el("td", { text: s.created_at ? new Date(s.created_at).toLocaleString() : "" }),
