@@ -244,3 +244,14 @@ def test_one_board_one_session_even_when_two_start_at_once_and_an_e_stop_while_i
     assert s["status"] == "stopped" and "Emergency stop" in s["message"], s["message"]
     _assert_safe(board)
     assert board.teacher.get(f"/hardware/{board.rig_id}").json()["in_use"] is False
+
+
+def test_cancelling_the_booking_on_now_stops_the_session_it_let_run(board, wait_for):
+    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=5)
+    mine = next(r for r in board.student.get("/hardware").json()["data"] if r["id"] == board.rig_id)
+    assert mine["current"]["mine"] and mine["in_use"]
+    assert board.student.delete(f"/hardware/{board.rig_id}/bookings/{mine['current']['id']}").status_code == 204
+    s = board.student.get(f"/sessions/{sid}").json()
+    assert s["status"] == "stopped" and "cancelled" in s["message"]
+    _assert_safe(board)
