@@ -8,6 +8,7 @@ turns it into the rig's fault.
 from __future__ import annotations
 
 import select
+import socket
 import time
 from collections.abc import Callable
 from typing import TypeVar
@@ -61,6 +62,11 @@ class Link:
         except (serial.SerialException, OSError, ValueError) as exc:
             raise CablePulled(f"cannot open the rig board at {address}: {exc} (is it plugged in and not in use?)") \
                 from None
+        sock = getattr(self.port, "_socket", None)
+        if isinstance(sock, socket.socket):
+            # pyserial's socket:// leaves Nagle on: a 13-byte COMMAND then waits for the ACK of the one
+            # before it (piggybacked on the board's next SENSOR frame, a period later) and misses its tick.
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.reader = P.FrameReader()
         self._fileno = self.port.fileno()
 

@@ -165,4 +165,7 @@ def test_on_a_board_with_its_own_clock_the_loop_measures_its_jitter():
     assert 300 < len(rows) < 800  # about one a millisecond of wall time
     assert timing.samples > 300 and not timing.free_running
     assert 0.0 <= timing.jitter_p50_s <= timing.jitter_p99_s and timing.jitter_p50_s < 1e-3
-    assert timing.latency_p50_s < 1e-3 and timing.as_dict()["missed_deadlines"] >= 0
+    assert timing.latency_p50_s < 1e-3
+    # Over TCP too the commands make their ticks: with Nagle on (pyserial's socket:// default) every one
+    # waited for the board's next frame and missed (3001 of 2987 periods, measured); now a few per cent.
+    assert timing.missed_deadlines < timing.samples // 4, timing.as_dict()
