@@ -41,6 +41,11 @@ def window_recording(session: LiveSession, lab_id: str, answer: dict[str, Any],
     if session.lab_id != lab_id:
         raise _refuse("session_id", f"not a session of lab {lab_id}: open one with POST /sessions "
                                     f"{{\"rig\": …, \"lab\": \"{lab_id}\"}} and record there")
+    physical = sorted(p for p in session.hidden if p.startswith("rig."))
+    if session.hardware is not None and physical:
+        # A board's physics is its own: the variant the grader knows (its truth) is not what it measured.
+        raise _refuse("session_id", f"this session ran on a hardware rig, whose {', '.join(physical)} are the "
+                                    f"rig's own, not your variant's; record this task's window on the simulator")
     start, stop = _index(answer, "from_index"), _index(answer, "to_index")
     recorded = session.samples
     if not start < stop <= recorded:

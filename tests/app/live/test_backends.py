@@ -255,3 +255,23 @@ def test_cancelling_the_booking_on_now_stops_the_session_it_let_run(board, wait_
     s = board.student.get(f"/sessions/{sid}").json()
     assert s["status"] == "stopped" and "cancelled" in s["message"]
     _assert_safe(board)
+
+
+def test_a_window_recorded_on_the_board_is_not_graded_against_a_variant_it_does_not_have(board, wait_for):
+    """loadcell_calibration randomises the cell (gain, offset, ringing): a board's cell is its own, so a window
+    recorded on it would be graded against a truth it never had. Refused, by name, before any attempt."""
+    course = board.student.get("/auth/me").json()["course"]
+    assert board.teacher.post("/labs/loadcell_calibration/publish", json={"course": course}).status_code == 200
+    r = board.student.post("/sessions", json={"rig": "fractional", "lab": "loadcell_calibration", "run": True,
+                                              **board.extra})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=10)
+    r = board.student.post("/labs/loadcell_calibration/tasks/tap/submissions",
+                           json={"session_id": sid, "from_index": 0, "to_index": 200})
+    assert r.status_code == 422, r.text
+    error = r.json()["error"]
+    assert error["field"] == "session_id" and "hardware rig" in error["message"]
+    assert "rig.loadcell.gain_error" in error["message"] and "simulator" in error["message"]
+    tasks = {t["id"]: t for t in board.student.get("/labs/loadcell_calibration").json()["tasks"]}
+    assert tasks["tap"]["attempts_used"] == 0
