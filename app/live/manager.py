@@ -214,15 +214,24 @@ class LiveManager(BoardSessions):
             if owned >= self.settings.max_sessions_per_student:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
         self._creating[user.id] = self._creating.get(user.id, 0) + 1
-        try:
-            return await self._create(user, kind, name, changes, run, lab, hardware)
-        finally:
-            self._creating[user.id] -= 1
-            if not self._creating[user.id]:
-                del self._creating[user.id]
+        reserved = [True]
 
-    async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any],
-                      run: bool, lab: LabBench | None, hardware: HardwareBinding | None) -> LiveSession:
+        def release() -> None:
+            # Once: when the session joins self.sessions (from then on it counts there), or when the create fails.
+            if reserved[0]:
+                reserved[0] = False
+                self._creating[user.id] -= 1
+                if not self._creating[user.id]:
+                    del self._creating[user.id]
+
+        try:
+            return await self._create(user, kind, name, changes, run, lab, hardware, release)
+        finally:
+            release()
+
+    async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any], run: bool,
+                      lab: LabBench | None, hardware: HardwareBinding | None,
+                      release: Callable[[], None]) -> LiveSession:
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
@@ -252,6 +261,7 @@ class LiveManager(BoardSessions):
                 self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))
         self.sessions[session_id] = session
+        release()  # counted in self.sessions now, not twice while it starts and saves
         if run:
             try:
                 await self._run(session, user)
