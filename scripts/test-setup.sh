@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # What `make test` needs from the machine, done where it can be done:
-# Debian's chromium for the browser tests (installed when run as root) and
+# Debian's chromium for the browser tests and bubblewrap for the sandboxed
+# student code (installed when run as root) and
 # the local PostgreSQL (started if installed and down). Prints the
 # environment pytest should get: DYNOLAB_TEST_NO_POSTGRES=1 when PostgreSQL
 # cannot be reached, so those tests skip with that reason instead of failing.
@@ -14,6 +15,15 @@ if [ ! -x "$chromium" ] && ! command -v "$chromium" >/dev/null 2>&1; then
         apt-get update -qq && apt-get install -y -qq chromium >/dev/null
     else
         echo "make test: no Chromium at $chromium: install Debian's chromium package (as root) or set DYNOLAB_CHROMIUM" >&2
+    fi
+fi
+if ! command -v bwrap >/dev/null 2>&1; then
+    if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+        echo "make test: installing Debian's bubblewrap for the sandboxed student code…" >&2
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq && apt-get install -y -qq bubblewrap >/dev/null
+    else
+        echo "make test: no bwrap: install Debian's bubblewrap package (as root) for the sandbox tests" >&2
     fi
 fi
 

@@ -1,5 +1,6 @@
 """The house's layering: ``sim`` knows nothing of ``labs``, the web app or its
-server; ``labs`` uses ``sim`` but never the web app."""
+server; ``labs`` uses ``sim`` (and ``sandbox``) but never the web app;
+``sandbox`` knows nothing of any of them."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SIM = ROOT / "sim"
 FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn"})
 LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn"})
+SANDBOX_FORBIDDEN = frozenset({"sim", "labs", "app", "fastapi", "viser", "uvicorn"})
 
 
 def module_name(path: Path) -> str:
@@ -93,4 +95,28 @@ def test_importing_every_sim_module_loads_none_of_them():
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
         pytest.fail(f"importing sim failed:\n{result.stderr}")
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
+
+
+def test_no_sandbox_module_imports_sim_labs_or_the_app():
+    sources = sorted((ROOT / "sandbox").rglob("*.py"))
+    assert len(sources) >= 4
+    offenders = {}
+    for path in sources:
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if bad := forbidden_in(names, SANDBOX_FORBIDDEN):
+            offenders[str(path.relative_to(ROOT))] = sorted(bad)
+    assert offenders == {}
+    assert forbidden_in(imported_modules("from labs import grade", "sandbox.x", False), SANDBOX_FORBIDDEN)
+
+
+def test_importing_the_sandbox_loads_none_of_the_rest():
+    code = (
+        "import json, sys\n"
+        "import sandbox, sandbox.launcher, sandbox.controller\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(SANDBOX_FORBIDDEN)!r})))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    if result.returncode != 0:
+        pytest.fail(f"importing sandbox failed:\n{result.stderr}")
     assert json.loads(result.stdout.strip().splitlines()[-1]) == []

@@ -1,0 +1,227 @@
+"""A student's controller as the parent drives it: K scenarios stepped in lock-step, every value checked.
+
+Two backends, one interface (``start``, ``step``, ``close``; a context
+manager):
+
+- :class:`SandboxedController` — the student's code in a sandbox
+  (:mod:`.launcher`), over the pipe protocol of :mod:`._child`;
+- :class:`TrustedController` — the same runner code called in this
+  process, for the instructor's own reference code and the benchmark's
+  baseline. Never for a student's code.
+
+Both take the measurements of K scenarios as a ``(K, len(FIELDS))`` array
+and return K volts, finite and clipped to the rig's limits; anything else
+is a :class:`~.errors.ControllerFault` with a sentence for the student.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _child as C
+from . import launcher as L
+from .errors import ControllerFault, SandboxUnavailable
+
+#: Longest controller source accepted (a controller is tens of lines; this is a thousand of them).
+MAX_CODE_BYTES = 64 * 1024
+
+
+def check_code(code: Any) -> str:
+    if not isinstance(code, str):
+        raise ControllerFault("too_large", "the code must be text")
+    if len(code.encode("utf-8", errors="replace")) > MAX_CODE_BYTES:
+        raise ControllerFault("too_large", f"the code is longer than {MAX_CODE_BYTES // 1024} KiB")
+    return code
+
+
+def _check_volts(u: np.ndarray, t: np.ndarray, limits_v: tuple[float, float]) -> np.ndarray:
+    bad = ~np.isfinite(u)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ControllerFault("non_finite", f"step() returned {u[i]!r} at t = {t[i]:.4f} s (scenario {i}); "
+                                            f"it must return a finite number of volts")
+    return np.clip(u, limits_v[0], limits_v[1])
+
+
+class SandboxedController:
+    """The student's ``Controller`` for ``len(params)`` scenarios, in one sandbox.
+
+    ``params[i]`` is what scenario ``i``'s ``reset(params)`` receives (only
+    what a student may know: sample period, loop, limits, the task's
+    nominal values). ``limits_v`` clip every output.
+    """
+
+    def __init__(self, code: str, params: Sequence[Mapping[str, Any]], limits_v: tuple[float, float],
+                 limits: L.Limits | None = None, config: L.SandboxConfig | None = None):
+        self.code = check_code(code)
+        self.params = [dict(p) for p in params]
+        self.k = len(self.params)
+        if not self.k:
+            raise ValueError("a controller needs at least one scenario")
+        self.limits_v = limits_v
+        self.limits = limits or L.Limits()
+        self.config = config or L.default_config()
+        self._run: L.Launched | None = None
+        self._reply = 1 + 8 * self.k
+        self._poll = select.poll()
+        self.output = ""
+        self.cpu_s = 0.0
+        self.steps = 0
+
+    def __enter__(self) -> SandboxedController:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Launch, send the code and parameters, wait until every scenario's controller is built and reset."""
+        self._run = run = L.launch(self.config, self.limits)
+        self._poll.register(run.from_child, select.POLLIN)
+        body = json.dumps({"code": self.code, "params": self.params}).encode()
+        self._write(C.HEADER + C.U32.pack(len(body)) + body, 0.0)
+        first = self._read(1, self.limits.start_s, "loading your code", 0.0)
+        if first == C.ERROR:
+            self._error_frame()
+        if first != C.READY:
+            self._protocol(f"the runner answered {first!r} instead of being ready")
+
+    def step(self, measurements: np.ndarray) -> np.ndarray:
+        """One control period of every scenario: measurements ``(K, len(FIELDS))`` → volts ``(K,)``."""
+        t = measurements[:, 0]
+        self._write(np.ascontiguousarray(measurements, dtype="<f8").data, float(t[0]))
+        reply = self._read(self._reply, self.limits.step_s, "step()", float(t[0]))
+        if reply[:1] != C.VOLTS:
+            if reply[:1] == C.ERROR:
+                self._error_frame(reply[1:])
+            self._protocol("the runner's reply was not a step's volts")
+        self.steps += 1
+        return _check_volts(np.frombuffer(reply, dtype="<f8", offset=1), t, self.limits_v)
+
+    def close(self) -> str:
+        """End the sandbox; the student's output (capped). Safe to call twice."""
+        run, self._run = self._run, None
+        if run is not None:
+            _, self.cpu_s = L.finish(run)
+            self.output = run.output.text()
+        return self.output
+
+    def _write(self, data: Any, t: float) -> None:
+        assert self._run is not None
+        try:
+            os.write(self._run.to_child, data)
+            return
+        except BrokenPipeError:
+            pass
+        self._ended(f"at t = {t:.4f} s")
+
+    def _read(self, n: int, deadline_s: float, what: str, t: float) -> bytes:
+        """Exactly ``n`` bytes, or the first byte of an error frame and what followed it in the same read."""
+        assert self._run is not None
+        fd = self._run.from_child
+        chunks: list[bytes] = []
+        got = 0
+        while got < n:
+            if not self._poll.poll(deadline_s * 1000.0):
+                L.kill(self._run, "deadline")
+                self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = {t:.4f} s "
+                                       f"(the per-step deadline); an endless loop?")
+            chunk = os.read(fd, n - got)
+            if not chunk:
+                self._ended(f"during {what} at t = {t:.4f} s")
+            if not chunks and chunk[:1] == C.ERROR:
+                return chunk
+            chunks.append(chunk)
+            got += len(chunk)
+        return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+    def _error_frame(self, already: bytes = b"") -> None:
+        assert self._run is not None
+        head = already[:4]
+        if len(head) < 4:
+            head += self._read(4 - len(head), 1.0, "the error report", 0.0)
+        size = C.U32.unpack(head)[0]
+        if size > C.MAX_ERROR_BYTES:
+            self._protocol("the runner's error report was too long")
+        body = already[4:]
+        if len(body) < size:
+            body += self._read(size - len(body), 1.0, "the error report", 0.0)
+        try:
+            doc = json.loads(body[:size])
+            kind, message = str(doc["kind"]), str(doc["message"])
+            line = doc.get("line")
+            tb = [str(x) for x in doc.get("traceback", [])][:200]
+        except (ValueError, KeyError, TypeError):
+            self._protocol("the runner's error report was not readable")
+        if kind not in ("syntax", "exception", "interface", "bad_output"):
+            self._protocol(f"the runner reported an unknown fault {kind!r}")
+        self._fault(kind, message, int(line) if isinstance(line, int) else None, tb)
+
+    def _ended(self, when: str) -> None:
+        """The sandbox closed its pipe: say why, as far as the parent can tell."""
+        assert self._run is not None
+        run = self._run
+        killed = run.killed_by
+        status, cpu = L.finish(run)
+        self._run = None
+        self.cpu_s = cpu
+        self.output = run.output.text()
+        if killed == "wall":
+            self._fault("timeout", f"your controller ran out of wall-clock time ({self.limits.wall_limit_s:g} s) "
+                                   f"{when}")
+        if cpu >= self.limits.cpu_s - 0.05:
+            self._fault("cpu", f"your controller used its whole CPU budget ({self.limits.cpu_s} s) {when}")
+        if "bwrap:" in self.output and self.steps == 0:
+            raise SandboxUnavailable(f"bubblewrap could not start: {self.output.strip()[:500]}")
+        self._fault("crashed", f"your controller's process ended {when} (exit status {status}); "
+                               f"memory or process limits, or sys.exit/os._exit?")
+
+    def _protocol(self, message: str) -> None:
+        self._fault("protocol", message + " (only the runner may write to its pipe)")
+
+    def _fault(self, kind: Any, message: str, line: int | None = None, tb: list[str] | None = None) -> None:
+        self.close()
+        raise ControllerFault(kind, message, line, tb, self.output)
+
+
+class TrustedController:
+    """The runner's code called in this process: for the instructor's reference code and baselines only."""
+
+    def __init__(self, code: str, params: Sequence[Mapping[str, Any]], limits_v: tuple[float, float]):
+        self.code, self.params, self.limits_v = code, [dict(p) for p in params], limits_v
+        self.k = len(self.params)
+        self.output = ""
+        self._steps: list[Any] = []
+
+    def __enter__(self) -> TrustedController:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        try:
+            controllers, _ = C.load(self.code, self.params)
+        except C.Fault as f:
+            raise ControllerFault(f.kind, f.message, f.line, f.tb) from None  # type: ignore[arg-type]
+        self._steps = [c.step for c in controllers]
+
+    def step(self, measurements: np.ndarray) -> np.ndarray:
+        m = C.Measurements
+        u = np.empty(self.k)
+        for i, row in enumerate(measurements.tolist()):
+            v = self._steps[i](row[0], m(*row))
+            u[i] = v if type(v) is float else C.as_volts(v, i, row[0])
+        return _check_volts(u, measurements[:, 0], self.limits_v)
+
+    def close(self) -> str:
+        return self.output
+
