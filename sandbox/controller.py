@@ -44,7 +44,7 @@ def _check_volts(u: np.ndarray, t: np.ndarray, limits_v: tuple[float, float]) ->
     bad = ~np.isfinite(u)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ControllerFault("non_finite", f"step() returned {u[i]!r} at t = {t[i]:.4f} s (scenario {i}); "
+        raise ControllerFault("non_finite", f"step() returned {float(u[i])!r} at t = {t[i]:.4f} s (scenario {i}); "
                                             f"it must return a finite number of volts")
     return np.clip(u, limits_v[0], limits_v[1])
 
@@ -73,6 +73,9 @@ class SandboxedController:
         self.output = ""
         self.cpu_s = 0.0
         self.steps = 0
+        #: The host uid the code ran as (its slot's), once started.
+        self.uid = -1
+        self._ready = False
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -84,6 +87,7 @@ class SandboxedController:
     def start(self) -> None:
         """Launch, send the code and parameters, wait until every scenario's controller is built and reset."""
         self._run = run = L.launch(self.config, self.limits)
+        self.uid = run.slot.uid
         self._poll.register(run.from_child, select.POLLIN)
         body = json.dumps({"code": self.code, "params": self.params}).encode()
         self._write(C.HEADER + C.U32.pack(len(body)) + body, 0.0)
@@ -92,6 +96,7 @@ class SandboxedController:
             self._error_frame()
         if first != C.READY:
             self._protocol(f"the runner answered {first!r} instead of being ready")
+        self._ready = True
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         """One control period of every scenario: measurements ``(K, len(FIELDS))`` → volts ``(K,)``."""
@@ -178,7 +183,9 @@ class SandboxedController:
                                    f"{when}")
         if cpu >= self.limits.cpu_s - 0.05:
             self._fault("cpu", f"your controller used its whole CPU budget ({self.limits.cpu_s} s) {when}")
-        if "bwrap:" in self.output and self.steps == 0:
+        if not self._ready and any(line.startswith(("bwrap:", "setpriv:", "prlimit:", "env:"))
+                                   for line in self.output.splitlines()[:3]):
+            # The launch chain's own complaint, before the runner said a word: the machine's, not the student's.
             raise SandboxUnavailable(f"bubblewrap could not start: {self.output.strip()[:500]}")
         self._fault("crashed", f"your controller's process ended {when} (exit status {status}); "
                                f"memory or process limits, or sys.exit/os._exit?")

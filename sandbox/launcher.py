@@ -71,7 +71,7 @@ class SandboxConfig:
     """Where the sandbox's interpreter and numpy come from, and which host uids it runs as."""
 
     python: str
-    #: Directories put first on the sandboxed interpreter's ``sys.path`` (bound read-only at the same path).
+    #: Directories put first on the sandboxed interpreter's ``sys.path`` (bound read-only at /sandbox/libN).
     python_path: tuple[str, ...] = ()
     #: Extra trees bound read-only at the same path (the interpreter's prefix when it is outside /usr).
     ro_binds: tuple[str, ...] = ()
@@ -124,10 +124,17 @@ def child_source() -> str:
     return inspect.getsource(_child)
 
 
+def inside_path(i: int) -> str:
+    """Where the ``i``-th ``python_path`` directory appears in the sandbox (not its host path: that says nothing)."""
+    return f"/sandbox/lib{i}"
+
+
 def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int]) -> list[str]:
     binds: list[str] = []
-    for path in (*config.python_path, *config.ro_binds):
+    for path in config.ro_binds:
         binds += ["--ro-bind", path, path]
+    for i, path in enumerate(config.python_path):
+        binds += ["--ro-bind", path, inside_path(i)]
     return [
         "env", "-i", "PATH=/usr/bin:/bin",
         "setpriv", f"--reuid={uid}", f"--regid={uid}", "--clear-groups", "--no-new-privs",
@@ -139,10 +146,12 @@ def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int
         "--ro-bind", "/usr", "/usr", "--symlink", "usr/lib", "/lib", "--symlink", "usr/lib64", "/lib64",
         "--symlink", "usr/bin", "/bin",
         "--ro-bind", "/etc/alternatives", "/etc/alternatives", *binds,
-        "--proc", "/proc", "--dev", "/dev", "--size", str(limits.tmpfs_bytes), "--tmpfs", "/tmp", "--chdir", "/tmp",
+        "--proc", "/proc", "--dev", "/dev", "--size", str(limits.tmpfs_bytes), "--tmpfs", "/tmp",
+        # bwrap's root and /dev are tmpfs of their own: read-only, so the size-capped /tmp is the one writable place.
+        "--remount-ro", "/dev", "--remount-ro", "/", "--chdir", "/tmp",
         "--clearenv", "--setenv", "OPENBLAS_NUM_THREADS", "1", "--setenv", "HOME", "/tmp",
         "--", config.python, "-I", "-S", "-B", "-c", child_source(), str(fds[0]), str(fds[1]),
-        json.dumps(list(config.python_path)),
+        json.dumps([inside_path(i) for i in range(len(config.python_path))]),
     ]
 
 
@@ -291,10 +300,31 @@ def launch(config: SandboxConfig, limits: Limits) -> Launched:
     return launched
 
 
+def children_of(pid: int) -> list[int]:
+    out: list[int] = []
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                out += [int(c) for c in f.read().split()]
+    except OSError:
+        pass
+    return out
+
+
 def kill(launched: Launched, why: str) -> None:
-    """Kill the sandbox's process group (bwrap takes its child with it: --die-with-parent) and the slot's uid."""
+    """Kill the sandbox's pid 1 (the kernel takes its whole namespace with it); bwrap, its parent, reaps it
+    and exits, so nothing is left to the host's init. :func:`finish` kills the rest if bwrap does not."""
     if not launched.killed_by:
         launched.killed_by = why
+    for pid in children_of(launched.proc.pid):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def kill_all(launched: Launched) -> None:
+    """The process group (bwrap; --die-with-parent takes its child) and anything else of the slot's uid."""
     try:
         os.killpg(launched.proc.pid, signal.SIGKILL)
     except OSError:
@@ -320,6 +350,7 @@ def finish(launched: Launched) -> tuple[int, float]:
                 break
             if _now() > deadline:
                 kill(launched, "exit")
+                kill_all(launched)
                 done, status, usage = os.wait4(pid, 0)
                 break
             threading.Event().wait(0.002)
