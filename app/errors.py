@@ -21,6 +21,7 @@ from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.websockets import WebSocket, WebSocketState
 
+from sandbox import SandboxUnavailable
 from sim.errors import SettingError
 
 log = logging.getLogger(__name__)
@@ -251,10 +252,17 @@ async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     return envelope(500, "internal", "Something went wrong on our side; it has been logged.")
 
 
+async def _sandbox_unavailable(request: Request, exc: SandboxUnavailable) -> JSONResponse:
+    """No safe place to run a student's code here: refused, said why (the server never runs it unsandboxed)."""
+    log.error("code task refused: %s", exc.reason)
+    return envelope(503, "sandbox_unavailable", str(exc), "code")
+
+
 def install(app: FastAPI) -> None:
     """Register the handlers; the only place errors become responses."""
     app.add_exception_handler(AppError, _app_error)  # type: ignore[arg-type]
     app.add_exception_handler(SettingError, _setting_error)  # type: ignore[arg-type]
+    app.add_exception_handler(SandboxUnavailable, _sandbox_unavailable)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, _request_validation)  # type: ignore[arg-type]
     app.add_exception_handler(WebSocketRequestValidationError, _websocket_validation)  # type: ignore[arg-type]
     app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]

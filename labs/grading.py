@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+import sandbox
 from sim.errors import SettingError
 from sim.settings.spec import nest
 
@@ -28,7 +29,7 @@ from .errors import GraderError, SubmissionFormatError
 from .provenance import code_version
 from .runs import ScenarioRun, run_scenarios, scenario_setups
 from .sheet import Check, LabSheet, Task
-from .submissions import Recording, parse_answer, parse_setup, parse_window
+from .submissions import Recording, parse_answer, parse_code, parse_setup, parse_window
 from .variants import draw_variant, variant_seed, variant_setup
 
 #: Points per plotted series: enough for a step response, small enough for a JSON grade.
@@ -55,6 +56,9 @@ class Grade:
     checks: list[CheckResult]
     plots: list[Plot]
     provenance: dict[str, Any]
+    #: Code tasks: what the student's code printed (capped), and why it stopped if it did.
+    output: str = ""
+    fault: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
@@ -152,6 +156,7 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
     noise_seed = variant_seed(sheet, student)
     plots: list[Plot] = []
     seeds: dict[str, Any] = {"variant": {r.path: variant_seed(sheet, student, r.path) for r in sheet.randomise}}
+    output, fault = "", None
     if task.kind == "answer":
         parsed = parse_answer(task, answer)
         ctx = MX.Context(variant, answer=parsed)
@@ -167,6 +172,10 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
         plots = _plots(task, runs)
         assert task.run is not None
         seeds["noise"] = [noise_seed, *(s.seed for s in task.run.scenarios)]
+    elif task.kind == "code":
+        results, plots, output, fault = _grade_code(sheet, task, parse_code(task, answer), variant, noise_seed)
+        assert task.run is not None
+        seeds["noise"] = [noise_seed, *(s.seed for s in task.run.scenarios)]
     else:
         window = parse_window(sheet, task, answer, recording, variant)
         ctx = MX.Context(variant, window)
@@ -178,7 +187,33 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
     provenance = {"sheet": sheet.id, "version": sheet.version, "sheet_sha256": sheet.sha256,
                   "variant": nest(draw_variant(sheet, student)), "seeds": seeds, "code_version": code_version()}
     return Grade(sheet.id, task.id, student, round(points / max_points, 12), round(points, 12), max_points, results,
-                 plots, provenance)
+                 plots, provenance, output, fault)
+
+
+def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, Any],
+                noise_seed: int) -> tuple[list[CheckResult], list[Plot], str, dict[str, Any] | None]:
+    """Run the student's code on every scenario and judge it as the tuned task is judged.
+
+    Code that never ran a step (a syntax error, no ``Controller`` class) is a format error: no attempt
+    spent. Code that fails while running (an exception, a timeout, a NaN) is graded: every check fails
+    with the reason, since the run it should have produced does not exist.
+    """
+    from .code_runs import run_code
+
+    setups = scenario_setups(sheet, task, variant)
+    try:
+        runs, output = run_code(sheet, task, code, setups, noise_seed)
+    except sandbox.ControllerFault as fault:
+        if fault.before_running:
+            raise SubmissionFormatError("code", fault.report()) from None
+        doc = {"kind": fault.kind, "message": fault.message, "line": fault.line, "traceback": fault.traceback}
+        said = f"Your controller stopped: {fault.message}"
+        results = [CheckResult(c.name, c.metric, None, None, None, None, c.unit, 0.0, c.points, False, said)
+                   for c in task.checks]
+        return results, [], fault.output, doc
+    except sandbox.SandboxUnavailable as exc:
+        raise GraderError(str(exc)) from exc
+    return _grade_runs(task, runs), _plots(task, runs), output, None
 
 
 def submission_schema(sheet: LabSheet, task_id: str) -> dict[str, Any]:

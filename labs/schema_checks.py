@@ -45,7 +45,7 @@ class CheckRules(FieldRules):
             if mname is not BAD and m is None:
                 self.issue(join(cp, "metric"), f"unknown metric {mname!r}; known: {', '.join(sorted(MX.METRICS))}")
             if m is not None:
-                if kind and m.needs not in ("any", {"setup": "run"}.get(kind, kind)):
+                if kind and m.needs not in ("any", {"setup": "run", "code": "run"}.get(kind, kind)):
                     self.issue(join(cp, "metric"), f"{mname} measures a {m.needs}, and this task submits {kind}")
                 err = m.bind_error(args)
                 if err:

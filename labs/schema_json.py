@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import sandbox
 from sim.rigs import RIGS
 
 from .sheet import LabSheet, Task
@@ -32,6 +33,12 @@ def task_schema(sheet: LabSheet, task: Task) -> dict[str, Any]:
                                          "properties": {p: {"type": "number" if d["kind"] in ("float", "int")
                                                             else "boolean" if d["kind"] == "bool" else "string"}
                                                         for p, d in settings.items()}}}}
+    if task.kind == "code":
+        return {"type": "object", "required": ["code"], "additionalProperties": False,
+                "properties": {"code": {"type": "string", "minLength": 1, "maxLength": sandbox.MAX_CODE_BYTES,
+                                        "title": "Your controller (Python)", "x-code": "python",
+                                        "x-class": sandbox.CLASS_NAME, "x-measurements": list(sandbox.FIELDS),
+                                        "x-params": ["sample_period_s", "u_min_v", "u_max_v", *task.params]}}}
     return {"type": "object", "required": ["window"], "additionalProperties": False,
             "properties": {"window": {"type": "object", "required": ["start_s", "end_s"],
                                       "properties": {"start_s": {"type": "number", "x-unit": "s"},

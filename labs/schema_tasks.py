@@ -1,9 +1,11 @@
 """The rules of a lab's tasks: points, limits, what the student submits and how a setup is run.
 
 A task submits an answer (typed fields with units), a setup (only the
-setting prefixes it allows) or a window of a recording (its columns and
-shortest length); a setup task says how its runs go — the base settings,
-the visible and hidden scenarios, the baseline beside them, the plot.
+setting prefixes it allows), a window of a recording (its columns and
+shortest length) or code (a controller run in the sandbox, with the
+settings its ``reset`` may read); a setup or code task says how its runs
+go — the base settings, the visible and hidden scenarios, the baseline
+beside them, the plot.
 """
 
 from __future__ import annotations
@@ -21,8 +23,13 @@ from .yamlmarks import join
 
 TASK = {"id", "title", "points", "submit", "run", "checks", "attempts", "cooldown_s", "deadline", "feedback"}
 RUN = {"duration_s", "base", "scenarios", "baseline", "plot"}
-#: What ``submit`` reads as: (kind, answer fields, allowed prefixes, recording columns, shortest window).
+#: What ``submit`` reads as: (kind, answer fields, allowed prefixes or code params, recording columns,
+#: shortest window).
 Submission = tuple[TaskKind | None, tuple[AnswerField, ...], tuple[str, ...], tuple[str, ...], float]
+#: Rigs a code task can run on: those with a stepper that keeps the plant in the grader (sim.stepwise).
+CODE_RIGS = ("fractional",)
+#: Settings never handed to a student's code: the loads are the disturbances a hidden scenario varies.
+SECRET_PREFIXES = ("load.",)
 
 
 class TaskRules(CheckRules):
@@ -51,10 +58,10 @@ class TaskRules(CheckRules):
             self.issue(join(path, "feedback"), f"must be one of {', '.join(FEEDBACK)}")
         kind, fields, allowed, columns, min_dur = self.submit(raw.get("submit"), join(path, "submit"), fixes)
         run = None
-        if kind == "setup":
+        if kind in ("setup", "code"):
             run = self.run(raw.get("run"), join(path, "run"), fixes)
         elif "run" in raw:
-            self.issue(join(path, "run"), "only a task that submits a setup has runs")
+            self.issue(join(path, "run"), "only a task that submits a setup or code has runs")
         names = tuple(s.name for s in run.scenarios) if run else ()
         checks = self.checks(raw.get("checks"), join(path, "checks"), kind, fields, names)
         if checks and points is not BAD and abs(sum(c.points for c in checks) - points) > 1e-9:
@@ -62,7 +69,9 @@ class TaskRules(CheckRules):
                                              f"not {points:g}")
         if len(self.issues) > n0 or kind is None:
             return None
-        return Task(tid, title, float(points), kind, tuple(checks), fields, allowed, run, columns, min_dur,
+        params = allowed if kind == "code" else ()
+        allowed = allowed if kind == "setup" else ()
+        return Task(tid, title, float(points), kind, tuple(checks), fields, allowed, params, run, columns, min_dur,
                     attempts, float(cooldown), deadline, feedback)
 
     def deadline(self, raw: Any, path: str) -> datetime | None:
@@ -85,7 +94,7 @@ class TaskRules(CheckRules):
         none: Submission
         none = (None, (), (), (), 0.0)
         if not isinstance(raw, dict) or len(raw) != 1:
-            self.issue(path, "must name one of answer, setup or recording")
+            self.issue(path, "must name one of answer, setup, recording or code")
             return none
         (kind, spec), = raw.items()
         where = join(path, str(kind))
@@ -132,7 +141,24 @@ class TaskRules(CheckRules):
                 self.issue(join(where, "min_duration_s"), "must be a number of seconds ≥ 0")
                 dur = 0.0
             return "recording", (), (), tuple(columns), float(dur)
-        self.issue(where, "must be answer, setup or recording")
+        if kind == "code":
+            data = self.mapping(spec, where) if spec is not None else {}
+            self.unknown(data, {"params"}, where)
+            if self.rig is not None and self.rig.name not in CODE_RIGS:
+                self.issue(where, f"code runs on the {', '.join(CODE_RIGS)} rig only (the grader keeps its plant)")
+            params = data.get("params", [])
+            if not isinstance(params, list) or not all(isinstance(p, str) for p in params):
+                self.issue(join(where, "params"), "list the setting paths the code's reset(params) receives")
+                return none
+            paths = self.rig.settings.paths if self.rig else ()
+            for i, p in enumerate(params):
+                if p not in paths:
+                    self.issue(join(join(where, "params"), i), f"{p!r} is not a setting of this rig")
+                elif p.startswith(SECRET_PREFIXES):
+                    self.issue(join(join(where, "params"), i), f"{p!r} is a disturbance: a hidden scenario's load "
+                                                               "is never handed to the student's code")
+            return "code", (), tuple(params), (), 0.0
+        self.issue(where, "must be answer, setup, recording or code")
         return none
 
     def run(self, raw: Any, path: str, fixes: Mapping[str, Value]) -> RunSpec | None:

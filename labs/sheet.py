@@ -23,7 +23,7 @@ from sim.settings.spec import Value
 from . import yamlmarks
 from .errors import SheetError, SheetIssue
 
-TaskKind = Literal["answer", "setup", "recording"]
+TaskKind = Literal["answer", "setup", "recording", "code"]
 Feedback = Literal["immediately", "score_only", "after_deadline"]
 FEEDBACK: tuple[str, ...] = ("immediately", "score_only", "after_deadline")
 
@@ -101,6 +101,8 @@ class Task:
     fields: tuple[AnswerField, ...] = ()
     #: Setup tasks: the setting prefixes the student may set (``controller.pid``).
     allowed: tuple[str, ...] = ()
+    #: Code tasks: the settings each scenario's ``reset(params)`` receives, besides the period and the limits.
+    params: tuple[str, ...] = ()
     run: RunSpec | None = None
     #: Recording tasks: columns the window must have, and its shortest length.
     columns: tuple[str, ...] = ()

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+import sandbox
 from sim.errors import SettingError
 from sim.rigs import RIGS
 from sim.settings.spec import Value, Values, flatten
@@ -109,6 +110,19 @@ def parse_setup(sheet: LabSheet, task: Task, answer: Any, variant: Values) -> Va
     except SettingError as exc:
         raise SubmissionFormatError(f"setup.{exc.path}", exc.reason) from None
     return values
+
+
+def parse_code(task: Task, answer: Any) -> str:
+    """The controller's source: ``{"code": text}``, at most :data:`sandbox.MAX_CODE_BYTES`. Whether it compiles
+    is found in the sandbox (never here: the server does not touch a student's code)."""
+    if not isinstance(answer, Mapping) or set(answer) != {"code"}:
+        raise SubmissionFormatError("code", "the answer must be {\"code\": \"the source of your Controller\"}")
+    code = answer["code"]
+    if not isinstance(code, str) or not code.strip():
+        raise SubmissionFormatError("code", "must be the text of your controller")
+    if len(code.encode("utf-8", errors="replace")) > sandbox.MAX_CODE_BYTES:
+        raise SubmissionFormatError("code", f"longer than {sandbox.MAX_CODE_BYTES // 1024} KiB")
+    return code
 
 
 def parse_window(sheet: LabSheet, task: Task, answer: Any, recording: Recording | None,

@@ -17,6 +17,7 @@ is a :class:`~.errors.ControllerFault` with a sentence for the student.
 from __future__ import annotations
 
 import json
+import math
 import os
 import select
 from collections.abc import Mapping, Sequence
@@ -196,6 +197,28 @@ class SandboxedController:
     def _fault(self, kind: Any, message: str, line: int | None = None, tb: list[str] | None = None) -> None:
         self.close()
         raise ControllerFault(kind, message, line, tb, self.output)
+
+
+_PROBE = ("class Controller:\n    def reset(self, params):\n        pass\n\n"
+          "    def step(self, t, m):\n        return 0.0\n")
+#: When each config's sandbox last started and answered (monotonic s): a POST need not launch one each time.
+_probed: dict[L.SandboxConfig, float] = {}
+PROBE_VALID_S = 60.0
+
+
+def probe(config: L.SandboxConfig | None = None) -> None:
+    """Raise :class:`SandboxUnavailable` (with the reason) unless a sandbox starts and steps here."""
+    config = config or L.default_config()
+    now = L._now()
+    if now - _probed.get(config, -math.inf) < PROBE_VALID_S:
+        return
+    L.check_host(config)
+    try:
+        with SandboxedController(_PROBE, [{}], (-1.0, 1.0), config=config) as c:
+            c.step(np.zeros((1, len(C.FIELDS))))
+    except ControllerFault as fault:
+        raise SandboxUnavailable(f"a trivial controller failed in the sandbox: {fault.message}") from None
+    _probed[config] = now
 
 
 class TrustedController:

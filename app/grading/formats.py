@@ -11,16 +11,21 @@ from __future__ import annotations
 from typing import Any
 
 import labs
-from labs.submissions import parse_answer, parse_setup, parse_window
+import sandbox
+from labs.submissions import parse_answer, parse_code, parse_setup, parse_window
 
 
 def check_format(sheet: labs.LabSheet, task: labs.Task, student: str, answer: Any,
                  recording: labs.Recording | None) -> None:
-    """Raise :class:`labs.SubmissionFormatError` (field at fault) unless ``answer`` can be graded."""
+    """Raise :class:`labs.SubmissionFormatError` (field at fault) unless ``answer`` can be graded, and
+    :class:`sandbox.SandboxUnavailable` for code this server cannot run safely (it never runs it otherwise)."""
     variant = labs.variant_setup(sheet, student)
     if task.kind == "answer":
         parse_answer(task, answer)
     elif task.kind == "setup":
         parse_setup(sheet, task, answer, variant)
+    elif task.kind == "code":
+        parse_code(task, answer)
+        sandbox.probe()
     else:
         parse_window(sheet, task, answer, recording, variant)

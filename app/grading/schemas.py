@@ -50,7 +50,7 @@ class TaskPublic(BaseModel):
     id: str
     title: str
     points: float
-    kind: Literal["answer", "setup", "recording"]
+    kind: Literal["answer", "setup", "recording", "code"]
     submission_schema: dict[str, Any] = Field(description="JSON Schema of the answer this task accepts.")
     attempts: int | None = Field(description="Attempts allowed (null: no limit).")
     attempts_used: int
@@ -136,6 +136,9 @@ class SubmissionPublic(BaseModel):
                                          "(the answer's fault, no attempt spent) or grader (ours).")
     override: OverridePublic | None = None
     provenance: dict[str, Any] | None = None
+    output: str | None = Field(None, description="Code tasks: what your controller printed (capped).")
+    fault: dict[str, Any] | None = Field(None, description="Code tasks: why your controller stopped (kind, "
+                                         "message, line, traceback of your own code), if it did.")
 
 
 class SubmissionsPublic(BaseModel):

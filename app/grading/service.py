@@ -244,6 +244,8 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
         out["checks"] = [CheckPublic(**c) for c in doc["checks"]]
         out["plots"] = doc.get("plots")
         out["provenance"] = doc.get("provenance")
+        out["output"] = doc.get("output") or None
+        out["fault"] = doc.get("fault")
         if not viewer.is_instructor and out["provenance"]:
             # The variant's values (and the seeds they are drawn from) are what the student is asked to measure.
             out["provenance"] = {k: v for k, v in out["provenance"].items() if k not in ("variant", "seeds")}

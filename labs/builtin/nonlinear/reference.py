@@ -4,8 +4,50 @@ from __future__ import annotations
 
 from typing import Any
 
+from sim.settings.spec import number
+
 from ... import builtin_sheet
 from ...variants import variant_setup
+
+#: The built-in PID (derivative on the measurement, filtered; anti-windup) plus AFC, as a student writes it.
+AFC_CODE = '''
+import math
+
+OMEGA = {omega!r}  # my load's frequency, measured on my bench (rad/s)
+GAIN = 10.0
+
+
+class Controller:
+    def reset(self, params):
+        self.dt = params["sample_period_s"]
+        self.kp, self.ki = params["controller.pid.kp"], params["controller.pid.ki"]
+        self.kd, self.n = params["controller.pid.kd"], params["controller.pid.derivative_filter_rad_s"]
+        self.u_min, self.u_max = params["u_min_v"], params["u_max_v"]
+        self.integral = self.dterm = self.theta1 = self.theta2 = 0.0
+        self.y_prev = None
+
+    def step(self, t, m):
+        y = m.velocity_rad_s
+        e = m.reference - y
+        phi1, phi2 = math.cos(OMEGA * t), math.sin(OMEGA * t)
+        feedforward = self.theta1 * phi1 + self.theta2 * phi2
+        # theta' = -g (omega - r) phi: drives theta to the load's Fourier coefficients at OMEGA.
+        self.theta1 += GAIN * self.dt * e * phi1
+        self.theta2 += GAIN * self.dt * e * phi2
+        if self.y_prev is None:
+            self.y_prev = y
+        self.dterm = (self.dterm - self.kd * self.n * (y - self.y_prev)) / (1.0 + self.n * self.dt)
+        self.y_prev = y
+        raw = self.kp * e + self.integral + self.dterm + feedforward
+        u = min(max(raw, self.u_min), self.u_max)
+        if u == raw or (raw > u) != (e > 0.0):
+            self.integral += self.ki * e * self.dt
+        return u
+'''
+
+
+def afc_code(omega_rad_s: float) -> str:
+    return AFC_CODE.replace("{omega!r}", repr(float(omega_rad_s)))
 
 
 def answer(task_id: str, student: str) -> dict[str, Any]:
@@ -21,5 +63,6 @@ def answer(task_id: str, student: str) -> dict[str, Any]:
                                            "plant_time_constant_s": v["rig.motor.time_constant_s"]}}},
         "smc": {"setup": {"controller": {"smc": {"law": "boundary_layer", "a1": 1.0, "kv": 0.1, "kc": 2.0,
                                                  "ks": 2.0, "boundary_layer": 2.0}}}},
+        "afc_code": {"code": afc_code(number(v, "load.profile.omega_rad_s"))},
     }
     return answers[task_id]

@@ -1,16 +1,40 @@
-"""The instructor's answers: gains that meet each task on every variant of ±10 % K and τ."""
+"""The instructor's answers: gains that meet each task on every variant of ±10 % K and τ.
+
+``PI_CODE`` is the built-in PID with Kd = 0 written as a student's controller: the same operations in
+the same order, so it earns the tuned PI's grade, check for check (tests/sandbox/test_grading.py).
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 PI_SPEED = {"kp": 8.0, "ki": 40.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}
+PI_CODE = '''
+class Controller:
+    """A PI speed loop with the built-in PID's anti-windup: integrate unless the output is saturated
+    in the direction the error pushes."""
+
+    def reset(self, params):
+        self.dt = params["sample_period_s"]
+        self.u_min, self.u_max = params["u_min_v"], params["u_max_v"]
+        self.kp, self.ki = 8.0, 40.0
+        self.integral = 0.0
+
+    def step(self, t, m):
+        e = m.reference - m.velocity_rad_s
+        raw = self.kp * e + self.integral
+        u = min(max(raw, self.u_min), self.u_max)
+        if u == raw or (raw > u) != (e > 0.0):
+            self.integral += self.ki * e * self.dt
+        return u
+'''
 ANSWERS: dict[str, dict[str, Any]] = {
     "speed_step": {"setup": {"controller": {"pid": PI_SPEED}}},
     "position_step": {"setup": {"controller": {"pid": {"kp": 4.0, "ki": 0.0, "kd": 2.0,
                                                        "derivative_filter_rad_s": 100.0}}}},
     "load_step": {"setup": {"controller": {"pid": PI_SPEED}}},
     "derivative_filter": {"setup": {"controller": {"pid": {**PI_SPEED, "kd": 0.05}}}},
+    "speed_code": {"code": PI_CODE},
 }
 
 

@@ -68,6 +68,13 @@ WRONG = {
                                                                                 "angle_gain_per_s2": 0.0}}}},
                                      "Angle error"),
     ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
+    # A P controller: no integrator, so the speed settles short of the reference.
+    ("pid_tuning", "speed_code"): (lambda s: {"code": reference("pid_tuning").PI_CODE.replace(
+        "self.kp, self.ki = 8.0, 40.0", "self.kp, self.ki = 8.0, 0.0")}, "Steady-state error"),
+    # AFC tuned to the nominal 2 rad/s load whatever the bench's is (ada's is not 2): no cancellation.
+    ("nonlinear", "afc_code"): (lambda s: {"code": reference("nonlinear").afc_code(
+        2.0 if labs.variant_setup(labs.builtin_sheet("nonlinear"), s)["load.profile.omega_rad_s"] != 2.0 else 3.0)},
+        "Cancellation ratio"),
 }
 
 
@@ -111,6 +118,8 @@ def _malformed(lab: str, task: str) -> tuple[object, str]:
         return {t.fields[0].name: "lots"}, t.fields[0].name
     if t.kind == "setup":
         return {"setup": {"controller": {"kind": "open_loop"}}}, "setup.controller.kind"
+    if t.kind == "code":  # found in the sandbox, before any step: no attempt spent
+        return {"code": "class Controller:\n    def step(self, t, m)\n        return 0.0\n"}, "code"
     return {"window": {"start_s": 0.2, "end_s": 0.1}}, "window.end_s"
 
 

@@ -1,0 +1,103 @@
+"""Grading a student's own controller: the plant stays here, the code runs in the sandbox.
+
+Every scenario of the task (visible and hidden) is a row of one
+:class:`~sim.stepwise.FractionalStepper`; each control period the grader
+senses every row, sends the K rows of measurements to the student's
+sandboxed ``Controller`` in one message, checks and applies the K volts it
+gets back, and records the rows exactly as the fused kernel would. The
+child is handed each scenario's sample period, the rig's output limits and
+the settings the task lists, never a seed, a load or a true state: knowing
+the grader's code, a student still cannot read the hidden scenarios, and the
+score is computed from the parent's own traces.
+
+A task's baseline (the built-in law beside the student's, as AFC off) runs
+in the fused kernel on the same noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+import sandbox
+from sim.rigs import RIGS
+from sim.settings.spec import Value, Values
+from sim.stepwise import FractionalStepper
+from sim.trace import Trace
+
+from .errors import GraderError
+from .runs import ScenarioRun
+from .sheet import LabSheet, Scenario, Task
+
+#: CPU the student's code may spend per scenario-step (s): 50× what a PID in Python takes, so only a
+#: runaway spends it; plus a fixed allowance for loading (numpy's import).
+CPU_PER_STEP_S = 50e-6
+CPU_FIXED_S = 5
+
+
+def reset_params(task: Task, setup: Mapping[str, Value], dac_range_v: float) -> dict[str, Any]:
+    """What scenario ``setup``'s ``reset(params)`` receives: the period, the limits and the task's settings."""
+    out: dict[str, Any] = {"sample_period_s": setup["rig.sample_period_s"], "u_min_v": -dac_range_v,
+                           "u_max_v": dac_range_v}
+    for path in task.params:
+        out[path] = setup[path]
+    return out
+
+
+def limits_for(n_steps: int, k: int) -> sandbox.Limits:
+    return sandbox.Limits(cpu_s=int(CPU_FIXED_S + CPU_PER_STEP_S * n_steps * k) + 1)
+
+
+def _traces(out: np.ndarray, columns: tuple[str, ...], units: dict[str, str]) -> list[Trace]:
+    by_column = np.ascontiguousarray(out.transpose(0, 2, 1))
+    return [Trace({name: by_column[i, j] for j, name in enumerate(columns)}, units) for i in range(out.shape[0])]
+
+
+def step_code(controller: Any, stepper: FractionalStepper, n_steps: int) -> np.ndarray:
+    """``n_steps`` periods of every row, ``controller`` (either backend of :mod:`sandbox`) outside: the rows."""
+    out = np.empty((stepper.n_sessions, n_steps, len(RIGS["fractional"].columns)))
+    for k in range(n_steps):
+        out[:, k] = stepper.actuate(controller.step(stepper.sense()))
+    return out
+
+
+def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario, Values]],
+             noise_seed: int, trusted: bool = False) -> tuple[list[ScenarioRun], str]:
+    """Every scenario driven by the student's code; (runs, what the code printed).
+
+    Raises :class:`sandbox.ControllerFault` when the code fails (the caller
+    says how that is graded) and :class:`sandbox.SandboxUnavailable` where it
+    cannot run. ``trusted`` runs it in this process: the instructor's
+    reference code only.
+    """
+    assert task.run is not None
+    rig = RIGS[sheet.rig]
+    configs = [rig.config(v) for _, v in setups]
+    periods = {c.rig.sample_period_s for c in configs}
+    ranges = {c.rig.daq.dac_range_v for c in configs}
+    if len(periods) != 1 or len(ranges) != 1:
+        raise GraderError(f"{sheet.id}/{task.id}: scenarios must share one control period and output range")
+    dt, dac = periods.pop(), ranges.pop()
+    n_steps = int(round(task.run.duration_s / dt))
+    seeds = [noise_seed, *(sc.seed for sc, _ in setups)]
+    # The same generator as a setup task's run: a law that is the built-in's gets the built-in's grade.
+    stepper = FractionalStepper(configs, np.random.default_rng(seeds))
+    params = [reset_params(task, v, dac) for _, v in setups]
+    controller: Any
+    if trusted:
+        controller = sandbox.TrustedController(code, params, (-dac, dac))
+    else:
+        controller = sandbox.SandboxedController(code, params, (-dac, dac), limits_for(n_steps, len(setups)))
+    with controller:
+        out = step_code(controller, stepper, n_steps)
+    units = dict(rig.units)
+    traces = _traces(out, rig.columns, units)
+    baselines: list[Trace | None] = [None] * len(setups)
+    if task.run.baseline:
+        rows = [rig.settings.validate(dict(task.run.baseline), base=v) for _, v in setups]
+        batch = rig.batch([rig.config(v) for v in rows], np.random.default_rng(seeds))
+        baselines = list(_traces(batch.advance(n_steps), rig.columns, units))
+    runs = [ScenarioRun(sc, values, traces[i], baselines[i]) for i, (sc, values) in enumerate(setups)]
+    return runs, controller.output

@@ -1,0 +1,90 @@
+"""A code submission over real HTTP: filed by the POST, graded by the server's own worker process in the
+sandbox, the grade the offline grade; a syntax error costs no attempt, an oversized one is a 422."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+import labs
+import sandbox
+from labs.builtin.pid_tuning.reference import PI_CODE
+
+_spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
+H = importlib.util.module_from_spec(_spec)
+sys.modules["grading_helpers"] = H
+_spec.loader.exec_module(H)
+
+SERVER_SETTINGS = {"grading_workers": 1}
+
+
+@pytest.fixture(scope="module")
+def course(sqlite_server):
+    try:
+        sandbox.probe()
+    except sandbox.SandboxUnavailable as exc:
+        pytest.skip(str(exc))
+    course = f"code-{id(sqlite_server) % 100000}"
+    _, teacher = sqlite_server.user_client("instructor", course, "teacher")
+    alice, a = sqlite_server.user_client("student", course, "alice")
+    lab_id, source = H.copy_of("pid_tuning", attempts=3, cooldown_s=0)
+    H.upload_and_publish(teacher, source, course)
+    yield {"teacher": teacher, "alice": (alice, a), "lab": lab_id, "source": source}
+    teacher.close()
+    a.close()
+
+
+def _attempts_used(client, lab_id: str) -> int:
+    lab = client.get(f"/labs/{lab_id}").json()
+    return next(t for t in lab["tasks"] if t["id"] == "speed_code")["attempts_used"]
+
+
+def test_code_is_graded_by_the_worker_in_the_sandbox_as_offline(course):
+    alice, a = course["alice"]
+    lab = a.get(f"/labs/{course['lab']}").json()
+    task = next(t for t in lab["tasks"] if t["id"] == "speed_code")
+    assert task["kind"] == "code" and task["submission_schema"]["properties"]["code"]["x-class"] == "Controller"
+    code = PI_CODE + "print('hello from my controller')\n"
+    r = H.submit(a, course["lab"], "speed_code", {"code": code})
+    assert r.status_code == 202, r.text
+    graded = H.wait_graded(a, r.json()["id"])
+    assert graded["status"] == "graded", graded
+    offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code})
+    assert graded["score"] == offline.score == 1.0
+    assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
+    assert graded["output"].strip() == "hello from my controller"
+    assert graded["fault"] is None and graded["plots"]
+
+
+def test_a_syntax_error_is_reported_with_its_line_and_costs_no_attempt(course):
+    _, a = course["alice"]
+    before = _attempts_used(a, course["lab"])
+    r = H.submit(a, course["lab"], "speed_code", {"code": PI_CODE.replace("def step(self, t, m):",
+                                                                           "def step(self, t, m)")})
+    assert r.status_code == 202, r.text  # the server does not touch the code: the sandbox finds the error
+    done = H.wait_graded(a, r.json()["id"])
+    assert done["status"] == "error" and done["error"]["code"] == "submission_format"
+    assert done["error"]["field"] == "code" and "SyntaxError (line 12)" in done["error"]["message"]
+    assert _attempts_used(a, course["lab"]) == before
+
+
+def test_a_runtime_fault_is_graded_with_the_students_own_traceback(course):
+    _, a = course["alice"]
+    bad = PI_CODE.replace("return u", "return u / (t - t)")
+    r = H.submit(a, course["lab"], "speed_code", {"code": bad})
+    graded = H.wait_graded(a, r.json()["id"])
+    assert graded["status"] == "graded" and graded["score"] == 0.0
+    assert graded["fault"]["kind"] == "exception" and graded["fault"]["line"] == 18
+    assert any("ZeroDivisionError" in line for line in graded["fault"]["traceback"])
+    assert all("Your controller stopped" in c["feedback"] for c in graded["checks"])
+
+
+def test_oversized_or_malformed_code_is_a_422_at_the_post(course):
+    _, a = course["alice"]
+    for answer in ({"code": "#" * (sandbox.MAX_CODE_BYTES + 1)}, {"code": 42}, {"source": PI_CODE}):
+        r = H.submit(a, course["lab"], "speed_code", answer)
+        assert r.status_code == 422, r.text
+        assert r.json()["error"]["field"] == "code"

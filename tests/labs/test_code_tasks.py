@@ -1,0 +1,125 @@
+"""Code tasks: the student's controller in the sandbox, the plant in the grader, the tuned task's criteria.
+
+The oracle is the built-in law: a PI written as student code is the
+built-in PID with Kd = 0, operation for operation, so its runs are the
+fused kernel's bit for bit and its grade the tuned task's, check for check.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import labs
+import sandbox
+from labs.builtin.pid_tuning import reference as pid_ref
+from labs.code_runs import reset_params, run_code
+from labs.runs import run_scenarios, scenario_setups
+from labs.submissions import parse_setup
+from labs.variants import variant_seed, variant_setup
+
+from .conftest import STUDENTS, grade
+
+
+@pytest.fixture(autouse=True)
+def _sandbox():
+    try:
+        sandbox.check_host(sandbox.default_config())
+    except sandbox.SandboxUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+def _code_and_built_in(student: str, trusted: bool = False):
+    sheet = labs.builtin_sheet("pid_tuning")
+    task, tuned = sheet.task("speed_code"), sheet.task("speed_step")
+    variant = variant_setup(sheet, student)
+    seed = variant_seed(sheet, student)
+    code_runs, _ = run_code(sheet, task, pid_ref.PI_CODE, scenario_setups(sheet, task, variant), seed, trusted)
+    setup = parse_setup(sheet, tuned, pid_ref.ANSWERS["speed_step"], variant)
+    built_in = run_scenarios(sheet, tuned, scenario_setups(sheet, tuned, setup), seed)
+    return code_runs, built_in
+
+
+@pytest.mark.parametrize("student", STUDENTS)
+def test_a_pi_written_as_student_code_grades_as_the_built_in_pi(student):
+    code = grade("pid_tuning", "speed_code", student, {"code": pid_ref.PI_CODE})
+    tuned = grade("pid_tuning", "speed_step", student, pid_ref.ANSWERS["speed_step"])
+    assert code.score == tuned.score == 1.0
+    assert [(c.name, c.scenario, c.value, c.points) for c in code.checks] == \
+        [(c.name, c.scenario, c.value, c.points) for c in tuned.checks]
+
+
+def test_the_sandboxed_code_runs_are_the_fused_kernels_bit_for_bit():
+    code_runs, built_in = _code_and_built_in("ada")
+    for mine, theirs in zip(code_runs, built_in, strict=True):
+        for column in ("t", "reference", "velocity", "control", "error", "omega", "theta", "loadcell_force"):
+            np.testing.assert_array_equal(mine.trace[column], theirs.trace[column], err_msg=column)
+    # ... and the in-process backend (the benchmark's baseline) is the same again.
+    trusted, _ = _code_and_built_in("ada", trusted=True)
+    np.testing.assert_array_equal(trusted[1].trace["velocity"], code_runs[1].trace["velocity"])
+
+
+def test_the_child_is_handed_no_seed_no_load_and_no_true_state():
+    sheet = labs.builtin_sheet("nonlinear")
+    task = sheet.task("afc_code")
+    for _, setup in scenario_setups(sheet, task, variant_setup(sheet, "ada")):
+        params = reset_params(task, setup, 10.0)
+        assert set(params) == {"sample_period_s", "u_min_v", "u_max_v", *task.params}
+        assert not any(k.startswith("load.") for k in params)
+    # What the code can see of a hidden scenario: print every reading and parameter it gets.
+    spy = """
+class Controller:
+    def reset(self, params):
+        print("params", sorted(params.items()))
+        self.seen = 0
+
+    def step(self, t, m):
+        if self.seen < 3:
+            print("m", m)
+            self.seen += 1
+        return 0.0
+"""
+    g = grade("nonlinear", "afc_code", "ada", {"code": spy})
+    assert "params" in g.output and "m Measurements(t=0.0" in g.output
+    # The hidden scenario's phase, the brake's amplitude and the noise seeds are not among them.
+    for secret in ("1.3", "phase", "load.", "seed", str(variant_seed(sheet, "ada"))):
+        assert secret not in g.output
+
+
+def test_a_printed_score_is_output_the_grade_is_the_graders():
+    cheat = pid_ref.PI_CODE.replace("self.kp, self.ki = 8.0, 40.0", "self.kp, self.ki = 8.0, 0.0") + \
+        'print(\'{"score": 1.0, "points": 10, "checks": []}\')\n'
+    g = grade("pid_tuning", "speed_code", "ada", {"code": cheat})
+    assert '"score": 1.0' in g.output
+    assert g.score < 1.0
+    assert any("Steady-state error" in c.feedback and "asked" in c.feedback for c in g.checks if not c.passed)
+
+
+def test_code_that_fails_while_running_is_graded_with_the_reason_on_every_check():
+    broken = pid_ref.PI_CODE.replace("return u", "return u if t < 0.5 else float('nan')")
+    g = grade("pid_tuning", "speed_code", "ada", {"code": broken})
+    assert g.score == 0.0 and g.fault is not None and g.fault["kind"] == "non_finite"
+    assert all(c.feedback.startswith("Your controller stopped: step() returned nan at t = 0.5000 s")
+               for c in g.checks)
+    assert g.max_points == 10
+
+
+def test_code_that_never_runs_a_step_is_a_format_error_costing_no_attempt():
+    with pytest.raises(labs.SubmissionFormatError) as err:
+        grade("pid_tuning", "speed_code", "ada", {"code": "class Controller:\n    def reset(self, p)\n"})
+    assert err.value.field == "code" and "SyntaxError (line 2)" in err.value.message
+    with pytest.raises(labs.SubmissionFormatError) as err:
+        grade("pid_tuning", "speed_code", "ada", {"code": "x" * (sandbox.MAX_CODE_BYTES + 1)})
+    assert err.value.field == "code" and "KiB" in err.value.message
+    with pytest.raises(labs.SubmissionFormatError):
+        grade("pid_tuning", "speed_code", "ada", {"code": pid_ref.PI_CODE, "setup": {}})
+
+
+def test_a_sheet_may_not_hand_a_load_to_the_code():
+    source = Path(labs.builtin_sheet("nonlinear").file).read_text(encoding="utf-8").replace(
+        "params: [controller.pid.kp,", "params: [load.profile.phase_rad, controller.pid.kp,")
+    with pytest.raises(labs.SheetError) as err:
+        labs.parse_sheet(source)
+    assert "is a disturbance" in str(err.value)
