@@ -41,13 +41,15 @@ def check_code(code: Any) -> str:
     return code
 
 
-def _check_volts(u: np.ndarray, t: np.ndarray, limits_v: tuple[float, float]) -> np.ndarray:
-    bad = ~np.isfinite(u)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ControllerFault("non_finite", f"step() returned {float(u[i])!r} at t = {t[i]:.4f} s (scenario {i}); "
-                                            f"it must return a finite number of volts")
-    return np.clip(u, limits_v[0], limits_v[1])
+def _check_volts(u: np.ndarray, measurements: np.ndarray, limits_v: tuple[float, float]) -> np.ndarray:
+    """Finite, then clipped to the rig's limits (a new array: ``u`` may be a read-only view of a reply)."""
+    # isfinite().all() and maximum/minimum: half the cost of np.clip per control period, measured.
+    if not np.isfinite(u).all():
+        i = int(np.flatnonzero(~np.isfinite(u))[0])
+        raise ControllerFault("non_finite", f"step() returned {float(u[i])!r} at t = {measurements[i, 0]:.4f} s "
+                                            f"(scenario {i}); it must return a finite number of volts")
+    out = np.maximum(u, limits_v[0])
+    return np.minimum(out, limits_v[1], out=out)
 
 
 class SandboxedController:
@@ -77,6 +79,7 @@ class SandboxedController:
         #: The host uid the code ran as (its slot's), once started.
         self.uid = -1
         self._ready = False
+        self._sent: np.ndarray | None = None
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -91,8 +94,8 @@ class SandboxedController:
         self.uid = run.slot.uid
         self._poll.register(run.from_child, select.POLLIN)
         body = json.dumps({"code": self.code, "params": self.params}).encode()
-        self._write(C.HEADER + C.U32.pack(len(body)) + body, 0.0)
-        first = self._read(1, self.limits.start_s, "loading your code", 0.0)
+        self._write(C.HEADER + C.U32.pack(len(body)) + body)
+        first = self._read(1, self.limits.start_s, "loading your code")
         if first == C.ERROR:
             self._error_frame()
         if first != C.READY:
@@ -101,15 +104,17 @@ class SandboxedController:
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         """One control period of every scenario: measurements ``(K, len(FIELDS))`` → volts ``(K,)``."""
-        t = measurements[:, 0]
-        self._write(np.ascontiguousarray(measurements, dtype="<f8").data, float(t[0]))
-        reply = self._read(self._reply, self.limits.step_s, "step()", float(t[0]))
+        if measurements.dtype != np.float64 or not measurements.flags.c_contiguous:
+            measurements = np.ascontiguousarray(measurements, dtype=np.float64)
+        self._sent = measurements
+        self._write(measurements.data)
+        reply = self._read(self._reply, self.limits.step_s, "step()")
         if reply[:1] != C.VOLTS:
             if reply[:1] == C.ERROR:
                 self._error_frame(reply[1:])
             self._protocol("the runner's reply was not a step's volts")
         self.steps += 1
-        return _check_volts(np.frombuffer(reply, dtype="<f8", offset=1), t, self.limits_v)
+        return _check_volts(np.frombuffer(reply, dtype=np.float64, offset=1), measurements, self.limits_v)
 
     def close(self) -> str:
         """End the sandbox; the student's output (capped). Safe to call twice."""
@@ -119,16 +124,21 @@ class SandboxedController:
             self.output = run.output.text()
         return self.output
 
-    def _write(self, data: Any, t: float) -> None:
+    @property
+    def _t(self) -> float:
+        """The time of the period in hand, for messages (0 before the first)."""
+        return float(self._sent[0, 0]) if self._sent is not None else 0.0
+
+    def _write(self, data: Any) -> None:
         assert self._run is not None
         try:
             os.write(self._run.to_child, data)
             return
         except BrokenPipeError:
             pass
-        self._ended(f"at t = {t:.4f} s")
+        self._ended(f"at t = {self._t:.4f} s")
 
-    def _read(self, n: int, deadline_s: float, what: str, t: float) -> bytes:
+    def _read(self, n: int, deadline_s: float, what: str) -> bytes:
         """Exactly ``n`` bytes, or the first byte of an error frame and what followed it in the same read."""
         assert self._run is not None
         fd = self._run.from_child
@@ -137,11 +147,11 @@ class SandboxedController:
         while got < n:
             if not self._poll.poll(deadline_s * 1000.0):
                 L.kill(self._run, "deadline")
-                self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = {t:.4f} s "
+                self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = {self._t:.4f} s "
                                        f"(the per-step deadline); an endless loop?")
             chunk = os.read(fd, n - got)
             if not chunk:
-                self._ended(f"during {what} at t = {t:.4f} s")
+                self._ended(f"during {what} at t = {self._t:.4f} s")
             if not chunks and chunk[:1] == C.ERROR:
                 return chunk
             chunks.append(chunk)
@@ -152,13 +162,13 @@ class SandboxedController:
         assert self._run is not None
         head = already[:4]
         if len(head) < 4:
-            head += self._read(4 - len(head), 1.0, "the error report", 0.0)
+            head += self._read(4 - len(head), 1.0, "the error report")
         size = C.U32.unpack(head)[0]
         if size > C.MAX_ERROR_BYTES:
             self._protocol("the runner's error report was too long")
         body = already[4:]
         if len(body) < size:
-            body += self._read(size - len(body), 1.0, "the error report", 0.0)
+            body += self._read(size - len(body), 1.0, "the error report")
         try:
             doc = json.loads(body[:size])
             kind, message = str(doc["kind"]), str(doc["message"])
@@ -250,7 +260,7 @@ class TrustedController:
         for i, row in enumerate(measurements.tolist()):
             v = self._steps[i](row[0], m(*row))
             u[i] = v if type(v) is float else C.as_volts(v, i, row[0])
-        return _check_volts(u, measurements[:, 0], self.limits_v)
+        return _check_volts(u, measurements, self.limits_v)
 
     def close(self) -> str:
         return self.output
