@@ -1,18 +1,20 @@
 // A task's submit form, built from its JSON Schema (GET /api/v1/labs/{lab}:
 // each task's `schema`, which is also the rule the server's 422 applies):
 // answer fields with their units, a controller setup (the rig's own
-// declarations, x-settings, drawn by the bench's settings form), or a window
-// of one of the student's own recordings.
+// declarations, x-settings, drawn by the bench's settings form), a window
+// of one of the student's own recordings, or a controller's code.
 
+import { codeEditor, controllerTemplate } from "./codeeditor.js";
 import { SettingsForm } from "./controls.js";
 import { el } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { fieldOf, parseNumber, toPatch } from "./schema.js";
 
-/** Which kind of submission a schema asks for: "setup", "window" or "answer". */
+/** Which kind of submission a schema asks for: "setup", "window", "code" or "answer". */
 export function kindOf(schema) {
   const props = schema?.properties ?? {};
   if (props.setup && props.setup["x-settings"]) return "setup";
+  if (props.code && props.code["x-code"]) return "code";
   if (props.window || props.session_id || schema?.["x-columns"]) return "window";
   return "answer";
 }
@@ -164,6 +166,24 @@ class WindowFields {
   }
 }
 
+/** A code task's editor: {"code": text}; the server's field is always "code", the line comes with the fault. */
+class CodeFields {
+  constructor(box, schema, prefix) {
+    const prop = schema.properties.code;
+    this.editor = codeEditor(box, { id: `${prefix}-code`, value: controllerTemplate(prop["x-params"]),
+      label: prop.title });
+  }
+
+  value() {
+    return { code: this.editor.value() };
+  }
+
+  mark(field, line) {
+    this.editor.textarea.classList.toggle("bad", field === "code");
+    this.editor.markLine(field === "code" ? line : null);
+  }
+}
+
 /**
  * The fields of a task's form in `box`. `bench` lends the student's lab rig: `values()` its settings
  * by path, `recordings()` their sessions. Returns {kind, value(), mark(field), refresh()}.
@@ -171,7 +191,8 @@ class WindowFields {
 export function answerForm(box, schema, prefix, rigInfo, bench) {
   const kind = kindOf(schema);
   const fields = kind === "setup" ? new SetupFields(box, schema, prefix, rigInfo, bench)
-    : kind === "window" ? new WindowFields(box, schema, prefix, bench) : new AnswerFields(box, schema, prefix);
-  return { kind, value: () => fields.value(), mark: (f) => fields.mark(f), refresh: () => fields.refresh?.(),
+    : kind === "window" ? new WindowFields(box, schema, prefix, bench)
+      : kind === "code" ? new CodeFields(box, schema, prefix) : new AnswerFields(box, schema, prefix);
+  return { kind, value: () => fields.value(), mark: (f, line) => fields.mark(f, line), refresh: () => fields.refresh?.(),
     fields };
 }

@@ -4,6 +4,7 @@
 // What the sheet lets a student see (all, the score only, nothing before the
 // deadline) is decided by the server; this draws whatever came.
 
+import { faultBlock } from "./codeeditor.js";
 import { el, when } from "./page.js";
 import { fmt } from "./units.js";
 
@@ -122,6 +123,8 @@ export async function renderSubmission(container, sub, units = {}) {
   container.dataset.status = sub.status;
   container.append(el("p", { class: `sub-status ${sub.status}`, text: statusLine(sub) }));
   if (sub.checks && sub.checks.length) container.append(checksTable(sub.checks));
+  const code = faultBlock(sub.fault, sub.output);
+  if (code) container.append(code);
   const plots = sub.plots ?? [];
   if (plots.length) {
     const uPlot = await loadUPlot();

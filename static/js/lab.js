@@ -119,8 +119,14 @@ async function follow(entry, id) {
     const sub = await get(`/submissions/${encodeURIComponent(id)}`);
     await renderSubmission(entry.feedback, sub, state.rig?.units ?? {});
     if (sub.status !== "queued" && sub.status !== "running") {
-      entry.note.textContent = sub.status === "error" ? "The grader failed on this one (our fault)."
-        : "Graded: see the feedback below.";
+      const format = sub.status === "error" && sub.error?.code === "submission_format";
+      entry.note.textContent = format ? "Not graded — no attempt spent: see below."
+        : sub.status === "error" ? "The grader failed on this one (our fault)." : "Graded: see the feedback below.";
+      if (entry.answer.kind === "code") {
+        // The line at fault: a syntax error's (found in the sandbox), or the traceback's last line of theirs.
+        const line = sub.fault?.line ?? Number((sub.error?.message ?? "").match(/\(line (\d+)\)/)?.[1]);
+        entry.answer.mark(format || sub.fault ? "code" : null, line || null);
+      }
       const i = entry.submissions.findIndex((s) => s.id === id);
       if (i >= 0) entry.submissions[i] = sub;
       renderHistory(entry, id);

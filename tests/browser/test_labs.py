@@ -487,3 +487,36 @@ def test_feedback_after_the_deadline_is_held_back_and_says_when(browser, lab_ser
         assert not errors, errors
     finally:
         context.close()
+
+
+def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, lab_server, shots):
+    """A code task: the editor starts from the interface's skeleton; a syntax error comes back from the sandbox
+    with its line marked and no attempt spent; the PI written as code is graded, its runs plotted."""
+    from labs.builtin.pid_tuning.reference import PI_CODE
+
+    context, page, errors = open_page(browser)
+    try:
+        log_in_at_bench(page, lab_server, "student")
+        page.goto(lab_server.base_url + "/labs/pid_tuning")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        task, editor = "#task-speed_code", "#t-speed_code-code"
+        assert "class Controller:" in page.input_value(editor)
+        assert "sample_period_s" in page.input_value(editor)
+        page.fill(editor, PI_CODE.replace("def step(self, t, m):", "def step(self, t, m)"))
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_selector(f"{task} .feedback[data-status=error]", timeout=GRADE_MS)
+        assert "no attempt spent" in page.inner_text(f"{task} .feedback")
+        assert "SyntaxError (line 12)" in page.inner_text(f"{task} .feedback")
+        assert page.inner_text(f"{task} .code-gutter .bad").strip() == "12"
+        shots(page, "student-code-syntax-error")
+        page.fill(editor, PI_CODE + "print('settled, I hope')\n")
+        page.click(f"{task} button[type=submit]")
+        page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
+        assert "10 of 10 points" in page.inner_text(f"{task} .sub-status")
+        assert "settled, I hope" in page.inner_text(f"{task} .code-output")
+        assert page.locator(f"{task} .code-gutter .bad").count() == 0
+        page.locator(f"{task} .feedback").scroll_into_view_if_needed()
+        shots(page, "student-code-graded")
+        assert not errors, errors
+    finally:
+        context.close()
