@@ -18,7 +18,7 @@ from .hosts import AllowedHosts
 from .live.manager import LiveManager
 from .login_sockets import LoginSockets
 from .logins import Logins
-from .routes import auth, courses, lab_tools, labs, rigs, server, sessions, storage, submissions, users
+from .routes import auth, controllers, courses, lab_tools, labs, rigs, server, sessions, storage, submissions, users
 from .settings import Settings
 from .viewer import routes as viewer_routes
 
@@ -74,7 +74,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
     api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
-    for module in (auth, users, rigs, sessions, server, storage, lab_tools, labs, submissions, courses):
+    for module in (auth, users, rigs, sessions, controllers, server, storage, lab_tools, labs, submissions,
+                   courses):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
+from sandbox import MAX_CODE_BYTES
 from sim.rigs import RIGS
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
@@ -47,6 +48,10 @@ def _single_line(value: str) -> str:
 
 
 SessionName = Annotated[str, AfterValidator(_single_line)]
+
+
+#: The longest controller source accepted, in characters (sandbox.MAX_CODE_BYTES is the byte limit).
+MAX_CODE_CHARS = MAX_CODE_BYTES
 
 
 class StrictModel(BaseModel):
@@ -180,3 +185,19 @@ class RigPublic(BaseModel):
 class RigsPublic(BaseModel):
     data: list[RigPublic]
     count: int
+
+
+class ControllerLoad(StrictModel):
+    """Your own controller's Python source (a class ``Controller`` with ``reset(params)`` and ``step(t, m)``)."""
+
+    code: str = Field(min_length=1, max_length=MAX_CODE_CHARS,
+                      description="The source; it runs in a sandbox, reads the rig's sensors and returns volts.")
+    run: bool = Field(False, description="Run the rig with it at once (it starts at rest either way).")
+
+
+class ControllerPublic(BaseModel):
+    active: bool = Field(description="Whether your code drives the rig (false: the rig's built-in law).")
+    code: str | None = None
+    output: str = Field("", description="What your code printed (capped).")
+    fault: dict[str, Any] | None = Field(None, description="Why your code stopped the rig (kind, message, line, "
+                                         "traceback of your own code), if it did.")

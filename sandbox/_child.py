@@ -13,9 +13,11 @@ student's stdout and stderr are a third, size-capped by the parent):
   ``{"code", "params": [one dict per scenario]}``;
 - child → parent: ``b"R"`` once every scenario's controller is built and
   reset, or an error frame;
-- then, per control period, parent → child: ``K × len(FIELDS)`` float64
-  (K scenarios, each its row of measurements), exactly that many bytes;
-  child → parent ``b"U"`` + K float64 volts, or an error frame;
+- then, per control period, parent → child: ``b"S"`` + ``K × len(FIELDS)``
+  float64 (K scenarios, each its row of measurements); child → parent
+  ``b"U"`` + K float64 volts, or an error frame;
+- or parent → child ``b"Z"``: every controller built and reset afresh (the
+  rig was reset); child → parent ``b"R"`` or an error frame;
 - an error frame is ``b"E"``, u32 length, JSON
   ``{"kind", "message", "line", "traceback"}``; the child exits after it;
 - EOF on fd 3: the child exits.
@@ -37,7 +39,7 @@ FIELDS = ("t", "reference", "angle_rad", "tach_rad_s", "velocity_rad_s", "force_
 STUDENT_FILE = "controller.py"
 CLASS_NAME = "Controller"
 IN_FD, OUT_FD = 3, 4  # the sandbox's are given on its command line
-HEADER, READY, VOLTS, ERROR = b"H", b"R", b"U", b"E"
+HEADER, READY, STEP, RESET, VOLTS, ERROR = b"H", b"R", b"S", b"Z", b"U", b"E"
 U32 = struct.Struct("<I")
 #: Longest error frame the parent reads (a traceback of a deep recursion is cut to fit).
 MAX_ERROR_BYTES = 64 * 1024
@@ -108,8 +110,8 @@ def as_volts(value: object, scenario: int, t: float) -> float:
                                   f"(scenario {scenario}); it must return a number of volts") from None
 
 
-def load(code: str, params: list[dict]) -> tuple[list, list[str]]:
-    """The student's controllers, one per scenario, each reset with its scenario's parameters."""
+def load(code: str, params: list[dict]) -> tuple[type, list[str]]:
+    """The student's ``Controller`` class, checked for the interface, and the code's lines."""
     lines = code.splitlines()
     try:
         compiled = compile(code, STUDENT_FILE, "exec", dont_inherit=True)
@@ -130,6 +132,11 @@ def load(code: str, params: list[dict]) -> tuple[list, list[str]]:
     for name in ("reset", "step"):
         if not callable(getattr(cls, name, None)):
             raise Fault("interface", f"class {CLASS_NAME} has no method {name}()")
+    return cls, lines
+
+
+def build(cls: type, params: list[dict], lines: list[str]) -> list:
+    """One controller per scenario, each reset with its scenario's parameters."""
     controllers = []
     for p in params:
         try:
@@ -140,7 +147,7 @@ def load(code: str, params: list[dict]) -> tuple[list, list[str]]:
             raise Fault("exception", f"{CLASS_NAME}() or reset() raised {type(exc).__name__}: {exc}", line,
                         tb) from None
         controllers.append(c)
-    return controllers, lines
+    return controllers
 
 
 def read_exactly(fd: int, n: int) -> bytes | None:
@@ -173,22 +180,30 @@ def serve() -> None:
     header = json.loads(body)
     params = header["params"]
     k, nf = len(params), len(FIELDS)
-    step_bytes = 8 * k * nf
+    step_bytes = 1 + 8 * k * nf
     try:
-        controllers, lines = load(header["code"], params)
+        cls, lines = load(header["code"], params)
+        steps = [c.step for c in build(cls, params, lines)]
     except Fault as fault:
         send_error(fault)
         return
     os.write(OUT_FD, READY)
-    unpack = struct.Struct(f"<{k * nf}d").unpack
+    unpack = struct.Struct(f"<{k * nf}d").unpack_from
     pack = struct.Struct(f"<{k}d").pack
-    steps = [c.step for c in controllers]
     out = [0.0] * k
     while True:
         msg = read_exactly(IN_FD, step_bytes)
         if msg is None:
             return
-        row = unpack(msg)
+        if msg[:1] == RESET:
+            try:
+                steps = [c.step for c in build(cls, params, lines)]
+            except Fault as fault:
+                send_error(fault)
+                return
+            os.write(OUT_FD, READY)
+            continue
+        row = unpack(msg, 1)
         for i in range(k):
             t, r, th, tach, vel, f = row[i * nf:(i + 1) * nf]
             try:

@@ -107,7 +107,7 @@ class SandboxedController:
         if measurements.dtype != np.float64 or not measurements.flags.c_contiguous:
             measurements = np.ascontiguousarray(measurements, dtype=np.float64)
         self._sent = measurements
-        self._write(measurements.data)
+        self._write(C.STEP, measurements.data)
         reply = self._read(self._reply, self.limits.step_s, "step()")
         if reply[:1] != C.VOLTS:
             if reply[:1] == C.ERROR:
@@ -115,6 +115,24 @@ class SandboxedController:
             self._protocol("the runner's reply was not a step's volts")
         self.steps += 1
         return _check_volts(np.frombuffer(reply, dtype=np.float64, offset=1), measurements, self.limits_v)
+
+    def reset(self) -> None:
+        """Every scenario's controller built and reset afresh (the rig was reset), in the same sandbox."""
+        self._write(C.RESET, bytes(8 * self.k * len(C.FIELDS)))  # a step message's length: the runner reads those
+        first = self._read(1, self.limits.start_s, "reset()")
+        if first == C.ERROR:
+            self._error_frame()
+        if first != C.READY:
+            self._protocol(f"the runner answered {first!r} to a reset")
+
+    def peek_output(self) -> str:
+        """What the code has printed so far (capped), while it runs."""
+        return self._run.output.text(wait_s=0.0) if self._run is not None else self.output
+
+    @property
+    def running(self) -> bool:
+        """Started and not ended (by close or a fault)."""
+        return self._run is not None
 
     def close(self) -> str:
         """End the sandbox; the student's output (capped). Safe to call twice."""
@@ -129,10 +147,10 @@ class SandboxedController:
         """The time of the period in hand, for messages (0 before the first)."""
         return float(self._sent[0, 0]) if self._sent is not None else 0.0
 
-    def _write(self, data: Any) -> None:
+    def _write(self, *parts: Any) -> None:
         assert self._run is not None
         try:
-            os.write(self._run.to_child, data)
+            os.writev(self._run.to_child, parts)
             return
         except BrokenPipeError:
             pass
@@ -249,10 +267,10 @@ class TrustedController:
 
     def start(self) -> None:
         try:
-            controllers, _ = C.load(self.code, self.params)
+            cls, lines = C.load(self.code, self.params)
+            self._steps = [c.step for c in C.build(cls, self.params, lines)]
         except C.Fault as f:
             raise ControllerFault(f.kind, f.message, f.line, f.tb) from None  # type: ignore[arg-type]
-        self._steps = [c.step for c in controllers]
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         m = C.Measurements

@@ -150,7 +150,7 @@ def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int
         # bwrap's root and /dev are tmpfs of their own: read-only, so the size-capped /tmp is the one writable place.
         "--remount-ro", "/dev", "--remount-ro", "/", "--chdir", "/tmp",
         "--clearenv", "--setenv", "OPENBLAS_NUM_THREADS", "1", "--setenv", "HOME", "/tmp",
-        "--", config.python, "-I", "-S", "-B", "-c", child_source(), str(fds[0]), str(fds[1]),
+        "--", config.python, "-I", "-S", "-B", "-u", "-c", child_source(), str(fds[0]), str(fds[1]),
         json.dumps([inside_path(i) for i in range(len(config.python_path))]),
     ]
 

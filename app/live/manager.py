@@ -25,6 +25,7 @@ from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
+from .code import Controllers
 from .disk import DiskGuard, is_disk_full, megabytes
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
@@ -69,6 +70,8 @@ class LiveManager:
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
         self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
+        #: Sessions driven by a student's own controller (sandboxed).
+        self.controllers = Controllers(self)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
@@ -101,6 +104,7 @@ class LiveManager:
 
     async def stop(self) -> None:
         await self.scheduler.stop()
+        await asyncio.to_thread(self.controllers.close_all)
         for s in self.sessions.values():
             if s.status == "running":
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
@@ -281,6 +285,7 @@ class LiveManager:
                 self.scheduler.drop(session)
                 session.deleted = True
                 self.sessions.pop(session.id, None)
+            await self.controllers.forget(session)
             session.changed()
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
@@ -430,7 +435,10 @@ class LiveManager:
                     continue
                 due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
                 session.publish(session.samples, rows, due)
-                if bad:
+                code = self.controllers.of(session)
+                if bad and code is not None and code.fault_message:
+                    halts.append((session, "faulted", "fault", code.fault_message))
+                elif bad:
                     t = float(rows[-1, 0]) if len(rows) else float("nan")
                     halts.append((session, "faulted", "fault",
                                   f"Stopped at t = {t:.3f} s: the rig's state diverged (speed beyond 10⁶ rad/s or "

@@ -87,7 +87,8 @@ class SchedulerStats:
     max_step_s: float = 0.0
 
 
-GroupKey = tuple[str, float, bool]
+#: (rig, sample period, long memory); a rig driven by a student's code: (rig, sample period, "code:<session>").
+GroupKey = tuple[str, float, bool | str]
 
 
 class Scheduler:
@@ -128,6 +129,8 @@ class Scheduler:
         self._parked[session.id] = batch
 
     def key_of(self, session: LiveSession) -> GroupKey:
+        if session.code is not None:  # its batch is the student's controller (app/live/code.py): alone
+            return (session.rig, session.sample_period_s, f"code:{session.id}")
         long = session.kind.memory_samples(session.config) > self.long_memory_samples
         return (session.rig, session.sample_period_s, long)
 

@@ -53,6 +53,8 @@ class LiveSession:
         self.locked: frozenset[str] = frozenset()
         #: The student's own parameters in a lab session: what they are asked to measure, shown to them as null.
         self.hidden: frozenset[str] = frozenset()
+        #: The source of the student's own controller while it drives the rig (app/live/code.py), else None.
+        self.code: str | None = None
         self.set_setup(setup)
         #: Samples published to streams (all of them are in the recording file).
         self.samples = recording.count

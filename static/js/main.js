@@ -3,6 +3,7 @@
 
 import { del, describe, get, logIn, patch, post } from "./api.js";
 import { SettingsForm } from "./controls.js";
+import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
 import { renderNav } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
@@ -32,6 +33,9 @@ const state = {
 };
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
+// The student's own controller, for the session shown (the fractional rig only).
+const codePanel = new CodePanel($("my-code"), { onChange: () => state.session && selectSession(state.session.id) });
+state.code = codePanel;
 
 /** One message at a time, in one place under the top bar: a new one replaces the old; each can be
  * dismissed and goes by itself after a while. */
@@ -255,6 +259,7 @@ async function selectSession(id) {
   renderSessionName();
   openStream(session);
   renderRecordings();
+  codePanel.show(session).catch((error) => showMessage(describe(error)));
   const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
   $("view").src = view;
   $("view-open").href = view;
@@ -277,6 +282,7 @@ function openStream(session, samples = session.samples) {
     status: (frame) => {
       if (state.session) state.session.status = frame.status;
       renderStatus({ ...state.session, ...frame });
+      codePanel.status(frame);
     },
     error: (message) => showMessage(message),
   }, from);

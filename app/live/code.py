@@ -1,0 +1,249 @@
+"""A live rig driven by the student's own controller: the batch interface over the stepper and the sandbox.
+
+:class:`CodeBatch` is one session's row: :class:`sim.stepwise.FractionalStepper`
+for the plant (here, in the server), the student's code in a
+:class:`sandbox.SandboxedController` for the law, the two in lock-step one
+period at a time. It implements :mod:`sim.batch`'s interface, so the
+scheduler steps it like any rig, as a group of its own (never joined with
+other rows). Its ``advance`` keeps to a budget: a controller that cannot
+keep real time (on average over a second, or at all within the per-step
+deadline) faults its own rig with a sentence saying so; the other rigs lose
+at most that one deadline once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+import sandbox
+from sim.fractional import COLUMNS, SessionConfig
+from sim.stepwise import FractionalStepper
+
+from ..errors import InvalidInput, NotFound
+from ..models import User
+from .session import LiveSession
+
+#: Rigs a student's controller can drive: those with a stepper that keeps the plant here.
+CODE_RIGS = ("fractional",)
+
+#: A step of the student's code may take this long before the rig faults (it holds up every rig's tick once).
+STEP_DEADLINE_S = 0.1
+#: The share of real time the code and the plant together may take, averaged over ``AVERAGE_S``.
+REAL_TIME_SHARE = 0.5
+AVERAGE_S = 1.0
+#: One tick's stepping may overrun its share by this much (a pause of the student's, the first numpy call);
+#: beyond it the rig faults at once: this, once, is the most the other rigs wait for it.
+SLACK_S = 0.1
+#: CPU seconds a live controller may spend in all (a rig runs at most ``max_recording_s``, at this share).
+CPU_S = 600
+
+
+def live_limits() -> sandbox.Limits:
+    return sandbox.Limits(cpu_s=CPU_S, start_s=20.0, step_s=STEP_DEADLINE_S, wall_s=24 * 3600.0)
+
+
+def params_of(config: SessionConfig) -> dict[str, Any]:
+    dac = config.rig.daq.dac_range_v
+    return {"sample_period_s": config.rig.sample_period_s, "u_min_v": -dac, "u_max_v": dac}
+
+
+class CodeBatch:
+    """One row: the student's controller on their rig. Build with :meth:`start` (off the event loop)."""
+
+    def __init__(self, config: SessionConfig, rng: np.random.Generator, controller: sandbox.SandboxedController):
+        self.configs: list[SessionConfig] = [config]
+        self.code = controller.code
+        self._stepper = FractionalStepper([config], rng)
+        self._controller = controller
+        self.fault: sandbox.ControllerFault | None = None
+        #: Seconds spent and periods stepped in the current averaging window.
+        self._spent_s, self._stepped = 0.0, 0
+        #: The first tick is the code's warm-up (its first numpy call): the per-step deadline alone holds it.
+        self._stepped_once = False
+
+    @classmethod
+    def start(cls, config: SessionConfig, rng: np.random.Generator, code: str) -> CodeBatch:
+        """Launch the sandbox and load the code (raises :class:`sandbox.ControllerFault` if it does not load)."""
+        dac = config.rig.daq.dac_range_v
+        # The stepper's compiled parts loaded here, not in the first tick's budget (82 ms, measured).
+        warm = FractionalStepper([config], np.random.default_rng(0))
+        warm.actuate(np.zeros(1))
+        controller = sandbox.SandboxedController(code, [params_of(config)], (-dac, dac), live_limits())
+        controller.start()
+        return cls(config, rng, controller)
+
+    @property
+    def n_sessions(self) -> int:
+        return 1
+
+    @property
+    def output(self) -> str:
+        """What the code printed so far (capped); its last words once it has ended."""
+        c = self._controller
+        return c.output if not c.running else c.peek_output()
+
+    @property
+    def fault_message(self) -> str | None:
+        return None if self.fault is None else f"Your controller stopped the rig: {self.fault.message}"
+
+    def configure(self, i: int, config: SessionConfig) -> None:
+        self._stepper.configure(i, config)
+        self.configs[i] = config
+
+    def reset(self, i: int) -> None:
+        """The rig at rest at t = 0 and the student's controller built and reset afresh."""
+        self._stepper.reset(i)
+        self._stepped_once = False
+        if self.fault is None:
+            try:
+                self._controller.reset()
+            except sandbox.ControllerFault as fault:
+                self.fault = fault
+
+    def advance(self, n_steps: int, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty((1, n_steps, len(COLUMNS)))
+        started = time.perf_counter()
+        dt = self.configs[0].rig.sample_period_s
+        budget_s = REAL_TIME_SHARE * n_steps * dt + SLACK_S
+        for k in range(n_steps):
+            if self.fault is None and time.perf_counter() - started > budget_s and self._stepped_once:
+                self._too_slow(f"{k} control periods took {1e3 * (time.perf_counter() - started):.0f} ms; "
+                               f"{n_steps} of them at {1e6 * dt:.0f} µs may take {1e3 * budget_s:.0f} ms "
+                               f"in real time")
+            if self.fault is not None:
+                out[0, k:] = np.nan
+                break
+            try:
+                out[0, k] = self._stepper.actuate(self._controller.step(self._stepper.sense()))[0]
+            except sandbox.ControllerFault as fault:
+                self.fault = fault
+                out[0, k:] = np.nan
+                break
+        self._keep_time(n_steps, time.perf_counter() - started)
+        self._stepped_once = True
+        return out
+
+    def _keep_time(self, n_steps: int, spent_s: float) -> None:
+        dt = self.configs[0].rig.sample_period_s
+        self._spent_s += spent_s
+        self._stepped += n_steps
+        if self._stepped * dt < AVERAGE_S:
+            return
+        share = self._spent_s / (self._stepped * dt)
+        self._spent_s, self._stepped = 0.0, 0
+        if share > REAL_TIME_SHARE and self.fault is None:
+            self._too_slow(f"a control period took {1e6 * share * dt:.0f} µs on average over the last second; "
+                           f"the rig's period is {1e6 * dt:.0f} µs, of which your code may use "
+                           f"{100 * REAL_TIME_SHARE:.0f} %")
+
+    def _too_slow(self, why: str) -> None:
+        self.fault = sandbox.ControllerFault("timeout", f"too slow for real time: {why}", output=self.output)
+        self._controller.close()
+
+    def faulted(self) -> np.ndarray:
+        return np.array([self.fault is not None]) | self._stepper.faulted()
+
+    def take(self, rows: Sequence[int]) -> CodeBatch:
+        if list(rows) != [0]:
+            raise ValueError("a student's controller drives one rig")
+        return self
+
+    def joined(self, others: Sequence[Any]) -> CodeBatch:
+        raise ValueError("a rig driven by a student's code is a group of its own")
+
+    def close(self) -> str:
+        """End the sandbox (the session is deleted, stopped for good or given back the built-in law)."""
+        return self._controller.close()
+
+
+class Controllers:
+    """The manager's sessions driven by students' code: load, unload and forget, on the manager's terms.
+
+    Loading a controller stops the rig, puts a :class:`CodeBatch` at rest in its place (t = 0) and runs
+    it if asked; unloading gives the rig back its built-in law, at rest too. A controller is not kept
+    across a server restart: the session comes back with its built-in law.
+    """
+
+    def __init__(self, manager: Any):
+        self.manager = manager
+        self.batches: dict[str, CodeBatch] = {}
+
+    def of(self, session: LiveSession) -> CodeBatch | None:
+        return self.batches.get(session.id)
+
+    async def load(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
+        m = self.manager
+        if session.rig not in CODE_RIGS:
+            raise InvalidInput(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
+                               field="code")
+        try:
+            code = sandbox.check_code(code)
+        except sandbox.ControllerFault as fault:
+            raise InvalidInput(f"code: {fault.message}", field="code") from None
+        async with m._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            session.touch()
+            if run and session.status != "running":
+                m._check_can_run(user)
+            await asyncio.to_thread(sandbox.probe)
+            await m._ensure_parked(session)
+            rng = np.random.default_rng(session.seed)
+            try:
+                batch = await asyncio.to_thread(CodeBatch.start, session.config, rng, code)
+            except sandbox.ControllerFault as fault:
+                raise InvalidInput(f"code: {fault.report()}", field="code") from None
+            await self._swap(session, batch, "controller loaded")
+            if run:
+                await m._run(session, user)
+            session.changed()
+            await m._save(session)
+        return batch
+
+    async def unload(self, session: LiveSession) -> None:
+        m = self.manager
+        async with m._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            if self.of(session) is None:
+                return
+            rng = np.random.default_rng(session.seed)
+            batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
+            await self._swap(session, batch, "built-in controller")
+            session.changed()
+            await m._save(session)
+
+    async def _swap(self, session: LiveSession, batch: Any, event: str) -> None:
+        """Stop the rig and put ``batch`` in its place, at rest; the old code's sandbox ends."""
+        m = self.manager
+        async with m.scheduler.lock:
+            if session.status == "running":
+                m._halt(session, "stopped", f"Stopped: {event}.", "stop")
+            m.scheduler.drop(session)
+            old = self.batches.pop(session.id, None)
+            if isinstance(batch, CodeBatch):
+                self.batches[session.id] = batch
+                session.code = batch.code
+            else:
+                session.code = None
+            m.scheduler.park(session, batch)
+            session.recording.log(m._event(session, "controller", code=session.code is not None))
+        if old is not None:
+            await asyncio.to_thread(old.close)
+
+    async def forget(self, session: LiveSession) -> None:
+        """The session is gone: end its controller's sandbox."""
+        old = self.batches.pop(session.id, None)
+        if old is not None:
+            await asyncio.to_thread(old.close)
+
+    def close_all(self) -> None:
+        for batch in self.batches.values():
+            batch.close()
+        self.batches.clear()
