@@ -76,7 +76,8 @@ class SandboxConfig:
     #: Extra trees bound read-only at the same path (the interpreter's prefix when it is outside /usr).
     ro_binds: tuple[str, ...] = ()
     uid_base: int = 60000
-    slots: int = 32
+    #: Concurrent sandboxes (grading jobs and the bench's loaded controllers share them), one host uid each.
+    slots: int = 256
     lock_dir: str = field(default_factory=lambda: os.path.join(tempfile.gettempdir(), "dynolab-sandbox-slots"))
     bwrap: str = "bwrap"
 

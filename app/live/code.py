@@ -24,7 +24,7 @@ import sandbox
 from sim.fractional import COLUMNS, SessionConfig
 from sim.stepwise import FractionalStepper
 
-from ..errors import InvalidInput, NotFound
+from ..errors import InvalidInput, LimitReached, NotFound
 from ..models import User
 from .session import LiveSession
 
@@ -41,6 +41,9 @@ AVERAGE_S = 1.0
 SLACK_S = 0.1
 #: CPU seconds a live controller may spend in all (a rig runs at most ``max_recording_s``, at this share).
 CPU_S = 600
+#: Students' controllers loaded at once on the server (each a sandboxed interpreter, ~30 MB with numpy);
+#: the sandbox's other slots are the grading workers'.
+MAX_LOADED = 64
 
 
 def live_limits() -> sandbox.Limits:
@@ -192,6 +195,9 @@ class Controllers:
             session.touch()
             if run and session.status != "running":
                 m._check_can_run(user)
+            if session.id not in self.batches and len(self.batches) >= MAX_LOADED:
+                raise LimitReached(f"The server runs {MAX_LOADED} students' own controllers already, as many as "
+                                   f"it can; try again later or use the built-in controller.", field="code")
             await asyncio.to_thread(sandbox.probe)
             await m._ensure_parked(session)
             rng = np.random.default_rng(session.seed)
