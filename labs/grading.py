@@ -71,7 +71,8 @@ class Grade:
         return {"lab": self.lab, "task": self.task, "student": self.student, "score": self.score,
                 "points": self.points, "max_points": self.max_points,
                 "checks": [c.to_json() for c in self.checks], "plots": [p.to_json() for p in self.plots],
-                "provenance": copy.deepcopy(self.provenance)}
+                "provenance": copy.deepcopy(self.provenance), "output": self.output,
+                "fault": copy.deepcopy(self.fault)}
 
 
 def _args(check: Check) -> dict[str, Any]:
