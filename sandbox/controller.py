@@ -20,8 +20,9 @@ import json
 import math
 import os
 import select
+import struct
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -29,6 +30,8 @@ from . import _child as C
 from . import launcher as L
 from .errors import ControllerFault, SandboxUnavailable
 
+#: Non-blocking reads tried before sleeping in poll for a reply (each ~0.3 µs; a student's PID answers in ~10).
+SPIN_READS = 200
 #: Longest controller source accepted (a controller is tens of lines; this is a thousand of them).
 MAX_CODE_BYTES = 64 * 1024
 
@@ -41,15 +44,18 @@ def check_code(code: Any) -> str:
     return code
 
 
-def _check_volts(u: np.ndarray, measurements: np.ndarray, limits_v: tuple[float, float]) -> np.ndarray:
-    """Finite, then clipped to the rig's limits (a new array: ``u`` may be a read-only view of a reply)."""
-    # isfinite().all() and maximum/minimum: half the cost of np.clip per control period, measured.
-    if not np.isfinite(u).all():
-        i = int(np.flatnonzero(~np.isfinite(u))[0])
-        raise ControllerFault("non_finite", f"step() returned {float(u[i])!r} at t = {measurements[i, 0]:.4f} s "
-                                            f"(scenario {i}); it must return a finite number of volts")
-    out = np.maximum(u, limits_v[0])
-    return np.minimum(out, limits_v[1], out=out)
+def _check_volts(u: Sequence[float], measurements: np.ndarray, limits_v: tuple[float, float]) -> np.ndarray:
+    """Finite, then clipped to the rig's limits, as a new array."""
+    # Plain floats, not numpy calls: 0.8 µs a period instead of 4.9 for one scenario (measured); a NaN or an
+    # inf makes the sum non-finite, and a sum that overflowed from finite values falls to the exact check.
+    if not math.isfinite(sum(u)):
+        for i, x in enumerate(u):
+            if not math.isfinite(x):
+                raise ControllerFault("non_finite", f"step() returned {float(x)!r} at t = "
+                                                    f"{measurements[i, 0]:.4f} s (scenario {i}); it must return "
+                                                    f"a finite number of volts")
+    lo, hi = limits_v
+    return np.array([lo if x < lo else hi if x > hi else x for x in u])
 
 
 class SandboxedController:
@@ -72,6 +78,7 @@ class SandboxedController:
         self.config = config or L.default_config()
         self._run: L.Launched | None = None
         self._reply = 1 + 8 * self.k
+        self._volts = struct.Struct(f"<{self.k}d")
         self._poll = select.poll()
         self.output = ""
         self.cpu_s = 0.0
@@ -93,6 +100,7 @@ class SandboxedController:
         self._run = run = L.launch(self.config, self.limits)
         self.uid = run.slot.uid
         self._poll.register(run.from_child, select.POLLIN)
+        os.set_blocking(run.from_child, False)
         body = json.dumps({"code": self.code, "params": self.params}).encode()
         self._write(C.HEADER + C.U32.pack(len(body)) + body)
         first = self._read(1, self.limits.start_s, "loading your code")
@@ -114,7 +122,7 @@ class SandboxedController:
                 self._error_frame(reply[1:])
             self._protocol("the runner's reply was not a step's volts")
         self.steps += 1
-        return _check_volts(np.frombuffer(reply, dtype=np.float64, offset=1), measurements, self.limits_v)
+        return _check_volts(self._volts.unpack_from(reply, 1), measurements, self.limits_v)
 
     def reset(self) -> None:
         """Every scenario's controller built and reset afresh (the rig was reset), in the same sandbox."""
@@ -156,6 +164,16 @@ class SandboxedController:
             pass
         self._ended(f"at t = {self._t:.4f} s")
 
+    def _spin(self, fd: int, n: int) -> bytes | None:
+        """The reply if it comes within a few microseconds (a read that finds it costs less than a sleep
+        and a wake-up); None to wait for it in poll."""
+        for _ in range(SPIN_READS):
+            try:
+                return os.read(fd, n)
+            except BlockingIOError:
+                continue
+        return None
+
     def _read(self, n: int, deadline_s: float, what: str) -> bytes:
         """Exactly ``n`` bytes, or the first byte of an error frame and what followed it in the same read."""
         assert self._run is not None
@@ -163,11 +181,13 @@ class SandboxedController:
         chunks: list[bytes] = []
         got = 0
         while got < n:
-            if not self._poll.poll(deadline_s * 1000.0):
-                L.kill(self._run, "deadline")
-                self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = {self._t:.4f} s "
-                                       f"(the per-step deadline); an endless loop?")
-            chunk = os.read(fd, n - got)
+            chunk = self._spin(fd, n - got)
+            if chunk is None:
+                if not self._poll.poll(deadline_s * 1000.0):
+                    L.kill(self._run, "deadline")
+                    self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = "
+                                           f"{self._t:.4f} s (the per-step deadline); an endless loop?")
+                chunk = os.read(fd, n - got)
             if not chunk:
                 self._ended(f"during {what} at t = {self._t:.4f} s")
             if not chunks and chunk[:1] == C.ERROR:
@@ -176,7 +196,7 @@ class SandboxedController:
             got += len(chunk)
         return chunks[0] if len(chunks) == 1 else b"".join(chunks)
 
-    def _error_frame(self, already: bytes = b"") -> None:
+    def _error_frame(self, already: bytes = b"") -> NoReturn:
         assert self._run is not None
         head = already[:4]
         if len(head) < 4:
@@ -198,7 +218,7 @@ class SandboxedController:
             self._protocol(f"the runner reported an unknown fault {kind!r}")
         self._fault(kind, message, int(line) if isinstance(line, int) else None, tb)
 
-    def _ended(self, when: str) -> None:
+    def _ended(self, when: str) -> NoReturn:
         """The sandbox closed its pipe: say why, as far as the parent can tell."""
         assert self._run is not None
         run = self._run
@@ -219,10 +239,10 @@ class SandboxedController:
         self._fault("crashed", f"your controller's process ended {when} (exit status {status}); "
                                f"memory or process limits, or sys.exit/os._exit?")
 
-    def _protocol(self, message: str) -> None:
+    def _protocol(self, message: str) -> NoReturn:
         self._fault("protocol", message + " (only the runner may write to its pipe)")
 
-    def _fault(self, kind: Any, message: str, line: int | None = None, tb: list[str] | None = None) -> None:
+    def _fault(self, kind: Any, message: str, line: int | None = None, tb: list[str] | None = None) -> NoReturn:
         self.close()
         raise ControllerFault(kind, message, line, tb, self.output)
 
@@ -274,7 +294,7 @@ class TrustedController:
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         m = C.Measurements
-        u = np.empty(self.k)
+        u = [0.0] * self.k
         for i, row in enumerate(measurements.tolist()):
             v = self._steps[i](row[0], m(*row))
             u[i] = v if type(v) is float else C.as_volts(v, i, row[0])
