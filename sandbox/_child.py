@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import struct
 import sys
 import traceback
@@ -41,6 +42,8 @@ CLASS_NAME = "Controller"
 IN_FD, OUT_FD = 3, 4  # the sandbox's are given on its command line
 HEADER, READY, STEP, RESET, VOLTS, ERROR = b"H", b"R", b"S", b"Z", b"U", b"E"
 U32 = struct.Struct("<I")
+#: Non-blocking reads tried before sleeping in select for the parent's next message.
+SPIN_READS = 40
 #: Longest error frame the parent reads (a traceback of a deep recursion is cut to fit).
 MAX_ERROR_BYTES = 64 * 1024
 
@@ -150,10 +153,43 @@ def build(cls: type, params: list[dict], lines: list[str]) -> list:
     return controllers
 
 
+class Spin:
+    """Whether to try a few non-blocking reads before sleeping: only while that finds the message (on a
+    machine with a core to spare); after a miss, not for the next ``BACKOFF`` messages."""
+
+    BACKOFF = 256
+
+    def __init__(self) -> None:
+        self.skip = 0
+
+    def tries(self) -> int:
+        if self.skip:
+            self.skip -= 1
+            return 0
+        return SPIN_READS
+
+    def missed(self) -> None:
+        self.skip = self.BACKOFF
+
+
+SPIN = Spin()
+
+
 def read_exactly(fd: int, n: int) -> bytes | None:
-    chunks, got = [], 0
+    """``n`` bytes from ``fd`` (None at EOF); the fd is non-blocking (:class:`Spin`)."""
+    chunks, got, tries = [], 0, SPIN.tries()
     while got < n:
-        chunk = os.read(fd, n - got)
+        try:
+            chunk = os.read(fd, n - got)
+        except BlockingIOError:
+            if tries > 0:
+                tries -= 1
+            else:
+                if tries == 0:
+                    SPIN.missed()
+                    tries = -1
+                select.select([fd], [], [])
+            continue
         if not chunk:
             return None
         chunks.append(chunk)
@@ -225,5 +261,6 @@ if __name__ == "__main__":
     # argv: the protocol's two fds and the directories that hold numpy (put first on sys.path).
     IN_FD, OUT_FD = int(sys.argv[1]), int(sys.argv[2])
     sys.path[:0] = json.loads(sys.argv[3])
+    os.set_blocking(IN_FD, False)
     del sys.argv[1:]
     serve()

@@ -31,7 +31,9 @@ from . import launcher as L
 from .errors import ControllerFault, SandboxUnavailable
 
 #: Non-blocking reads tried before sleeping in poll for a reply (each ~0.3 µs; a student's PID answers in ~10).
-SPIN_READS = 200
+SPIN_READS = 40
+#: Messages read without spinning after a spin that missed (no core to spare: spinning would take its turn).
+SPIN_BACKOFF = 256
 #: Longest controller source accepted (a controller is tens of lines; this is a thousand of them).
 MAX_CODE_BYTES = 64 * 1024
 
@@ -87,6 +89,7 @@ class SandboxedController:
         self.uid = -1
         self._ready = False
         self._sent: np.ndarray | None = None
+        self._spin_skip = 0
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -165,13 +168,17 @@ class SandboxedController:
         self._ended(f"at t = {self._t:.4f} s")
 
     def _spin(self, fd: int, n: int) -> bytes | None:
-        """The reply if it comes within a few microseconds (a read that finds it costs less than a sleep
-        and a wake-up); None to wait for it in poll."""
+        """The reply if it comes within a few reads (cheaper than sleeping in poll and waking up); None to
+        wait for it in poll. Only while that works: after a miss (no core to spare), not for a while."""
+        if self._spin_skip:
+            self._spin_skip -= 1
+            return None
         for _ in range(SPIN_READS):
             try:
                 return os.read(fd, n)
             except BlockingIOError:
                 continue
+        self._spin_skip = SPIN_BACKOFF
         return None
 
     def _read(self, n: int, deadline_s: float, what: str) -> bytes:
@@ -230,7 +237,8 @@ class SandboxedController:
         if killed == "wall":
             self._fault("timeout", f"your controller ran out of wall-clock time ({self.limits.wall_limit_s:g} s) "
                                    f"{when}")
-        if cpu >= self.limits.cpu_s - 0.05:
+        # The CPU limit's SIGKILL is the one kill we do not send (bwrap exits 128 + 9); rusage says so too.
+        if cpu >= self.limits.cpu_s - 0.05 or (status == 128 + 9 and not killed):
             self._fault("cpu", f"your controller used its whole CPU budget ({self.limits.cpu_s} s) {when}")
         if not self._ready and any(line.startswith(("bwrap:", "setpriv:", "prlimit:", "env:"))
                                    for line in self.output.splitlines()[:3]):
