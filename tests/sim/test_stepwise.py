@@ -16,7 +16,8 @@ KIND = RIGS["fractional"]
 #: Each law at its defaults and at one other setting (a different loop, sensor, delay, load or reference).
 SETUPS = {
     "open_loop": ({"controller": {"kind": "open_loop"}, "reference": {"kind": "step", "amplitude": 6.0}},
-                  {"controller": {"kind": "open_loop"}, "rig": {"computation_delay": True, "brake": {"mode": "physical"}},
+                  {"controller": {"kind": "open_loop"},
+                   "rig": {"computation_delay": True, "brake": {"mode": "physical"}},
                    "load": {"profile": {"kind": "constant", "offset": 1.0}}}),
     "pid": ({"controller": {"kind": "pid"}},
             {"controller": {"kind": "pid", "loop": "position", "pid": {"kp": 5.0, "ki": 0.0, "kd": 0.5}},
