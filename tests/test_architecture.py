@@ -14,9 +14,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SIM = ROOT / "sim"
-FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn"})
-LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn"})
-SANDBOX_FORBIDDEN = frozenset({"sim", "labs", "app", "fastapi", "viser", "uvicorn"})
+FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn", "hardware", "sandbox"})
+LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn", "hardware"})
+#: The hardware layer uses sim's interface and its laws, never the labs or the web parts.
+HARDWARE_FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn", "starlette"})
+#: The sandbox knows nothing of the rest (labs and the app use it).
+SANDBOX_FORBIDDEN = frozenset({"sim", "labs", "app", "fastapi", "viser", "uvicorn", "hardware"})
 
 
 def module_name(path: Path) -> str:
@@ -83,6 +86,34 @@ def test_no_labs_module_imports_the_web_app():
     assert not forbidden_in(imported_modules("from sim import simulate", "labs.x", False), LABS_FORBIDDEN)
 
 
+def test_no_hardware_module_imports_labs_or_the_web_app():
+    sources = sorted((ROOT / "hardware").rglob("*.py"))
+    assert len(sources) >= 5
+    offenders = {}
+    for path in sources:
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if bad := forbidden_in(names, HARDWARE_FORBIDDEN):
+            offenders[str(path.relative_to(ROOT))] = sorted(bad)
+    assert offenders == {}
+    assert forbidden_in(imported_modules("from labs import grade", "hardware.x", False), HARDWARE_FORBIDDEN)
+    assert not forbidden_in(imported_modules("from sim.controllers import law", "hardware.x", False),
+                            HARDWARE_FORBIDDEN)
+
+
+def test_importing_the_hardware_layer_loads_neither_labs_nor_the_web_stack():
+    code = (
+        "import importlib, json, pkgutil, sys\n"
+        "import hardware\n"
+        "for info in pkgutil.walk_packages(hardware.__path__, 'hardware.'):\n"
+        "    importlib.import_module(info.name)\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(HARDWARE_FORBIDDEN)!r})))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    if result.returncode != 0:
+        pytest.fail(f"importing hardware failed:\n{result.stderr}")
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
+
+
 def test_importing_every_sim_module_loads_none_of_them():
     # A fresh interpreter: imports done lazily or by a dependency count too.
     code = (
@@ -120,3 +151,14 @@ def test_importing_the_sandbox_loads_none_of_the_rest():
     if result.returncode != 0:
         pytest.fail(f"importing sandbox failed:\n{result.stderr}")
     assert json.loads(result.stdout.strip().splitlines()[-1]) == []
+
+
+def test_the_app_reaches_the_hardware_layer_in_one_place():
+    """Only app/live/hardware.py opens boards (and the CLI starts the emulator): every other part of the app
+    drives a batch, whichever it is."""
+    users = set()
+    for path in sorted((ROOT / "app").rglob("*.py")):
+        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
+        if any(n == "hardware" or n.startswith("hardware.") for n in names):
+            users.add(str(path.relative_to(ROOT)))
+    assert users == {"app/live/hardware.py", "app/cli.py"}

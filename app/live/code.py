@@ -182,6 +182,9 @@ class Controllers:
 
     async def load(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
         m = self.manager
+        if session.hardware is not None:
+            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
+                               "loop)", field="code")
         if session.rig not in CODE_RIGS:
             raise InvalidInput(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
                                field="code")

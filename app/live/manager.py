@@ -22,11 +22,13 @@ from sim.settings import Values
 
 from ..db import Database
 from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
-from ..models import SessionRecord, User
+from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
+from .boards import BoardSessions
 from .code import Controllers
 from .disk import DiskGuard, is_disk_full, megabytes
+from .hardware import HardwareBinding, link_of
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
@@ -60,7 +62,7 @@ def _check_locked(session_lab: str, locked: frozenset[str], before: Values, afte
                                field=path)
 
 
-class LiveManager:
+class LiveManager(BoardSessions):
     def __init__(self, settings: Settings, db: Database):
         self.settings = settings
         self.kinds: dict[str, RigKind] = dict(RIGS)
@@ -85,12 +87,19 @@ class LiveManager:
         #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
         self.lab_locks: Callable[[str], tuple[frozenset[str], frozenset[str]]] = \
             lambda lab_id: (frozenset(), frozenset())
+        #: The rig and the caller's booking on now (or the 4xx that refuses): set by the app, from the database.
+        self.hardware_bind: Callable[[int, User], HardwareBinding] = _no_hardware
+        #: Boards being closed: shutdown waits for them, so no rig is left driven.
+        self._closing: set[asyncio.Future] = set()
+        self.rig_links: dict[int, dict[str, Any]] = {}
+        self._opening: dict[int, str] = {}
+        self._cancel_open: dict[int, tuple[str, bool]] = {}
 
     # Life cycle.
 
     async def start(self) -> None:
-        for rec, owner_name, course_name in await self._db(self.store.load_all):
-            self._restore(rec, owner_name, course_name)
+        for rec, owner_name, course_name, rig in await self._db(self.store.load_all):
+            self._restore(rec, owner_name, course_name, rig)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
         # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
         server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
@@ -110,7 +119,11 @@ class LiveManager:
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
                 s.recording.log(self._event(s, "stop", message=s.message))
                 s.changed()
+            if s.hardware is not None:
+                self._let_go(s)  # the rig stopped, its port free, before the server goes
             s.recording.close()
+        if self._closing:
+            await asyncio.gather(*self._closing, return_exceptions=True)
         if self._pending:
             await asyncio.gather(*self._pending, return_exceptions=True)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
@@ -121,7 +134,8 @@ class LiveManager:
         for kind in self.kinds.values():
             kind.batch([kind.config(kind.settings.defaults())], np.random.default_rng(0)).advance(2)
 
-    def _restore(self, rec: SessionRecord, owner_name: str, course_name: str | None) -> None:
+    def _restore(self, rec: SessionRecord, owner_name: str, course_name: str | None,
+                 rig: HardwareRig | None = None) -> None:
         kind = self.kinds.get(rec.rig)
         if kind is None:
             log.warning("session %s is of rig %s, which this server cannot run; left out", rec.id, rec.rig)
@@ -142,6 +156,8 @@ class LiveManager:
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
             recording.log(self._event(session, "restart", message=session.message))
+        if rig is not None:
+            session.hardware = HardwareBinding(rig.id, rig.name, rig.address)
         if rec.lab_id:
             session.lab_id = rec.lab_id
             session.locked, session.hidden = self.lab_locks(rec.lab_id)
@@ -193,7 +209,7 @@ class LiveManager:
     # Commands.
 
     async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool,
-                     lab: LabBench | None = None) -> LiveSession:
+                     lab: LabBench | None = None, hardware: HardwareBinding | None = None) -> LiveSession:
         kind = self.kind(rig)
         # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
@@ -203,14 +219,14 @@ class LiveManager:
                 raise LimitReached(f"You have {owned} sessions, the most a student may keep; delete one first.")
         self._creating[user.id] = self._creating.get(user.id, 0) + 1
         try:
-            return await self._create(user, kind, name, changes, run, lab)
+            return await self._create(user, kind, name, changes, run, lab, hardware)
         finally:
             self._creating[user.id] -= 1
             if not self._creating[user.id]:
                 del self._creating[user.id]
 
     async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any],
-                      run: bool, lab: LabBench | None) -> LiveSession:
+                      run: bool, lab: LabBench | None, hardware: HardwareBinding | None) -> LiveSession:
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
@@ -219,10 +235,12 @@ class LiveManager:
             self._check_can_run(user)
         config = await asyncio.to_thread(self._config, kind, setup)
         seed = secrets.randbits(62)
-        batch = await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
+        # A board is connected only while its session runs (in _run): a stopped session leaves the rig free.
+        batch = None if hardware else await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
         session_id = uuid.uuid4().hex
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
-                  "created_at": _now().isoformat(), "seed": seed}
+                  "created_at": _now().isoformat(), "seed": seed,
+                  **({"hardware": hardware.rig_name} if hardware else {})}
         recording = await asyncio.to_thread(Recording.create, self.settings.recordings_dir / session_id,
                                             kind.columns, header)
         now = _now()
@@ -230,10 +248,12 @@ class LiveManager:
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
         session.config = config
+        session.hardware = hardware
         if lab is not None:
             session.lab_id, session.locked, session.hidden = lab.lab_id, lab.locked, lab.hidden
-        async with self.scheduler.lock:
-            self.scheduler.park(session, batch)
+        if batch is not None:
+            async with self.scheduler.lock:
+                self.scheduler.park(session, batch)
         recording.log(self._event(session, "setup", setup=session.setup_json()))
         self.sessions[session_id] = session
         if run:
@@ -282,6 +302,8 @@ class LiveManager:
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
             async with self.scheduler.lock:
+                if session.hardware is not None and session.status == "running":
+                    self._halt(session, "stopped", "Deleted.", "stop")  # the board stopped and let go
                 self.scheduler.drop(session)
                 session.deleted = True
                 self.sessions.pop(session.id, None)
@@ -334,14 +356,18 @@ class LiveManager:
         return setup, await asyncio.to_thread(self._config, session.kind, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
-        await self._ensure_parked(session)
+        if session.hardware is None:
+            await self._ensure_parked(session)
         async with self.scheduler.lock:
             session.set_setup(setup)
             session.config = config
-            self.scheduler.configure(session, config)
+            if self.scheduler.has(session):  # a board not connected takes the setup when it next runs
+                self.scheduler.configure(session, config)
             session.recording.log(self._event(session, "setup", setup=session.setup_json()))
 
     async def _run(self, session: LiveSession, user: User) -> None:
+        if session.hardware is not None:
+            return await self._run_board(session, user)
         # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
         restored = not self.scheduler.has(session) and session.samples > 0
         await self._ensure_parked(session)
@@ -375,20 +401,26 @@ class LiveManager:
         async with self.scheduler.lock:
             self._halt(session, status, message, event)
 
-    def _halt(self, session: LiveSession, status: Status, message: str, event: str) -> None:
-        """Stop stepping ``session`` (caller holds the lock); its state and recording stay."""
+    def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
+              estop: bool = False) -> None:
+        """Stop stepping ``session`` (caller holds the lock); its state and recording stay.
+        A hardware rig is stopped and its port let go."""
         if session.status == "running":
             self.scheduler.leave(session)
         session.status, session.message = status, message
         session.updated_at = _now()
         session.recording.log(self._event(session, event, message=message))
+        if session.hardware is not None:
+            self._let_go(session, estop=estop)
         session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
         session.changed()
 
     async def _reset(self, session: LiveSession) -> None:
-        await self._ensure_parked(session)
+        if session.hardware is None:
+            await self._ensure_parked(session)
         async with self.scheduler.lock:
-            self.scheduler.reset(session)
+            if self.scheduler.has(session):  # a board not connected is at rest already
+                self.scheduler.reset(session)
             if session.status == "faulted":
                 session.status = "stopped"
             # The page says "reset" for a moment; a message here would stay until the next run.
@@ -433,11 +465,17 @@ class LiveManager:
                                   f"Stopped: the server could not write your recording ({error.strerror}); it "
                                   f"is kept up to t = {t:.3f} s."))
                     continue
-                due = group.epoch_s + (res.first_step + len(rows) - 1) * group.dt
-                session.publish(session.samples, rows, due)
+                session.publish(session.samples, rows, res.last_due_s(len(rows)))
                 code = self.controllers.of(session)
                 if bad and code is not None and code.fault_message:
                     halts.append((session, "faulted", "fault", code.fault_message))
+                elif bad and session.hardware is not None:
+                    t = session.t_s or 0.0
+                    link = link_of(group.batch) if group.batch is not None else None
+                    fault = (link or {}).get("fault") or "the board reported a fault"
+                    halts.append((session, "faulted", "fault",
+                                  f"Stopped at t = {t:.3f} s: {fault}. The rig is safe (motor off, brake "
+                                  f"released) and the recording up to then is kept; press Start to reconnect."))
                 elif bad:
                     t = float(rows[-1, 0]) if len(rows) else float("nan")
                     halts.append((session, "faulted", "fault",
@@ -475,6 +513,7 @@ class LiveManager:
                         self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
                                                  f"it; the recording is kept.", "idle")
                         self._persist_later(s)
+        await self._watch_boards(now)
         await self._enforce_quota()
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)
@@ -492,6 +531,10 @@ class LiveManager:
                     if s.status == "running":
                         self._halt(s, "stopped", self.quota.stop_message(), "quota")
                         self._persist_later(s)
+
+
+def _no_hardware(rig_id: int, user: User) -> HardwareBinding:
+    raise NotFound(f"No hardware rig {rig_id}.")
 
 
 def _sync_all(recordings: list[Recording]) -> None:

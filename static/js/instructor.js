@@ -4,6 +4,7 @@
 import { describe, get } from "./api.js";
 import { initGradebook, refreshGradebook } from "./gradebook.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage } from "./page.js";
+import { initRigs, refreshRigs, setRigStudents } from "./rigadmin.js";
 import { initRoster, refreshRoster } from "./roster.js";
 import { initSheets, setStudents } from "./sheets.js";
 
@@ -13,9 +14,16 @@ window.__instructor = state;
 const LOADERS = {
   sheets: async () => {},
   gradebook: () => refreshGradebook(),
-  roster: () => refreshRoster(setStudents),
+  roster: () => refreshRoster(studentsChanged),
   sessions: () => refreshSessions(),
+  rigs: () => refreshRigs(),
 };
+
+/** The roster's students, for the sheet preview and for booking a rig. */
+function studentsChanged(students) {
+  setStudents(students);
+  setRigStudents(students);
+}
 
 async function show(tab) {
   state.tab = tab;
@@ -33,7 +41,7 @@ async function refreshSessions() {
   const sessions = (await get("/sessions")).data;
   const head = el("tr", {}, ...["Owner", "Name", "Rig", "Lab", "Status", "Recorded", "Created", ""].map((h) => el("th", { text: h })));
   $("sessions-table").replaceChildren(el("thead", {}, head), el("tbody", {}, ...sessions.map((s) => el("tr", { "data-session": s.id },
-    el("td", { text: s.owner?.username ?? "?" }), el("td", { text: s.name || s.id.slice(0, 8) }), el("td", { text: s.rig }),
+    el("td", { text: s.owner?.username ?? "?" }), el("td", { text: s.name || s.id.slice(0, 8) }), el("td", { text: s.hardware ? `${s.rig} on ${s.hardware.name}` : s.rig }),
     el("td", { text: s.lab ?? "—" }), el("td", { text: s.status }),
     el("td", { class: "num", text: `${(s.samples * s.sample_period_s).toFixed(1)} s` }),
     el("td", { text: s.created_at ? new Date(s.created_at).toLocaleString() : "" }),
@@ -54,10 +62,11 @@ async function start() {
   const units = Object.assign({}, ...rigs.map((r) => r.units));
   for (const b of document.querySelectorAll(".tabs button")) b.addEventListener("click", () => show(b.dataset.tab));
   $("sessions-refresh").addEventListener("click", () => refreshSessions().catch((e) => showMessage(describe(e))));
-  initRoster(state.user, setStudents);
+  initRoster(state.user, studentsChanged);
+  initRigs();
   await initGradebook(state.user, units);
   await initSheets(state.user);
-  await refreshRoster(setStudents);
+  await refreshRoster(studentsChanged);
   const wanted = location.hash.slice(1);
   await show(LOADERS[wanted] ? wanted : "sheets");
   state.ready = true;
