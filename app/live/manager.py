@@ -26,6 +26,7 @@ from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
 from .boards import BoardSessions
+from .code import Controllers
 from .disk import DiskGuard, is_disk_full, megabytes
 from .hardware import HardwareBinding, link_of
 from .quota import StorageQuota, stored_bytes
@@ -71,6 +72,8 @@ class LiveManager(BoardSessions):
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
         self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
+        #: Sessions driven by a student's own controller (sandboxed).
+        self.controllers = Controllers(self)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
@@ -110,6 +113,7 @@ class LiveManager(BoardSessions):
 
     async def stop(self) -> None:
         await self.scheduler.stop()
+        await asyncio.to_thread(self.controllers.close_all)
         for s in self.sessions.values():
             if s.status == "running":
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
@@ -313,6 +317,7 @@ class LiveManager(BoardSessions):
                 self.scheduler.drop(session)
                 session.deleted = True
                 self.sessions.pop(session.id, None)
+            await self.controllers.forget(session)
             session.changed()
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
@@ -471,7 +476,10 @@ class LiveManager(BoardSessions):
                                   f"is kept up to t = {t:.3f} s."))
                     continue
                 session.publish(session.samples, rows, res.last_due_s(len(rows)))
-                if bad and session.hardware is not None:
+                code = self.controllers.of(session)
+                if bad and code is not None and code.fault_message:
+                    halts.append((session, "faulted", "fault", code.fault_message))
+                elif bad and session.hardware is not None:
                     t = session.t_s or 0.0
                     link = link_of(group.batch) if group.batch is not None else None
                     fault = (link or {}).get("fault") or "the board reported a fault"

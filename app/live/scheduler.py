@@ -101,7 +101,8 @@ class SchedulerStats:
     max_step_s: float = 0.0
 
 
-#: (rig, sample period, long memory) for simulated rows; (rig, sample period, "hw:<session>") for a board.
+#: (rig, sample period, long memory) for simulated rows; (rig, sample period, "hw:<session>") for a board;
+#: (rig, sample period, "code:<session>") for a rig driven by a student's code.
 GroupKey = tuple[str, float, bool | str]
 
 
@@ -145,6 +146,8 @@ class Scheduler:
     def key_of(self, session: LiveSession) -> GroupKey:
         if session.hardware is not None:
             return (session.rig, session.sample_period_s, f"hw:{session.id}")
+        if session.code is not None:  # its batch is the student's controller (app/live/code.py): alone
+            return (session.rig, session.sample_period_s, f"code:{session.id}")
         long = session.kind.memory_samples(session.config) > self.long_memory_samples
         return (session.rig, session.sample_period_s, long)
 

@@ -54,6 +54,8 @@ class LiveSession:
         self.locked: frozenset[str] = frozenset()
         #: The student's own parameters in a lab session: what they are asked to measure, shown to them as null.
         self.hidden: frozenset[str] = frozenset()
+        #: The source of the student's own controller while it drives the rig (app/live/code.py), else None.
+        self.code: str | None = None
         #: The registered hardware rig this session drives (None: the simulator).
         self.hardware: HardwareBinding | None = None
         #: Its board link's latest figures (state, fault, jitter, missed deadlines), while it has run.
