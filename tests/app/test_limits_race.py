@@ -35,7 +35,8 @@ def test_concurrent_creates_stop_at_the_session_limit(live_server):
     headers = live_server.bearer(name)
     responses = asyncio.run(_burst(live_server, headers, 100, "POST", "/sessions", {"rig": "fractional"}))
     codes = _codes(responses)
-    assert codes == {201: 20, 409: 80}, (codes, {r.json()["error"]["message"] for r in responses if r.status_code == 409})
+    refused = {r.json()["error"]["message"] for r in responses if r.status_code == 409}
+    assert codes == {201: 20, 409: 80}, (codes, refused)
     assert all(r.json()["error"]["code"] == "limit" for r in responses if r.status_code == 409)
     with live_server.client() as c:
         listed = c.get("/sessions", headers=headers).json()
