@@ -103,7 +103,7 @@ def default_config() -> SandboxConfig:
         raise SandboxUnavailable("numpy is not installed for the server's Python")
     numpy_dir = str(Path(spec.origin).resolve().parent.parent)
     if not reachable_by_anyone(numpy_dir):
-        raise SandboxUnavailable(f"numpy's directory {numpy_dir} is not readable by an unprivileged uid")
+        numpy_dir = shared_numpy(Path(numpy_dir))
     ours = str(Path(sys.executable).resolve())
     version = f"python{sys.version_info.major}.{sys.version_info.minor}"
     binds: tuple[str, ...] = ()
@@ -118,6 +118,49 @@ def default_config() -> SandboxConfig:
         raise SandboxUnavailable(f"the server's {version} ({ours}) is not readable by an unprivileged uid, "
                                  f"and /usr/bin/{version} does not exist")
     return SandboxConfig(python=python, python_path=(numpy_dir,), ro_binds=binds)
+
+
+#: Where a copy of numpy goes when the server's own is where no other uid may look (a checkout under /root).
+SHARED_LIB_ROOT = Path("/var/cache/dynolab/sandbox")
+
+
+def shared_numpy(site: Path, root: Path = SHARED_LIB_ROOT) -> str:
+    """A root-owned, world-readable copy of ``site``'s numpy (and its bundled libraries), made once per version.
+
+    The sandboxed interpreter runs as a uid of its own, which cannot pass a 0700 directory on the way to the
+    server's site-packages; bind-mounting needs the path reachable by that uid too. The copy is made in a
+    private temporary directory and renamed into place, under a root-owned directory nobody else may write,
+    so no other user can put a numpy of their own there.
+    """
+    if os.geteuid() != 0:
+        raise SandboxUnavailable(f"numpy's directory {site} is not readable by an unprivileged uid, and only "
+                                 f"root may make a shared copy")
+    dist = next(site.glob("numpy-*.dist-info"), None)
+    target = root / (dist.name.removesuffix(".dist-info") if dist else "numpy")
+    if not root.exists():
+        root.mkdir(parents=True, exist_ok=True)
+        root.chmod(0o755)
+    for d in (root.parent, root):
+        st = d.stat()
+        if st.st_uid != 0 or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            raise SandboxUnavailable(f"{d} must be owned by root and writable by nobody else, for a copy of numpy")
+    if not reachable_by_anyone(str(root)):
+        raise SandboxUnavailable(f"{root} is not reachable by an unprivileged uid, for a copy of numpy")
+    if not target.exists():
+        tmp = Path(tempfile.mkdtemp(prefix=".numpy-", dir=root))
+        try:
+            for name in ("numpy", "numpy.libs"):
+                if (site / name).exists():
+                    shutil.copytree(site / name, tmp / name, symlinks=True)
+            for path in [tmp, *tmp.rglob("*")]:
+                if not path.is_symlink():
+                    path.chmod(0o755 if path.is_dir() else 0o644 | (path.stat().st_mode & 0o111))
+            tmp.rename(target)
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if not target.exists():  # else another process made it meanwhile
+                raise
+    return str(target)
 
 
 def child_source() -> str:

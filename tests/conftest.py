@@ -1,13 +1,32 @@
-"""Fixtures shared by the app and browser tests: the rig board's firmware emulator (hardware.emulator)
-in a process of its own, serving the board protocol on a loopback TCP port at the board's own clock."""
+"""Fixtures shared by the tests: the rig board's firmware emulator (hardware.emulator) in a process of its
+own, serving the board protocol on a loopback TCP port at the board's own clock; and the sandbox's host."""
 
 from __future__ import annotations
 
+import os
+import shutil
 from collections.abc import Callable, Iterator
 
 import pytest
 
+import sandbox
 from hardware.emulator import EmulatorProcess
+
+
+def require_sandbox() -> None:
+    """Skip where this machine cannot have the sandbox (not root, or no bubblewrap: `make test` installs it
+    when it runs as root); anywhere else a sandbox that cannot start is a failure, not a skip."""
+    if os.geteuid() != 0 or shutil.which("bwrap") is None:
+        pytest.skip("the sandbox needs root and bubblewrap (`make test` as root installs it)")
+    try:
+        sandbox.probe()
+    except sandbox.SandboxUnavailable as exc:
+        pytest.fail(f"the sandbox cannot start on a machine that should have it: {exc}")
+
+
+@pytest.fixture
+def sandbox_host() -> None:
+    require_sandbox()
 
 
 @pytest.fixture

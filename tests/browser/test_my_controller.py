@@ -9,6 +9,7 @@ from __future__ import annotations
 import pytest
 
 from labs.builtin.pid_tuning.reference import PI_CODE
+from tests.conftest import require_sandbox
 
 pytestmark = pytest.mark.browser
 
@@ -16,12 +17,7 @@ TIMEOUT_MS = 20_000
 
 
 def test_a_student_runs_their_rig_with_their_own_controller(browser, bench_server, shots):
-    import sandbox
-
-    try:
-        sandbox.probe()
-    except sandbox.SandboxUnavailable as exc:
-        pytest.skip(str(exc))
+    require_sandbox()
     context = browser.new_context(viewport={"width": 1400, "height": 1000})
     page = context.new_page()
     errors: list[str] = []

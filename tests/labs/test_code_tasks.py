@@ -24,11 +24,8 @@ from .conftest import STUDENTS, grade
 
 
 @pytest.fixture(autouse=True)
-def _sandbox():
-    try:
-        sandbox.check_host(sandbox.default_config())
-    except sandbox.SandboxUnavailable as exc:
-        pytest.skip(str(exc))
+def _sandbox(sandbox_host):
+    pass
 
 
 def _code_and_built_in(student: str, trusted: bool = False):

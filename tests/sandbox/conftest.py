@@ -11,10 +11,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 
 import sandbox
 from sandbox import launcher
+from tests.conftest import require_sandbox
 
 #: Deadlines loose enough for a shared, loaded CI machine; the hostile tests do not measure speed.
 LIMITS = sandbox.Limits(cpu_s=10, start_s=20.0, step_s=2.0)
@@ -31,11 +31,6 @@ class Controller:
 """
 
 
-def skip_without_sandbox() -> None:
-    try:
-        sandbox.check_host(sandbox.default_config())
-    except sandbox.SandboxUnavailable as exc:
-        pytest.skip(str(exc))
 
 
 @dataclass
@@ -54,7 +49,7 @@ def run(code: str, steps: int = 200, k: int = 1, limits: sandbox.Limits = LIMITS
 
     ``secret`` is a number the parent holds (think: the hidden disturbance) and never sends.
     """
-    skip_without_sandbox()
+    require_sandbox()
     dt, gain, tau = 1e-3, 1.5, 1.0
     omega = np.zeros(k)
     hidden = np.full(k, secret)  # the parent's own: a test that finds it in the child has found a leak

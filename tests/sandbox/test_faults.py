@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 import sandbox
+from sandbox import launcher
+from tests.conftest import require_sandbox
 
-from .conftest import PID, run, skip_without_sandbox
+from .conftest import PID, run
 
 
 def test_a_syntax_error_names_its_line_and_shows_the_text():
@@ -53,7 +55,7 @@ class Controller:
     def step(self, t, m):
         return self.v
 """
-    skip_without_sandbox()
+    require_sandbox()
     with sandbox.SandboxedController(code, [{"gain": 1.0}, {"gain": -2.0}, {"gain": 3.5}], (-10, 10)) as c:
         import numpy as np
 
@@ -103,7 +105,7 @@ class Controller:
         self.n += 1
         return float(self.n)
 """
-    skip_without_sandbox()
+    require_sandbox()
     meas = np.zeros((2, len(sandbox.FIELDS)))
     with sandbox.SandboxedController(code, [{}, {}], (-10, 10)) as c:
         uid = c.uid
@@ -111,3 +113,35 @@ class Controller:
         c.reset()
         assert c.step(meas).tolist() == [1.0, 1.0]
         assert c.uid == uid and c.running
+
+
+def test_a_server_whose_numpy_no_other_uid_can_reach_gets_a_root_owned_copy_the_code_imports(tmp_path):
+    """A checkout under /root (0700): the slot's uid cannot pass it, so numpy is copied once where it can."""
+    require_sandbox()
+    import numpy as np
+
+    site = Path(np.__file__).resolve().parent.parent
+    hidden = tmp_path / "private" / "site-packages"  # pytest's basetemp is 0700: another uid cannot pass it
+    hidden.mkdir(parents=True)
+    (tmp_path / "private").chmod(0o700)
+    for name in ("numpy", "numpy.libs"):
+        if (site / name).exists():
+            (hidden / name).symlink_to(site / name)
+    assert not launcher.reachable_by_anyone(str(hidden))
+    shared = Path(tempfile.mkdtemp(prefix="dynolab-shared-"))
+    try:
+        shared.chmod(0o755)
+        copy = launcher.shared_numpy(hidden, root=shared / "sandbox")
+        assert launcher.reachable_by_anyone(copy) and (Path(copy) / "numpy" / "__init__.py").is_file()
+        assert launcher.shared_numpy(hidden, root=shared / "sandbox") == copy  # made once
+        config = sandbox.SandboxConfig(python=sandbox.default_config().python, python_path=(copy,))
+        code = "import numpy as np\n" + PID.replace("return ", "return float(np.float64(1.0)) * ", 1)
+        with sandbox.SandboxedController(code, [{"sample_period_s": 1e-3}], (-10, 10), config=config) as c:
+            u = c.step(np.zeros((1, len(sandbox.FIELDS))))
+        assert np.isfinite(u).all()
+        # A shared directory another user could write to is refused, never used.
+        (shared / "sandbox").chmod(0o777)
+        with pytest.raises(sandbox.SandboxUnavailable, match="writable by nobody else"):
+            launcher.shared_numpy(hidden, root=shared / "sandbox")
+    finally:
+        shutil.rmtree(shared)

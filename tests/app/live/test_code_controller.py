@@ -13,7 +13,6 @@ import time
 
 import pytest
 
-import sandbox
 from labs.builtin.pid_tuning.reference import PI_CODE
 from sandbox import launcher
 
@@ -21,11 +20,8 @@ STEP = {"reference": {"kind": "step", "amplitude": 5.0, "start_s": 0.1}}
 
 
 @pytest.fixture(autouse=True)
-def _sandbox():
-    try:
-        sandbox.probe()
-    except sandbox.SandboxUnavailable as exc:
-        pytest.skip(str(exc))
+def _sandbox(sandbox_host):
+    pass
 
 
 def _session(c, run: bool = False) -> str:
