@@ -12,6 +12,7 @@ import pytest
 import labs
 import sandbox
 from labs.builtin.pid_tuning.reference import PI_CODE
+from tests.conftest import require_sandbox
 
 _spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
 H = importlib.util.module_from_spec(_spec)
@@ -23,10 +24,7 @@ SERVER_SETTINGS = {"grading_workers": 1}
 
 @pytest.fixture(scope="module")
 def course(sqlite_server):
-    try:
-        sandbox.probe()
-    except sandbox.SandboxUnavailable as exc:
-        pytest.skip(str(exc))
+    require_sandbox()
     course = f"code-{id(sqlite_server) % 100000}"
     _, teacher = sqlite_server.user_client("instructor", course, "teacher")
     alice, a = sqlite_server.user_client("student", course, "alice")
@@ -53,7 +51,9 @@ def test_code_is_graded_by_the_worker_in_the_sandbox_as_offline(course):
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
     offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code})
-    assert graded["score"] == offline.score == 1.0
+    # The worker's grade is the offline one, check for check. (Not always 1.0: the reference PI misses one hidden
+    # scenario's settling time on about 6 % of variants, and this student's name, so variant, is drawn anew.)
+    assert graded["score"] == offline.score >= 0.8
     assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
     assert graded["output"].strip() == "hello from my controller"
     assert graded["fault"] is None and graded["plots"]
