@@ -13,7 +13,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SIM = ROOT / "sim"
 FORBIDDEN = frozenset({"labs", "app", "fastapi", "viser", "uvicorn", "hardware", "sandbox"})
 LABS_FORBIDDEN = frozenset({"app", "fastapi", "viser", "uvicorn", "hardware"})
 #: The hardware layer uses sim's interface and its laws, never the labs or the web parts.
@@ -51,10 +50,6 @@ def forbidden_in(names: set[str], forbidden: frozenset[str] = FORBIDDEN) -> set[
     return {n for n in names if n.split(".")[0] in forbidden}
 
 
-def sim_sources() -> list[Path]:
-    return sorted(SIM.rglob("*.py"))
-
-
 def test_the_checker_catches_what_it_should():
     assert forbidden_in(imported_modules("import fastapi.routing", "sim.x", False)) == {"fastapi.routing"}
     assert forbidden_in(imported_modules("from viser import ViserServer", "sim.x", False))
@@ -64,92 +59,48 @@ def test_the_checker_catches_what_it_should():
     assert not forbidden_in(imported_modules("import numpy as np\nimport application_helpers", "sim.x", False))
 
 
-def test_no_sim_module_imports_labs_app_or_the_web_stack():
-    assert len(sim_sources()) > 10
-    offenders = {}
-    for path in sim_sources():
-        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
-        if bad := forbidden_in(names):
-            offenders[str(path.relative_to(ROOT))] = sorted(bad)
-    assert offenders == {}
+#: Each layer, what it may not import, and how many modules it has at least (so an empty glob cannot pass).
+LAYERS = {"sim": (FORBIDDEN, 11), "labs": (LABS_FORBIDDEN, 5), "hardware": (HARDWARE_FORBIDDEN, 5),
+          "sandbox": (SANDBOX_FORBIDDEN, 4)}
 
 
-def test_no_labs_module_imports_the_web_app():
-    offenders = {}
-    for path in sorted((ROOT / "labs").rglob("*.py")):
-        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
-        if bad := forbidden_in(names, LABS_FORBIDDEN):
-            offenders[str(path.relative_to(ROOT))] = sorted(bad)
-    assert offenders == {}
-    # … and the check would see one: labs may use sim, not the app.
-    assert forbidden_in(imported_modules("from app.settings import Settings", "labs.x", False), LABS_FORBIDDEN)
-    assert not forbidden_in(imported_modules("from sim import simulate", "labs.x", False), LABS_FORBIDDEN)
-
-
-def test_no_hardware_module_imports_labs_or_the_web_app():
-    sources = sorted((ROOT / "hardware").rglob("*.py"))
-    assert len(sources) >= 5
+@pytest.mark.parametrize("package", sorted(LAYERS))
+def test_no_module_of_a_layer_imports_what_the_layer_may_not(package):
+    forbidden, at_least = LAYERS[package]
+    sources = sorted((ROOT / package).rglob("*.py"))
+    assert len(sources) >= at_least
     offenders = {}
     for path in sources:
         names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
-        if bad := forbidden_in(names, HARDWARE_FORBIDDEN):
+        if bad := forbidden_in(names, forbidden):
             offenders[str(path.relative_to(ROOT))] = sorted(bad)
     assert offenders == {}
+
+
+def test_the_layer_checks_would_see_an_offender():
+    # labs may use sim, not the app; the hardware layer sim's laws, not the labs; the sandbox none of them.
+    assert forbidden_in(imported_modules("from app.settings import Settings", "labs.x", False), LABS_FORBIDDEN)
+    assert not forbidden_in(imported_modules("from sim import simulate", "labs.x", False), LABS_FORBIDDEN)
     assert forbidden_in(imported_modules("from labs import grade", "hardware.x", False), HARDWARE_FORBIDDEN)
     assert not forbidden_in(imported_modules("from sim.controllers import law", "hardware.x", False),
                             HARDWARE_FORBIDDEN)
-
-
-def test_importing_the_hardware_layer_loads_neither_labs_nor_the_web_stack():
-    code = (
-        "import importlib, json, pkgutil, sys\n"
-        "import hardware\n"
-        "for info in pkgutil.walk_packages(hardware.__path__, 'hardware.'):\n"
-        "    importlib.import_module(info.name)\n"
-        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(HARDWARE_FORBIDDEN)!r})))\n"
-    )
-    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    if result.returncode != 0:
-        pytest.fail(f"importing hardware failed:\n{result.stderr}")
-    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
-
-
-def test_importing_every_sim_module_loads_none_of_them():
-    # A fresh interpreter: imports done lazily or by a dependency count too.
-    code = (
-        "import importlib, json, pkgutil, sys\n"
-        "import sim\n"
-        "for info in pkgutil.walk_packages(sim.__path__, 'sim.'):\n"
-        "    importlib.import_module(info.name)\n"
-        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(FORBIDDEN)!r})))\n"
-    )
-    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    if result.returncode != 0:
-        pytest.fail(f"importing sim failed:\n{result.stderr}")
-    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
-
-
-def test_no_sandbox_module_imports_sim_labs_or_the_app():
-    sources = sorted((ROOT / "sandbox").rglob("*.py"))
-    assert len(sources) >= 4
-    offenders = {}
-    for path in sources:
-        names = imported_modules(path.read_text(encoding="utf-8"), module_name(path), path.name == "__init__.py")
-        if bad := forbidden_in(names, SANDBOX_FORBIDDEN):
-            offenders[str(path.relative_to(ROOT))] = sorted(bad)
-    assert offenders == {}
     assert forbidden_in(imported_modules("from labs import grade", "sandbox.x", False), SANDBOX_FORBIDDEN)
 
 
-def test_importing_the_sandbox_loads_none_of_the_rest():
+@pytest.mark.parametrize("package", ["hardware", "sandbox", "sim"])
+def test_importing_every_module_of_a_layer_loads_none_of_what_it_may_not(package):
+    # A fresh interpreter: imports done lazily or by a dependency count too.
+    forbidden = LAYERS[package][0]
     code = (
-        "import json, sys\n"
-        "import sandbox, sandbox.launcher, sandbox.controller\n"
-        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(SANDBOX_FORBIDDEN)!r})))\n"
+        "import importlib, json, pkgutil, sys\n"
+        f"import {package}\n"
+        f"for info in pkgutil.walk_packages({package}.__path__, '{package}.'):\n"
+        "    importlib.import_module(info.name)\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(forbidden)!r})))\n"
     )
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
-        pytest.fail(f"importing sandbox failed:\n{result.stderr}")
+        pytest.fail(f"importing {package} failed:\n{result.stderr}")
     assert json.loads(result.stdout.strip().splitlines()[-1]) == []
 
 
