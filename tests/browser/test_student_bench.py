@@ -66,8 +66,10 @@ def test_a_wrong_password_then_a_good_login_leaves_no_stale_message(browser, ben
         # One message at a time, in the page's flow: never over the first chart.
         page.click("#new-session")
         page.click("#new-session")
-        page.wait_for_selector("#messages .message.info", timeout=TIMEOUT_MS)
-        assert page.locator("#messages .message").count() == 1
+        # Counted the moment one shows (an info message dismisses itself after a while).
+        shown = page.wait_for_function("""() => { const n = document.querySelectorAll('#messages .message').length;
+          return n > 0 && document.querySelector('#messages .message.info') ? n : null; }""", timeout=TIMEOUT_MS)
+        assert shown.json_value() == 1
         assert box(page, "#messages")["bottom"] <= box(page, "#plot-area .plot")["top"]
         shots(page, "bench-with-a-message")
         assert not errors, errors
