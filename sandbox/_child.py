@@ -6,18 +6,23 @@ library (numpy only if the student does). The parent imports it too, for
 the protocol's constants and :class:`Measurements`, so both ends share one
 definition.
 
-The protocol, on two pipes (their fds given on the command line; the
-student's stdout and stderr are a third, size-capped by the parent):
+The protocol: two pipes and a shared page (their fds given on the command
+line; the student's stdout and stderr are a third pipe, size-capped by the
+parent).
 
-- parent → child, once: ``b"H"``, u32 length, a JSON header
-  ``{"code", "params": [one dict per scenario]}``;
-- child → parent: ``b"R"`` once every scenario's controller is built and
-  reset, or an error frame;
-- then, per control period, parent → child: ``b"S"`` + ``K × len(FIELDS)``
-  float64 (K scenarios, each its row of measurements); child → parent
-  ``b"U"`` + K float64 volts, or an error frame;
-- or parent → child ``b"Z"``: every controller built and reset afresh (the
-  rig was reset); child → parent ``b"R"`` or an error frame;
+- parent → child on the pipe, once: ``b"H"``, u32 length, a JSON header
+  ``{"code", "params": [one dict per scenario], "watch": bool}``;
+- child → parent on the pipe: ``b"R"`` once every scenario's controller is
+  built and reset, or an error frame;
+- then each control period through the shared memory (:func:`layout`):
+  the parent writes K scenarios' rows of measurements, the kind (step or
+  reset) and then the message's number ``SEQ``; the child answers with K
+  volts and then ``ACK`` = that number (``-number``: an error frame for it is
+  on the pipe). A pipe wake-up costs both sides a sleep and a wake (≈ 10 µs a
+  period here, as much as a student's PID step), so each side first watches
+  the other's word for a while (x86 only: its stores are seen in order) and
+  then sleeps on its pipe, saying so in its ``…_WAITING`` word; the other
+  side then writes a doorbell byte ``b"D"``;
 - an error frame is ``b"E"``, u32 length, JSON
   ``{"kind", "message", "line", "traceback"}``; the child exits after it;
 - EOF on fd 3: the child exits.
@@ -29,23 +34,89 @@ number for being finite, and the grade is computed on the parent's side.
 from __future__ import annotations
 
 import json
+import mmap
 import os
 import select
 import struct
 import sys
+import time
 import traceback
 
 #: What the sensors report each period, in this order on the wire (SI units).
 FIELDS = ("t", "reference", "angle_rad", "tach_rad_s", "velocity_rad_s", "force_n")
 STUDENT_FILE = "controller.py"
 CLASS_NAME = "Controller"
-IN_FD, OUT_FD = 3, 4  # the sandbox's are given on its command line
-HEADER, READY, STEP, RESET, VOLTS, ERROR = b"H", b"R", b"S", b"Z", b"U", b"E"
+IN_FD, OUT_FD, SHARED_FD = 3, 4, 5  # the sandbox's are given on its command line
+HEADER, READY, ERROR, DOORBELL = b"H", b"R", b"E", b"D"
+STEP_KIND, RESET_KIND = 1, 2
 U32 = struct.Struct("<I")
-#: Non-blocking reads tried before sleeping in select for the parent's next message.
-SPIN_READS = 40
+#: The shared memory's 8-byte words: the parent's on one cache line, the child's on the next.
+SEQ, KIND, PARENT_WAITING = 0, 1, 2
+ACK, CHILD_WAITING = 8, 9
+DATA = 16
+#: Reads of the other side's word before sleeping (≈ 35 ns each: ≈ 70 µs, a few scenarios' steps).
+SPIN_READS = 2000
+#: Messages waited for without watching after a watch that missed (the other side had no core: watching
+#: would have taken its turn).
+SPIN_BACKOFF = 256
+#: Where x86's ordering of stores does not hold, every message rings (the pipe orders the memory); the
+#: parent says which in the header.
+WATCH = os.uname().machine.lower() in ("x86_64", "amd64", "i686", "i386")
 #: Longest error frame the parent reads (a traceback of a deep recursion is cut to fit).
 MAX_ERROR_BYTES = 64 * 1024
+
+
+def layout(k: int) -> tuple[int, int, int]:
+    """(byte offset of the K × len(FIELDS) measurements, of the K volts, the shared memory's size)."""
+    meas = 8 * DATA
+    volts = meas + 8 * (-(-k * len(FIELDS) // 8) * 8)
+    return meas, volts, max(mmap.PAGESIZE, -(-(volts + 8 * k) // mmap.PAGESIZE) * mmap.PAGESIZE)
+
+
+class Watch:
+    """Whether to watch for the other side's word before sleeping: only while that finds it (a core to
+    spare); after a miss, not for the next ``SPIN_BACKOFF`` messages."""
+
+    def __init__(self, on: bool) -> None:
+        self.on = on
+        self.skip = 0 if on else -1
+
+    def tries(self) -> int:
+        if self.skip:
+            self.skip -= self.skip > 0
+            return 0
+        return SPIN_READS
+
+    def missed(self) -> None:
+        self.skip = SPIN_BACKOFF
+
+
+def sleep_until_changed(words: memoryview, index: int, last: int, fd: int, waiting: int,
+                        deadline: float | None = None) -> int | None:
+    """``words[index]`` once it is not ``last``, sleeping on ``fd`` for the doorbell; None at EOF on ``fd``
+    (or past ``deadline``, time.monotonic). The first sleeps are short: a doorbell can be missed when the
+    other side published just as this one said it was waiting (the two stores crossed), and after a few ms
+    each has seen the other's."""
+    words[waiting] = 1
+    try:
+        timeout = 0.001
+        while (now := words[index]) == last:
+            if deadline is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                timeout = min(timeout, left)
+            ready, _, _ = select.select([fd], [], [], timeout)
+            if ready:
+                try:
+                    if not os.read(fd, 4096):
+                        return None
+                except BlockingIOError:
+                    pass
+            timeout = min(2 * timeout, 1.0)
+        return now
+    finally:
+        words[waiting] = 0
 
 
 class Measurements:
@@ -153,42 +224,14 @@ def build(cls: type, params: list[dict], lines: list[str]) -> list:
     return controllers
 
 
-class Spin:
-    """Whether to try a few non-blocking reads before sleeping: only while that finds the message (on a
-    machine with a core to spare); after a miss, not for the next ``BACKOFF`` messages."""
-
-    BACKOFF = 256
-
-    def __init__(self) -> None:
-        self.skip = 0
-
-    def tries(self) -> int:
-        if self.skip:
-            self.skip -= 1
-            return 0
-        return SPIN_READS
-
-    def missed(self) -> None:
-        self.skip = self.BACKOFF
-
-
-SPIN = Spin()
-
-
 def read_exactly(fd: int, n: int) -> bytes | None:
-    """``n`` bytes from ``fd`` (None at EOF); the fd is non-blocking (:class:`Spin`)."""
-    chunks, got, tries = [], 0, SPIN.tries()
+    """``n`` bytes from the non-blocking ``fd`` (None at EOF)."""
+    chunks, got = [], 0
     while got < n:
         try:
             chunk = os.read(fd, n - got)
         except BlockingIOError:
-            if tries > 0:
-                tries -= 1
-            else:
-                if tries == 0:
-                    SPIN.missed()
-                    tries = -1
-                select.select([fd], [], [])
+            select.select([fd], [], [])
             continue
         if not chunk:
             return None
@@ -197,13 +240,16 @@ def read_exactly(fd: int, n: int) -> bytes | None:
     return chunks[0] if len(chunks) == 1 else b"".join(chunks)
 
 
-def send_error(fault: Fault) -> None:
+def send_error(fault: Fault, n: int = 0, words: memoryview | None = None) -> None:
+    """The error frame on the pipe; with ``words``, message ``n`` answered as failed (``ACK`` = ``-n``)."""
     body = json.dumps(fault.to_json()).encode()
     if len(body) > MAX_ERROR_BYTES:
         fault.tb = fault.tb[:3] + ["  ..."] + fault.tb[-3:]
         fault.message = fault.message[:2000]
         body = json.dumps(fault.to_json()).encode()[:MAX_ERROR_BYTES]
     os.write(OUT_FD, ERROR + U32.pack(len(body)) + body)
+    if words is not None:
+        words[ACK] = -n
 
 
 def serve() -> None:
@@ -216,7 +262,9 @@ def serve() -> None:
     header = json.loads(body)
     params = header["params"]
     k, nf = len(params), len(FIELDS)
-    step_bytes = 1 + 8 * k * nf
+    meas_at, volts_at, size = layout(k)
+    shared = mmap.mmap(SHARED_FD, size)
+    words = memoryview(shared).cast("q")
     try:
         cls, lines = load(header["code"], params)
         steps = [c.step for c in build(cls, params, lines)]
@@ -225,42 +273,57 @@ def serve() -> None:
         return
     os.write(OUT_FD, READY)
     unpack = struct.Struct(f"<{k * nf}d").unpack_from
-    pack = struct.Struct(f"<{k}d").pack
+    pack_into = struct.Struct(f"<{k}d").pack_into
     out = [0.0] * k
+    watch, last = Watch(bool(header.get("watch"))), 0
     while True:
-        msg = read_exactly(IN_FD, step_bytes)
-        if msg is None:
-            return
-        if msg[:1] == RESET:
+        # The parent's next message: watched for a while, then slept for.
+        tries = watch.tries()
+        for _ in range(tries):
+            n = words[SEQ]
+            if n != last:
+                break
+        else:
+            if tries:
+                watch.missed()
+            got = sleep_until_changed(words, SEQ, last, IN_FD, CHILD_WAITING)
+            if got is None:
+                return
+            n = got
+        last = n
+        if words[KIND] == RESET_KIND:
             try:
                 steps = [c.step for c in build(cls, params, lines)]
             except Fault as fault:
-                send_error(fault)
+                send_error(fault, n, words)
                 return
-            os.write(OUT_FD, READY)
-            continue
-        row = unpack(msg, 1)
-        for i in range(k):
-            t, r, th, tach, vel, f = row[i * nf:(i + 1) * nf]
-            try:
-                u = steps[i](t, Measurements(t, r, th, tach, vel, f))
-            except BaseException as exc:  # SystemExit too: the student is told, not the parent left guessing
-                tb, line = student_traceback(exc, lines)
-                send_error(Fault("exception", f"step() raised {type(exc).__name__} at t = {t:.4f} s "
-                                              f"(scenario {i}): {exc}", line, tb))
-                return
-            try:
-                out[i] = u if type(u) is float else as_volts(u, i, t)
-            except Fault as fault:
-                send_error(fault)
-                return
-        os.write(OUT_FD, VOLTS + pack(*out))
+        else:
+            row = unpack(shared, meas_at)
+            for i in range(k):
+                t, r, th, tach, vel, f = row[i * nf:(i + 1) * nf]
+                try:
+                    u = steps[i](t, Measurements(t, r, th, tach, vel, f))
+                except BaseException as exc:  # SystemExit too: the student is told, not the parent left guessing
+                    tb, line = student_traceback(exc, lines)
+                    send_error(Fault("exception", f"step() raised {type(exc).__name__} at t = {t:.4f} s "
+                                                  f"(scenario {i}): {exc}", line, tb), n, words)
+                    return
+                try:
+                    out[i] = u if type(u) is float else as_volts(u, i, t)
+                except Fault as fault:
+                    send_error(fault, n, words)
+                    return
+            pack_into(shared, volts_at, *out)
+        words[ACK] = n
+        if words[PARENT_WAITING] or not watch.on:
+            os.write(OUT_FD, DOORBELL)
 
 
 if __name__ == "__main__":
-    # argv: the protocol's two fds and the directories that hold numpy (put first on sys.path).
-    IN_FD, OUT_FD = int(sys.argv[1]), int(sys.argv[2])
-    sys.path[:0] = json.loads(sys.argv[3])
+    # argv: the protocol's two pipes' fds, the shared memory's, and the directories that hold numpy (put first
+    # on sys.path).
+    IN_FD, OUT_FD, SHARED_FD = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+    sys.path[:0] = json.loads(sys.argv[4])
     os.set_blocking(IN_FD, False)
     del sys.argv[1:]
     serve()

@@ -4,7 +4,8 @@ Two backends, one interface (``start``, ``step``, ``close``; a context
 manager):
 
 - :class:`SandboxedController` — the student's code in a sandbox
-  (:mod:`.launcher`), over the pipe protocol of :mod:`._child`;
+  (:mod:`.launcher`), over the protocol of :mod:`._child` (a shared page
+  watched, and pipes slept on);
 - :class:`TrustedController` — the same runner code called in this
   process, for the instructor's own reference code and the benchmark's
   baseline. Never for a student's code.
@@ -30,10 +31,6 @@ from . import _child as C
 from . import launcher as L
 from .errors import ControllerFault, SandboxUnavailable
 
-#: Non-blocking reads tried before sleeping in poll for a reply (each ~0.3 µs; a student's PID answers in ~10).
-SPIN_READS = 40
-#: Messages read without spinning after a spin that missed (no core to spare: spinning would take its turn).
-SPIN_BACKOFF = 256
 #: Longest controller source accepted (a controller is tens of lines; this is a thousand of them).
 MAX_CODE_BYTES = 64 * 1024
 
@@ -79,8 +76,12 @@ class SandboxedController:
         self.limits = limits or L.Limits()
         self.config = config or L.default_config()
         self._run: L.Launched | None = None
-        self._reply = 1 + 8 * self.k
-        self._volts = struct.Struct(f"<{self.k}d")
+        self._meas_at, self._volts_at, self._shared_bytes = C.layout(self.k)
+        self._volts = struct.Struct(f"<{self.k}d").unpack_from
+        self._words: memoryview | None = None
+        self._meas: np.ndarray | None = None
+        self._seq = 0
+        self._watch = C.Watch(self.config.watch)
         self._poll = select.poll()
         self.output = ""
         self.cpu_s = 0.0
@@ -89,7 +90,6 @@ class SandboxedController:
         self.uid = -1
         self._ready = False
         self._sent: np.ndarray | None = None
-        self._spin_skip = 0
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -100,12 +100,16 @@ class SandboxedController:
 
     def start(self) -> None:
         """Launch, send the code and parameters, wait until every scenario's controller is built and reset."""
-        self._run = run = L.launch(self.config, self.limits)
+        self._run = run = L.launch(self.config, self.limits, self._shared_bytes)
         self.uid = run.slot.uid
         self._poll.register(run.from_child, select.POLLIN)
         os.set_blocking(run.from_child, False)
-        body = json.dumps({"code": self.code, "params": self.params}).encode()
+        self._words = memoryview(run.shared).cast("q")
+        self._meas = np.ndarray((self.k, len(C.FIELDS)), np.float64, run.shared, self._meas_at)
+        body = json.dumps({"code": self.code, "params": self.params, "watch": self._watch.on}).encode()
         self._write(C.HEADER + C.U32.pack(len(body)) + body)
+        # From here the pipe carries only doorbells: never let a runner that does not read them block us.
+        os.set_blocking(run.to_child, False)
         first = self._read(1, self.limits.start_s, "loading your code")
         if first == C.ERROR:
             self._error_frame()
@@ -115,26 +119,19 @@ class SandboxedController:
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         """One control period of every scenario: measurements ``(K, len(FIELDS))`` → volts ``(K,)``."""
-        if measurements.dtype != np.float64 or not measurements.flags.c_contiguous:
-            measurements = np.ascontiguousarray(measurements, dtype=np.float64)
+        assert self._meas is not None and self._run is not None
         self._sent = measurements
-        self._write(C.STEP, measurements.data)
-        reply = self._read(self._reply, self.limits.step_s, "step()")
-        if reply[:1] != C.VOLTS:
-            if reply[:1] == C.ERROR:
-                self._error_frame(reply[1:])
-            self._protocol("the runner's reply was not a step's volts")
+        self._meas[...] = measurements
+        self._send(C.STEP_KIND)
+        self._answer(self.limits.step_s, "step()")
         self.steps += 1
-        return _check_volts(self._volts.unpack_from(reply, 1), measurements, self.limits_v)
+        # Copied out once, then checked: the runner may write its page again while we look.
+        return _check_volts(self._volts(self._run.shared, self._volts_at), measurements, self.limits_v)
 
     def reset(self) -> None:
         """Every scenario's controller built and reset afresh (the rig was reset), in the same sandbox."""
-        self._write(C.RESET, bytes(8 * self.k * len(C.FIELDS)))  # a step message's length: the runner reads those
-        first = self._read(1, self.limits.start_s, "reset()")
-        if first == C.ERROR:
-            self._error_frame()
-        if first != C.READY:
-            self._protocol(f"the runner answered {first!r} to a reset")
+        self._send(C.RESET_KIND)
+        self._answer(self.limits.start_s, "reset()")
 
     def peek_output(self) -> str:
         """What the code has printed so far (capped), while it runs."""
@@ -149,6 +146,7 @@ class SandboxedController:
         """End the sandbox; the student's output (capped). Safe to call twice."""
         run, self._run = self._run, None
         if run is not None:
+            self._release_views()
             _, self.cpu_s = L.finish(run)
             self.output = run.output.text()
         return self.output
@@ -158,47 +156,115 @@ class SandboxedController:
         """The time of the period in hand, for messages (0 before the first)."""
         return float(self._sent[0, 0]) if self._sent is not None else 0.0
 
-    def _write(self, *parts: Any) -> None:
+    def _release_views(self) -> None:
+        self._meas = None
+        if self._words is not None:
+            self._words.release()
+            self._words = None
+
+    def _write(self, data: bytes) -> None:
         assert self._run is not None
         try:
-            os.writev(self._run.to_child, parts)
+            os.write(self._run.to_child, data)
             return
         except BrokenPipeError:
             pass
         self._ended(f"at t = {self._t:.4f} s")
 
-    def _spin(self, fd: int, n: int) -> bytes | None:
-        """The reply if it comes within a few reads (cheaper than sleeping in poll and waking up); None to
-        wait for it in poll. Only while that works: after a miss (no core to spare), not for a while."""
-        if self._spin_skip:
-            self._spin_skip -= 1
-            return None
-        for _ in range(SPIN_READS):
+    def _send(self, kind: int) -> None:
+        """Message ``kind`` published (its data already in place), the runner woken if it sleeps."""
+        words = self._words
+        assert words is not None and self._run is not None
+        self._seq += 1
+        words[C.KIND] = kind
+        words[C.SEQ] = self._seq
+        if words[C.CHILD_WAITING] or not self._watch.on:
             try:
-                return os.read(fd, n)
+                os.write(self._run.to_child, C.DOORBELL)
             except BlockingIOError:
-                continue
-        self._spin_skip = SPIN_BACKOFF
-        return None
+                pass  # a full pipe of doorbells it has not read: it has been rung
+            except BrokenPipeError:
+                self._ended(f"at t = {self._t:.4f} s")
 
-    def _read(self, n: int, deadline_s: float, what: str) -> bytes:
-        """Exactly ``n`` bytes, or the first byte of an error frame and what followed it in the same read."""
+    def _answer(self, deadline_s: float, what: str) -> None:
+        """Wait until the runner has answered the message in hand: watch its word, then sleep on the pipe."""
+        words = self._words
+        assert words is not None and self._run is not None
+        n = self._seq
+        tries = self._watch.tries()
+        for _ in range(tries):
+            ack = words[C.ACK]
+            if ack == n:
+                return
+            if ack == -n:
+                self._failed()
+        if tries:
+            self._watch.missed()
+        fd = self._run.from_child
+        words[C.PARENT_WAITING] = 1
+        try:
+            end = L._now() + deadline_s
+            timeout = 0.001  # short at first: a doorbell can cross our word (see _child.sleep_until_changed)
+            while True:
+                ack = words[C.ACK]
+                if ack == n:
+                    return
+                if ack == -n:
+                    self._failed()
+                left = end - L._now()
+                if left <= 0:
+                    L.kill(self._run, "deadline")
+                    self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = "
+                                           f"{self._t:.4f} s (the per-step deadline); an endless loop?")
+                if self._poll.poll(1000.0 * min(timeout, left)):
+                    try:
+                        data = os.read(fd, 65536)
+                    except BlockingIOError:
+                        data = C.DOORBELL
+                    if not data:
+                        self._ended(f"during {what} at t = {self._t:.4f} s")
+                    rest = data.lstrip(C.DOORBELL)
+                    if rest[:1] == C.ERROR:
+                        self._error_frame(rest[1:])
+                    if rest:
+                        self._protocol("the runner wrote something other than a doorbell or an error report")
+                timeout = min(2.0 * timeout, 1.0)
+        finally:
+            if self._words is not None:
+                words[C.PARENT_WAITING] = 0
+
+    def _failed(self) -> NoReturn:
+        """The runner answered with an error: its frame is on the pipe, perhaps behind doorbells."""
+        first = self._read(1, 1.0, "the error report", doorbells=True)
+        if first[:1] != C.ERROR:
+            self._protocol("the runner said it failed but sent no error report")
+        self._error_frame(first[1:])
+
+    def _read(self, n: int, deadline_s: float, what: str, doorbells: bool = False) -> bytes:
+        """Exactly ``n`` bytes (after any ``doorbells`` before them), or the first byte of an error frame and
+        what followed it in the same read."""
         assert self._run is not None
         fd = self._run.from_child
         chunks: list[bytes] = []
         got = 0
         while got < n:
-            chunk = self._spin(fd, n - got)
-            if chunk is None:
-                if not self._poll.poll(deadline_s * 1000.0):
-                    L.kill(self._run, "deadline")
-                    self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = "
-                                           f"{self._t:.4f} s (the per-step deadline); an endless loop?")
+            if not self._poll.poll(deadline_s * 1000.0):
+                L.kill(self._run, "deadline")
+                self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = "
+                                       f"{self._t:.4f} s (the per-step deadline); an endless loop?")
+            try:
                 chunk = os.read(fd, n - got)
+            except BlockingIOError:
+                continue
             if not chunk:
                 self._ended(f"during {what} at t = {self._t:.4f} s")
-            if not chunks and chunk[:1] == C.ERROR:
-                return chunk
+            if not chunks:
+                if doorbells:
+                    chunk = chunk.lstrip(C.DOORBELL)
+                    if not chunk:
+                        continue
+                if chunk[:1] == C.ERROR:
+                    return chunk
             chunks.append(chunk)
             got += len(chunk)
         return chunks[0] if len(chunks) == 1 else b"".join(chunks)

@@ -22,6 +22,7 @@ import fcntl
 import importlib.util
 import inspect
 import json
+import mmap
 import os
 import shutil
 import signal
@@ -80,6 +81,9 @@ class SandboxConfig:
     slots: int = 256
     lock_dir: str = field(default_factory=lambda: os.path.join(tempfile.gettempdir(), "dynolab-sandbox-slots"))
     bwrap: str = "bwrap"
+    #: Each side watches the shared page for the other's answer before sleeping on its pipe (x86 only: see
+    #: ``_child``); off, every message rings the other side's doorbell.
+    watch: bool = _child.WATCH
 
 
 def reachable_by_anyone(path: str) -> bool:
@@ -173,7 +177,7 @@ def inside_path(i: int) -> str:
     return f"/sandbox/lib{i}"
 
 
-def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int]) -> list[str]:
+def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int, int]) -> list[str]:
     binds: list[str] = []
     for path in config.ro_binds:
         binds += ["--ro-bind", path, path]
@@ -194,7 +198,7 @@ def command(config: SandboxConfig, limits: Limits, uid: int, fds: tuple[int, int
         # bwrap's root and /dev are tmpfs of their own: read-only, so the size-capped /tmp is the one writable place.
         "--remount-ro", "/dev", "--remount-ro", "/", "--chdir", "/tmp",
         "--clearenv", "--setenv", "OPENBLAS_NUM_THREADS", "1", "--setenv", "HOME", "/tmp",
-        "--", config.python, "-I", "-S", "-B", "-u", "-c", child_source(), str(fds[0]), str(fds[1]),
+        "--", config.python, "-I", "-S", "-B", "-u", "-c", child_source(), *(str(fd) for fd in fds),
         json.dumps([inside_path(i) for i in range(len(config.python_path))]),
     ]
 
@@ -282,10 +286,25 @@ class Launched:
     proc: subprocess.Popen
     to_child: int
     from_child: int
+    #: The memory shared with the runner (the protocol's per-period messages).
+    shared: mmap.mmap
     slot: Slot
     output: OutputTail
     watchdog: threading.Timer
     killed_by: str = ""
+
+
+def shared_memory(size: int) -> tuple[int, mmap.mmap]:
+    """An anonymous file of ``size`` bytes (its fd, for the runner) and our mapping of it. Sealed at that
+    size: a runner that shrank it would make our next read of it a SIGBUS in the server."""
+    fd = os.memfd_create("dynolab-sandbox", os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
+    try:
+        os.ftruncate(fd, size)
+        fcntl.fcntl(fd, fcntl.F_ADD_SEALS, fcntl.F_SEAL_SHRINK | fcntl.F_SEAL_GROW | fcntl.F_SEAL_SEAL)
+        return fd, mmap.mmap(fd, size)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 class OutputTail:
@@ -318,26 +337,30 @@ class OutputTail:
         return out
 
 
-def launch(config: SandboxConfig, limits: Limits) -> Launched:
-    """Start the runner in a fresh sandbox on a free slot; the caller speaks the protocol and calls ``finish``."""
+def launch(config: SandboxConfig, limits: Limits, shared_bytes: int) -> Launched:
+    """Start the runner in a fresh sandbox on a free slot, sharing ``shared_bytes`` of memory with it; the
+    caller speaks the protocol and calls ``finish``."""
     check_host(config)
     slot = take_slot(config)
     to_r, to_w = os.pipe()
     from_r, from_w = os.pipe()
     out_r, out_w = os.pipe()
+    shared_fd, shared = shared_memory(shared_bytes)
     for fd in (to_w, from_r, out_r):
         os.set_inheritable(fd, False)
+    theirs = (to_r, from_w, shared_fd)
     try:
-        proc = subprocess.Popen(command(config, limits, slot.uid, (to_r, from_w)), stdin=subprocess.DEVNULL,
-                                stdout=out_w, stderr=out_w, pass_fds=(to_r, from_w), start_new_session=True)
+        proc = subprocess.Popen(command(config, limits, slot.uid, theirs), stdin=subprocess.DEVNULL,
+                                stdout=out_w, stderr=out_w, pass_fds=theirs, start_new_session=True)
     except OSError as exc:
-        for fd in (to_r, to_w, from_r, from_w, out_r, out_w):
+        for fd in (to_r, to_w, from_r, from_w, out_r, out_w, shared_fd):
             os.close(fd)
+        shared.close()
         slot.release()
         raise SandboxUnavailable(f"the sandbox could not be started: {exc}") from None
-    for fd in (to_r, from_w, out_w):
+    for fd in (to_r, from_w, out_w, shared_fd):
         os.close(fd)
-    launched = Launched(proc, to_w, from_r, slot, OutputTail(out_r, limits.output_bytes),
+    launched = Launched(proc, to_w, from_r, shared, slot, OutputTail(out_r, limits.output_bytes),
                         threading.Timer(limits.wall_limit_s, lambda: kill(launched, "wall")))
     launched.watchdog.daemon = True
     launched.watchdog.start()
@@ -384,6 +407,10 @@ def finish(launched: Launched) -> tuple[int, float]:
             os.close(fd)
         except OSError:
             pass
+    try:
+        launched.shared.close()
+    except BufferError:  # a view of it still held: the mapping goes when the last one does
+        pass
     pid, cpu = launched.proc.pid, 0.0
     try:
         deadline = _now() + EXIT_GRACE_S

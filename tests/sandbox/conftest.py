@@ -44,7 +44,7 @@ class Run:
 
 
 def run(code: str, steps: int = 200, k: int = 1, limits: sandbox.Limits = LIMITS, secret: float = 0.0,
-        params: dict | None = None) -> Run:
+        params: dict | None = None, config: sandbox.SandboxConfig | None = None) -> Run:
     """``steps`` periods of ``k`` scenarios; a fault ends the run and is returned, not raised.
 
     ``secret`` is a number the parent holds (think: the hidden disturbance) and never sends.
@@ -54,7 +54,8 @@ def run(code: str, steps: int = 200, k: int = 1, limits: sandbox.Limits = LIMITS
     omega = np.zeros(k)
     hidden = np.full(k, secret)  # the parent's own: a test that finds it in the child has found a leak
     volts, speeds = [], []
-    c = sandbox.SandboxedController(code, [{"sample_period_s": dt, **(params or {})}] * k, (-10.0, 10.0), limits)
+    c = sandbox.SandboxedController(code, [{"sample_period_s": dt, **(params or {})}] * k, (-10.0, 10.0), limits,
+                                    config=config)
     t0 = time.monotonic()
     fault = None
     try:

@@ -268,18 +268,55 @@ def test_a_printed_score_is_only_output_the_volts_are_what_was_returned():
     assert np.all(r.volts == 1.0)
 
 
-def test_a_forged_frame_on_the_protocol_pipe_is_checked_like_any_reply():
-    # A student who reads the runner's code writes a frame of their own: NaN volts, straight to the pipe
-    # whose fd they find in the runner's globals.
+def test_a_forged_frame_on_the_protocol_pipe_is_a_protocol_fault_or_ignored_never_volts():
+    # A student who reads the runner's code writes a frame of the old pipe protocol: NaN volts, straight to
+    # the pipe whose fd they find in the runner's globals. The pipe carries doorbells and error reports
+    # only: read, it is a protocol fault; unread (the parent found the answer in shared memory), nothing.
     step = ("import gc, os, struct\n"
             "for o in gc.get_objects():\n"
             "    if isinstance(o, dict) and 'OUT_FD' in o:\n"
             "        os.write(o['OUT_FD'], b'U' + struct.pack('<d', float('nan')))\n"
-            "        os.write(o['OUT_FD'], b'U' + struct.pack('<d', float('nan')))\n"
             "        break\n"
+            "return 1.0")
+    r = run(wrap("", step), steps=5)
+    if r.fault is not None:
+        assert r.fault.kind == "protocol" and "doorbell or an error report" in r.fault.message
+    else:
+        assert np.all(r.volts == 1.0)
+
+
+def test_a_forged_answer_in_shared_memory_is_checked_like_any_reply():
+    # The same student writes NaN into the shared page's volts and marks the message answered, before
+    # step() returns: the parent reads what is there, once, and checks it.
+    step = ("import gc, struct\n"
+            "g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)\n"
+            "for o in gc.get_objects():\n"
+            "    if type(o).__name__ == 'mmap':\n"
+            "        _, volts_at, _ = g['layout'](1)\n"
+            "        o[volts_at:volts_at + 8] = struct.pack('<d', float('nan'))\n"
+            "        words = memoryview(o).cast('q')\n"
+            "        words[g['ACK']] = words[g['SEQ']]\n"
+            "        import time; time.sleep(0.05)\n"
             "return 0.0")
     r = run(wrap("", step), steps=5)
     assert r.fault is not None and r.fault.kind == "non_finite"
+    assert "returned nan" in r.fault.message
+
+
+def test_a_runner_that_shrinks_the_shared_memory_cannot_crash_the_server():
+    # Were the page shrunk, the parent's next read of it would be a SIGBUS in the grader: it is sealed.
+    step = ("import gc, os\n"
+            "g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)\n"
+            "try:\n"
+            "    os.ftruncate(g['SHARED_FD'], 0)\n"
+            "    print('shrunk')\n"
+            "except OSError as e:\n"
+            "    print('refused', e.errno)\n"
+            "return 1.0")
+    r = run(wrap("", step), steps=3)
+    assert r.fault is None, r.fault
+    assert "refused 1" in r.output and "shrunk" not in r.output  # EPERM: the seal
+    assert np.all(r.volts == 1.0)
 
 
 def test_introspecting_frames_and_the_heap_finds_no_plant_and_no_hidden_values():
