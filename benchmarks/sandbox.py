@@ -6,7 +6,9 @@
   ``python -I -S -c pass`` of the same interpreter beside them.
 - ``ipc``: one lock-step round trip (K scenarios' measurements out, K volts
   back) with a controller that returns 0.0, for K = 1, 8, 32: the protocol's
-  own cost per message and per scenario-step.
+  own cost per message and per scenario-step; watching the shared page (the
+  default on x86) and with watching off (every message rings the doorbell
+  pipe: what a machine other than x86 gets).
 - ``grade_60s``: one 60 s, 1 kHz code submission (the PI of
   pid_tuning/speed_code) driving K = 1, 8, 32 scenarios of the fractional
   rig through :class:`sim.stepwise.FractionalStepper`, the plant in this
@@ -15,6 +17,10 @@
   of three each; ``ratio`` is sandboxed / in-process (target ≤ 1.5), per
   scenario too; ``identical_runs``: the sandboxed rows equal the in-process
   ones bit for bit.
+- ``grade_60s_no_core_to_spare``: the K = 1 grade again while a busy loop
+  holds one of the machine's cores (where the two sides cannot both run,
+  watching finds nothing and backs off to the pipes): what a grade costs on
+  a machine with no core to spare, against the in-process run beside it.
 
 Prints one JSON object. Run: ``.venv/bin/python benchmarks/sandbox.py``
 (about two minutes on an idle 2-core machine). Needs root and bubblewrap.
@@ -29,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -68,22 +75,28 @@ def _bare_python_ms(python: str, n: int = 7) -> float:
     return 1e3 * statistics.median(times)
 
 
-def _ipc_us(k: int, n: int = 20_000) -> dict[str, float]:
+def _round_trip_s(k: int, n: int, config: sandbox.SandboxConfig) -> float:
     meas = np.zeros((k, len(sandbox.FIELDS)))
-    with sandbox.SandboxedController(TRIVIAL, [PARAMS] * k, (-10.0, 10.0), LIMITS) as c:
+    with sandbox.SandboxedController(TRIVIAL, [PARAMS] * k, (-10.0, 10.0), LIMITS, config=config) as c:
         for _ in range(200):
             c.step(meas)
         t0 = time.perf_counter()
         for _ in range(n):
             c.step(meas)
-        dt = time.perf_counter() - t0
+        return (time.perf_counter() - t0) / n
+
+
+def _ipc_us(k: int, config: sandbox.SandboxConfig, n: int = 20_000) -> dict[str, float]:
+    meas = np.zeros((k, len(sandbox.FIELDS)))
+    watched = _round_trip_s(k, n, replace(config, watch=True))
+    rung = _round_trip_s(k, n, replace(config, watch=False))
     with sandbox.TrustedController(TRIVIAL, [PARAMS] * k, (-10.0, 10.0)) as c:
         t0 = time.perf_counter()
         for _ in range(n):
             c.step(meas)
-        local = time.perf_counter() - t0
-    return {"k": k, "round_trip_us": 1e6 * dt / n, "per_scenario_step_us": 1e6 * dt / n / k,
-            "in_process_us": 1e6 * local / n}
+        local = (time.perf_counter() - t0) / n
+    return {"k": k, "round_trip_us": 1e6 * watched, "per_scenario_step_us": 1e6 * watched / k,
+            "round_trip_rung_every_message_us": 1e6 * rung, "in_process_us": 1e6 * local}
 
 
 def _configs(k: int) -> list:
@@ -113,7 +126,7 @@ def main() -> None:
                                 "loadavg_1min": os.getloadavg()[0], "sandbox_python": config.python}}
     report["launch"] = {"trivial_ms": _launch_ms(TRIVIAL), "with_numpy_ms": _launch_ms("import numpy\n" + TRIVIAL),
                         "bare_python_ms": _bare_python_ms(config.python)}
-    report["ipc"] = [_ipc_us(k) for k in (1, 8, 32)]
+    report["ipc"] = [_ipc_us(k, config) for k in (1, 8, 32)]
     grades = []
     for k in (1, 8, 32):
         # Alternating, best of three each: the machine is shared, and a neighbour's burst hits either side.
@@ -128,6 +141,17 @@ def main() -> None:
                        "sandboxed_per_scenario_s": boxed_s / k, "in_process_per_scenario_s": local_s / k,
                        "identical_runs": same})
     report["grade_60s"] = grades
+    # A neighbour holds a core for the length of this figure only (and dies with us if we are killed).
+    hog = subprocess.Popen([sys.executable, "-c", "import time\nend = time.time() + 60\nwhile time.time() < end: pass"])
+    try:
+        time.sleep(0.3)
+        local_s = min(_grade(1, False)[0] for _ in range(2))
+        boxed_s = min(_grade(1, True)[0] for _ in range(2))
+    finally:
+        hog.kill()
+        hog.wait()
+    report["grade_60s_no_core_to_spare"] = {"k": 1, "in_process_s": local_s, "sandboxed_s": boxed_s,
+                                            "ratio": boxed_s / local_s}
     report["target"] = {"ratio_at_most": 1.5,
                         "met_at_k": [g["k"] for g in grades if g["ratio"] <= 1.5]}
     print(json.dumps(report, indent=2))

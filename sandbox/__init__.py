@@ -3,8 +3,9 @@
 The student writes a class ``Controller`` with ``reset(self, params)`` and
 ``step(self, t, m) -> volts``; ``m`` is a :class:`Measurements` (what the
 rig's sensors report, never its true state). The parent keeps the plant and
-steps K scenarios in lock-step with the sandboxed code over a pipe
-(:class:`SandboxedController`); it checks every value it gets back.
+steps K scenarios in lock-step with the sandboxed code over a shared page
+and two pipes (:class:`SandboxedController`, :mod:`._child` for the
+protocol); it checks every value it gets back.
 
 Uses numpy only; knows nothing of ``sim``, ``labs`` or the web app.
 """
