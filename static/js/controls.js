@@ -122,6 +122,24 @@ export class SettingsForm {
     return row;
   }
 
+  /**
+   * The rows whose path passes `test` shown as not in use, with `why` above them (null: in use again):
+   * the built-in controller's gains while the student's own code drives the rig. Fixed rows stay fixed.
+   */
+  supersede(test, why) {
+    const groups = new Set();
+    for (const { field, row } of this.rows.values()) {
+      if (!test(field.key) || this.fixed.has(field.key) || this.own.has(field.key)) continue;
+      for (const input of row.querySelectorAll("input, select, textarea")) input.disabled = Boolean(why);
+      row.classList.toggle("superseded", Boolean(why));
+      groups.add(row.closest("details"));
+    }
+    for (const details of groups) {
+      details.querySelector(".superseded-note")?.remove();
+      if (why) details.querySelector("summary").after(el("p", { class: "hint superseded-note", text: why }));
+    }
+  }
+
   /** A value the rig cannot take: say why, and show the value it keeps using. */
   refuse(row, field, why) {
     const inForce = this.values[field.key];

@@ -36,7 +36,13 @@ const state = {
 // Read by the browser tests (and handy in the console).
 window.__bench = state;
 // The student's own controller, for the session shown (the fractional rig only).
-const codePanel = new CodePanel($("my-code"), { onChange: () => state.session && selectSession(state.session.id) });
+const codePanel = new CodePanel($("my-code"), {
+  onChange: () => state.session && selectSession(state.session.id),
+  // The loop still says what the reference is (rad/s or rad); the rest of the built-in law is not used.
+  onActive: (active) => state.form?.supersede((path) => path.startsWith("controller.") && path !== "controller.loop",
+    active ? "Your own code drives this rig: these settings of the built-in controller are not used until you go " +
+      "back to it (the loop still says what the reference is)." : null),
+});
 state.code = codePanel;
 
 /** One message at a time, in one place under the top bar: a new one replaces the old; each can be

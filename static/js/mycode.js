@@ -11,10 +11,14 @@ import { el } from "./page.js";
 const KEY = "dynolab.myController";
 
 export class CodePanel {
-  /** `box`: the panel's section; `onChange(session?)`: the bench refreshes the session it shows. */
-  constructor(box, { onChange = () => {} } = {}) {
+  /**
+   * `box`: the panel's section; `onChange(session?)`: the bench refreshes the session it shows;
+   * `onActive(active)`: whether the student's code drives the rig shown now.
+   */
+  constructor(box, { onChange = () => {}, onActive = () => {} } = {}) {
     this.box = box;
     this.onChange = onChange;
+    this.onActive = onActive;
     this.session = null;
     this.active = false;
     this.note = el("p", { class: "hint", "aria-live": "polite" });
@@ -55,6 +59,7 @@ export class CodePanel {
 
   render(c) {
     this.active = c.active;
+    this.onActive(c.active);
     this.builtin.disabled = !c.active;
     this.note.textContent = !c.active ? "The rig's built-in controller drives it."
       : c.fault ? "Your code stopped the rig (below); change it and run again." : "Your code drives this rig.";

@@ -39,6 +39,11 @@ def test_a_student_runs_their_rig_with_their_own_controller(browser, bench_serve
         page.wait_for_function("() => document.querySelector('#my-code .hint[aria-live]').textContent"
                                ".includes('Your code drives')", timeout=TIMEOUT_MS)
         page.wait_for_function("() => window.__bench.session.status === 'running'", timeout=TIMEOUT_MS)
+        # The built-in law's gains are not what drives the rig now: greyed, with the reason; the loop is kept
+        # (it says what the reference is).
+        assert page.is_disabled("#f-controller-pid-kp") and page.is_disabled("#f-controller-kind")
+        assert not page.is_disabled("#f-controller-loop")
+        assert "Your own code drives this rig" in page.inner_text("#settings .superseded-note")
         page.wait_for_function("() => window.__bench.plots.points > 200", timeout=TIMEOUT_MS)
         # Closed loop on the sensors: the measured speed comes up to the 5 rad/s reference.
         page.wait_for_function("() => Math.abs(window.__bench.plots.latest.velocity - 5) < 0.3", timeout=TIMEOUT_MS)
@@ -63,6 +68,7 @@ def test_a_student_runs_their_rig_with_their_own_controller(browser, bench_serve
         page.click("#my-code-builtin")
         page.wait_for_function("() => document.querySelector('#my-code .hint[aria-live]').textContent"
                                ".includes('built-in')", timeout=TIMEOUT_MS)
+        assert not page.is_disabled("#f-controller-pid-kp") and page.locator("#settings .superseded-note").count() == 0
         assert not errors, errors
     finally:
         context.close()
