@@ -117,6 +117,10 @@ class LiveManager(BoardSessions):
         for s in self.sessions.values():
             if s.status == "running":
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
+                if s.code is not None:
+                    # Not kept across a restart: say so, or Run would quietly start the built-in law.
+                    s.message += (" Your own controller was unloaded (the rig has its built-in one again): "
+                                  "Run on my rig loads it again.")
                 s.recording.log(self._event(s, "stop", message=s.message))
                 s.changed()
             if s.hardware is not None:

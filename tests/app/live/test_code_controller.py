@@ -114,3 +114,22 @@ def test_deleting_the_session_ends_its_sandbox(sqlite_server, wait_for):
     assert c.delete(f"/sessions/{sid}").status_code == 204
     wait_for(lambda: not launcher.processes_of(uid), timeout=5)
     c.close()
+
+
+def test_a_server_restart_says_the_students_controller_was_unloaded(start_live, make_settings, tmp_path, wait_for):
+    settings = make_settings(tmp_path)
+    live = start_live(settings)
+    username, c = live.user_client("student", "coder", "cr")
+    sid = _session(c)
+    assert c.put(f"/sessions/{sid}/controller", json={"code": PI_CODE, "run": True}).status_code == 200
+    wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=10)
+    c.close()
+    live.shut_down()
+
+    again = start_live(settings)
+    with again.client() as c2:
+        c2.headers.update(again.bearer(username))
+        s = c2.get(f"/sessions/{sid}").json()
+        # Run now would start the built-in law: the student is told, not left to find out from the plots.
+        assert s["status"] == "stopped" and "Your own controller was unloaded" in s["message"]
+        assert c2.get(f"/sessions/{sid}/controller").json()["active"] is False
