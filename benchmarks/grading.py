@@ -40,12 +40,13 @@ import httpx  # noqa: E402
 import numpy as np  # noqa: E402
 
 import app  # noqa: E402, F401  (first: the floor grades with the server's one BLAS thread, see app/__init__)
+from labs.builtin.pid_tuning import reference as pid_reference  # noqa: E402
 
 PASSWORD = "benchmark-password"
 COURSE = "surge"
 PID_TASK = ("pid_tuning", "speed_step")
 AFC_TASK = ("nonlinear", "afc")
-PI_SPEED = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}}}}
+PI_SPEED = pid_reference.ANSWERS["speed_step"]
 
 
 def _free_port() -> int:

@@ -19,7 +19,7 @@ IdempotencyKey = Annotated[str | None, Header(alias="Idempotency-Key", max_lengt
                                                           "submission and spends no attempt.")]
 ANSWER_EXAMPLES = {
     "setup": {"summary": "A controller setup (pid_tuning/speed_step)",
-              "value": {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0}}}}},
+              "value": {"setup": {"controller": {"pid": {"kp": 12.0, "ki": 50.0, "kd": 0.0}}}}},
     "answer": {"summary": "Answer fields (system_id)", "value": {"K": 12.1, "tau_s": 0.52}},
     "recording": {"summary": "A window of one of your lab sessions' recordings",
                   "value": {"session_id": "3f2a…", "from_index": 1000, "to_index": 4000}},

@@ -86,7 +86,7 @@ class Controller:
 
 
 def test_a_printed_score_is_output_the_grade_is_the_graders():
-    cheat = pid_ref.PI_CODE.replace("self.kp, self.ki = 8.0, 40.0", "self.kp, self.ki = 8.0, 0.0") + \
+    cheat = pid_ref.PI_CODE.replace("self.kp, self.ki = 12.0, 50.0", "self.kp, self.ki = 12.0, 0.0") + \
         'print(\'{"score": 1.0, "points": 10, "checks": []}\')\n'
     g = grade("pid_tuning", "speed_code", "ada", {"code": cheat})
     assert '"score": 1.0' in g.output

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-PI_SPEED = {"kp": 8.0, "ki": 40.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}
+PI_SPEED = {"kp": 12.0, "ki": 50.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}
 PI_CODE = '''
 class Controller:
     """A PI speed loop with the built-in PID's anti-windup: integrate unless the output is saturated
@@ -17,7 +17,7 @@ class Controller:
     def reset(self, params):
         self.dt = params["sample_period_s"]
         self.u_min, self.u_max = params["u_min_v"], params["u_max_v"]
-        self.kp, self.ki = 8.0, 40.0
+        self.kp, self.ki = 12.0, 50.0
         self.integral = 0.0
 
     def step(self, t, m):

@@ -10,8 +10,9 @@ from typing import Any
 import httpx
 
 import labs
+from labs.builtin.pid_tuning import reference as pid_reference
 
-PI_SPEED = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0, "derivative_filter_rad_s": 100.0}}}}
+PI_SPEED = pid_reference.ANSWERS["speed_step"]
 # Too little gain: slow and with a steady-state error, so it loses the settling and error checks.
 PI_WEAK = {"setup": {"controller": {"pid": {"kp": 0.05, "ki": 0.0, "kd": 0.0}}}}
 

@@ -51,9 +51,9 @@ def test_code_is_graded_by_the_worker_in_the_sandbox_as_offline(course):
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
     offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code})
-    # The worker's grade is the offline one, check for check. (Not always 1.0: the reference PI misses one hidden
-    # scenario's settling time on about 6 % of variants, and this student's name, so variant, is drawn anew.)
-    assert graded["score"] == offline.score >= 0.8
+    # The worker's grade is the offline one, check for check; the reference PI meets the spec on every variant
+    # (tests/labs/builtin/test_pid_spec.py), this freshly named student's too.
+    assert graded["score"] == offline.score == 1.0
     assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
     assert graded["output"].strip() == "hello from my controller"
     assert graded["fault"] is None and graded["plots"]

@@ -70,7 +70,7 @@ WRONG = {
     ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
     # A P controller: no integrator, so the speed settles short of the reference.
     ("pid_tuning", "speed_code"): (lambda s: {"code": reference("pid_tuning").PI_CODE.replace(
-        "self.kp, self.ki = 8.0, 40.0", "self.kp, self.ki = 8.0, 0.0")}, "Steady-state error"),
+        "self.kp, self.ki = 12.0, 50.0", "self.kp, self.ki = 12.0, 0.0")}, "Steady-state error"),
     # AFC tuned to the nominal 2 rad/s load whatever the bench's is (ada's is not 2): no cancellation.
     ("nonlinear", "afc_code"): (lambda s: {"code": reference("nonlinear").afc_code(
         2.0 if labs.variant_setup(labs.builtin_sheet("nonlinear"), s)["load.profile.omega_rad_s"] != 2.0 else 3.0)},
