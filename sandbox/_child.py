@@ -39,7 +39,6 @@ import os
 import select
 import struct
 import sys
-import time
 import traceback
 
 #: What the sensors report each period, in this order on the wire (SI units).
@@ -91,21 +90,14 @@ class Watch:
         self.skip = SPIN_BACKOFF
 
 
-def sleep_until_changed(words: memoryview, index: int, last: int, fd: int, waiting: int,
-                        deadline: float | None = None) -> int | None:
-    """``words[index]`` once it is not ``last``, sleeping on ``fd`` for the doorbell; None at EOF on ``fd``
-    (or past ``deadline``, time.monotonic). The first sleeps are short: a doorbell can be missed when the
-    other side published just as this one said it was waiting (the two stores crossed), and after a few ms
-    each has seen the other's."""
+def sleep_until_changed(words: memoryview, index: int, last: int, fd: int, waiting: int) -> int | None:
+    """``words[index]`` once it is not ``last``, sleeping on ``fd`` for the doorbell; None at EOF on ``fd``.
+    The first sleeps are short: a doorbell can be missed when the other side published just as this one
+    said it was waiting (the two stores crossed), and after a few ms each has seen the other's."""
     words[waiting] = 1
     try:
         timeout = 0.001
         while (now := words[index]) == last:
-            if deadline is not None:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return None
-                timeout = min(timeout, left)
             ready, _, _ = select.select([fd], [], [], timeout)
             if ready:
                 try:
