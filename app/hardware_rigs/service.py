@@ -162,6 +162,9 @@ def book(db: Session, user: User, rig: HardwareRig, starts_at: datetime, student
             raise InvalidInput(f"student: no student {student!r} in this rig's course", field="student")
         owner = found
     elif not user.is_instructor:
+        # Several server processes on PostgreSQL: the student's row locked until the commit serialises their
+        # bookings across processes too (SQLite has one writer and the route's lock; FOR UPDATE is dropped).
+        db.scalar(select(User.id).where(User.id == user.id).with_for_update())
         held = db.scalar(select(func.count()).select_from(Booking).where(
             Booking.rig_id == rig.id, Booking.user_id == user.id, Booking.ends_at > now,
             Booking.ended_at.is_(None)))

@@ -7,6 +7,8 @@ Instructors of the course do everything; students see the course's rigs
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import threading
 from typing import Annotated
 
 from fastapi import APIRouter, Path, Query, Request
@@ -59,12 +61,19 @@ def _public(db, rig: HardwareRig, user: User, live: LiveManager, settings: Setti
                              mine=[_booking(b, rig, user, names) for b in mine], slot_s=settings.rig_slot_s)
 
 
-def _in_db(request: Request, fn, *args):
-    """Run ``fn(db, *args)`` in one committed database session on a worker thread."""
+def _in_db(request: Request, fn, *args, lock: threading.Lock | None = None):
+    """Run ``fn(db, *args)`` in one committed database session on a worker thread (holding ``lock`` from
+    before the first read to after the commit, when given)."""
     def run():
-        with request.app.state.db.session() as db:
+        with lock or contextlib.nullcontext(), request.app.state.db.session() as db:
             return fn(db, *args)
     return asyncio.to_thread(run)
+
+
+#: Bookings one at a time: a student's count of slots held and the new one's insert must not interleave
+#: with another request of theirs, or six at once win three of a limit of two (the slot itself is one
+#: owner's by a unique constraint; the count has none). Bookings are rare: one lock is enough.
+_booking_lock = threading.Lock()
 
 
 @router.get("", response_model=HardwareRigsPublic)
@@ -169,7 +178,7 @@ async def book_slot(rig_id: RigId, body: BookingCreate, request: Request, user: 
                          settings.rig_booking_horizon_s, settings.rig_bookings_per_student)
         db.flush()
         return _booking(b, rig, user, service.usernames(db, {b.user_id}))
-    return await _in_db(request, write)
+    return await _in_db(request, write, lock=_booking_lock)
 
 
 @router.delete("/{rig_id}/bookings/{booking_id}", status_code=204)

@@ -25,6 +25,18 @@ def course(sqlite_server):
         c.close()
 
 
+@pytest.fixture(scope="module")
+def any_course(live_server):
+    """The same on SQLite and on PostgreSQL: where the races are decided."""
+    name = f"hwr-{id(live_server) % 10000}"
+    teacher_name, teacher = live_server.user_client("instructor", name, "teach")
+    students = [live_server.user_client("student", name, f"s{i}") for i in range(2)]
+    yield teacher_name, teacher, students
+    teacher.close()
+    for _, c in students:
+        c.close()
+
+
 def _now_slot() -> datetime:
     now = datetime.now(UTC).timestamp()
     return datetime.fromtimestamp(now - now % SLOT_S, UTC)
@@ -72,9 +84,9 @@ def test_names_are_one_per_course(course):
     teacher.delete(f"/hardware/{rig['id']}")
 
 
-def test_two_students_racing_for_one_slot_one_gets_it(course):
+def test_two_students_racing_for_one_slot_one_gets_it(any_course):
     """Ten slots, each raced by both students at once over real HTTP: every slot has exactly one owner."""
-    _, teacher, students = course
+    _, teacher, students = any_course
     rig = _register(teacher, "Race")
     first = _now_slot() + timedelta(hours=2)
     wins = {0: 0, 1: 0}
@@ -232,3 +244,32 @@ def test_the_emulators_pty_link_registers_and_a_plain_file_does_not(course, tmp_
     plain.write_text("not a port")
     r = teacher.post("/hardware", json={"name": "File", "address": str(plain)})
     assert r.status_code == 422 and r.json()["error"]["field"] == "address"
+
+
+def test_one_student_booking_many_slots_at_once_gets_no_more_than_the_limit(any_course):
+    """Six slots asked for at the same moment by one student: the per-student limit (2) holds exactly."""
+    _, teacher, students = any_course
+    rig = _register(teacher, "Greedy")
+    name, student = students[0]
+    first = _now_slot() + timedelta(hours=30)
+    for attempt in range(3):
+        barrier = threading.Barrier(6)
+        answers: list = [None] * 6
+
+        def book(i: int, barrier: threading.Barrier = barrier, answers: list = answers, attempt: int = attempt) -> None:
+            start = (first + timedelta(seconds=(10 * attempt + i) * SLOT_S)).isoformat()
+            barrier.wait()
+            answers[i] = student.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": start})
+
+        threads = [threading.Thread(target=book, args=(i,)) for i in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        won = [a for a in answers if a.status_code == 201]
+        refused = [a.json()["error"] for a in answers if a.status_code != 201]
+        assert len(won) == 2, [a.text for a in answers]
+        assert all(e["code"] == "limit" and e["field"] == "starts_at" for e in refused), refused
+        for a in won:
+            assert student.delete(f"/hardware/{rig['id']}/bookings/{a.json()['id']}").status_code == 204
+    teacher.delete(f"/hardware/{rig['id']}")
