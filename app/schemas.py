@@ -155,6 +155,8 @@ class SessionPublic(BaseModel):
     hardware: HardwareRef | None = Field(None, description="The hardware rig it drives (null: the simulator).")
     link: dict[str, Any] | None = Field(None, description="A hardware rig's board link as last measured: state, "
                                         "fault, jitter_p50_s, jitter_p99_s (s), missed_deadlines.")
+    unmeasured: list[str] = Field([], description="Columns this rig cannot measure, NaN in its samples and CSV (a "
+                                  "hardware rig's true θ and ω, brake torque, …); [] on the simulator.")
 
     @field_validator("created_at", "updated_at")
     @classmethod
@@ -164,6 +166,7 @@ class SessionPublic(BaseModel):
     @classmethod
     def of(cls, s: Any, viewer: Any = None) -> SessionPublic:
         """``viewer`` a student: a lab session's own (randomised) parameters are null, as the sheet asks."""
+        from .live.hardware import unmeasured_columns
         student = viewer is not None and viewer.role == "student"
         return cls(id=s.id, name=s.name, rig=s.rig, owner=OwnerPublic(id=s.owner_id, username=s.owner_name),
                    course=s.course_name, status=s.status, message=s.message, created_at=s.created_at,
@@ -172,7 +175,7 @@ class SessionPublic(BaseModel):
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
                    lab=s.lab_id,
                    hardware=HardwareRef(id=s.hardware.rig_id, name=s.hardware.rig_name) if s.hardware else None,
-                   link=s.link)
+                   link=s.link, unmeasured=list(unmeasured_columns()) if s.hardware else [])
 
 
 class SessionsPublic(BaseModel):

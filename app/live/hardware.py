@@ -43,6 +43,12 @@ class HardwareBinding:
     removed: bool = False
 
 
+def unmeasured_columns() -> tuple[str, ...]:
+    """The columns a board cannot measure (NaN in its rows and CSV), as the hardware layer declares them."""
+    from hardware.realtime import UNMEASURED
+    return UNMEASURED
+
+
 def open_board(binding: HardwareBinding, config: Any, link_timeout_s: float | None = None) -> Any:
     """Connect to the rig's board and configure it (blocking: call it on a thread)."""
     import hardware  # the hardware layer (pyserial); the app is the only part that uses it

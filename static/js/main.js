@@ -324,7 +324,7 @@ async function selectSession(id) {
   const form = formFor(session.rig);
   form.load(flatten(session.setup));
   captionsFor(session);
-  state.plots?.configure(session.rig, session.units);
+  state.plots?.configure(session.rig, session.unmeasured ?? []);
   state.plots?.reset(session.sample_period_s);
   if (state.plots) state.plots.loop = session.setup.controller?.loop ?? "velocity";
   renderStatus(session);

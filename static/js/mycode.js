@@ -30,19 +30,30 @@ export class CodePanel {
       onclick: () => this.load() });
     this.builtin = el("button", { type: "button", id: "my-code-builtin", text: "Back to the built-in controller",
       onclick: () => this.unload() });
-    box.replaceChildren(el("details", { id: "my-code-details" },
+    this.onBoard = el("p", { class: "hint", id: "my-code-on-board", hidden: "",
+      text: "Your own controller (Python) drives a simulated rig only: a hardware rig's board closes its loop " +
+        "with the built-in controllers. Choose On: Simulator for a session your code can drive." });
+    this.details = el("details", { id: "my-code-details" },
       el("summary", {}, el("strong", { text: "Your own controller (Python)" })),
       el("p", { class: "hint", text: "A class Controller with reset(self, params) and step(self, t, m) returning " +
         "volts; m holds the sensors' readings (m.reference, m.velocity_rad_s, m.angle_rad, m.tach_rad_s, m.force_n). " +
         "It runs in a sandbox on the server, one call per control period, in real time." }),
-      body, el("div", { class: "actions" }, this.run, this.builtin), this.note, this.report));
+      body, el("div", { class: "actions" }, this.run, this.builtin), this.note, this.report);
+    box.replaceChildren(this.details, this.onBoard);
   }
 
   /** The bench now shows `session` (null: none). */
   async show(session) {
     this.session = session;
     this.box.hidden = !session || session.rig !== "fractional";
-    if (this.box.hidden) return;
+    const onBoard = Boolean(session?.hardware);
+    this.details.hidden = onBoard;
+    this.onBoard.hidden = !onBoard;
+    if (this.box.hidden || onBoard) {
+      this.active = false;
+      this.onActive(false);
+      return;
+    }
     await this.refresh();
   }
 

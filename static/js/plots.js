@@ -115,6 +115,7 @@ export class LivePlots {
     /** The session's rig.loadcell.arm_m: the load cell's force is drawn as the torque on this arm. */
     this.loadcellArmM = null;
     this.rig = "fractional";
+    this.key = "fractional|";
     this.set = CHART_SETS.fractional;
     this.stride = 1;
     this.rings = new Map();
@@ -136,11 +137,19 @@ export class LivePlots {
     return ["t", ...new Set(this.set.flatMap((c) => c.series.flatMap((s) => s[2])))];
   }
 
-  /** Show the charts of ``rig`` (rebuilt only if the rig changed). */
-  configure(rig) {
-    if (rig === this.rig || !CHART_SETS[rig]) return;
+  /**
+   * Show the charts of ``rig`` (rebuilt only if it changed), without the traces of ``unmeasured``
+   * columns (a hardware rig's true θ and ω: NaN in its samples) and the charts left with none.
+   */
+  configure(rig, unmeasured = []) {
+    const key = `${rig}|${[...unmeasured].sort().join(",")}`;
+    if (key === this.key || !CHART_SETS[rig]) return;
+    this.key = key;
     this.rig = rig;
-    this.set = CHART_SETS[rig];
+    const gone = new Set(unmeasured);
+    this.set = CHART_SETS[rig]
+      .map((chart) => ({ ...chart, series: chart.series.filter(([, , cols]) => !cols.every((c) => gone.has(c))) }))
+      .filter((chart) => chart.series.length > 0);
     this.build();
   }
 

@@ -30,7 +30,7 @@ export class RigPanel {
     this.form.load(flatten(session.setup));
     if (uPlot) {
       this.plots = new LivePlots(parts.plots, uPlot);
-      this.plots.configure(session.rig);
+      this.plots.configure(session.rig, session.unmeasured ?? []);
       this.plots.setWindow(10);
       this.plots.reset(session.sample_period_s);
       this.plots.loop = session.setup.controller?.loop ?? "velocity";

@@ -80,6 +80,13 @@ def test_instructor_registers_and_books_then_the_student_runs_on_the_board(brows
         text = page.inner_text("#link")
         assert "p99" in text and "missed deadlines" in text
         assert "running" in page.inner_text("#status")
+        # Only what the board measures is drawn: no model traces (true θ, ω) and no brake-torque chart.
+        charts = page.eval_on_selector_all("#plots .plot", "els => els.map(e => e.dataset.chart)")
+        assert charts == ["angle", "speed", "control", "loadcell"], charts
+        legends = page.inner_text("#plots")
+        assert "(model)" not in legends and "encoder (measured)" in legends
+        # The student's own code drives simulated rigs only: said, instead of an editor that would be refused.
+        assert page.is_hidden("#my-code-details") and "simulated rig only" in page.inner_text("#my-code-on-board")
         shots(page, "bench-on-hardware-rig")
         page.click("#stop")
         page.wait_for_function("() => document.querySelector('#status').innerText.includes('stopped')",
@@ -113,6 +120,7 @@ def test_the_student_works_a_lab_on_the_booked_board(browser, rig_server, rig_em
         page.wait_for_function("() => window.__lab.panel.samples > 1000", timeout=TIMEOUT_MS)
         page.wait_for_function("() => document.querySelector('#link').innerText.includes('loop jitter p50')",
                                timeout=TIMEOUT_MS)
+        assert "(model)" not in page.inner_text("#plot-area") and page.locator(".plot[data-chart=brake]").count() == 0
         shots(page, "lab-on-hardware-rig")
         page.click("#stop")
         assert not errors, errors
