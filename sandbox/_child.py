@@ -58,6 +58,8 @@ SPIN_READS = 2000
 #: Messages waited for without watching after a watch that missed (the other side had no core: watching
 #: would have taken its turn).
 SPIN_BACKOFF = 256
+#: Non-blocking reads of the doorbell pipe before sleeping on it, where every message rings (≈ 0.3 µs each).
+PIPE_READS = 40
 #: Where x86's ordering of stores does not hold, every message rings (the pipe orders the memory); the
 #: parent says which in the header.
 WATCH = os.uname().machine.lower() in ("x86_64", "amd64", "i686", "i386")
@@ -90,22 +92,26 @@ class Watch:
         self.skip = SPIN_BACKOFF
 
 
-def sleep_until_changed(words: memoryview, index: int, last: int, fd: int, waiting: int) -> int | None:
-    """``words[index]`` once it is not ``last``, sleeping on ``fd`` for the doorbell; None at EOF on ``fd``.
+def sleep_until_changed(words: memoryview, index: int, last: int, fd: int, waiting: int,
+                        pipe_reads: int = 0) -> int | None:
+    """``words[index]`` once it is not ``last``, sleeping on ``fd`` for the doorbell (after ``pipe_reads``
+    non-blocking reads of it: cheaper than a sleep when the answer is a few µs away); None at EOF on ``fd``.
     The first sleeps are short: a doorbell can be missed when the other side published just as this one
     said it was waiting (the two stores crossed), and after a few ms each has seen the other's."""
     words[waiting] = 1
     try:
         timeout = 0.001
         while (now := words[index]) == last:
-            ready, _, _ = select.select([fd], [], [], timeout)
-            if ready:
-                try:
-                    if not os.read(fd, 4096):
-                        return None
-                except BlockingIOError:
-                    pass
-            timeout = min(2 * timeout, 1.0)
+            if pipe_reads > 0:
+                pipe_reads -= 1
+            elif not select.select([fd], [], [], timeout)[0]:
+                timeout = min(2 * timeout, 1.0)
+                continue
+            try:
+                if not os.read(fd, 4096):
+                    return None
+            except BlockingIOError:
+                pass
         return now
     finally:
         words[waiting] = 0
@@ -278,7 +284,7 @@ def serve() -> None:
         else:
             if tries:
                 watch.missed()
-            got = sleep_until_changed(words, SEQ, last, IN_FD, CHILD_WAITING)
+            got = sleep_until_changed(words, SEQ, last, IN_FD, CHILD_WAITING, 0 if watch.on else PIPE_READS)
             if got is None:
                 return
             n = got

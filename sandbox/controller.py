@@ -205,6 +205,7 @@ class SandboxedController:
         try:
             end = L._now() + deadline_s
             timeout = 0.001  # short at first: a doorbell can cross our word (see _child.sleep_until_changed)
+            pipe_reads = 0 if self._watch.on else C.PIPE_READS
             while True:
                 ack = words[C.ACK]
                 if ack == n:
@@ -216,7 +217,13 @@ class SandboxedController:
                     L.kill(self._run, "deadline")
                     self._fault("timeout", f"{what} did not answer within {deadline_s:g} s at t = "
                                            f"{self._t:.4f} s (the per-step deadline); an endless loop?")
-                if self._poll.poll(1000.0 * min(timeout, left)):
+                if pipe_reads > 0:
+                    pipe_reads -= 1
+                    ready = True
+                else:
+                    ready = bool(self._poll.poll(1000.0 * min(timeout, left)))
+                    timeout = min(2.0 * timeout, 1.0)
+                if ready:
                     try:
                         data = os.read(fd, 65536)
                     except BlockingIOError:
@@ -228,7 +235,6 @@ class SandboxedController:
                         self._error_frame(rest[1:])
                     if rest:
                         self._protocol("the runner wrote something other than a doorbell or an error report")
-                timeout = min(2.0 * timeout, 1.0)
         finally:
             if self._words is not None:
                 words[C.PARENT_WAITING] = 0

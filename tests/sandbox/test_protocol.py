@@ -60,7 +60,7 @@ import gc
 
 g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)
 
-def never_read(words, index, last, fd, waiting):
+def never_read(words, index, last, *_):
     while words[index] == last:
         pass
     return words[index]
