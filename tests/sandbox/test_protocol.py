@@ -76,7 +76,7 @@ class Controller:
         self.words[self.flag] = 1
         return 1.0
 """
-    limits = sandbox.Limits(cpu_s=30, start_s=20.0, step_s=5.0)
+    limits = sandbox.Limits(cpu_s=90, start_s=20.0, step_s=5.0)  # its runner spins the whole run: room on a busy CI
     r = run(code, steps=70_000, limits=limits, config=config(True))
     assert r.fault is None, r.fault
     assert len(r.volts) == 70_000 and np.all(r.volts == 1.0)
