@@ -55,7 +55,8 @@ export function statusLine(sub) {
   if (sub.status === "error") {
     const e = sub.error ?? {};
     if (e.code === "submission_format") {
-      return `${attempt}: not graded — no attempt spent. ${e.message ?? ""}${e.field ? ` (${e.field})` : ""}`;
+      // Not an attempt: "Attempt 1: … no attempt spent" would contradict itself.
+      return `Not graded — no attempt spent. ${e.message ?? ""}${e.field ? ` (${e.field})` : ""}${at}`;
     }
     return `${attempt}: the grader failed on our side, not yours — ${e.message ?? "no reason given"}. ` +
       "Your instructor can regrade it.";

@@ -505,8 +505,9 @@ def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, l
         page.fill(editor, PI_CODE.replace("def step(self, t, m):", "def step(self, t, m)"))
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=error]", timeout=GRADE_MS)
-        assert "no attempt spent" in page.inner_text(f"{task} .feedback")
-        assert "SyntaxError (line 12)" in page.inner_text(f"{task} .feedback")
+        feedback = page.inner_text(f"{task} .feedback")
+        assert "Not graded — no attempt spent" in feedback and "Attempt 1" not in feedback, feedback
+        assert "SyntaxError (line 12)" in feedback
         assert page.inner_text(f"{task} .code-gutter .bad").strip() == "12"
         shots(page, "student-code-syntax-error")
         page.fill(editor, PI_CODE + "print('settled, I hope')\n")
