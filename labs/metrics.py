@@ -58,6 +58,8 @@ class Metric:
     needs: Needs
     unit: str
     label: str
+    #: The value is the answer's distance from the student's hidden values: never shown to them (labs.visible).
+    distance: bool = False
 
     def bind_error(self, args: Mapping[str, Any]) -> str | None:
         """Why ``args`` do not fit this metric's keywords (None if they do)."""
@@ -70,23 +72,29 @@ class Metric:
 
 METRICS: dict[str, Metric] = {}
 TRUTHS: dict[str, Callable[[Context], float]] = {}
+#: Truths the student knows already (what they asked for): shown beside their result. Every other truth is
+#: their variant's hidden value or the answer itself, and the student's view never shows it (labs.visible).
+PUBLIC_TRUTHS: set[str] = set()
 
 
-def metric(name: str, needs: Needs, unit: str = "",
-           label: str = "") -> Callable[[Callable[..., float]], Callable[..., float]]:
+def metric(name: str, needs: Needs, unit: str = "", label: str = "",
+           distance: bool = False) -> Callable[[Callable[..., float]], Callable[..., float]]:
     def register(fn: Callable[..., float]) -> Callable[..., float]:
         if name in METRICS:
             raise AssertionError(f"metric {name} registered twice")
-        METRICS[name] = Metric(name, fn, needs, unit, label or name.replace("_", " ").capitalize())
+        METRICS[name] = Metric(name, fn, needs, unit, label or name.replace("_", " ").capitalize(), distance)
         return fn
     return register
 
 
-def truth(name: str) -> Callable[[Callable[[Context], float]], Callable[[Context], float]]:
+def truth(name: str, public: bool = False) -> Callable[[Callable[[Context], float]], Callable[[Context], float]]:
+    """Register a truth a check compares with; ``public``: the student knows it (e.g. the load they asked)."""
     def register(fn: Callable[[Context], float]) -> Callable[[Context], float]:
         if name in TRUTHS:
             raise AssertionError(f"truth {name} registered twice")
         TRUTHS[name] = fn
+        if public:
+            PUBLIC_TRUTHS.add(name)
         return fn
     return register
 
@@ -164,7 +172,7 @@ def answer_value(ctx: Context, field: str) -> float:
     return float(ctx.answer[field])
 
 
-@metric("answer_relative_error_pct", "answer", "%", "Error")
+@metric("answer_relative_error_pct", "answer", "%", "Error", distance=True)
 def answer_relative_error_pct(ctx: Context, field: str, truth: str) -> float:
     """|answer − truth| / |truth| in percent: a tolerance that scales with the student's variant."""
     true = TRUTHS[truth](ctx)

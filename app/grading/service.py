@@ -235,7 +235,7 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
             if task is not None:
                 deadline = deadline_of(task, publication_for(db, row.lab_id, viewer))
                 past = deadline is None or utcnow() > deadline
-                doc = labs.visible(doc, task, past)
+                doc = labs.visible(doc, task, past, truths_shown=deadline is not None and utcnow() > deadline)
                 if task.feedback == "after_deadline" and not past:
                     doc["feedback_after"] = deadline
     out.update(score=doc.get("score"), points=doc.get("points"), max_points=doc.get("max_points"),

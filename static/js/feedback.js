@@ -32,6 +32,7 @@ const num = (v, unit) => (v === null || v === undefined ? "—" : `${fmt(v, Math
 
 /** What a check asked, in words: "≤ 10 %", "≥ 0.05 V·s/rad", "1.52 ± 0.08". */
 export function asked(check) {
+  if (check.asked) return check.asked;  // said in words by the server: a truth the student has to find
   const unit = check.unit ?? "";
   if (check.target !== null && check.target !== undefined && check.low !== null && check.high !== null
       && check.low !== undefined && check.high !== undefined) {

@@ -92,6 +92,6 @@ def felt_inertia_kg_m2(ctx: Context, from_s: float = 0.0) -> float:
     return j
 
 
-@truth("asked_inertia")
+@truth("asked_inertia", public=True)  # the inertia the student asked the drive to emulate
 def asked_inertia(ctx: Context) -> float:
     return ctx.num("load.inertia.inertia_kg_m2")

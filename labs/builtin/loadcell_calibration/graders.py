@@ -45,7 +45,7 @@ def true_counts(ctx: Context, torque_nm: np.ndarray) -> np.ndarray:
     return volts / lsb_v(ctx)
 
 
-@metric("calibration_error_pct_fs", "answer", "% of range", "Calibration error")
+@metric("calibration_error_pct_fs", "answer", "% of range", "Calibration error", distance=True)
 def calibration_error_pct_fs(ctx: Context, range_nm: float = 0.5, gain: str = "gain_nm_per_count",
                              offset: str = "offset_counts") -> float:
     """Worst |displayed − true torque| over the ±``range_nm`` the brake can apply, in % of that range."""

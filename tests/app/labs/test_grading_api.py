@@ -270,3 +270,21 @@ def test_replacing_a_sheet_and_regrading_gives_every_submission_the_new_grade(co
     assert settle_after["high"] == 10.0
     assert a.post(f"/labs/{lab_id}/regrade").status_code == 403
     assert teacher.put("/labs/pid_tuning", json={"source": fixed}).status_code == 403  # built in: not replaced
+
+
+def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
+    """sampling's answers are compared with each student's truth: the student's copy of the grade says
+    'not within 15 % of the true value'; the instructor's keeps the truth and the band."""
+    alice, a = course["alice"]
+    lab_id, source = H.copy_of("sampling", attempts=3, cooldown_s=0)
+    H.upload_and_publish(course["teacher"], source, course["course"])
+    r = H.submit(a, lab_id, "longest_period", {"period_s": 0.5})
+    assert r.status_code == 202, r.text
+    seen = H.wait_graded(a, r.json()["id"])
+    (check,) = seen["checks"]
+    assert check["passed"] is False and check["target"] is None and check["low"] is None and check["high"] is None
+    assert check["value"] == 0.5 and check["feedback"] == "Longest period 0.5 s: not within 15 % of the true value"
+    truth = labs.grade(labs.parse_sheet(source), "longest_period", alice, {"period_s": 0.5}).checks[0].target
+    assert f"{truth:.3g}" not in str(seen)
+    full = course["teacher"].get(f"/submissions/{r.json()['id']}").json()
+    assert full["checks"][0]["target"] == pytest.approx(truth) and f"{truth:.3g}" in full["checks"][0]["feedback"]

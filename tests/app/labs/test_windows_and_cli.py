@@ -53,8 +53,14 @@ def test_a_tap_window_of_the_students_lab_session_is_graded_from_the_servers_rec
     assert r.status_code == 202, r.text
     graded = H.wait_graded(s, r.json()["id"])
     assert graded["status"] == "graded", graded
-    ring = graded["checks"][0]
-    # The ringing measured in the window is the student's own cell's (the grader's truth) within the 3 % asked.
+    seen = graded["checks"][0]
+    # The student reads the verdict: their cell's natural frequency is the next task's answer, so neither
+    # the ring frequency the grader measured nor the truth is in their copy.
+    assert seen["passed"] and seen["value"] is None and seen["target"] is None
+    assert seen["feedback"] == "Ring frequency: within 3 % of the true value"
+    # The instructor's copy: the ringing measured in the window is the student's own cell's (the grader's
+    # truth) within the 3 % asked.
+    ring = people["teacher"].get(f"/submissions/{r.json()['id']}").json()["checks"][0]
     assert ring["passed"] and ring["value"] == pytest.approx(ring["target"], rel=0.03)
 
 
