@@ -90,6 +90,7 @@ class SandboxedController:
         self.uid = -1
         self._ready = False
         self._sent: np.ndarray | None = None
+        self._runner_schedstat = ""
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -116,6 +117,14 @@ class SandboxedController:
         if first != C.READY:
             self._protocol(f"the runner answered {first!r} instead of being ready")
         self._ready = True
+        runner = L.children_of(run.proc.pid)  # bwrap's child: the sandbox's pid 1, the runner
+        self._runner_schedstat = f"/proc/{runner[0]}/schedstat" if runner else ""
+
+    def queued_s(self) -> float:
+        """Seconds the runner and the calling thread have waited for a CPU so far: a busy machine's time,
+        not the code's (a live rig's real-time budget leaves it out)."""
+        runner = L.queued_s(self._runner_schedstat) if self._runner_schedstat else 0.0
+        return runner + L.queued_s("/proc/thread-self/schedstat")
 
     def step(self, measurements: np.ndarray) -> np.ndarray:
         """One control period of every scenario: measurements ``(K, len(FIELDS))`` → volts ``(K,)``."""

@@ -378,6 +378,16 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
+def queued_s(path: str) -> float:
+    """Seconds the task of ``/proc/…/schedstat`` at ``path`` has been runnable but waiting for a CPU (0 where
+    the kernel keeps no such figure, or the task is gone)."""
+    try:
+        with open(path, "rb") as f:
+            return int(f.read().split()[1]) / 1e9
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def kill(launched: Launched, why: str) -> None:
     """Kill the sandbox's pid 1 (the kernel takes its whole namespace with it); bwrap, its parent, reaps it
     and exits, so nothing is left to the host's init. :func:`finish` kills the rest if bwrap does not."""

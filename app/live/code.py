@@ -111,14 +111,18 @@ class CodeBatch:
     def advance(self, n_steps: int, out: np.ndarray | None = None) -> np.ndarray:
         if out is None:
             out = np.empty((1, n_steps, len(COLUMNS)))
-        started = time.perf_counter()
+        started, queued, excused = time.perf_counter(), self._controller.queued_s(), 0.0
         dt = self.configs[0].rig.sample_period_s
         budget_s = REAL_TIME_SHARE * n_steps * dt + SLACK_S
         for k in range(n_steps):
-            if self.fault is None and time.perf_counter() - started > budget_s and self._stepped_once:
-                self._too_slow(f"{k} control periods took {1e3 * (time.perf_counter() - started):.0f} ms; "
-                               f"{n_steps} of them at {1e6 * dt:.0f} µs may take {1e3 * budget_s:.0f} ms "
-                               f"in real time")
+            if self.fault is None and time.perf_counter() - started - excused > budget_s and self._stepped_once:
+                # Over the budget; the code's own time is what is left once the time the runner and this
+                # thread waited for a CPU (a busy server, not the student) is taken out.
+                excused = self._controller.queued_s() - queued
+                own = time.perf_counter() - started - excused
+                if own > budget_s:
+                    self._too_slow(f"{k} control periods took {1e3 * own:.0f} ms; {n_steps} of them at "
+                                   f"{1e6 * dt:.0f} µs may take {1e3 * budget_s:.0f} ms in real time")
             if self.fault is not None:
                 out[0, k:] = np.nan
                 break
@@ -128,7 +132,8 @@ class CodeBatch:
                 self.fault = fault
                 out[0, k:] = np.nan
                 break
-        self._keep_time(n_steps, time.perf_counter() - started)
+        waited = self._controller.queued_s() - queued if self._controller.running else 0.0
+        self._keep_time(n_steps, max(0.0, time.perf_counter() - started - waited))
         self._stepped_once = True
         return out
 

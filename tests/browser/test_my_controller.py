@@ -47,6 +47,9 @@ def test_a_student_runs_their_rig_with_their_own_controller(browser, bench_serve
         page.wait_for_function("() => window.__bench.plots.points > 200", timeout=TIMEOUT_MS)
         # Closed loop on the sensors: the measured speed comes up to the 5 rad/s reference.
         page.wait_for_function("() => Math.abs(window.__bench.plots.latest.velocity - 5) < 0.3", timeout=TIMEOUT_MS)
+        # Still running (a fault here says why: the server's message, not the page's copy of it).
+        server = page.evaluate("async () => (await fetch('/api/v1/sessions/' + window.__bench.session.id)).json()")
+        assert server["status"] == "running", (server["status"], server["message"])
         page.click("#stop")
         page.wait_for_function("() => window.__bench.session.status === 'stopped'", timeout=TIMEOUT_MS)
         page.evaluate("() => window.__bench.code.refresh()")

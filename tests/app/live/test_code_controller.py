@@ -133,3 +133,46 @@ def test_a_server_restart_says_the_students_controller_was_unloaded(start_live, 
         # Run now would start the built-in law: the student is told, not left to find out from the plots.
         assert s["status"] == "stopped" and "Your own controller was unloaded" in s["message"]
         assert c2.get(f"/sessions/{sid}/controller").json()["active"] is False
+
+
+
+def test_the_time_a_busy_machine_takes_is_not_counted_against_the_students_code():
+    """A controller that works 0.35 ms of each 1 ms period (its share is 0.5) shares its core with four busy
+    loops (a loaded server at 9 am): in wall time a period takes ~0.7 ms (measured: the rule alone faulted
+    it, "728 µs on average"), but the part spent waiting for the CPU is the machine's, so the rig runs on."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from app.live.code import CodeBatch
+    from sim.rigs import RIGS
+
+    rig = RIGS["fractional"]
+    config = rig.config(rig.validate({"reference.kind": "step", "reference.amplitude": 5.0}))
+    work = ("import time\n\ndef _busy():\n    end = time.perf_counter() + 0.00035\n"
+            "    while time.perf_counter() < end:\n        pass\n")
+    code = work + PI_CODE.replace("        e = m.reference - m.velocity_rad_s",
+                                  "        _busy()\n        e = m.reference - m.velocity_rad_s")
+    batch = CodeBatch.start(config, np.random.default_rng(1), code)
+    loop = "import time\nend = time.time() + 20\nwhile time.time() < end: pass"
+    hogs = [subprocess.Popen([sys.executable, "-c", loop]) for _ in range(4)]
+    try:
+        core = {min(os.sched_getaffinity(0))}
+        for pid in [*(h.pid for h in hogs), *launcher.processes_of(batch._controller.uid)]:  # the runner's too
+            os.sched_setaffinity(pid, core)
+        before, began = batch._controller.queued_s(), time.monotonic()
+        for _ in range(60):  # 1.5 s in 25 ms ticks, as the live scheduler steps a rig
+            tick = time.monotonic()
+            batch.advance(25)
+            time.sleep(max(0.0, 0.025 - (time.monotonic() - tick)))
+        waited, elapsed = batch._controller.queued_s() - before, time.monotonic() - began
+        assert batch.fault is None, batch.fault.message
+        # The test tested something: the runner waited for its core for a good part of the run.
+        assert waited > 0.15 * elapsed, (waited, elapsed)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+        batch.close()
