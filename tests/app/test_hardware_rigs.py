@@ -13,28 +13,26 @@ import pytest
 SLOT_S = 1800.0
 
 
-@pytest.fixture(scope="module")
-def course(sqlite_server):
+def _course_on(server, prefix: str):
     """An instructor and two students of one course (a course of its own, so other modules' users stay out)."""
-    name = f"hw-{id(sqlite_server) % 10000}"
-    teacher_name, teacher = sqlite_server.user_client("instructor", name, "teach")
-    students = [sqlite_server.user_client("student", name, f"s{i}") for i in range(2)]
+    name = f"{prefix}-{id(server) % 10000}"
+    teacher_name, teacher = server.user_client("instructor", name, "teach")
+    students = [server.user_client("student", name, f"s{i}") for i in range(2)]
     yield teacher_name, teacher, students
     teacher.close()
     for _, c in students:
         c.close()
+
+
+@pytest.fixture(scope="module")
+def course(sqlite_server):
+    yield from _course_on(sqlite_server, "hw")
 
 
 @pytest.fixture(scope="module")
 def any_course(live_server):
     """The same on SQLite and on PostgreSQL: where the races are decided."""
-    name = f"hwr-{id(live_server) % 10000}"
-    teacher_name, teacher = live_server.user_client("instructor", name, "teach")
-    students = [live_server.user_client("student", name, f"s{i}") for i in range(2)]
-    yield teacher_name, teacher, students
-    teacher.close()
-    for _, c in students:
-        c.close()
+    yield from _course_on(live_server, "hwr")
 
 
 def _now_slot() -> datetime:

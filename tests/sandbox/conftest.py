@@ -18,6 +18,9 @@ from tests.conftest import require_sandbox
 
 #: Deadlines loose enough for a shared, loaded CI machine; the hostile tests do not measure speed.
 LIMITS = sandbox.Limits(cpu_s=10, start_s=20.0, step_s=2.0)
+#: Module code of a student who has read the runner's source: its globals (fds, the protocol's word indices),
+#: found on the heap, as ``runner``.
+RUNNER = "import gc\nrunner = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)\n"
 PID = """
 class Controller:
     def reset(self, params):

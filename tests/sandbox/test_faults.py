@@ -94,27 +94,6 @@ def test_a_bubblewrap_that_cannot_start_is_said_so():
         shutil.rmtree(directory)
 
 
-def test_a_reset_builds_every_controller_afresh_in_the_same_sandbox():
-    import numpy as np
-
-    code = """
-class Controller:
-    def reset(self, params):
-        self.n = 0
-    def step(self, t, m):
-        self.n += 1
-        return float(self.n)
-"""
-    require_sandbox()
-    meas = np.zeros((2, len(sandbox.FIELDS)))
-    with sandbox.SandboxedController(code, [{}, {}], (-10, 10)) as c:
-        uid = c.uid
-        assert [c.step(meas).tolist() for _ in range(3)][-1] == [3.0, 3.0]
-        c.reset()
-        assert c.step(meas).tolist() == [1.0, 1.0]
-        assert c.uid == uid and c.running
-
-
 def test_a_server_whose_numpy_no_other_uid_can_reach_gets_a_root_owned_copy_the_code_imports(tmp_path):
     """A checkout under /root (0700): the slot's uid cannot pass it, so numpy is copied once where it can."""
     require_sandbox()

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from .conftest import PID, assert_slot_empty, run
+from .conftest import PID, RUNNER, assert_slot_empty, run
 
 
 def wrap(load: str, step: str = "return 0.0") -> str:
@@ -288,32 +288,30 @@ def test_a_forged_frame_on_the_protocol_pipe_is_a_protocol_fault_or_ignored_neve
 def test_a_forged_answer_in_shared_memory_is_checked_like_any_reply():
     # The same student writes NaN into the shared page's volts and marks the message answered, before
     # step() returns: the parent reads what is there, once, and checks it.
-    step = ("import gc, struct\n"
-            "g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)\n"
+    step = ("import struct\n"
             "for o in gc.get_objects():\n"
             "    if type(o).__name__ == 'mmap':\n"
-            "        _, volts_at, _ = g['layout'](1)\n"
+            "        _, volts_at, _ = runner['layout'](1)\n"
             "        o[volts_at:volts_at + 8] = struct.pack('<d', float('nan'))\n"
             "        words = memoryview(o).cast('q')\n"
-            "        words[g['ACK']] = words[g['SEQ']]\n"
+            "        words[runner['ACK']] = words[runner['SEQ']]\n"
             "        import time; time.sleep(0.05)\n"
             "return 0.0")
-    r = run(wrap("", step), steps=5)
+    r = run(wrap(RUNNER, step), steps=5)
     assert r.fault is not None and r.fault.kind == "non_finite"
     assert "returned nan" in r.fault.message
 
 
 def test_a_runner_that_shrinks_the_shared_memory_cannot_crash_the_server():
     # Were the page shrunk, the parent's next read of it would be a SIGBUS in the grader: it is sealed.
-    step = ("import gc, os\n"
-            "g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)\n"
+    step = ("import os\n"
             "try:\n"
-            "    os.ftruncate(g['SHARED_FD'], 0)\n"
+            "    os.ftruncate(runner['SHARED_FD'], 0)\n"
             "    print('shrunk')\n"
             "except OSError as e:\n"
             "    print('refused', e.errno)\n"
             "return 1.0")
-    r = run(wrap("", step), steps=3)
+    r = run(wrap(RUNNER, step), steps=3)
     assert r.fault is None, r.fault
     assert "refused 1" in r.output and "shrunk" not in r.output  # EPERM: the seal
     assert np.all(r.volts == 1.0)

@@ -16,7 +16,7 @@ import pytest
 import sandbox
 from tests.conftest import require_sandbox
 
-from .conftest import PID, run
+from .conftest import PID, RUNNER, run
 
 
 def config(watch: bool) -> sandbox.SandboxConfig:
@@ -55,22 +55,18 @@ def test_a_step_slower_than_the_watch_is_slept_for_and_answered():
 def test_a_runner_that_never_reads_its_doorbells_cannot_block_the_grader():
     # It says it sleeps (so the parent rings every message) and never reads the pipe: 70 000 doorbells are
     # more than a pipe holds (64 KiB); a blocking write would hang the grader there.
-    code = """
-import gc
-
-g = next(o for o in gc.get_objects() if isinstance(o, dict) and 'SHARED_FD' in o)
-
+    code = RUNNER + """
 def never_read(words, index, last, *_):
     while words[index] == last:
         pass
     return words[index]
 
-g['sleep_until_changed'] = never_read
+runner['sleep_until_changed'] = never_read
 
 class Controller:
     def reset(self, params):
         self.words = next(memoryview(o).cast('q') for o in gc.get_objects() if type(o).__name__ == 'mmap')
-        self.flag = g['CHILD_WAITING']
+        self.flag = runner['CHILD_WAITING']
 
     def step(self, t, m):
         self.words[self.flag] = 1
@@ -94,7 +90,9 @@ class Controller:
     require_sandbox()
     for watch in (True, False):
         with sandbox.SandboxedController(code, [{}, {}], (-100.0, 100.0), config=config(watch)) as c:
+            uid = c.uid
             meas = np.zeros((2, len(sandbox.FIELDS)))
             assert [list(c.step(meas)) for _ in range(3)] == [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]
             c.reset()
             assert list(c.step(meas)) == [1.0, 1.0]
+            assert c.uid == uid and c.running

@@ -17,7 +17,7 @@ class Controller:
     def reset(self, params):
         self.dt = params["sample_period_s"]
         self.u_min, self.u_max = params["u_min_v"], params["u_max_v"]
-        self.kp, self.ki = 12.0, 50.0
+        self.kp, self.ki = {kp!r}, {ki!r}
         self.integral = 0.0
 
     def step(self, t, m):
@@ -27,7 +27,7 @@ class Controller:
         if u == raw or (raw > u) != (e > 0.0):
             self.integral += self.ki * e * self.dt
         return u
-'''
+'''.format(kp=PI_SPEED["kp"], ki=PI_SPEED["ki"])  # the gains typed once, above
 ANSWERS: dict[str, dict[str, Any]] = {
     "speed_step": {"setup": {"controller": {"pid": PI_SPEED}}},
     "position_step": {"setup": {"controller": {"pid": {"kp": 4.0, "ki": 0.0, "kd": 2.0,
