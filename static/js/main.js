@@ -332,10 +332,28 @@ async function selectSession(id) {
   openStream(session);
   renderRecordings();
   codePanel.show(session).catch((error) => showMessage(describe(error)));
-  const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
-  $("view").src = view;
-  $("view-open").href = view;
+  showView(session);
 }
+
+// The 3D view can be switched off per browser: on a machine without a graphics card it is drawn in
+// software, which costs a small laptop a core. The choice is kept across visits (localStorage).
+const VIEW_KEY = "dynolab.view";
+
+function viewWanted() {
+  return localStorage.getItem(VIEW_KEY) !== "off";
+}
+
+function showView(session) {
+  const view = `/sessions/${encodeURIComponent(session.id)}/view/`;
+  const on = viewWanted();
+  $("view-on").checked = on;
+  $("view").hidden = !on;
+  $("view-off").hidden = on;
+  $("view-open").href = view;
+  if (!on) $("view").removeAttribute("src");
+  else if ($("view").getAttribute("src") !== view) $("view").src = view;
+}
+
 
 function openStream(session, samples = session.samples) {
   state.stream?.close();
@@ -496,6 +514,10 @@ function wire() {
   $("rename-form").addEventListener("submit", saveRename);
   $("rename-input").addEventListener("keydown", (e) => { if (e.key === "Escape") endRename(); });
   $("delete").addEventListener("click", deleteSession);
+  $("view-on").addEventListener("change", (e) => {
+    localStorage.setItem(VIEW_KEY, e.target.checked ? "on" : "off");
+    if (state.session) showView(state.session);
+  });
   $("plot-window").addEventListener("change", (e) => {
     const seconds = Number(e.target.value);
     localStorage.setItem(WINDOW_KEY, String(seconds));

@@ -1,4 +1,4 @@
-"""200 students logging in at once (issue 9, item 1), on SQLite and PostgreSQL.
+"""A storm of students logging in at once (issue 9, item 1), on SQLite and PostgreSQL.
 
 Before: 162 of 200 answered 500 (the pool exhausted, "database is locked" on
 INSERT INTO auth_tokens) and a logged-in student's ``GET /auth/me`` took up to
@@ -14,9 +14,11 @@ import time
 
 import httpx
 
-# Every login is a real argon2 check (~0.1 s of both cores each, one at a time): 200 take 20 s on an idle
-# 2-core machine. PostgreSQL's failure was its pool (10 + 20), which 100 at once overrun as surely.
-STORM = {"sqlite": 200, "postgres": 100}
+# Every login is a real argon2 check (~0.1 s of both cores each, one at a time). The failures were a pool of
+# 10 + 20 connections held through the check and SQLite's writer lock: 60 at once overrun both, in 6 s of an
+# idle 2-core machine instead of 20. The class-sized storm (200, and the watcher's p99) is measured by
+# benchmarks/class_storm.py.
+STORM = {"sqlite": 60, "postgres": 50}
 
 
 async def _log_in(c: httpx.AsyncClient, name: str, password: str) -> list[httpx.Response]:
@@ -54,7 +56,7 @@ async def _storm(live, names: list[str], watcher: dict[str, str]) -> tuple[list[
         return results, latencies
 
 
-def test_two_hundred_simultaneous_logins_none_is_a_500(live_server, add_users_fast):
+def test_a_storm_of_simultaneous_logins_gets_no_500(live_server, add_users_fast):
     storm = STORM["postgres" if live_server.settings.database_url.startswith("postgresql") else "sqlite"]
     names = add_users_fast(live_server, "storm", storm)
     watcher = live_server.bearer(names[0])

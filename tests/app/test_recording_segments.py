@@ -30,12 +30,13 @@ def test_each_segment_says_its_units_and_a_reset_starts_one(student, wait_for):
     sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
     get = lambda: student.get(f"/sessions/{sid}").json()  # noqa: E731
     wait_for(lambda: get()["samples"] >= 200)
-    before = get()["units"]["reference"]
+    first = get()
     position = {"setup": {"controller": {"loop": "position"}}}
     after = student.patch(f"/sessions/{sid}", json=position).json()["units"]["reference"]
-    assert (before, after) == ("rad/s", "rad")
+    assert (first["units"]["reference"], after) == ("rad/s", "rad")
     switched = get()["samples"]
     wait_for(lambda: get()["samples"] >= switched + 200)
+    before_reset = get()["samples"]
     reset_at = student.patch(f"/sessions/{sid}", json={"action": "reset"}).json()["samples"]
     wait_for(lambda: get()["samples"] >= reset_at + 200)
     student.patch(f"/sessions/{sid}", json={"action": "stop"})
@@ -47,8 +48,11 @@ def test_each_segment_says_its_units_and_a_reset_starts_one(student, wait_for):
     t = [float(r[2]) for r in rows]
     starts = [i for i in range(len(seg)) if i == 0 or seg[i] != seg[i - 1]]
     assert [seg[i] for i in starts] == [0, 1, 2]
-    # Segment 1 begins where the loop changed (within the tick that applied it), segment 2 at the reset.
-    assert abs(starts[1] - switched) < 100 and abs(starts[2] - reset_at) < 100
+    # Segment 1 begins where the loop changed, between the samples counted before the PATCH and after it
+    # (on a loaded machine one tick may run many periods: no fixed count of samples is "soon"); segment 2
+    # at the reset.
+    assert first["samples"] <= starts[1] <= switched
+    assert before_reset <= starts[2] <= reset_at
     assert t[starts[2]] < t[starts[2] - 1] and t[starts[2]] < 0.05
     # Inside a segment t only grows: a student's script never meets a restart mid-segment.
     assert all(t[i] > t[i - 1] for i in range(1, len(t)) if seg[i] == seg[i - 1])

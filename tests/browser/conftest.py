@@ -85,8 +85,23 @@ def serve_fixture():
     return serve
 
 
+class Browser:
+    """Chromium for the tests. A new context has the bench's 3D view switched off (the student's own switch,
+    kept in localStorage) unless the test is about the view: drawn by SwiftShader it costs a core while it is
+    on the page, which is most of a browser test's time and slows every other test running beside it."""
+
+    def __init__(self, chromium) -> None:
+        self.chromium = chromium
+
+    def new_context(self, *, view: bool = False, **options):
+        context = self.chromium.new_context(**options)
+        if not view:
+            context.add_init_script("window.localStorage.setItem('dynolab.view', 'off')")
+        return context
+
+
 @pytest.fixture(scope="session")
-def browser() -> Iterator[object]:
+def browser() -> Iterator[Browser]:
     if not shutil.which(CHROMIUM) and not Path(CHROMIUM).exists():
         raise RuntimeError(f"Chromium not found at {CHROMIUM}: install Debian's chromium package "
                            "(the CI set-up does) or set DYNOLAB_CHROMIUM")
@@ -94,7 +109,7 @@ def browser() -> Iterator[object]:
 
     with sync_playwright() as p:
         chromium = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield chromium
+        yield Browser(chromium)
         chromium.close()
 
 

@@ -20,7 +20,7 @@ SHAFT = """() => { const m = window.__viserMutable; const n = m && m.nodeRefFrom
 
 
 def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
-    context = browser.new_context(viewport={"width": 1280, "height": 720})
+    context = browser.new_context(viewport={"width": 1280, "height": 720}, view=True)
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -75,7 +75,7 @@ def test_run_a_rig_change_the_setpoint_watch_it(browser, bench_server, shots):
 
 
 def test_tablet_width_and_readable_errors(browser, bench_server, shots):
-    context = browser.new_context(viewport={"width": 800, "height": 1100})
+    context = browser.new_context(viewport={"width": 800, "height": 1100}, view=True)
     page = context.new_page()
     try:
         bench_server.log_in(page)
@@ -105,5 +105,28 @@ def test_tablet_width_and_readable_errors(browser, bench_server, shots):
         page.query_selector("#view").content_frame().wait_for_function(SHAFT, timeout=TIMEOUT_MS)
         page.wait_for_timeout(1500)
         shots(page, "bench-800-tablet", full_page=True)
+    finally:
+        context.close()
+
+
+def test_a_student_on_a_slow_laptop_switches_the_3d_view_off_and_on(browser, bench_server, shots):
+    context = browser.new_context(viewport={"width": 1280, "height": 720}, view=True)
+    page = context.new_page()
+    try:
+        bench_server.log_in(page)
+        page.wait_for_function("() => document.getElementById('view').src.includes('/view/')", timeout=TIMEOUT_MS)
+        page.uncheck("#view-on")
+        # Off: nothing is drawn (no view document at all), and the page says how to bring it back.
+        assert page.get_attribute("#view", "src") is None and page.is_hidden("#view")
+        assert "Tick show" in page.inner_text("#view-off")
+        shots(page, "bench-view-off")
+        # The choice is the browser's: kept across a reload.
+        page.reload()
+        page.wait_for_function("() => window.__bench.session", timeout=TIMEOUT_MS)
+        assert not page.is_checked("#view-on") and page.get_attribute("#view", "src") is None
+        page.check("#view-on")
+        page.wait_for_function("() => document.getElementById('view').src.includes('/view/')", timeout=TIMEOUT_MS)
+        assert page.is_hidden("#view-off")
+        page.query_selector("#view").content_frame().wait_for_function(SHAFT, timeout=TIMEOUT_MS)
     finally:
         context.close()

@@ -55,7 +55,8 @@ def test_the_page_retries_a_busy_login(browser, busy_server, shots):
     others = [threading.Thread(target=keep_logging_in, daemon=True) for _ in range(3)]
     for t in others:
         t.start()
-    page = browser.new_page()
+    context = browser.new_context()
+    page = context.new_page()
     statuses: list[int] = []
     page.on("response", lambda r: statuses.append(r.status) if r.url.endswith("/auth/login") else None)
     try:
@@ -73,6 +74,6 @@ def test_the_page_retries_a_busy_login(browser, busy_server, shots):
         stop.set()
         for t in others:
             t.join(timeout=30)
-        page.close()
+        context.close()
     assert statuses[0] == 503 and statuses[-1] == 200, statuses
     assert 200 in busy  # the others were really logging in meanwhile
