@@ -92,6 +92,18 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class AuditThresholds:
+    """What :mod:`labs.audit` holds a task to: at most this chance to pass by guessing or by copying a
+    classmate's correct answer, at least this share of variants on which the reference and an honest
+    student get full marks (``dynolab lab validate`` warns past them)."""
+
+    guess_max: float = 0.05
+    copy_max: float = 0.05
+    reference_min: float = 1.0
+    honest_min: float = 0.99
+
+
+@dataclass(frozen=True)
 class Task:
     id: str
     title: str
@@ -111,6 +123,8 @@ class Task:
     cooldown_s: float = 0.0
     deadline: datetime | None = None
     feedback: Feedback = "immediately"
+    #: The audit's thresholds for this task; None: the sheet's.
+    audit: AuditThresholds | None = None
 
 
 @dataclass(frozen=True)
@@ -126,6 +140,7 @@ class LabSheet:
     body: str
     file: str
     sha256: str
+    audit: AuditThresholds = AuditThresholds()
 
     def task(self, task_id: str) -> Task:
         for t in self.tasks:
