@@ -7,6 +7,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 
 def experiments_error(message: str) -> Exception:
@@ -109,9 +110,24 @@ def cmd_lab(args: argparse.Namespace) -> int:
         issues = labs.validate_sheet(args.file)
         for issue in issues:
             print(issue)
-        if not issues:
-            print(f"{args.file}: ok")
-        return 1 if issues else 0
+        if issues:
+            return 1
+        # Past the audit's thresholds is a warning, not an error: the sheet is valid, only less trustworthy.
+        for warning in _audit(args, labs.load_sheet(args.file)).warnings():
+            print(f"{args.file}: warning: {warning}")
+        print(f"{args.file}: ok")
+        return 0
+    if args.action == "audit":
+        try:
+            sheet = labs.load_sheet(args.file)
+        except labs.SheetError as exc:
+            print(exc, file=sys.stderr)
+            return 2
+        from labs.audit import table
+
+        audit = _audit(args, sheet)
+        print(json.dumps(audit.to_json(), indent=2, ensure_ascii=False) if args.json else table(audit))
+        return 0
     try:
         sheet = labs.load_sheet(args.file)
     except labs.SheetError as exc:
@@ -134,6 +150,16 @@ def cmd_lab(args: argparse.Namespace) -> int:
         return 2
     print(json.dumps(doc, indent=2, ensure_ascii=False))
     return 0
+
+
+def _audit(args: argparse.Namespace, sheet: Any) -> Any:
+    from labs.audit import audit_sheet
+
+    run_variants = args.run_variants
+    if run_variants is None and args.action == "validate":
+        run_variants = 0  # validate stays quick: the rig-running tasks are audited by `lab audit`
+    return audit_sheet(sheet, variants=args.variants or (20 if args.action == "validate" else 100),
+                       run_variants=run_variants, seed=args.audit_seed)
 
 
 def cmd_rig(args: argparse.Namespace) -> int:
@@ -159,12 +185,19 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--markdown", action="store_true", help="as the Markdown of docs/settings.md")
     st.set_defaults(func=cmd_settings)
 
-    lab = sub.add_parser("lab", help="validate a lab sheet, or grade an answer offline")
-    lab.add_argument("action", choices=("validate", "grade"))
+    lab = sub.add_parser("lab", help="validate a lab sheet, audit it, or grade an answer offline")
+    lab.add_argument("action", choices=("validate", "audit", "grade"))
     lab.add_argument("file", help="the lab sheet (Markdown with YAML front matter)")
     lab.add_argument("answer", nargs="?", help="grade: the answer as JSON")
     lab.add_argument("--task", help="grade: the task's id")
     lab.add_argument("--student", help="grade: whose variant to grade on")
+    lab.add_argument("--variants", type=int, metavar="N",
+                     help="audit (100) and validate (20): made-up students whose variants the audit draws")
+    lab.add_argument("--run-variants", type=int, metavar="M",
+                     help="audit: of them, for setup and code tasks, which run the rig (default min(N, 20); "
+                          "validate: 0, not audited)")
+    lab.add_argument("--audit-seed", type=int, default=0, help="audit: another seed draws other students")
+    lab.add_argument("--json", action="store_true", help="audit: the figures as JSON")
     lab.set_defaults(func=cmd_lab)
 
     rig = sub.add_parser("rig", help="the hardware path: run the rig board's firmware emulator",

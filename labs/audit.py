@@ -26,7 +26,7 @@ import importlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from pathlib import Path
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -123,10 +123,11 @@ class Solutions:
 
 
 def solutions_of(sheet: LabSheet) -> Solutions:
-    """The hooks of ``labs/builtin/<id>/`` if ``sheet`` is that built-in sheet's own file."""
-    from .builtin import LABS, sheet_path
+    """The hooks of ``labs/builtin/<id>/`` if ``sheet`` is that built-in sheet's very text (an edited copy
+    is another sheet: its reference may no longer hold, and the audit must not assume it does)."""
+    from .builtin import LABS, builtin_sheet
 
-    if sheet.id not in LABS or Path(sheet.file).resolve() != sheet_path(sheet.id).resolve():
+    if sheet.id not in LABS or sheet.sha256 != builtin_sheet(sheet.id).sha256:
         return Solutions()
 
     def hook(module: str, name: str) -> Any:
@@ -135,6 +136,12 @@ def solutions_of(sheet: LabSheet) -> Solutions:
         except ModuleNotFoundError:
             return None
     return Solutions(hook("reference", "answer"), hook("reference", "recording"), hook("honest", "honest"))
+
+
+def cached(sol: Solutions) -> Solutions:
+    """``sol`` computing each student's reference answer once: the copy, the reference and the pool share it."""
+    return Solutions(cache(sol.answer) if sol.answer else None, cache(sol.recording) if sol.recording else None,
+                     sol.honest)
 
 
 def students(prefix: str, n: int, seed: int) -> list[str]:
@@ -159,7 +166,7 @@ def audit_sheet(sheet: LabSheet, variants: int = 100, run_variants: int | None =
                 tasks: Sequence[str] | None = None) -> SheetAudit:
     """The audit of every task (or of ``tasks``) on ``variants`` students; setup and code tasks, which run the
     rig, on ``run_variants`` of them (default: at most 20)."""
-    sol = solutions_of(sheet)
+    sol = cached(solutions_of(sheet))
     n_runs = min(variants, 20) if run_variants is None else run_variants
     out = []
     for task in sheet.tasks:
@@ -171,6 +178,10 @@ def audit_sheet(sheet: LabSheet, variants: int = 100, run_variants: int | None =
 
 
 def audit_task(sheet: LabSheet, task: Task, sol: Solutions, n: int, seed: int = 0) -> TaskAudit:
+    if n < 2:
+        skipped = Figure(None, 0, f"not audited: {n} variants asked (a copy needs two students)")
+        return TaskAudit(task.id, task.kind, task.feedback, task.attempts, skipped, skipped, skipped, skipped,
+                         thresholds(sheet, task))
     group = students("audit", n, seed)
     if task.kind == "answer":
         guess, copy = _answer_guess(sheet, task, sol, group, seed), _answer_copy(sheet, task, sol, group)
@@ -192,24 +203,28 @@ def _contexts(sheet: LabSheet, group: Sequence[str]) -> list[MX.Context]:
 
 
 def _answer_guess(sheet: LabSheet, task: Task, sol: Solutions, group: list[str], seed: int) -> Figure:
+    """The best strategy learnt from one set of variants, its pass rate on a second (computed from their
+    truths), and on a third by guessers graded through the engine: two independent estimates of one chance."""
     k = attempts_of(task)
+    n = len(group)
+    plan_on = C.field_intervals(task, _contexts(sheet, students("plan", n, seed)))
     fields = C.field_intervals(task, _contexts(sheet, group))
     told = C.per_check_verdicts_known(task, task.feedback == "immediately")
     limit = f"{task.attempts} attempts" if task.attempts is not None else f"unlimited attempts (as {k})"
-    if fields is None:
+    if plan_on is None or fields is None:
         return _guess_from_classmates(sheet, task, sol, group, seed, k, limit)
     if told:
-        plan = {f.field: C.best_points(f.lo, f.hi, k) for f in fields}
+        plan = {f.field: C.best_points(f.lo, f.hi, k) for f in plan_on}
         hit = np.all([C.covered(f.lo, f.hi, plan[f.field]) for f in fields], axis=0)
         how = f"best {k} values per field, each check's verdict told ({limit})"
         play: Callable[[str], bool] = lambda s: _play_per_field(sheet, task, s, fields, plan, k)  # noqa: E731
     else:
-        guesses = C.joint_guesses(fields, k)
+        guesses = C.joint_guesses(plan_on, k)
         hit = C.joint_passes(fields, guesses)
         how = f"best {len(guesses)} whole answers, nothing told between them ({limit})"
         play = lambda s: any(_full(sheet, task, s, g) for g in guesses)  # noqa: E731
-    sims = [play(s) for s in students("guesser", len(group), seed)]
-    return Figure(float(hit.mean()), len(group), how, float(np.mean(sims)), len(sims))
+    sims = [play(s) for s in students("guesser", n, seed)]
+    return Figure(float(hit.mean()), n, how, float(np.mean(sims)), len(sims))
 
 
 def _play_per_field(sheet: LabSheet, task: Task, student: str, fields: Sequence[C.FieldIntervals],
@@ -258,7 +273,7 @@ def _guess_from_classmates(sheet: LabSheet, task: Task, sol: Solutions, group: l
     if sol.answer is None:
         return Figure(None, 0, f"checks ({', '.join(c.metric for c in task.checks)}) are not an interval of one "
                                "field, and the sheet has no reference answers to guess from")
-    pool = [sol.answer(task.id, s) for s in group[: min(len(group), 20)]]
+    pool = [sol.answer(task.id, s) for s in students("plan", min(len(group), 20), seed)]
     passes = np.array([[_full(sheet, task, s, a) for s in group] for a in pool])
     chosen, left = [], np.ones(len(group), dtype=bool)
     for _ in range(min(k, len(pool))):

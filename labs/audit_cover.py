@@ -85,10 +85,10 @@ def best_points(lo: np.ndarray, hi: np.ndarray, k: int) -> list[float]:
     gain = np.einsum("ij,kj->ki", holds, after.astype(np.int64), optimize=True)  # gain[prev, i]
     first = holds.sum(axis=1)
     m = len(c)
-    k = min(k, m)
+    used = min(k, m)
     best = first.astype(np.int64)
-    back = np.full((k, m), -1)
-    for j in range(1, k):
+    back = np.full((used, m), -1)
+    for j in range(1, used):
         allowed = np.where(np.tri(m, k=-1, dtype=bool).T, best[:, None] + gain, -1)  # prev < i only
         prev = np.argmax(allowed, axis=0)
         cand = allowed[prev, np.arange(m)]
@@ -96,13 +96,28 @@ def best_points(lo: np.ndarray, hi: np.ndarray, k: int) -> list[float]:
         back[j] = np.where(improve, prev, -1)
         best = np.where(improve, cand, best)
     i = int(np.argmax(best))
-    points = [float(c[i])]
-    for j in range(k - 1, 0, -1):
+    chosen = [i]
+    for j in range(used - 1, 0, -1):
         if back[j, i] < 0:
             continue
         i = int(back[j, i])
-        points.append(float(c[i]))
-    return sorted(points)
+        chosen.append(i)
+    # Each point to the middle of where it still holds the same intervals: a right end fits the sampled
+    # variants but sits on the edge of the next student's interval.
+    points = [float((lo[holds[i]].max() + hi[holds[i]].min()) / 2) for i in chosen]
+    return _fill(sorted(points), k, float(lo.min()), float(hi.max()))
+
+
+def _fill(points: list[float], k: int, low: float, high: float) -> list[float]:
+    """Attempts left once every sampled variant is covered go to the widest gaps: a variant the sample
+    missed lies between the points, and a guesser with attempts to spare sweeps there."""
+    edges = [low, *points, high]
+    while len(points) < k:
+        gaps = np.diff(edges)
+        g = int(np.argmax(gaps))
+        edges.insert(g + 1, (edges[g] + edges[g + 1]) / 2)
+        points = edges[1:-1]
+    return points
 
 
 def covered(lo: np.ndarray, hi: np.ndarray, points: Sequence[float]) -> np.ndarray:

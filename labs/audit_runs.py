@@ -107,7 +107,9 @@ def _run(sheet: LabSheet, task: Task, code: str, flat: list[tuple[Scenario, Valu
     from .code_runs import run_code
 
     try:
-        runs, _ = run_code(sheet, task, code, flat, seed)
+        # Trusted, in this process: the audit runs only the lab's own code (its reference, honest students
+        # and blind guesses), never a student's.
+        runs, _ = run_code(sheet, task, code, flat, seed, trusted=True)
     except sandbox.ControllerFault:
         return None
     return runs

@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
+import app  # noqa: F401  (first: it sets OpenBLAS to one thread before numpy loads; see app/__init__)
 import sandbox
 from hardware.emulator import EmulatorProcess
 

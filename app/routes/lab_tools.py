@@ -1,4 +1,5 @@
-"""An instructor's tools for a sheet before it is published: validate a text, read a sheet's text, preview it.
+"""An instructor's tools for a sheet before it is published: validate a text, read a sheet's text, preview it,
+audit it.
 
 The instructor's page needs these beside the upload (POST/PUT /labs): a
 check that stores nothing, the source to edit (a built-in's included), and
@@ -17,7 +18,7 @@ import labs
 
 from ..deps import DbSession, Instructor
 from ..errors import InvalidInput, NotFound
-from ..grading import service, sheets
+from ..grading import audits, service, sheets
 from ..grading.schemas import LabPublic, LabUpload
 from ..models import User
 
@@ -41,6 +42,35 @@ class SheetSource(BaseModel):
 class LabPreview(LabPublic):
     student: str | None = Field(description="Whose variant this is (null: none chosen).")
     variant: dict[str, Any] = Field(description="That student's drawn values of the randomised settings (flat paths).")
+
+
+class FigurePublic(BaseModel):
+    rate: float | None = Field(description="The share, 0–1; null: not computed (the note says why).")
+    n: int = Field(description="Trials it was measured on.")
+    note: str = Field(description="How it was measured, or why it was not.")
+    simulated: float | None = Field(None, description="Guessing: the share of simulated guessers who passed.")
+    simulated_n: int = 0
+
+
+class TaskAuditPublic(BaseModel):
+    task: str
+    kind: str
+    feedback: str
+    attempts: int | None
+    guess: FigurePublic = Field(description="A blind guesser's chance of full marks within the attempts.")
+    copy_: FigurePublic = Field(alias="copy", description="The chance a classmate's correct answer passes.")
+    reference: FigurePublic = Field(description="Share of variants on which the reference gets full marks.")
+    honest: FigurePublic = Field(description="Share on which a simulated honest student gets full marks.")
+    thresholds: dict[str, float]
+    warnings: list[str] = Field(description="What is past the thresholds, one sentence each.")
+
+
+class LabAudit(BaseModel):
+    lab: str
+    sheet_sha256: str
+    variants: int
+    run_variants: int
+    tasks: list[TaskAuditPublic]
 
 
 def _issues(exc: labs.SheetError) -> InvalidInput:
@@ -82,3 +112,14 @@ def preview_lab(lab_id: str, user: Instructor, db: DbSession,
             raise NotFound(f"No student {student} in your course.", field="student")
         variant = dict(labs.draw_variant(sheets.sheet_of(record), student))
     return LabPreview(**detail.model_dump(), student=student, variant=variant)
+
+
+@router.get("/{lab_id}/audit", response_model=LabAudit, response_model_by_alias=True)
+def audit_lab(lab_id: str, user: Instructor, db: DbSession,
+              variants: int = Query(20, ge=2, le=50, description="Made-up students whose variants are drawn."),
+              run_variants: int = Query(0, ge=0, le=10, description="Of them, for the tasks that run the rig "
+                                                                     "(0: not audited here; seconds each)."),
+              ) -> LabAudit:
+    """Guessing, copying, reference and honest shares per task of a lab (instructors; kept by sheet hash)."""
+    sheet = sheets.sheet_of(sheets.get_record(db, lab_id))
+    return LabAudit.model_validate(audits.audit_of(sheet, variants, run_variants).to_json())

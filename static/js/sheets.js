@@ -6,6 +6,7 @@
 import { ApiError, describe, get, post, put } from "./api.js";
 import { $, el, showMessage, when } from "./page.js";
 import { answerForm } from "./answerform.js";
+import { runAudit } from "./audit.js";
 import { renderSheet } from "./sheetview.js";
 
 const TEMPLATE = `---
@@ -270,6 +271,8 @@ export async function initSheets(user) {
   $("save").addEventListener("click", save);
   $("preview").addEventListener("click", preview);
   $("publish").addEventListener("click", publish);
+  $("audit").addEventListener("click", () => state.current ? runAudit(state.current)
+    : showMessage("Pick a sheet in the table (or save one) first."));
   renderGutter();
   await refresh();
 }
