@@ -117,7 +117,7 @@ def preview_lab(lab_id: str, user: Instructor, db: DbSession,
 @router.get("/{lab_id}/audit", response_model=LabAudit, response_model_by_alias=True)
 def audit_lab(lab_id: str, user: Instructor, db: DbSession,
               variants: int = Query(20, ge=2, le=50, description="Made-up students whose variants are drawn."),
-              run_variants: int = Query(0, ge=0, le=10, description="Of them, for the tasks that run the rig "
+              run_variants: int = Query(0, ge=0, le=3, description="Of them, for the tasks that run the rig "
                                                                      "(0: not audited here; seconds each)."),
               ) -> LabAudit:
     """Guessing, copying, reference and honest shares per task of a lab (instructors; kept by sheet hash)."""
