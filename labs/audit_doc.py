@@ -1,0 +1,56 @@
+"""docs/lab-audit.md: the audit table of every built-in task, as ``labs.audit`` measures it.
+
+Run ``python -m labs.audit_doc [--variants N] [--run-variants M] > docs/lab-audit.md``; the page says
+which sizes and which code it was measured with, so a table is never mistaken for another run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from .audit import audit_sheet, markdown
+from .builtin import builtin_sheets
+from .provenance import code_version
+
+INTRO = """# The lab audit of the built-in labs
+
+`dynolab lab audit sheet.md [--variants N] [--run-variants M] [--json]` measures, for every task of a
+sheet, on N made-up students' variants:
+
+- **guess** — a blind guesser's chance of full marks within the attempts allowed. Answer tasks: the
+  best values to try, learnt from one set of N variants' truths (per field when each check's verdict is
+  told, whole answers when only an undecodable score or nothing is told), their cover of a second set's
+  truths, and in brackets the share of N simulated guessers on a third set who played that strategy
+  through the grader and read only what a student is shown. Setup and code tasks: the bench's defaults
+  and textbook PID gains (a controller that outputs 0 V for code), graded. Recording tasks: a window of
+  the student's own idle bench.
+- **copy** — the chance that student i's correct (reference) answer gets full marks on student i+1's
+  variant.
+- **reference** — the share of variants on which the reference answer gets full marks.
+- **honest** — the share on which a simulated honest student (the lab's `honest.py`: a bench-like run
+  with the rig's noise and quantisation, a standard method) gets full marks; "no honest model" where
+  the lab has none yet.
+
+Thresholds (the sheet's `audit:`, a task's own overriding): guess ≤ 5 %, copy ≤ 5 %, reference 100 %,
+honest ≥ 99 %. `dynolab lab validate` warns past them (answer and recording tasks, N = 20).
+"""
+
+
+def document(variants: int, run_variants: int) -> str:
+    parts = [INTRO, f"Measured at N = {variants} for answer and recording tasks and N = {run_variants} for setup "
+             f"and code tasks (they run the rig per variant and guess), code version `{code_version()}`.\n"]
+    for sheet in builtin_sheets():
+        parts.append(markdown(audit_sheet(sheet, variants=variants, run_variants=run_variants)))
+    return "\n".join(parts)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="Print docs/lab-audit.md")
+    parser.add_argument("--variants", type=int, default=100)
+    parser.add_argument("--run-variants", type=int, default=20)
+    args = parser.parse_args()
+    print(document(args.variants, args.run_variants), end="")
+
+
+if __name__ == "__main__":
+    main()
