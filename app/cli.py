@@ -123,7 +123,7 @@ def cmd_lab(args: argparse.Namespace) -> int:
         except labs.SheetError as exc:
             print(exc, file=sys.stderr)
             return 2
-        from labs.audit import table
+        from labs.audit_doc import table
 
         audit = _audit(args, sheet)
         print(json.dumps(audit.to_json(), indent=2, ensure_ascii=False) if args.json else table(audit))

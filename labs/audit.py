@@ -27,6 +27,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from functools import cache
+from itertools import combinations
 from typing import Any
 
 import numpy as np
@@ -234,7 +235,7 @@ def _play_per_field(sheet: LabSheet, task: Task, student: str, fields: Sequence[
     kept: set[str] = set()
     checks_of = {f.field: set(f.checks) for f in fields}
     for _ in range(k):
-        answer = {f.name: _pick(plan.get(f.name, []), index.get(f.name, 0)) for f in task.fields}
+        answer = {f.name: _typed(f.type, _pick(plan.get(f.name, []), index.get(f.name, 0))) for f in task.fields}
         g = grade(sheet, task.id, student, answer)
         if g.score >= 1.0 - 1e-12:
             return True
@@ -251,6 +252,11 @@ def _pick(values: list[float], i: int) -> float:
     return values[min(i, len(values) - 1)] if values else 1.0
 
 
+def _typed(kind: str, x: float) -> float | int:
+    """An integer field takes the nearest whole number: a guess the form would accept."""
+    return int(round(x)) if kind == "integer" else x
+
+
 def _passed_checks(task: Task, shown: dict[str, Any]) -> set[str]:
     """The checks a student can tell passed from what they were shown (verdicts, or a decodable score)."""
     if "checks" in shown:
@@ -258,8 +264,6 @@ def _passed_checks(task: Task, shown: dict[str, Any]) -> set[str]:
         for c in shown["checks"]:
             by_name[c["name"]] = by_name.get(c["name"], True) and bool(c["passed"])
         return {n for n, ok in by_name.items() if ok}
-    from itertools import combinations
-
     for r in range(len(task.checks) + 1):
         for subset in combinations(task.checks, r):
             if math.isclose(sum(c.points for c in subset), shown.get("points", -1.0), abs_tol=1e-9):
@@ -347,9 +351,8 @@ def _run_guess(sheet: LabSheet, task: Task, group: list[str], seed: int) -> Figu
     pairs = [(s, a) for _, a in blind for s in group]
     full = R.scores(sheet, task, pairs, seed).reshape(len(blind), len(group)) >= 1.0 - 1e-12
     labels = "; ".join(label for label, _ in blind)
-    # No strategy to compute beside the guesses themselves: the grading of each is the figure.
-    rate = float(full.any(axis=0).mean())
-    return Figure(rate, len(group), f"any of: {labels}", rate, len(group))
+    # No strategy to compute beside the guesses themselves: grading each on every variant is the figure.
+    return Figure(float(full.any(axis=0).mean()), len(group), f"graded, any of: {labels}")
 
 
 def _run_copy(sheet: LabSheet, task: Task, sol: Solutions, group: list[str], seed: int) -> Figure:
@@ -377,8 +380,7 @@ def _recording_guess(sheet: LabSheet, task: Task, group: list[str]) -> Figure:
             int(round(length / rig.sample_period_s(bench))))[0]
         rec = Recording(out, rig.columns, bench)
         hits.append(_full(sheet, task, s, {"window": {"start_s": 0.0, "end_s": length}}, rec))
-    rate = float(np.mean(hits))
-    return Figure(rate, len(group), "a window of their own idle bench", rate, len(group))
+    return Figure(float(np.mean(hits)), len(group), "graded: a window of their own idle bench")
 
 
 def _recording_copy(sheet: LabSheet, task: Task, sol: Solutions, group: list[str]) -> Figure:
@@ -389,35 +391,4 @@ def _recording_copy(sheet: LabSheet, task: Task, sol: Solutions, group: list[str
                    for i in range(n)], "student i's reference window, submitted by student i+1")
 
 
-def _percent(x: float) -> str:
-    return f"{x * 100:.0f} %"
-
-
-def table(audit: SheetAudit) -> str:
-    """The audit as a plain-text table, one row a task, then every warning."""
-    head = ("task", "kind", "feedback", "tries", "guess", "copy", "reference", "honest", "N")
-    rows = [head]
-    for t in audit.tasks:
-        rows.append((t.task, t.kind, t.feedback, str(t.attempts or "∞"), t.guess.text(), t.copy.text(),
-                     t.reference.text(), t.honest.text() if t.honest.rate is not None else t.honest.note,
-                     str(t.reference.n or t.guess.n)))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    lines = [f"{audit.lab} — audit on {audit.variants} variants ({audit.run_variants} for tasks that run the rig)"]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
-    warnings = audit.warnings()
-    lines += ["", *(f"warning: {w}" for w in warnings)] if warnings else ["", "within every threshold"]
-    return "\n".join(lines)
-
-
-def markdown(audit: SheetAudit) -> str:
-    """The audit as a Markdown table (docs/lab-audit.md)."""
-    lines = [f"### {audit.lab}", "", "| task | kind | feedback | attempts | guess (simulated) | copy | reference | "
-             "honest | N |", "|---|---|---|---|---|---|---|---|---|"]
-    for t in audit.tasks:
-        honest = t.honest.text() if t.honest.rate is not None else t.honest.note
-        lines.append(f"| {t.task} | {t.kind} | {t.feedback} | {t.attempts or '∞'} | {t.guess.text()} | "
-                     f"{t.copy.text()} | {t.reference.text()} | {honest} | {t.reference.n or t.guess.n} |")
-    return "\n".join(lines) + "\n"
-
-
-__all__ = ["Figure", "SheetAudit", "TaskAudit", "audit_sheet", "audit_task", "markdown", "table", "thresholds"]
+__all__ = ["Figure", "SheetAudit", "TaskAudit", "audit_sheet", "audit_task", "thresholds"]

@@ -1,14 +1,15 @@
-"""docs/lab-audit.md: the audit table of every built-in task, as ``labs.audit`` measures it.
+"""The audit as people read it: a plain-text table (``dynolab lab audit``), Markdown, and docs/lab-audit.md.
 
-Run ``python -m labs.audit_doc [--variants N] [--run-variants M] > docs/lab-audit.md``; the page says
-which sizes and which code it was measured with, so a table is never mistaken for another run's.
+docs/lab-audit.md is the audit table of every built-in task: ``python -m labs.audit_doc [--variants N]
+[--run-variants M] > docs/lab-audit.md``. The page says which sizes and which code it was measured with,
+so a table is never mistaken for another run's.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from .audit import audit_sheet, markdown
+from .audit import SheetAudit, audit_sheet
 from .builtin import builtin_sheets
 from .provenance import code_version
 
@@ -34,6 +35,33 @@ sheet, on N made-up students' variants:
 Thresholds (the sheet's `audit:`, a task's own overriding): guess ≤ 5 %, copy ≤ 5 %, reference 100 %,
 honest ≥ 99 %. `dynolab lab validate` warns past them (answer and recording tasks, N = 20).
 """
+
+
+def table(audit: SheetAudit) -> str:
+    """The audit as a plain-text table, one row a task, then every warning."""
+    head = ("task", "kind", "feedback", "tries", "guess", "copy", "reference", "honest", "N")
+    rows = [head]
+    for t in audit.tasks:
+        rows.append((t.task, t.kind, t.feedback, str(t.attempts or "∞"), t.guess.text(), t.copy.text(),
+                     t.reference.text(), t.honest.text() if t.honest.rate is not None else t.honest.note,
+                     str(t.reference.n or t.guess.n)))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    lines = [f"{audit.lab} — audit on {audit.variants} variants ({audit.run_variants} for tasks that run the rig)"]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    warnings = audit.warnings()
+    lines += ["", *(f"warning: {w}" for w in warnings)] if warnings else ["", "within every threshold"]
+    return "\n".join(lines)
+
+
+def markdown(audit: SheetAudit) -> str:
+    """The audit as a Markdown table (docs/lab-audit.md)."""
+    lines = [f"### {audit.lab}", "", "| task | kind | feedback | attempts | guess (simulated) | copy | reference | "
+             "honest | N |", "|---|---|---|---|---|---|---|---|---|"]
+    for t in audit.tasks:
+        honest = t.honest.text() if t.honest.rate is not None else t.honest.note
+        lines.append(f"| {t.task} | {t.kind} | {t.feedback} | {t.attempts or '∞'} | {t.guess.text()} | "
+                     f"{t.copy.text()} | {t.reference.text()} | {honest} | {t.reference.n or t.guess.n} |")
+    return "\n".join(lines) + "\n"
 
 
 def document(variants: int, run_variants: int) -> str:

@@ -34,7 +34,7 @@ export async function runAudit(labId) {
       ...FIGURES.map(([key, , limit, side]) => cell(t[key], t.thresholds[limit], side))));
     box.replaceChildren(el("table", { class: "grid audit" }, head, ...rows),
       el("p", { class: "hint", text: `${audit.variants} variants drawn; the tasks that run the rig are audited by ` +
-        "`dynolab lab audit` (too slow for a page)." }));
+        "dynolab lab audit on the command line (seconds per variant)." }));
   } catch (error) {
     box.replaceChildren(el("p", { class: "hint", role: "alert", text: describe(error) }));
   } finally {

@@ -14,8 +14,9 @@ import pytest
 
 import labs
 from app.cli import main
-from labs.audit import SheetAudit, audit_sheet, markdown, table
+from labs.audit import SheetAudit, audit_sheet
 from labs.audit_cover import best_points, covered
+from labs.audit_doc import markdown, table
 from labs.builtin import LABS
 from labs.sheet import AuditThresholds
 
