@@ -28,9 +28,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from functools import cache
 from itertools import combinations
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
+
+from sim.settings.spec import Values
 
 from . import audit_cover as C
 from . import audit_runs as R
@@ -114,13 +116,22 @@ def thresholds(sheet: LabSheet, task: Task) -> AuditThresholds:
     return task.audit if task.audit is not None else sheet.audit
 
 
+class Honest(Protocol):
+    """``labs/builtin/<lab>/honest.py``'s ``honest``: what an honest student submits for ``task_id`` after
+    measuring on a run of their ``bench`` (``labs.variant_setup(sheet, student)``) with noise from ``rng``
+    — the answer (as ``labs.grade`` takes it) and the recording it windows, if any. Raises KeyError for a
+    task it has no model of (the audit then says "no honest model for this task")."""
+
+    def __call__(self, task_id: str, bench: Values, rng: np.random.Generator) -> tuple[Any, Recording | None]: ...
+
+
 @dataclass(frozen=True)
 class Solutions:
     """The lab's reference and honest-student hooks (built-in labs only; None for an uploaded sheet)."""
 
     answer: Callable[[str, str], Any] | None = None
     recording: Callable[[str, str], Recording | None] | None = None
-    honest: Callable[..., tuple[Any, Recording | None]] | None = None
+    honest: Honest | None = None
 
 
 def solutions_of(sheet: LabSheet) -> Solutions:

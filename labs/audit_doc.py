@@ -33,7 +33,22 @@ sheet, on N made-up students' variants:
   the lab has none yet.
 
 Thresholds (the sheet's `audit:`, a task's own overriding): guess ≤ 5 %, copy ≤ 5 %, reference 100 %,
-honest ≥ 99 %. `dynolab lab validate` warns past them (answer and recording tasks, N = 20).
+honest ≥ 99 %. `dynolab lab validate` warns past them (answer and recording tasks, N = 20). The
+instructor's page shows the same table (`GET /api/v1/labs/{id}/audit`, answer and recording tasks).
+
+An uploaded sheet has no reference or honest student: its guess and copy figures come from the truths
+(the exactly right answer of one variant submitted on another), and the table says what it cannot
+compute. A built-in lab's honest student is `labs/builtin/<lab>/honest.py`:
+
+```python
+def honest(task_id: str, bench: Values, rng: numpy.random.Generator) -> tuple[answer, Recording | None]
+```
+
+where `bench` is the student's variant setup (`labs.variant_setup(sheet, student)`); it runs the rig on
+it (noise from `rng`, the bench's quantisation) and measures as the sheet says, and raises `KeyError`
+for a task it does not model. `labs/builtin/system_id/honest.py` is the pattern.
+
+These figures are the "before" of issue 16: the built-in labs are being retuned to meet the thresholds.
 """
 
 
