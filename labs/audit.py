@@ -77,20 +77,25 @@ class TaskAudit:
     honest: Figure
     thresholds: AuditThresholds
 
+    def past(self) -> list[str]:
+        """The figures past their thresholds, by name (guess, copy: too high; reference, honest: too low)."""
+        t = self.thresholds
+        limits = {"guess": (self.guess.rate, t.guess_max, 1), "copy": (self.copy.rate, t.copy_max, 1),
+                  "reference": (self.reference.rate, t.reference_min, -1),
+                  "honest": (self.honest.rate, t.honest_min, -1)}
+        return [name for name, (rate, limit, sign) in limits.items() if rate is not None and sign * (rate - limit) > 0]
+
     def warnings(self) -> list[str]:
         """What is past the thresholds, one sentence each with the numbers."""
-        t, out = self.thresholds, []
-        if self.guess.rate is not None and self.guess.rate > t.guess_max:
-            out.append(f"a blind guesser passes {self.guess.rate:.0%} (at most {t.guess_max:.0%} allowed)")
-        if self.copy.rate is not None and self.copy.rate > t.copy_max:
-            out.append(f"a classmate's correct answer passes {self.copy.rate:.0%} (at most {t.copy_max:.0%} allowed)")
-        if self.reference.rate is not None and self.reference.rate < t.reference_min:
-            out.append(f"the reference gets full marks on {self.reference.rate:.0%} of variants "
-                       f"(at least {t.reference_min:.0%} asked)")
-        if self.honest.rate is not None and self.honest.rate < t.honest_min:
-            out.append(f"an honest student gets full marks on {self.honest.rate:.0%} of variants "
-                       f"(at least {t.honest_min:.0%} asked)")
-        return out
+        t = self.thresholds
+        said = {"guess": f"a blind guesser passes {self.guess.rate or 0:.0%} (at most {t.guess_max:.0%} allowed)",
+                "copy": f"a classmate's correct answer passes {self.copy.rate or 0:.0%} "
+                        f"(at most {t.copy_max:.0%} allowed)",
+                "reference": f"the reference gets full marks on {self.reference.rate or 0:.0%} of variants "
+                             f"(at least {t.reference_min:.0%} asked)",
+                "honest": f"an honest student gets full marks on {self.honest.rate or 0:.0%} of variants "
+                          f"(at least {t.honest_min:.0%} asked)"}
+        return [said[name] for name in self.past()]
 
     def to_json(self) -> dict[str, Any]:
         return {**asdict(self), "warnings": self.warnings()}

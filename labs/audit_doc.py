@@ -69,13 +69,14 @@ def table(audit: SheetAudit) -> str:
 
 
 def markdown(audit: SheetAudit) -> str:
-    """The audit as a Markdown table (docs/lab-audit.md)."""
-    lines = [f"### {audit.lab}", "", "| task | kind | feedback | attempts | guess (simulated) | copy | reference | "
-             "honest | N |", "|---|---|---|---|---|---|---|---|---|"]
+    """The audit as a Markdown table (docs/lab-audit.md), with the figures past their thresholds named."""
+    lines = [f"### {audit.lab}", "", "| task | kind | feedback | attempts | guess | copy | reference | honest | N | "
+             "past thresholds |", "|---|---|---|---|---|---|---|---|---|---|"]
     for t in audit.tasks:
         honest = t.honest.text() if t.honest.rate is not None else t.honest.note
         lines.append(f"| {t.task} | {t.kind} | {t.feedback} | {t.attempts or '∞'} | {t.guess.text()} | "
-                     f"{t.copy.text()} | {t.reference.text()} | {honest} | {t.reference.n or t.guess.n} |")
+                     f"{t.copy.text()} | {t.reference.text()} | {honest} | {t.reference.n or t.guess.n} | "
+                     f"{', '.join(t.past()) or 'none'} |")
     return "\n".join(lines) + "\n"
 
 

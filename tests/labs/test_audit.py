@@ -176,3 +176,13 @@ def test_the_table_and_markdown_hold_every_task(audits):
     text, md = table(audit), markdown(audit)
     for t in audit.tasks:
         assert t.task in text and f"| {t.task} |" in md
+
+
+def test_the_docs_hold_the_audit_row_of_every_builtin_task():
+    """docs/lab-audit.md is written by `python -m labs.audit_doc`; a task added without rerunning it fails here."""
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "lab-audit.md").read_text(encoding="utf-8")
+    for sheet in labs.builtin_sheets():
+        section = doc.split(f"### {sheet.id}\n", 1)[1].split("###", 1)[0]
+        for task in sheet.tasks:
+            assert f"\n| {task.id} | {task.kind} |" in section, (sheet.id, task.id)
+    assert "Measured at N = " in doc
