@@ -14,10 +14,11 @@ import pytest
 
 import labs
 from app.cli import main
-from labs.audit import SheetAudit, audit_sheet
-from labs.audit_cover import best_points, covered
+from labs.audit import SheetAudit, audit_sheet, students
+from labs.audit_cover import best_points, covered, field_intervals
 from labs.audit_doc import markdown, table
 from labs.builtin import LABS
+from labs.metrics import Context
 from labs.sheet import AuditThresholds
 
 #: Students per figure for answer and recording tasks, as the issue asks.
@@ -54,6 +55,22 @@ def test_attempts_beyond_the_sampled_variants_sweep_the_gaps():
     points = best_points(lo, hi, 5)
     assert len(points) == 5 and covered(lo, hi, points).all()
     assert all(1.0 <= p <= 3.1 for p in points)
+
+
+def test_one_guess_covers_the_closed_form_share_of_each_motor_parameter():
+    """K is uniform on K0 ± 10 % and accepted within 3 %: a guess x passes for a true K in [x/1.03, x/0.97],
+    and the best x puts that top at 1.1 K0, covering 1.1 (1 − 0.97/1.03) / 0.2 = 32.0 % of the range.
+    τ (± 15 %, 5 %): 1.15 (1 − 0.95/1.05) / 0.3 = 36.5 %. The value is learnt from 1000 variants' truths and
+    its share measured on 1000 others."""
+    sheet = labs.builtin_sheet("system_id")
+    task = sheet.task("motor")
+    plan, test = (field_intervals(task, [Context(labs.variant_setup(sheet, s)) for s in students(who, 1000, 0)])
+                  for who in ("plan", "audit"))
+    assert plan is not None and test is not None
+    expected = {"K": 1.1 * (1 - 0.97 / 1.03) / 0.2, "tau": 1.15 * (1 - 0.95 / 1.05) / 0.3}
+    for p, t in zip(plan, test, strict=True):
+        share = covered(t.lo, t.hi, best_points(p.lo, p.hi, 1)).mean()
+        assert abs(share - expected[p.field]) <= 3 * _sigma(expected[p.field], 1000), (p.field, share)
 
 
 def test_every_builtin_task_has_its_figures(audits):
