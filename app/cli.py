@@ -113,8 +113,13 @@ def cmd_lab(args: argparse.Namespace) -> int:
         if issues:
             return 1
         # Past the audit's thresholds is a warning, not an error: the sheet is valid, only less trustworthy.
-        for warning in _audit(args, labs.load_sheet(args.file)).warnings():
+        audit = _audit(args, labs.load_sheet(args.file))
+        for warning in audit.warnings():
             print(f"{args.file}: warning: {warning}")
+        skipped = [t.task for t in audit.tasks if t.guess.note.startswith("not audited")]
+        if skipped:
+            print(f"{args.file}: note: {', '.join(skipped)} run the rig and are not audited here "
+                  f"(dynolab lab audit {args.file}, or --run-variants M)")
         print(f"{args.file}: ok")
         return 0
     if args.action == "audit":
@@ -159,7 +164,7 @@ def _audit(args: argparse.Namespace, sheet: Any) -> Any:
     if run_variants is None and args.action == "validate":
         run_variants = 0  # validate stays quick: the rig-running tasks are audited by `lab audit`
     return audit_sheet(sheet, variants=args.variants or (20 if args.action == "validate" else 100),
-                       run_variants=run_variants, seed=args.audit_seed)
+                       run_variants=run_variants, seed=args.audit_seed, tasks=[args.task] if args.task else None)
 
 
 def cmd_rig(args: argparse.Namespace) -> int:
@@ -189,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     lab.add_argument("action", choices=("validate", "audit", "grade"))
     lab.add_argument("file", help="the lab sheet (Markdown with YAML front matter)")
     lab.add_argument("answer", nargs="?", help="grade: the answer as JSON")
-    lab.add_argument("--task", help="grade: the task's id")
+    lab.add_argument("--task", help="grade: the task's id (audit: only this task)")
     lab.add_argument("--student", help="grade: whose variant to grade on")
     lab.add_argument("--variants", type=int, metavar="N",
                      help="audit (100) and validate (20): made-up students whose variants the audit draws")

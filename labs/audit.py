@@ -196,7 +196,9 @@ def audit_sheet(sheet: LabSheet, variants: int = 100, run_variants: int | None =
 
 def audit_task(sheet: LabSheet, task: Task, sol: Solutions, n: int, seed: int = 0) -> TaskAudit:
     if n < 2:
-        skipped = Figure(None, 0, f"not audited: {n} variants asked (a copy needs two students)")
+        why = "it runs the rig for every variant; ask for 2 or more run variants" if n == 0 else \
+            "a copy needs two students"
+        skipped = Figure(None, 0, f"not audited: {why}")
         return TaskAudit(task.id, task.kind, task.feedback, task.attempts, skipped, skipped, skipped, skipped,
                          thresholds(sheet, task))
     group = students("audit", n, seed)
