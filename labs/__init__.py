@@ -8,10 +8,11 @@ from . import builtin as _builtin  # noqa: F401  (registers the built-in labs' m
 from .builtin import builtin_sheet, builtin_sheets
 from .errors import GraderError, SheetError, SheetIssue, SubmissionFormatError
 from .grading import Grade, grade, submission_schema, visible
-from .sheet import LabSheet, Task, load_sheet, parse_sheet, validate_sheet
+from .reader import load_sheet, parse_sheet, validate_sheet
+from .sheet import AuditThresholds, LabSheet, Task
 from .submissions import Recording
 from .variants import draw_variant, variant_setup
 
-__all__ = ["Grade", "GraderError", "LabSheet", "Recording", "SheetError", "SheetIssue", "SubmissionFormatError",
-           "Task", "builtin_sheet", "builtin_sheets", "draw_variant", "grade", "load_sheet", "parse_sheet",
-           "submission_schema", "validate_sheet", "variant_setup", "visible"]
+__all__ = ["AuditThresholds", "Grade", "GraderError", "LabSheet", "Recording", "SheetError", "SheetIssue",
+           "SubmissionFormatError", "Task", "builtin_sheet", "builtin_sheets", "draw_variant", "grade", "load_sheet",
+           "parse_sheet", "submission_schema", "validate_sheet", "variant_setup", "visible"]

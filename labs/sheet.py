@@ -1,27 +1,19 @@
-"""A lab sheet: YAML front matter (what the lab fixes, varies and grades) + Markdown.
+"""A lab sheet as the grader uses it: what the lab fixes, varies and grades, as frozen dataclasses.
 
-:func:`load_sheet` reads one file and either returns a :class:`LabSheet` or
-raises :class:`~labs.errors.SheetError` listing *every* problem with its
-file, line and field — an instructor fixes a sheet in one pass, not one
-error per upload. Every setting a sheet names is a declared setting of its
-rig (:mod:`sim.rigs`), checked by that setting's own rule; the schema
-itself is checked in :mod:`labs.schema`.
+The front matter's format is declared in :mod:`labs.schema` and read by
+:mod:`labs.reader` (every issue at its file, line and field); this module
+holds only the values read, and what follows from them that several parts
+need alike — which settings the lab sets, and so which a student may set.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from datetime import datetime
-from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
+from sim.rigs import RIGS
 from sim.settings.spec import Value
-
-from . import yamlmarks
-from .errors import SheetError, SheetIssue
 
 TaskKind = Literal["answer", "setup", "recording", "code"]
 Feedback = Literal["immediately", "score_only", "after_deadline"]
@@ -92,6 +84,20 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class AuditThresholds:
+    """What ``dynolab lab audit`` holds a task to, each a fraction in [0, 1]."""
+
+    #: The most a blind guesser's chance to pass within the attempts allowed may be.
+    guess_max: float = 0.05
+    #: The most the chance that another student's correct answer passes may be.
+    copy_max: float = 0.05
+    #: The least share of variants on which the reference answer gets full marks.
+    reference_min: float = 1.0
+    #: The least share of variants on which a simulated honest student gets full marks.
+    honest_min: float = 0.99
+
+
+@dataclass(frozen=True)
 class Task:
     id: str
     title: str
@@ -111,6 +117,8 @@ class Task:
     cooldown_s: float = 0.0
     deadline: datetime | None = None
     feedback: Feedback = "immediately"
+    #: This task's own audit thresholds; None: the sheet's (:meth:`LabSheet.audit_of`).
+    audit: AuditThresholds | None = None
 
 
 @dataclass(frozen=True)
@@ -126,6 +134,7 @@ class LabSheet:
     body: str
     file: str
     sha256: str
+    audit: AuditThresholds = AuditThresholds()
 
     def task(self, task_id: str) -> Task:
         for t in self.tasks:
@@ -137,54 +146,32 @@ class LabSheet:
     def fixed(self) -> dict[str, Value]:
         return dict(self.fixes)
 
+    def audit_of(self, task: Task) -> AuditThresholds:
+        return task.audit or self.audit
 
-def split_front_matter(text: str) -> tuple[str, str, int]:
-    """(YAML text, Markdown body, line offset of the YAML); raises ValueError without front matter."""
-    lines = text.splitlines(keepends=True)
-    if not lines or lines[0].strip() != "---":
-        raise ValueError("a lab sheet starts with a line '---' and YAML front matter")
-    for i in range(1, len(lines)):
-        if lines[i].strip() == "---":
-            return "".join(lines[1:i]), "".join(lines[i + 1:]), 1
-    raise ValueError("the front matter has no closing '---' line")
+    def hidden_paths(self) -> frozenset[str]:
+        """The student's own parameters: the sheet asks them to measure these, so their values are not shown."""
+        return frozenset(r.path for r in self.randomise)
 
+    def locked_paths(self) -> frozenset[str]:
+        """What a student may never set in this lab, in a session or a submission: what it fixes and randomises."""
+        return frozenset(self.fixed) | self.hidden_paths()
 
-def parse_sheet(text: str, file: str = "<sheet>") -> LabSheet:
-    """The sheet in ``text`` (named ``file`` in its errors); :class:`SheetError` with every issue."""
-    from .schema import Reader
+    def task_locked_paths(self, task: Task) -> frozenset[str]:
+        """What a setup or code task's runs set besides: the lab's locks, the run's base, every scenario's changes."""
+        run = task.run
+        if run is None:
+            return self.locked_paths()
+        return self.locked_paths() | {p for p, _ in run.base} | {p for s in run.scenarios for p, _ in s.changes}
 
-    try:
-        front, body, offset = split_front_matter(text)
-    except ValueError as exc:
-        raise SheetError([SheetIssue(file, 1, "front matter", str(exc))]) from None
-    try:
-        doc = yamlmarks.load(front, offset)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = mark.line + 1 + offset if mark is not None else 1
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise SheetError([SheetIssue(file, line, "front matter", f"not valid YAML: {problem}")]) from None
-    reader = Reader(doc, file)
-    sheet = reader.sheet(body, hashlib.sha256(text.encode()).hexdigest())
-    if reader.issues or sheet is None:
-        raise SheetError(reader.issues)
-    return sheet
+    def settable_paths(self, task: Task) -> tuple[str, ...]:
+        """The settings a setup task lets its student set: those under its ``allowed`` prefixes that the lab
+        does not set. The submission's JSON Schema offers exactly these and the parser accepts exactly these."""
+        locked = self.task_locked_paths(task)
+        return tuple(s.path for s in RIGS[self.rig].settings
+                     if s.path not in locked and any(allows(a, s.path) for a in task.allowed))
 
 
-def load_sheet(path: str | Path) -> LabSheet:
-    """The sheet at ``path``; :class:`SheetError` (file, line, field each) if anything is wrong."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SheetError([SheetIssue(str(p), 1, "file", f"cannot read: {exc}")]) from None
-    return parse_sheet(text, str(p))
-
-
-def validate_sheet(path: str | Path) -> list[SheetIssue]:
-    """Every issue of the sheet at ``path`` (empty if it is good)."""
-    try:
-        load_sheet(path)
-    except SheetError as exc:
-        return exc.issues
-    return []
+def allows(prefix: str, path: str) -> bool:
+    """``prefix`` (``controller.pid``) names ``path`` (``controller.pid.kp``) or is it."""
+    return path == prefix or path.startswith(prefix + ".")

@@ -12,7 +12,8 @@ import importlib
 from functools import cache
 from pathlib import Path
 
-from ..sheet import LabSheet, load_sheet
+from ..reader import load_sheet
+from ..sheet import LabSheet
 
 HERE = Path(__file__).resolve().parent
 LABS = ("pid_tuning", "loadcell_calibration", "sampling", "nonlinear", "load_emulation", "system_id")
