@@ -23,10 +23,8 @@ def task_schema(sheet: LabSheet, task: Task) -> dict[str, Any]:
                 "additionalProperties": False}
     if task.kind == "setup":
         rig = RIGS[sheet.rig]
-        assert task.run is not None
-        locked = set(sheet.fixed) | {p for p, _ in task.run.base}
-        settings = {s.path: s.describe() for s in rig.settings
-                    if s.path not in locked and any(s.path == a or s.path.startswith(a + ".") for a in task.allowed)}
+        # The paths the parser accepts (labs.submissions.parse_setup): one definition, LabSheet.settable_paths.
+        settings = {p: rig.settings[p].describe() for p in sheet.settable_paths(task)}
         return {"type": "object", "required": ["setup"], "additionalProperties": False,
                 "properties": {"setup": {"type": "object", "additionalProperties": False,
                                          "x-settings": settings,

@@ -91,19 +91,20 @@ def parse_setup(sheet: LabSheet, task: Task, answer: Any, variant: Values) -> Va
     if not isinstance(answer, Mapping) or set(answer) != {"setup"} or not isinstance(answer["setup"], Mapping):
         raise SubmissionFormatError("setup", "the answer must be {\"setup\": {settings}}")
     rig = RIGS[sheet.rig]
-    assert task.run is not None
-    locked = set(sheet.fixed) | {p for p, _ in task.run.base} | {p for s in task.run.scenarios for p, _ in s.changes}
+    # Exactly what the task's JSON Schema offers (labs.schema_json): one definition, LabSheet.settable_paths.
+    settable = set(sheet.settable_paths(task))
     try:
         flat = flatten(answer["setup"], rig.settings.paths)
     except SettingError as exc:
         raise SubmissionFormatError(f"setup.{exc.path}", exc.reason) from None
     for path in flat:
+        if path in settable:
+            continue
         if path not in rig.settings.paths:
             raise SubmissionFormatError(f"setup.{path}", f"not a setting of the {rig.name} rig")
-        if path in locked:
+        if path in sheet.task_locked_paths(task):
             raise SubmissionFormatError(f"setup.{path}", "set by the lab, not by the student")
-        if not any(path == a or path.startswith(a + ".") for a in task.allowed):
-            raise SubmissionFormatError(f"setup.{path}", f"this task lets you set only {', '.join(task.allowed)}")
+        raise SubmissionFormatError(f"setup.{path}", f"this task lets you set only {', '.join(task.allowed)}")
     try:
         values = rig.settings.validate(flat, base=variant)
         rig.config(values)

@@ -91,13 +91,13 @@ def student_setup(sheet: labs.LabSheet, username: str) -> dict[str, Any]:
 
 
 def hidden_paths(sheet: labs.LabSheet) -> frozenset[str]:
-    """The student's own parameters: the sheet asks them to measure these, so their values are not shown to them."""
-    return frozenset(r.path for r in sheet.randomise)
+    """The student's own parameters, not shown to them (:meth:`labs.LabSheet.hidden_paths`)."""
+    return sheet.hidden_paths()
 
 
 def locked_paths(sheet: labs.LabSheet) -> frozenset[str]:
-    """What a student's lab session may not change: what the sheet fixes and what it randomises."""
-    return frozenset(sheet.fixed) | frozenset(r.path for r in sheet.randomise)
+    """What a student's lab session may not change (:meth:`labs.LabSheet.locked_paths`, as their submissions)."""
+    return sheet.locked_paths()
 
 
 def select_records(db: Session) -> list[LabSheetRecord]:
