@@ -113,3 +113,75 @@ def test_the_app_reaches_the_hardware_layer_in_one_place():
         if any(n == "hardware" or n.startswith("hardware.") for n in names):
             users.add(str(path.relative_to(ROOT)))
     assert users == {"app/live/hardware.py", "app/cli.py"}
+
+
+def module_imports(source: str, module: str, is_package: bool, modules: set[str]) -> set[str]:
+    """The modules of ``modules`` that ``source`` imports, lazily or not: ``from . import x`` is module ``x``,
+    not the package that holds it."""
+    package = module if is_package else module.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name in modules)
+        elif isinstance(node, ast.ImportFrom):
+            target = node.module or ""
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                target = ".".join([*base, *([node.module] if node.module else [])])
+            subs = {f"{target}.{alias.name}" for alias in node.names} & modules
+            found.update(subs or ({target} & modules))
+    return found
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every strongly connected set of more than one module (or one importing itself), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1 or v in graph.get(v, ()):
+                out.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def import_graph(package: str) -> dict[str, set[str]]:
+    paths = {module_name(p): p for p in sorted((ROOT / package).rglob("*.py"))}
+    return {m: module_imports(p.read_text(encoding="utf-8"), m, p.name == "__init__.py", set(paths)) - {m}
+            for m, p in paths.items()}
+
+
+def test_the_circle_finder_finds_a_circle_and_only_one():
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": set()}) == []
+    # A lazy import inside a function is a circle too: the two modules cannot be read one before the other.
+    source = "def parse():\n    from .schema import Reader\n"
+    assert module_imports(source, "labs.sheet", False, {"labs.sheet", "labs.schema"}) == {"labs.schema"}
+    assert module_imports("from . import metrics as MX", "labs.x", False, {"labs", "labs.metrics"}) == {"labs.metrics"}
+
+
+@pytest.mark.parametrize("package", ["labs", "sim"])
+def test_no_import_circle_within_a_layer(package):
+    graph = import_graph(package)
+    assert len(graph) >= LAYERS[package][1]
+    assert circles(graph) == []
