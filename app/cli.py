@@ -101,6 +101,13 @@ def cmd_settings(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_lab_sheets(args: argparse.Namespace) -> int:
+    from labs.sheet_doc import markdown
+
+    print(markdown())
+    return 0
+
+
 def cmd_lab(args: argparse.Namespace) -> int:
     """``lab validate FILE`` (0 good, 1 issues) and ``lab grade FILE ANSWER --student X`` (0 graded, 2 format)."""
     import labs
@@ -158,6 +165,10 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("settings", help="every setting of every rig: path, unit, default, ranges")
     st.add_argument("--markdown", action="store_true", help="as the Markdown of docs/settings.md")
     st.set_defaults(func=cmd_settings)
+
+    ls = sub.add_parser("lab-sheets", help="the lab sheet format: every key, metric and truth, as the Markdown of "
+                                           "docs/lab-sheets.md")
+    ls.set_defaults(func=cmd_lab_sheets)
 
     lab = sub.add_parser("lab", help="validate a lab sheet, or grade an answer offline")
     lab.add_argument("action", choices=("validate", "grade"))

@@ -91,6 +91,23 @@ def api_docs() -> Response:
                                swagger_favicon_url=f"{SWAGGER}/favicon-32x32.png")
 
 
+@router.get("/docs/lab-sheets")
+def lab_sheet_reference() -> Response:
+    """docs/lab-sheets.md rendered: the sheet format the instructor's editor links to beside Validate."""
+    return _file(STATIC_DIR / "reference.html")
+
+
+#: The generated references (docs/), served as their Markdown for the reference page and its links.
+REFERENCES = {"lab-sheets", "settings"}
+
+
+@router.get("/docs/{name}.md")
+def reference_source(name: str) -> Response:
+    if name not in REFERENCES:
+        return _error(404, "not_found", f"No reference {name}.md.")
+    return FileResponse(ROOT / "docs" / f"{name}.md", media_type="text/markdown; charset=utf-8", headers=_HEADERS)
+
+
 @router.get("/static/vendor/{package}/{name}")
 def vendored(package: str, name: str) -> Response:
     """A file of an npm package (uPlot, Swagger UI); 503 with the fix if ``npm ci`` was not run."""

@@ -181,7 +181,10 @@ def answer_relative_error_pct(ctx: Context, field: str, truth: str) -> float:
 
 def setting_truth(path: str) -> Callable[[Context], float]:
     """A truth that is a setting of the student's variant itself."""
-    return lambda ctx: ctx.num(path)
+    def truth_of(ctx: Context) -> float:
+        return ctx.num(path)
+    truth_of.__doc__ = f"The variant's setting `{path}`."  # what docs/lab-sheets.md says of it
+    return truth_of
 
 
 @metric("setting", "any", "", "Setting")

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import httpx
+
 import labs
 from labs.builtin import sheet_path
 
@@ -48,3 +52,15 @@ def test_source_and_preview_with_a_students_variant_for_instructors_only(sqlite_
             r = student.get(path)
             assert r.status_code == 403 and r.json()["error"]["code"] == "forbidden", (path, r.text)
         assert student.post("/labs/validate", json={"source": "x"}).status_code == 403
+
+
+def test_the_sheet_format_reference_is_served_for_the_editors_link(sqlite_server):
+    doc = Path(__file__).resolve().parents[3] / "docs" / "lab-sheets.md"
+    with httpx.Client(base_url=sqlite_server.base_url, timeout=20.0) as anon:
+        page = anon.get("/docs/lab-sheets")
+        assert page.status_code == 200 and "/static/js/reference.js" in page.text
+        md = anon.get("/docs/lab-sheets.md")
+        assert md.status_code == 200 and md.headers["content-type"].startswith("text/markdown")
+        assert md.text == doc.read_text(encoding="utf-8")
+        assert anon.get("/docs/settings.md").status_code == 200  # its links
+        assert anon.get("/docs/server.md").status_code == 404  # only the generated references
