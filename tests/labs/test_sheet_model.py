@@ -133,7 +133,6 @@ def test_each_key_is_declared_once_with_its_meaning():
         assert all(isinstance(k, Key) and k.doc for k in m.keys), m.name
         assert all(rule.__doc__ for rule in m.rules), m.name
     # The task audit is the sheet's audit model again, only inheriting: one declaration of its keys.
-    task_audit = next(k.type for k in TASK.keys if k.name == "audit")
-    sheet_audit = next(k.type for k in SHEET.keys if k.name == "audit")
+    task_audit, sheet_audit = TASK.key("audit").type, SHEET.key("audit").type
     assert isinstance(task_audit, Sub) and isinstance(sheet_audit, Sub)
     assert [k.type for k in task_audit.model.keys] == [k.type for k in sheet_audit.model.keys]
