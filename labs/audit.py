@@ -118,7 +118,7 @@ class SheetAudit:
 
 
 def thresholds(sheet: LabSheet, task: Task) -> AuditThresholds:
-    return task.audit if task.audit is not None else sheet.audit
+    return sheet.audit_of(task)
 
 
 class Honest(Protocol):
