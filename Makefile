@@ -22,12 +22,13 @@ $(NODE_STAMP): package.json package-lock.json
 run: $(STAMP) $(NODE_STAMP)
 	$(BIN)/dynolab serve
 
-# scripts/test-setup.sh installs Chromium / starts PostgreSQL where it can, and prints
-# DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
+# Two workers, a file each at a time (a module's server starts once); the 20 slowest tests are printed
+# at the end (pyproject's addopts). scripts/test-setup.sh installs Chromium / starts PostgreSQL where it
+# can, and prints DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
 test: $(STAMP) $(NODE_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest
+	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest -n 2 --dist loadfile
 
 bench: $(STAMP) $(NODE_STAMP)
 	$(BIN)/python benchmarks/sim_throughput.py

@@ -20,6 +20,7 @@ import argparse
 import multiprocessing as mp
 import os
 import select
+import signal
 import socket
 import sys
 import tempfile
@@ -360,6 +361,10 @@ def main(argv: list[str] | None = None) -> int:
     emulator = BoardEmulator("pty" if args.pty else "tcp", args.port, args.seed, args.free_running,
                              rt_priority=args.rt_priority)
     print(f"rig board emulator: connect to {emulator.address}", flush=True)
+    # Ctrl-C and a supervisor's SIGTERM both end it. Python leaves SIGINT ignored when its parent ignored it
+    # (a test runner's worker, nohup, a shell's background job), and then Ctrl-C would never reach serve().
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         emulator.serve()
     except KeyboardInterrupt:

@@ -100,7 +100,10 @@ class Browser:
         return context
 
 
-@pytest.fixture(scope="session")
+# One Chromium a module, not a session: Playwright's sync API keeps an event loop running in the main
+# thread for as long as it is open, and a test after it that calls asyncio.run() (the stream tests, under
+# pytest-xdist in the same worker) would find that loop and fail.
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     if not shutil.which(CHROMIUM) and not Path(CHROMIUM).exists():
         raise RuntimeError(f"Chromium not found at {CHROMIUM}: install Debian's chromium package "

@@ -35,4 +35,7 @@ def _handshake_with(proc: subprocess.Popen, where: list[str]) -> None:
             link.close()
     finally:
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(10) == 0
+        try:
+            assert proc.wait(10) == 0, "Ctrl-C did not end the emulator with status 0"
+        finally:
+            proc.kill()  # never left running (and the test never hung) whatever happened above
