@@ -7,6 +7,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 
 def experiments_error(message: str) -> Exception:
@@ -121,11 +122,16 @@ def cmd_lab(args: argparse.Namespace) -> int:
         print("dynolab lab grade: needs ANSWER.json, --task and --student", file=sys.stderr)
         return 2
     try:
+        source = _variant_source(sheet, args)
+    except ValueError as exc:
+        print(f"dynolab lab grade: {exc}", file=sys.stderr)
+        return 2
+    try:
         answer = json.loads(Path(args.answer).read_text(encoding="utf-8"))
         recording = None
         if isinstance(answer, dict) and "recording" in answer:
             recording = labs.Recording.from_json(answer.pop("recording"))
-        doc = labs.grade(sheet, args.task, args.student, answer, recording).to_json()
+        doc = labs.grade(sheet, args.task, args.student, answer, recording, variant_source=source).to_json()
     except (OSError, json.JSONDecodeError) as exc:
         print(f"dynolab lab grade: {args.answer}: {exc}", file=sys.stderr)
         return 2
@@ -134,6 +140,31 @@ def cmd_lab(args: argparse.Namespace) -> int:
         return 2
     print(json.dumps(doc, indent=2, ensure_ascii=False))
     return 0
+
+
+def _variant_source(sheet: Any, args: argparse.Namespace) -> Any:
+    """The variant to grade on, named explicitly: a seed (offline work, tests) or an exported variant."""
+    import labs
+
+    if args.variant_seed is not None and args.variant is not None:
+        raise ValueError("give --variant-seed or --variant, not both")
+    if args.variant_seed is not None:
+        return labs.SheetSeed(args.variant_seed)
+    if args.variant is None:
+        raise ValueError(f"which variant? --variant-seed N draws one offline (the sheet commits seed {sheet.seed}, "
+                         f"which is not the server's draw); --variant FILE.json grades on the variant an "
+                         f"instructor exported (GET /api/v1/labs/{sheet.id}/preview?student=NAME)")
+    try:
+        doc = json.loads(Path(args.variant).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{args.variant}: {exc}") from None
+    drawn = doc.get("variant") if isinstance(doc, dict) else None
+    if not isinstance(drawn, dict):
+        raise ValueError(f"{args.variant}: no 'variant' object (the preview's JSON has one)")
+    noise = doc.get("noise_seed") or 0
+    if isinstance(noise, bool) or not isinstance(noise, int):
+        raise ValueError(f"{args.variant}: noise_seed must be a whole number, got {noise!r}")
+    return labs.GivenVariant(drawn, noise_seed=noise, student=str(doc.get("student") or ""))
 
 
 def cmd_rig(args: argparse.Namespace) -> int:
@@ -165,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     lab.add_argument("answer", nargs="?", help="grade: the answer as JSON")
     lab.add_argument("--task", help="grade: the task's id")
     lab.add_argument("--student", help="grade: whose variant to grade on")
+    lab.add_argument("--variant-seed", type=int, metavar="N", help="grade: draw the variant offline from seed N "
+                     "(the sheet's committed seed serves tests; it is not the server's draw)")
+    lab.add_argument("--variant", metavar="FILE.json", help="grade: on the variant an instructor exported (the "
+                     "preview's JSON: GET /api/v1/labs/ID/preview?student=NAME)")
     lab.set_defaults(func=cmd_lab)
 
     rig = sub.add_parser("rig", help="the hardware path: run the rig board's firmware emulator",

@@ -46,7 +46,13 @@ def get_logins(conn: HTTPConnection) -> Logins:
     return conn.app.state.logins
 
 
+def get_variant_key(conn: HTTPConnection) -> bytes:
+    return conn.app.state.settings.variants_key
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+#: The server's secret key of the students' variant draws (app.grading.sheets.variant_source).
+VariantKey = Annotated[bytes, Depends(get_variant_key)]
 LoginFlow = Annotated[Logins, Depends(get_logins)]
 # "function": commit before the response goes out, so a client never races its own write.
 DbSession = Annotated[Session, Depends(get_db, scope="function")]

@@ -95,7 +95,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
     settings = Settings().resolved()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
-        app = pq.make_app(settings.db_url, settings.grading_lease_s)
+        # The server's variant key: from DYNOLAB_VARIANT_KEY, or the data directory's file the server made.
+        app = pq.make_app(settings.db_url, settings.grading_lease_s, settings.variants_key)
     except ValueError as exc:
         print(f"dynolab worker: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -7,6 +7,7 @@ here needs a migration there (a test compares the two).
 
 from __future__ import annotations
 
+import secrets
 from datetime import UTC, datetime
 from typing import Any
 
@@ -32,6 +33,10 @@ ROLES = ("student", "instructor")
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
+
+
+def new_salt() -> str:
+    return secrets.token_hex(8)
 
 
 class Base(DeclarativeBase):
@@ -151,6 +156,8 @@ class Publication(Base):
     course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
     deadline: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     published_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    #: Part of every variant's keyed draw; a new one (before the first submission) redraws the course's variants.
+    variant_salt: Mapped[str] = mapped_column(String(24), default=new_salt)
 
 
 class VariantRecord(Base):
@@ -161,8 +168,11 @@ class VariantRecord(Base):
     lab_id: Mapped[str] = mapped_column(ForeignKey("lab_sheets.id", ondelete="CASCADE"), primary_key=True)
     user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), primary_key=True)
     values: Mapped[dict[str, Any]] = mapped_column(JSON)
-    # The 64-bit draw seeds are unsigned; kept as decimal text so no database truncates them.
+    #: What the draw was made under: the publication's variant salt ("unpublished": none). Never a seed of the
+    #: draw, which with public code would redraw the values.
     seed: Mapped[str] = mapped_column(String(24))
+    publication_id: Mapped[int | None] = mapped_column(ForeignKey("lab_publications.id", ondelete="SET NULL"),
+                                                       nullable=True, index=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 

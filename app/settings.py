@@ -17,6 +17,8 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 from .files import private_dir, write_private
 
 SECRET_FILE = "secret_key"
+#: Kept apart from the token key: rotating that one (logging everyone out) must not redraw every variant.
+VARIANT_KEY_FILE = "variant_key"
 
 
 class Settings(BaseSettings):
@@ -29,6 +31,8 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535)
     database_url: str | None = Field(None, description="SQLAlchemy URL; default sqlite in data_dir.")
     secret_key: SecretStr | None = Field(None, description="Keys token hashes; generated into data_dir if unset.")
+    variant_key: SecretStr | None = Field(None, description="Keys each student's lab variant (HMAC); generated "
+                                          "into data_dir if unset. Every worker of a server needs the same one.")
     demo: bool = Field(True, description="On first start (no users yet) create a demo course and accounts.")
 
     # 25 ms: a frame's oldest sample waits at most a tick, so this sets most of the stream latency;
@@ -135,13 +139,22 @@ class Settings(BaseSettings):
             raise RuntimeError("Settings.resolved() first: the secret key is kept in data_dir")
         return self.secret_key.get_secret_value()
 
+    @property
+    def variants_key(self) -> bytes:
+        """The key of the variant draws, once :meth:`resolved` has made or read it."""
+        if self.variant_key is None:
+            raise RuntimeError("Settings.resolved() first: the variant key is kept in data_dir")
+        return self.variant_key.get_secret_value().encode()
+
     def resolved(self) -> Settings:
-        """A copy with data_dir made absolute and created, the database URL and secret key filled in."""
+        """A copy with data_dir made absolute and created, the database URL and the keys filled in."""
         data_dir = private_dir(self.data_dir.expanduser().resolve())
         private_dir(data_dir / "recordings")
         url = self.database_url or f"sqlite:///{data_dir / 'dynolab.sqlite3'}"
         secret = self.secret_key or SecretStr(_persisted_secret(data_dir / SECRET_FILE))
-        return self.model_copy(update={"data_dir": data_dir, "database_url": url, "secret_key": secret})
+        variant = self.variant_key or SecretStr(_persisted_secret(data_dir / VARIANT_KEY_FILE))
+        return self.model_copy(update={"data_dir": data_dir, "database_url": url, "secret_key": secret,
+                                       "variant_key": variant})
 
     @property
     def hash_concurrency(self) -> int:

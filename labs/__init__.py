@@ -10,8 +10,9 @@ from .errors import GraderError, SheetError, SheetIssue, SubmissionFormatError
 from .grading import Grade, grade, submission_schema, visible
 from .sheet import LabSheet, Task, load_sheet, parse_sheet, validate_sheet
 from .submissions import Recording
-from .variants import draw_variant, variant_setup
+from .variants import GivenVariant, KeyedSource, SheetSeed, VariantSource, draw_variant, variant_setup
 
-__all__ = ["Grade", "GraderError", "LabSheet", "Recording", "SheetError", "SheetIssue", "SubmissionFormatError",
-           "Task", "builtin_sheet", "builtin_sheets", "draw_variant", "grade", "load_sheet", "parse_sheet",
-           "submission_schema", "validate_sheet", "variant_setup", "visible"]
+__all__ = ["GivenVariant", "Grade", "GraderError", "KeyedSource", "LabSheet", "Recording", "SheetError", "SheetIssue",
+           "SheetSeed", "SubmissionFormatError", "Task", "VariantSource", "builtin_sheet", "builtin_sheets",
+           "draw_variant", "grade", "load_sheet", "parse_sheet", "submission_schema", "validate_sheet",
+           "variant_setup", "visible"]

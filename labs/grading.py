@@ -31,7 +31,7 @@ from .provenance import code_version
 from .runs import ScenarioRun, run_scenarios, scenario_setups
 from .sheet import Check, LabSheet, Task
 from .submissions import Recording, parse_answer, parse_code, parse_setup, parse_window
-from .variants import draw_variant, variant_seed, variant_setup
+from .variants import VariantSource, draw_variant, offline_source, variant_seed, variant_setup
 
 #: Points per plotted series: enough for a step response, small enough for a JSON grade.
 PLOT_POINTS = 400
@@ -150,8 +150,12 @@ def _plots(task: Task, runs: list[ScenarioRun]) -> list[Plot]:
     return plots
 
 
-def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: Recording | None = None) -> Grade:
+def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: Recording | None = None, *,
+          variant_source: VariantSource | None = None) -> Grade:
     """Grade one submission of ``student`` to task ``task_id``.
+
+    ``variant_source``: where the student's variant comes from (the server passes its keyed source);
+    None: the sheet's committed seed, for offline work and tests.
 
     Raises :class:`SubmissionFormatError` for a malformed answer (not graded,
     no attempt spent) and :class:`GraderError` for our own failure.
@@ -161,10 +165,12 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
     except KeyError:
         raise SubmissionFormatError("task", f"{sheet.id} has no task {task_id!r}; it has "
                                             f"{', '.join(t.id for t in sheet.tasks)}") from None
-    variant = variant_setup(sheet, student)
-    noise_seed = variant_seed(sheet, student)
+    source = variant_source or offline_source(sheet)
+    variant = variant_setup(sheet, student, source)
+    noise_seed = variant_seed(sheet, student, "", source)
     plots: list[Plot] = []
-    seeds: dict[str, Any] = {"variant": {r.path: variant_seed(sheet, student, r.path) for r in sheet.randomise}}
+    # The source is described, never its per-path seeds: with one of those, public code redraws the value.
+    seeds: dict[str, Any] = {"source": source.describe()}
     output, fault = "", None
     if task.kind == "answer":
         parsed = parse_answer(task, answer)
@@ -194,7 +200,7 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
     if not math.isclose(max_points, task.points, rel_tol=1e-9):
         raise GraderError(f"{sheet.id}/{task.id}: checks worth {max_points}, task worth {task.points}")
     provenance = {"sheet": sheet.id, "version": sheet.version, "sheet_sha256": sheet.sha256,
-                  "variant": nest(draw_variant(sheet, student)), "seeds": seeds, "code_version": code_version()}
+                  "variant": nest(draw_variant(sheet, student, source)), "seeds": seeds, "code_version": code_version()}
     return Grade(sheet.id, task.id, student, round(points / max_points, 12), round(points, 12), max_points, results,
                  plots, provenance, output, fault)
 

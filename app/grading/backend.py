@@ -37,12 +37,12 @@ class Grading:
         if s.grading_queue == "procrastinate":
             from . import pq
 
-            self.queue = pq.make_app(s.db_url, s.grading_lease_s)
+            self.queue = pq.make_app(s.db_url, s.grading_lease_s, s.variants_key)
             await self.queue.open_async()
             await pq.ensure_schema(self.queue)
             self._sweeper = asyncio.create_task(self._sweep())
         else:
-            self.pool = WorkerPool(s.db_url, s.grading_workers, s.grading_lease_s, s.grading_poll_s)
+            self.pool = WorkerPool(s.db_url, s.grading_workers, s.grading_lease_s, s.grading_poll_s, s.variants_key)
             await self.pool.start()
 
     async def enqueue(self, submission_ids: list[str]) -> None:

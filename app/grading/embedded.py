@@ -33,7 +33,8 @@ def warm_up() -> None:
         kind.batch([kind.config(kind.settings.defaults())], np.random.default_rng(0)).advance(2)
 
 
-def run_worker(database_url: str, name: str, lease_s: float, poll_s: float, parent_pid: int | None = None) -> None:
+def run_worker(database_url: str, name: str, lease_s: float, poll_s: float, parent_pid: int | None,
+               key: bytes) -> None:
     """A worker's loop: grade the oldest due submission, or wait ``poll_s``; ends with its parent or SIGTERM."""
     stopping = False
 
@@ -50,7 +51,7 @@ def run_worker(database_url: str, name: str, lease_s: float, poll_s: float, pare
             if parent_pid is not None and os.getppid() != parent_pid:
                 break  # the server died: its replacement starts its own workers
             try:
-                busy = grade_next(db, name, lease_s)
+                busy = grade_next(db, name, lease_s, key=key)
             except Exception:  # the database went away for a moment: the row is still the truth
                 log.exception("grading worker %s: a job failed outside the grader", name)
                 busy = False
@@ -63,8 +64,9 @@ def run_worker(database_url: str, name: str, lease_s: float, poll_s: float, pare
 class WorkerPool:
     """``n`` grading processes, kept at ``n`` while the server runs."""
 
-    def __init__(self, database_url: str, n: int, lease_s: float, poll_s: float):
+    def __init__(self, database_url: str, n: int, lease_s: float, poll_s: float, key: bytes):
         self.database_url, self.n, self.lease_s, self.poll_s = database_url, n, lease_s, poll_s
+        self.key = key  # handed over the spawn pipe, not the command line: `ps` shows no key
         self._ctx = multiprocessing.get_context("spawn")
         self.processes: list[BaseProcess] = []
         self._watch: asyncio.Task | None = None
@@ -74,7 +76,7 @@ class WorkerPool:
         self._started += 1
         name = f"embedded-{os.getpid()}-{self._started}"
         proc = self._ctx.Process(target=run_worker, name=name, daemon=True,
-                                 args=(self.database_url, name, self.lease_s, self.poll_s, os.getpid()))
+                                 args=(self.database_url, name, self.lease_s, self.poll_s, os.getpid(), self.key))
         proc.start()
         return proc
 

@@ -16,10 +16,12 @@ from labs.submissions import parse_answer, parse_code, parse_setup, parse_window
 
 
 def check_format(sheet: labs.LabSheet, task: labs.Task, student: str, answer: Any,
-                 recording: labs.Recording | None) -> None:
+                 recording: labs.Recording | None, source: labs.VariantSource) -> None:
     """Raise :class:`labs.SubmissionFormatError` (field at fault) unless ``answer`` can be graded, and
-    :class:`sandbox.SandboxUnavailable` for code this server cannot run safely (it never runs it otherwise)."""
-    variant = labs.variant_setup(sheet, student)
+    :class:`sandbox.SandboxUnavailable` for code this server cannot run safely (it never runs it otherwise).
+
+    ``source``: the server's keyed draw, the one the worker grades on."""
+    variant = labs.variant_setup(sheet, student, source)
     if task.kind == "answer":
         parse_answer(task, answer)
     elif task.kind == "setup":

@@ -24,7 +24,7 @@ import labs
 
 from ..db import Database
 from ..models import LabSheetRecord, Submission, User, utcnow
-from .sheets import parse
+from .sheets import parse, variant_source
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +63,7 @@ def claim(db: Database, submission_id: str, worker: str, lease_s: float) -> int 
         return s.scalar(select(Submission.generation).where(Submission.id == submission_id))
 
 
-def _grade(db: Database, submission_id: str) -> dict[str, Any]:
+def _grade(db: Database, submission_id: str, key: bytes) -> dict[str, Any]:
     """The columns to write: the grade, or the error (the student's format or our own)."""
     with db.session() as s:
         row = s.get(Submission, submission_id)
@@ -71,12 +71,14 @@ def _grade(db: Database, submission_id: str) -> dict[str, Any]:
         sheet_record = s.get(LabSheetRecord, row.lab_id)
         username = s.scalar(select(User.username).where(User.id == row.user_id))
         answer, task_id, packed = row.answer, row.task_id, row.recording
+        # The draw the POST checked and the bench ran: the server's, keyed, for the submission's course.
+        source = variant_source(s, key, row.lab_id, row.course_id)
     try:
         if sheet_record is None or username is None:
             raise labs.GraderError(f"submission {submission_id}: its lab or its student is gone")
         sheet = parse(sheet_record.source, sheet_record.id)
         recording = unpack_recording(packed) if packed is not None else None
-        grade = labs.grade(sheet, task_id, username, answer, recording)
+        grade = labs.grade(sheet, task_id, username, answer, recording, variant_source=source)
     except labs.SubmissionFormatError as exc:
         # Caught at the POST almost always; what only a run finds (a setup that diverges to NaN
         # in a hidden scenario) is the student's too, and costs no attempt either.
@@ -95,8 +97,8 @@ def _grade(db: Database, submission_id: str) -> dict[str, Any]:
             "sheet_sha256": prov["sheet_sha256"], "seeds": prov["seeds"], "code_version": prov["code_version"]}
 
 
-def _finish(db: Database, submission_id: str, generation: int) -> bool:
-    values = _grade(db, submission_id)
+def _finish(db: Database, submission_id: str, generation: int, key: bytes) -> bool:
+    values = _grade(db, submission_id, key)
     with db.session() as s:
         written = s.execute(update(Submission)
                             .where(Submission.id == submission_id, Submission.status != "graded",
@@ -106,10 +108,13 @@ def _finish(db: Database, submission_id: str, generation: int) -> bool:
 
 
 def grade_submission(db: Database, submission_id: str, worker: str = "inline",
-                     lease_s: float = DEFAULT_LEASE_S) -> bool:
-    """Claim, grade and write submission ``submission_id``; True if this call wrote its grade."""
+                     lease_s: float = DEFAULT_LEASE_S, *, key: bytes) -> bool:
+    """Claim, grade and write submission ``submission_id``; True if this call wrote its grade.
+
+    ``key``: the server's variant key (``Settings.variants_key``); a worker with another key grades other
+    variants than its students work on, so every worker of a server is given the server's."""
     generation = claim(db, submission_id, worker, lease_s)
-    return generation is not None and _finish(db, submission_id, generation)
+    return generation is not None and _finish(db, submission_id, generation, key)
 
 
 def due(db: Database, limit: int = 8) -> list[str]:
@@ -119,11 +124,11 @@ def due(db: Database, limit: int = 8) -> list[str]:
                               .order_by(Submission.created_at).limit(limit)))
 
 
-def grade_next(db: Database, worker: str, lease_s: float = DEFAULT_LEASE_S) -> bool:
+def grade_next(db: Database, worker: str, lease_s: float = DEFAULT_LEASE_S, *, key: bytes) -> bool:
     """Grade the oldest submission no other worker holds; False if there was none."""
     for submission_id in due(db):
         generation = claim(db, submission_id, worker, lease_s)
         if generation is not None:
-            _finish(db, submission_id, generation)
+            _finish(db, submission_id, generation, key)
             return True
     return False  # none, or every one was taken by another worker between the query and the claim

@@ -34,7 +34,7 @@ def libpq_url(database_url: str) -> str:
     return url.set(drivername="postgresql").render_as_string(hide_password=False)
 
 
-def make_app(database_url: str, lease_s: float) -> procrastinate.App:
+def make_app(database_url: str, lease_s: float, key: bytes) -> procrastinate.App:
     """The Procrastinate app with its one task; the task grades on a Database of its own."""
     connector = procrastinate.PsycopgConnector(conninfo=libpq_url(database_url), min_size=1, max_size=4)
     app = procrastinate.App(connector=connector)
@@ -46,7 +46,7 @@ def make_app(database_url: str, lease_s: float) -> procrastinate.App:
         db = state.get("db")
         if db is None:
             db = state["db"] = Database(database_url)
-        grade_submission(db, submission_id, worker, lease_s)
+        grade_submission(db, submission_id, worker, lease_s, key=key)
 
     return app
 

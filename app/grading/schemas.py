@@ -40,6 +40,16 @@ class PublishRequest(StrictModel):
         return value
 
 
+class RedrawRequest(StrictModel):
+    course: str = Field(max_length=100, examples=["demo"], description="Your course, to which the lab is published.")
+
+
+class RedrawPublic(BaseModel):
+    course: str
+    lab: str
+    discarded: int = Field(description="Variants recorded so far (students who had opened the lab), now drawn anew.")
+
+
 class PublicationPublic(BaseModel):
     course: str
     deadline: Utc | None

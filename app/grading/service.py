@@ -7,14 +7,24 @@ import uuid
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
 
 from ..errors import Conflict, Forbidden, InvalidInput, NotFound, TooManyRequests
-from ..models import Course, GradeOverride, LabSheetRecord, Publication, Submission, User, utcnow
+from ..models import (
+    Course,
+    GradeOverride,
+    LabSheetRecord,
+    Publication,
+    Submission,
+    User,
+    VariantRecord,
+    new_salt,
+    utcnow,
+)
 from . import sheets
 from .formats import check_format
 from .schemas import (
@@ -88,11 +98,11 @@ def attempts_used(db: Session, user_id: int, lab_id: str, task_id: str) -> tuple
     return int(count), aware(last)
 
 
-def lab_detail(db: Session, record: LabSheetRecord, user: User) -> LabPublic:
+def lab_detail(db: Session, record: LabSheetRecord, user: User, key: bytes) -> LabPublic:
     sheet = sheets.sheet_of(record)
     pub = publication_for(db, record.id, user)
     if not user.is_instructor:
-        sheets.variant_of(db, sheet, user)  # drawn and recorded the first time the student opens the lab
+        sheets.variant_of(db, sheet, user, key)  # drawn and recorded the first time the student opens the lab
     tasks = []
     for task in sheet.tasks:
         used, last = attempts_used(db, user.id, record.id, task.id)
@@ -124,7 +134,7 @@ def api_schema(sheet: labs.LabSheet, task: labs.Task) -> dict[str, Any]:
 
 
 def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idempotency_key: str | None,
-           recording: labs.Recording | None = None) -> tuple[Submission, bool]:
+           recording: labs.Recording | None = None, *, key: bytes) -> tuple[Submission, bool]:
     """File a submission (queued) or find the one an Idempotency-Key names; (row, replayed)."""
     if idempotency_key is not None:
         found = _by_key(db, user, idempotency_key, lab_id, task_id)
@@ -143,7 +153,8 @@ def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idem
         raise Conflict(f"The deadline of {lab_id}/{task_id} was {deadline.isoformat()}; no more submissions.",
                        code="deadline")
     try:
-        check_format(sheet, task, user.username, answer, recording)
+        check_format(sheet, task, user.username, answer, recording,
+                     sheets.variant_source(db, key, lab_id, user.course_id))
     except labs.SubmissionFormatError as exc:
         raise InvalidInput(str(exc), field=exc.field or None, code="submission_format") from None
     used, last = attempts_used(db, user.id, lab_id, task_id)
@@ -157,7 +168,7 @@ def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idem
     highest = db.scalar(select(func.max(Submission.attempt)).where(
         Submission.user_id == user.id, Submission.lab_id == lab_id, Submission.task_id == task_id)) or 0
     # Every read above, the writes last: SQLite's one write lock is held only from here to the commit.
-    variant = sheets.variant_of(db, sheet, user)
+    variant = sheets.variant_of(db, sheet, user, key)
     row = Submission(id=uuid.uuid4().hex, lab_id=lab_id, task_id=task_id, user_id=user.id, course_id=user.course_id,
                      attempt=highest + 1, idempotency_key=idempotency_key, answer=answer,
                      recording=packed, status="queued", sheet_version=str(sheet.version),
@@ -275,6 +286,30 @@ def publish(db: Session, user: User, lab_id: str, course: str, deadline: datetim
     pub.deadline = deadline
     db.flush()
     return pub
+
+
+def redraw(db: Session, user: User, lab_id: str, course: str) -> int:
+    """Draw the course's variants of the lab anew (a new salt); only before its first submission.
+
+    After one, a variant is what a grade was given on (and a regrade must find it again): 409. Returns how
+    many recorded variants were discarded; each is drawn again, from the new salt, on its next use.
+    """
+    instructor_of(user, course)
+    sheets.get_record(db, lab_id)
+    course_id = course_row(db, course).id
+    pub = sheets.publication_of(db, lab_id, course_id)
+    if pub is None:
+        raise NotFound(f"{lab_id} is not published to {course}; publish it first.", field="course")
+    filed = db.scalar(select(func.count()).select_from(Submission).where(Submission.lab_id == lab_id,
+                                                                         Submission.course_id == course_id)) or 0
+    if filed:
+        raise Conflict(f"{course}'s students have filed {filed} submission(s) to {lab_id}: their variants are "
+                       f"what those were graded on, so they can no longer be redrawn.", code="variants_in_use")
+    pub.variant_salt = new_salt()
+    students = select(User.id).where(User.course_id == course_id)
+    gone = db.execute(delete(VariantRecord).where(VariantRecord.lab_id == lab_id, VariantRecord.user_id.in_(students)))
+    db.flush()
+    return int(gone.rowcount or 0)  # type: ignore[attr-defined]
 
 
 def override(db: Session, user: User, submission_id: str, points: float, reason: str) -> Submission:

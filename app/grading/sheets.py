@@ -2,8 +2,12 @@
 
 The six built-in labs are stored like any upload (so a course's sheet is
 one kind of row whoever wrote it) and put there on start. A student's
-variant is drawn by :mod:`labs` from the sheet and the student's name and
-recorded here on first use; a sheet whose text changes redraws it.
+variant is drawn by :mod:`labs` from the server's keyed source
+(:func:`variant_source`: the server's secret variant key, the course, the
+lab and the publication's salt) and recorded here on first use; a sheet
+whose randomisation changes, or a publication redrawn, redraws it. Every
+server path that needs a variant — the lab page, a lab session's bench, the
+POST's format check, the worker's grade, the preview — comes through here.
 """
 
 from __future__ import annotations
@@ -19,7 +23,10 @@ from sqlalchemy.orm import Session
 import labs
 
 from ..errors import NotFound
-from ..models import LabSheetRecord, User, VariantRecord, utcnow
+from ..models import LabSheetRecord, Publication, User, VariantRecord, utcnow
+
+#: The publication part of the draw for a lab not published to the user's course (an instructor trying it).
+UNPUBLISHED = "unpublished"
 
 
 @lru_cache(maxsize=256)
@@ -68,26 +75,38 @@ def ensure_builtins(db: Session) -> list[str]:
     return added
 
 
-def variant_of(db: Session, sheet: labs.LabSheet, user: User) -> dict[str, Any]:
+def publication_of(db: Session, lab_id: str, course_id: int | None) -> Publication | None:
+    if course_id is None:
+        return None
+    return db.scalar(select(Publication).where(Publication.lab_id == lab_id, Publication.course_id == course_id))
+
+
+def variant_source(db: Session, key: bytes, lab_id: str, course_id: int | None) -> labs.KeyedSource:
+    """The server's draw for lab ``lab_id`` in course ``course_id``: keyed, per publication and its salt."""
+    pub = publication_of(db, lab_id, course_id)
+    publication = f"{pub.id}.{pub.variant_salt}" if pub is not None else UNPUBLISHED
+    return labs.KeyedSource(key, "" if course_id is None else str(course_id), lab_id, publication)
+
+
+def variant_of(db: Session, sheet: labs.LabSheet, user: User, key: bytes) -> dict[str, Any]:
     """``user``'s variant of ``sheet`` (randomised paths → values), recorded on first use."""
-    values = labs.draw_variant(sheet, user.username)
-    # The draw is a function of the lab's seed and the student's name (labs.variants): that seed is recorded.
-    seed = str(sheet.seed)
+    source = variant_source(db, key, sheet.id, user.course_id)
+    values = labs.draw_variant(sheet, user.username, source)
+    pub = publication_of(db, sheet.id, user.course_id)
+    # What the draw was made under: the publication's salt (never the key, never a seed of the draw).
+    drawn_under = pub.variant_salt if pub is not None else UNPUBLISHED
     row = db.get(VariantRecord, (sheet.id, user.id))
     if row is None:
         try:
             with db.begin_nested():
-                db.add(VariantRecord(lab_id=sheet.id, user_id=user.id, values=values, seed=seed))
+                db.add(VariantRecord(lab_id=sheet.id, user_id=user.id, values=values, seed=drawn_under,
+                                     publication_id=pub.id if pub is not None else None))
         except IntegrityError:  # a concurrent request recorded the same draw
             pass
-    elif row.values != values or row.seed != seed:
-        row.values, row.seed = values, seed  # the sheet's randomisation was changed and republished
+    elif row.values != values or row.seed != drawn_under:
+        # The sheet's randomisation was changed and republished, or the publication redrawn.
+        row.values, row.seed, row.publication_id = values, drawn_under, pub.id if pub is not None else None
     return values
-
-
-def student_setup(sheet: labs.LabSheet, username: str) -> dict[str, Any]:
-    """The student's bench: defaults, the sheet's fixes and their variant, validated (flat paths)."""
-    return dict(labs.variant_setup(sheet, username))
 
 
 def hidden_paths(sheet: labs.LabSheet) -> frozenset[str]:
@@ -104,7 +123,7 @@ def select_records(db: Session) -> list[LabSheetRecord]:
     return list(db.scalars(select(LabSheetRecord).order_by(LabSheetRecord.id)))
 
 
-def lab_bench(database: Any, lab_id: str, rig: str, user: User) -> Any:
+def lab_bench(database: Any, lab_id: str, rig: str, user: User, key: bytes) -> Any:
     """What a lab session of ``user`` starts from: their variant's setup, and the paths they may not change."""
     from ..errors import InvalidInput
     from ..live.manager import LabBench
@@ -114,9 +133,9 @@ def lab_bench(database: Any, lab_id: str, rig: str, user: User) -> Any:
         sheet = sheet_of(visible_record(db, lab_id, user))
         if sheet.rig != rig:
             raise InvalidInput(f"rig: lab {lab_id} runs on the {sheet.rig} rig, not {rig}", field="rig")
-        variant_of(db, sheet, user)
-    return LabBench(lab_id=sheet.id, base=labs.variant_setup(sheet, user.username), locked=locked_paths(sheet),
-                    hidden=hidden_paths(sheet))
+        variant_of(db, sheet, user, key)
+        base = labs.variant_setup(sheet, user.username, variant_source(db, key, sheet.id, user.course_id))
+    return LabBench(lab_id=sheet.id, base=base, locked=locked_paths(sheet), hidden=hidden_paths(sheet))
 
 
 def lab_locks(database: Any, lab_id: str) -> tuple[frozenset[str], frozenset[str]]:

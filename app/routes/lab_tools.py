@@ -15,7 +15,7 @@ from sqlalchemy import select
 
 import labs
 
-from ..deps import DbSession, Instructor
+from ..deps import DbSession, Instructor, VariantKey
 from ..errors import InvalidInput, NotFound
 from ..grading import service, sheets
 from ..grading.schemas import LabPublic, LabUpload
@@ -40,7 +40,11 @@ class SheetSource(BaseModel):
 
 class LabPreview(LabPublic):
     student: str | None = Field(description="Whose variant this is (null: none chosen).")
-    variant: dict[str, Any] = Field(description="That student's drawn values of the randomised settings (flat paths).")
+    variant: dict[str, Any] = Field(description="That student's drawn values of the randomised settings (flat paths): "
+                                    "the server's keyed draw for your course's publication.")
+    noise_seed: int | None = Field(description="The base of that student's graded runs' noise. Saved with the "
+                                   "variant, this JSON grades their work offline as the server does: "
+                                   "`dynolab lab grade sheet.md answer.json --variant this.json`.")
 
 
 def _issues(exc: labs.SheetError) -> InvalidInput:
@@ -69,16 +73,20 @@ def read_source(lab_id: str, user: Instructor, db: DbSession) -> SheetSource:
 
 
 @router.get("/{lab_id}/preview", response_model=LabPreview)
-def preview_lab(lab_id: str, user: Instructor, db: DbSession,
+def preview_lab(lab_id: str, user: Instructor, db: DbSession, key: VariantKey,
                 student: str | None = Query(None, max_length=64, description="A student of your course."),
                 ) -> LabPreview:
-    """The lab as a student of your course sees it, with that student's variant (drawn, not recorded)."""
+    """The lab as a student of your course sees it, with that student's variant (drawn, not recorded): an export."""
     record = sheets.get_record(db, lab_id)
-    detail = service.lab_detail(db, record, user)
+    detail = service.lab_detail(db, record, user, key)
     variant: dict[str, Any] = {}
+    noise_seed = None
     if student:
         found = db.scalar(select(User).where(User.username == student, User.course_id == user.course_id))
         if found is None:
             raise NotFound(f"No student {student} in your course.", field="student")
-        variant = dict(labs.draw_variant(sheets.sheet_of(record), student))
-    return LabPreview(**detail.model_dump(), student=student, variant=variant)
+        source = sheets.variant_source(db, key, lab_id, user.course_id)
+        sheet = sheets.sheet_of(record)
+        variant = dict(labs.draw_variant(sheet, student, source))
+        noise_seed = source.seed(sheet, student, "")
+    return LabPreview(**detail.model_dump(), student=student, variant=variant, noise_seed=noise_seed)

@@ -8,10 +8,19 @@ from fastapi import APIRouter, Request
 
 import labs
 
-from ..deps import CurrentUser, DbSession, Instructor
+from ..deps import CurrentUser, DbSession, Instructor, VariantKey
 from ..errors import Conflict, Forbidden, InvalidInput
 from ..grading import gradebook, service, sheets
-from ..grading.schemas import LabPublic, LabsPublic, LabUpload, PublicationPublic, PublishRequest, RegradePublic
+from ..grading.schemas import (
+    LabPublic,
+    LabsPublic,
+    LabUpload,
+    PublicationPublic,
+    PublishRequest,
+    RedrawPublic,
+    RedrawRequest,
+    RegradePublic,
+)
 from ..models import LabSheetRecord
 
 router = APIRouter(prefix="/labs", tags=["labs"])
@@ -36,23 +45,23 @@ def list_labs(user: CurrentUser, db: DbSession) -> LabsPublic:
 
 
 @router.get("/{lab_id}", response_model=LabPublic)
-def read_lab(lab_id: str, user: CurrentUser, db: DbSession) -> LabPublic:
+def read_lab(lab_id: str, user: CurrentUser, db: DbSession, key: VariantKey) -> LabPublic:
     """The sheet (Markdown), what it fixes, each task's submission JSON Schema, attempts left, cooldown, deadline."""
-    return service.lab_detail(db, service.visible_record(db, lab_id, user), user)
+    return service.lab_detail(db, service.visible_record(db, lab_id, user), user, key)
 
 
 @router.post("", response_model=LabPublic, status_code=201)
-def upload_lab(body: LabUpload, user: Instructor, db: DbSession) -> LabPublic:
+def upload_lab(body: LabUpload, user: Instructor, db: DbSession, key: VariantKey) -> LabPublic:
     """Upload a new lab sheet (instructors); every problem is reported with its line."""
     sheet = _parsed(body.source)
     if db.get(LabSheetRecord, sheet.id) is not None:
         raise Conflict(f"There is already a lab {sheet.id}; PUT /labs/{sheet.id} replaces it.", field="id")
     record = sheets.store(db, sheet, body.source, owner_id=user.id)
-    return service.lab_detail(db, record, user)
+    return service.lab_detail(db, record, user, key)
 
 
 @router.put("/{lab_id}", response_model=LabPublic)
-def replace_lab(lab_id: str, body: LabUpload, user: Instructor, db: DbSession) -> LabPublic:
+def replace_lab(lab_id: str, body: LabUpload, user: Instructor, db: DbSession, key: VariantKey) -> LabPublic:
     """Replace a sheet you uploaded (its id must stay); then regrade to apply it to earlier submissions."""
     record = sheets.get_record(db, lab_id)
     if record.builtin or record.owner_id != user.id:
@@ -62,7 +71,7 @@ def replace_lab(lab_id: str, body: LabUpload, user: Instructor, db: DbSession) -
     if sheet.id != lab_id:
         raise InvalidInput(f"id: the sheet says {sheet.id!r}, the URL {lab_id!r}", field="id")
     sheets.store(db, sheet, body.source, owner_id=user.id, record=record)
-    return service.lab_detail(db, record, user)
+    return service.lab_detail(db, record, user, key)
 
 
 @router.post("/{lab_id}/publish", response_model=PublicationPublic)
@@ -71,6 +80,14 @@ def publish_lab(lab_id: str, body: PublishRequest, user: Instructor, db: DbSessi
     pub = service.publish(db, user, lab_id, body.course, body.deadline)
     return PublicationPublic(course=body.course, deadline=service.aware(pub.deadline),
                              published_at=service.aware(pub.published_at))
+
+
+@router.post("/{lab_id}/variants/redraw", response_model=RedrawPublic,
+             responses={409: {"description": "A student of the course has submitted: the variants are in use."}})
+def redraw_variants(lab_id: str, body: RedrawRequest, user: Instructor, db: DbSession) -> RedrawPublic:
+    """Draw your course's variants of the lab anew, before its first submission (409 after it)."""
+    discarded = service.redraw(db, user, lab_id, body.course)
+    return RedrawPublic(course=body.course, lab=lab_id, discarded=discarded)
 
 
 @router.post("/{lab_id}/regrade", response_model=RegradePublic, status_code=202)

@@ -26,7 +26,9 @@ router = APIRouter(prefix="/sessions", tags=["sessions"])
 async def create_session(body: SessionCreate, user: CurrentUser, live: Live, request: Request) -> SessionPublic:
     """Create a session (stopped unless ``run`` is true) on the simulator, or on a hardware rig in your booked
     slot (``hardware``); ``lab``: on your variant of that lab."""
-    bench = await asyncio.to_thread(lab_bench, request.app.state.db, body.lab, body.rig, user) if body.lab else None
+    key = request.app.state.settings.variants_key
+    bench = await asyncio.to_thread(lab_bench, request.app.state.db, body.lab, body.rig, user, key) \
+        if body.lab else None
     board = None
     if body.hardware is not None:
         board = await asyncio.to_thread(bind_hardware, request.app.state.db, body.hardware, user)

@@ -41,7 +41,8 @@ async def submit(lab_id: str, task_id: str, request: Request, user: CurrentUser,
 
     def file() -> tuple[Any, bool]:
         with app.state.db.session() as db:
-            row, replayed = service.submit(db, user, lab_id, task_id, answer, idempotency_key, recording)
+            row, replayed = service.submit(db, user, lab_id, task_id, answer, idempotency_key, recording,
+                                           key=app.state.settings.variants_key)
             return (row.id, row.status, row.attempt), replayed
 
     async with app.state.grading.filing:

@@ -51,7 +51,7 @@ def _tables(db: Database) -> set[str]:
 def test_empty_to_head_to_base(database: Database):
     assert _tables(database) == set()
     database.migrate()
-    assert database.revision() == "0004"
+    assert database.revision() == "0005"
     assert _tables(database) == TABLES
     with database.engine.connect() as conn:
         # What the models declare is what the migrations made: no column, index or type apart.
@@ -85,7 +85,7 @@ def test_a_database_from_before_migrations_is_adopted(database: Database):
         conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
                           "VALUES (1, 'veteran', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
     database.migrate()
-    assert database.revision() == "0004"
+    assert database.revision() == "0005"
     with database.engine.connect() as conn:
         assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []

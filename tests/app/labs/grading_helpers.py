@@ -67,3 +67,15 @@ def wait_graded(client: httpx.Client, submission_id: str, timeout_s: float = 90.
             return body
         time.sleep(0.1)
     raise AssertionError(f"submission {submission_id} not graded in {timeout_s} s: {body}")
+
+
+def server_source(live: Any, lab_id: str, username: str) -> labs.KeyedSource:
+    """The server's keyed draw for ``username`` in lab ``lab_id`` (what their bench runs and the grader knows)."""
+    from sqlalchemy import select
+
+    from app.grading import sheets
+    from app.models import User
+
+    with live.app.state.db.session() as db:
+        course_id = db.scalar(select(User.course_id).where(User.username == username))
+        return sheets.variant_source(db, live.settings.variants_key, lab_id, course_id)

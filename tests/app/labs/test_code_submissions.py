@@ -30,7 +30,7 @@ def course(sqlite_server):
     alice, a = sqlite_server.user_client("student", course, "alice")
     lab_id, source = H.copy_of("pid_tuning", attempts=3, cooldown_s=0)
     H.upload_and_publish(teacher, source, course)
-    yield {"teacher": teacher, "alice": (alice, a), "lab": lab_id, "source": source}
+    yield {"teacher": teacher, "alice": (alice, a), "lab": lab_id, "source": source, "live": sqlite_server}
     teacher.close()
     a.close()
 
@@ -50,7 +50,8 @@ def test_code_is_graded_by_the_worker_in_the_sandbox_as_offline(course):
     assert r.status_code == 202, r.text
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
-    offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code})
+    offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code},
+                         variant_source=H.server_source(course["live"], course["lab"], alice))
     # The worker's grade is the offline one, check for check; the reference PI meets the spec on every variant
     # (tests/labs/builtin/test_pid_spec.py), this freshly named student's too.
     assert graded["score"] == offline.score == 1.0

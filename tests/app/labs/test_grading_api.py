@@ -27,7 +27,8 @@ def course(live_server):
     bob, b = live_server.user_client("student", course, "bob")
     lab_id, source = H.copy_of("pid_tuning", attempts=3, cooldown_s=0)
     H.upload_and_publish(teacher, source, course)
-    yield {"course": course, "teacher": teacher, "alice": (alice, a), "bob": (bob, b), "lab": lab_id}
+    yield {"course": course, "teacher": teacher, "alice": (alice, a), "bob": (bob, b), "lab": lab_id,
+           "live": live_server}
     for c in (teacher, a, b):
         c.close()
 
@@ -53,6 +54,11 @@ def _sheet(course):
     return labs.parse_sheet(H.builtin_source("pid_tuning").replace("id: pid_tuning", f"id: {course['lab']}"))
 
 
+def _source(course, student, lab_id=None):
+    """The server's keyed draw of ``student``'s variant: what ``dynolab lab grade --variant`` is given."""
+    return H.server_source(course["live"], lab_id or course["lab"], student)
+
+
 def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     """What the worker writes is exactly what ``dynolab lab grade`` gives for that student's variant."""
     alice, a = course["alice"]
@@ -61,7 +67,7 @@ def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     assert r.json()["status"] == "queued" and r.json()["attempt"] == 1
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
-    offline = labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED)
+    offline = labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED, variant_source=_source(course, alice))
     assert offline.score >= 0.9  # the reference gains, on a ±10 % variant
     assert graded["score"] == offline.score and graded["points"] == offline.points
     assert graded["max_points"] == 10
@@ -75,7 +81,7 @@ def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     assert "variant" not in graded["provenance"] and "seeds" not in graded["provenance"]
     seen = course["teacher"].get(f"/submissions/{r.json()['id']}").json()["provenance"]
     assert seen["variant"]["rig"]["motor"]["gain_rad_s_per_v"] == pytest.approx(
-        labs.variant_setup(_sheet(course), alice)["rig.motor.gain_rad_s_per_v"])
+        labs.variant_setup(_sheet(course), alice, _source(course, alice))["rig.motor.gain_rad_s_per_v"])
 
 
 def test_a_wrong_answer_gets_its_specific_feedback(course):
@@ -178,7 +184,8 @@ def test_gradebook_csv_parses_back_with_the_right_numbers_and_overrides_count(co
         assert float(parsed["total"]) == pytest.approx(row["total"])
     # alice: the reference gains on speed_step several times, one overridden to 7.5 — the best (her variant's
     # offline grade, 7.5 only if that were lower) counts.
-    best = max(labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED).points, 7.5)
+    best = max(labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED,
+                          variant_source=_source(course, alice)).points, 7.5)
     assert float(by_student[alice][f"{lab}/speed_step"]) == pytest.approx(best)
     assert course["alice"][1].post(f"/submissions/{sid}/override",
                                    json={"points": 10, "reason": "me"}).status_code == 403
@@ -202,7 +209,7 @@ def test_a_lab_session_starts_from_the_variant_and_refuses_fixed_settings(course
     assert r.status_code == 201, r.text
     s = r.json()
     assert s["lab"] == course["lab"]
-    variant = labs.variant_setup(_sheet(course), alice)
+    variant = labs.variant_setup(_sheet(course), alice, _source(course, alice))
     # The rig is the variant, but its own parameters are what the student is asked to measure: not shown to them,
     # in the session or in the recording's preamble; their instructor sees them.
     assert "rig.motor.gain_rad_s_per_v" in {r.path for r in _sheet(course).randomise}
@@ -284,7 +291,8 @@ def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
     (check,) = seen["checks"]
     assert check["passed"] is False and check["target"] is None and check["low"] is None and check["high"] is None
     assert check["value"] == 0.5 and check["feedback"] == "Longest period 0.5 s: not within 15 % of the true value"
-    truth = labs.grade(labs.parse_sheet(source), "longest_period", alice, {"period_s": 0.5}).checks[0].target
+    truth = labs.grade(labs.parse_sheet(source), "longest_period", alice, {"period_s": 0.5},
+                       variant_source=_source(course, alice, lab_id)).checks[0].target
     assert f"{truth:.3g}" not in str(seen)
     full = course["teacher"].get(f"/submissions/{r.json()['id']}").json()
     assert full["checks"][0]["target"] == pytest.approx(truth) and f"{truth:.3g}" in full["checks"][0]["feedback"]

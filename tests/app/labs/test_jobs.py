@@ -17,6 +17,8 @@ from app.models import Course, Submission
 
 PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 PI = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0}}}}
+#: The server's variant key, as Settings.variants_key gives it.
+KEY = b"jobs-test-variant-key"
 
 
 @pytest.fixture(params=["sqlite", "postgres"], scope="module")
@@ -48,7 +50,7 @@ def _submission(db: Database) -> str:
         user = bootstrap.add_user(s, f"s-{uuid.uuid4().hex[:6]}", "password-1", "student", "jobs")
         course = s.scalar(select(Course).where(Course.name == "jobs"))
         bootstrap.publish_builtins(s, course, ["pid_tuning"])
-        row, _ = service.submit(s, user, "pid_tuning", "position_step", PI, None)
+        row, _ = service.submit(s, user, "pid_tuning", "position_step", PI, None, key=KEY)
         return row.id
 
 
@@ -59,10 +61,10 @@ def _row(db: Database, sid: str) -> Submission:
 
 def test_a_job_run_twice_writes_one_grade(db):
     sid = _submission(db)
-    assert jobs.grade_submission(db, sid, "w1") is True
+    assert jobs.grade_submission(db, sid, "w1", key=KEY) is True
     first = _row(db, sid)
     assert first.status == "graded" and first.runs == 1 and first.worker == "w1"
-    assert jobs.grade_submission(db, sid, "w2") is False
+    assert jobs.grade_submission(db, sid, "w2", key=KEY) is False
     again = _row(db, sid)
     assert (again.graded_at, again.worker, again.runs, again.points) == (first.graded_at, "w1", 1, first.points)
 
@@ -73,8 +75,8 @@ def test_a_lease_that_ran_out_lets_another_worker_in_and_only_one_grade_is_writt
     assert gen_a is not None
     assert jobs.claim(db, sid, "other", lease_s=60.0) == gen_a  # re-claimed, same generation
     assert jobs.claim(db, sid, "third", lease_s=60.0) is None  # a live lease keeps everyone else out
-    assert jobs._finish(db, sid, gen_a) is True  # the slow one finishes first: its grade stands
-    assert jobs._finish(db, sid, gen_a) is False  # the other's write finds it graded
+    assert jobs._finish(db, sid, gen_a, KEY) is True  # the slow one finishes first: its grade stands
+    assert jobs._finish(db, sid, gen_a, KEY) is False  # the other's write finds it graded
     row = _row(db, sid)
     assert row.status == "graded" and row.runs == 2
 
@@ -82,20 +84,20 @@ def test_a_lease_that_ran_out_lets_another_worker_in_and_only_one_grade_is_writt
 def test_a_run_from_before_a_regrade_cannot_write_over_it(db):
     sid = _submission(db)
     stale = jobs.claim(db, sid, "before", lease_s=60.0)
-    assert jobs._finish(db, sid, stale) is True
+    assert jobs._finish(db, sid, stale, KEY) is True
     course_id = _row(db, sid).course_id
     with db.session() as s:
         assert sid in gradebook.regrade(s, "pid_tuning", course_id)
     assert _row(db, sid).status == "queued" and _row(db, sid).generation == stale + 1
-    assert jobs._finish(db, sid, stale) is False  # the old generation's write is refused
-    assert jobs.grade_submission(db, sid, "after") is True
+    assert jobs._finish(db, sid, stale, KEY) is False  # the old generation's write is refused
+    assert jobs.grade_submission(db, sid, "after", key=KEY) is True
     row = _row(db, sid)
     assert row.status == "graded" and row.worker == "after"
 
 
 def test_grade_next_takes_the_oldest_due_row_until_none_is_due(db):
     a, b = _submission(db), _submission(db)
-    while jobs.grade_next(db, "n1"):
+    while jobs.grade_next(db, "n1", key=KEY):
         pass
     assert _row(db, a).status == _row(db, b).status == "graded"
     assert _row(db, a).graded_at <= _row(db, b).graded_at

@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import labs
 from labs.builtin import sheet_path
+
+_spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
+H = importlib.util.module_from_spec(_spec)
+sys.modules["grading_helpers"] = H
+_spec.loader.exec_module(H)
 
 SERVER_SETTINGS = {"grading_workers": 1}
 
@@ -39,7 +48,11 @@ def test_source_and_preview_with_a_students_variant_for_instructors_only(sqlite_
         assert r.status_code == 200, r.text
         body = r.json()
         sheet = labs.builtin_sheet("system_id")
-        assert body["student"] == name and body["variant"] == dict(labs.draw_variant(sheet, name))
+        server = H.server_source(sqlite_server, "system_id", name)
+        assert body["student"] == name and body["variant"] == dict(labs.draw_variant(sheet, name, server))
+        assert body["noise_seed"] == server.seed(sheet, name, "")
+        # The sheet's committed seed is not the server's draw (the offline attack).
+        assert body["variant"] != labs.draw_variant(sheet, name)
         assert set(body["variant"]) == {"rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s",
                                         "rig.brake.rated_torque_nm"}
         assert [t["id"] for t in body["tasks"]] == ["motor", "brake"]

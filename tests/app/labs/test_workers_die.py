@@ -112,7 +112,9 @@ def test_two_dynolab_workers_share_a_surge_through_procrastinate(postgres_url, m
     lab_id, source = _slow_copy(20.0)
     with teacher:
         H.upload_and_publish(teacher, source, "surge")
-    env = P._env(tmp_path / "w", DYNOLAB_DATABASE_URL=postgres_url)
+    # Another machine's worker: the server's variant key is given, or it would grade other variants.
+    env = P._env(tmp_path / "w", DYNOLAB_DATABASE_URL=postgres_url,
+                 DYNOLAB_VARIANT_KEY=live.settings.variants_key.decode())
     logs = [tmp_path / f"worker-{i}.log" for i in range(2)]
     files = [open(log, "w") for log in logs]
     workers = [_worker(env, f) for f in files]
@@ -140,7 +142,8 @@ def test_two_dynolab_workers_share_a_surge_through_procrastinate(postgres_url, m
 
         with db.session() as s:
             user = s.scalar(select(User).where(User.username == names[0]))
-            orphan, _ = service.submit(s, user, lab_id, "derivative_filter", H.PI_SPEED, None)
+            orphan, _ = service.submit(s, user, lab_id, "derivative_filter", H.PI_SPEED, None,
+                                       key=live.settings.variants_key)
             orphan_id = orphan.id
         wait_for(lambda: _row(db, orphan_id).status == "graded", timeout=60, interval=0.25)
     finally:
