@@ -7,6 +7,7 @@ CLI call — is re-exported here; the modules behind it are private.
 from . import builtin as _builtin  # noqa: F401  (registers the built-in labs' metrics)
 from .builtin import builtin_sheet, builtin_sheets
 from .errors import GraderError, SheetError, SheetIssue, SubmissionFormatError
+from .feedback import hidden_paths, student_view
 from .grading import Grade, grade, submission_schema, visible
 from .sheet import LabSheet, Task, load_sheet, parse_sheet, validate_sheet
 from .submissions import Recording
@@ -14,5 +15,5 @@ from .variants import GivenVariant, KeyedSource, SheetSeed, VariantSource, draw_
 
 __all__ = ["GivenVariant", "Grade", "GraderError", "KeyedSource", "LabSheet", "Recording", "SheetError", "SheetIssue",
            "SheetSeed", "SubmissionFormatError", "Task", "VariantSource", "builtin_sheet", "builtin_sheets",
-           "draw_variant", "grade", "load_sheet", "parse_sheet", "submission_schema", "validate_sheet",
-           "variant_setup", "visible"]
+           "draw_variant", "grade", "hidden_paths", "load_sheet", "parse_sheet", "student_view", "submission_schema",
+           "validate_sheet", "variant_setup", "visible"]

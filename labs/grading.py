@@ -27,11 +27,14 @@ from sim.settings.spec import nest
 from . import metrics as MX
 from .checks import CheckResult, judge
 from .errors import GraderError, SubmissionFormatError
+from .feedback import keeps_secret, visible
 from .provenance import code_version
 from .runs import ScenarioRun, run_scenarios, scenario_setups
 from .sheet import Check, LabSheet, Task
 from .submissions import Recording, parse_answer, parse_code, parse_setup, parse_window
 from .variants import VariantSource, draw_variant, offline_source, variant_seed, variant_setup
+
+__all__ = ["Grade", "Plot", "grade", "keeps_secret", "submission_schema", "visible"]
 
 #: Points per plotted series: enough for a step response, small enough for a JSON grade.
 PLOT_POINTS = 400
@@ -236,61 +239,3 @@ def submission_schema(sheet: LabSheet, task_id: str) -> dict[str, Any]:
     from .schema_json import task_schema
 
     return task_schema(sheet, sheet.task(task_id))
-
-
-def visible(grade_doc: Mapping[str, Any], task: Task, past_deadline: bool,
-            truths_shown: bool = False) -> dict[str, Any]:
-    """The grade as the sheet lets the student see it now (``feedback``: immediately, score_only, after_deadline).
-
-    A check against a truth the student does not know (their variant's hidden value, or the answer itself)
-    says whether they are within what was asked, never the truth, the band around it or their distance from
-    it — one wrong answer would give them the right one. ``truths_shown``: once the deadline has passed.
-    """
-    doc = dict(grade_doc)
-    if task.feedback == "immediately" or (task.feedback == "after_deadline" and past_deadline):
-        if truths_shown or "checks" not in doc:
-            return doc
-        checks = {c.name: c for c in task.checks}
-        doc["checks"] = [_withheld(checks[c["name"]], c) if c.get("name") in checks and keeps_secret(checks[c["name"]])
-                         else c for c in doc["checks"]]
-        return doc
-    if task.feedback == "after_deadline":
-        return {"lab": doc["lab"], "task": doc["task"], "student": doc["student"], "status": "graded",
-                "feedback_after": task.deadline.isoformat() if task.deadline else None}
-    return {k: doc[k] for k in ("lab", "task", "student", "score", "points", "max_points")}
-
-
-def keeps_secret(check: Check) -> bool:
-    """Whether ``check`` compares with a truth the student must find themselves (see :func:`visible`)."""
-    names = [check.truth, dict(check.args).get("truth")]
-    return _is_distance(check) or any(n is not None and n not in MX.PUBLIC_TRUTHS for n in names)
-
-
-def _is_distance(check: Check) -> bool:
-    metric = MX.METRICS.get(check.metric)
-    return metric is not None and metric.distance
-
-
-def _withheld(check: Check, result: Mapping[str, Any]) -> dict[str, Any]:
-    """``result`` as the student sees it: their own number (not a distance to the truth) and the verdict."""
-    u = f" {check.unit}" if check.unit else ""
-    if check.tolerance is not None:
-        tol = f"{check.tolerance * 100:g} %" if check.relative else f"{check.tolerance:g}{u}"
-    elif check.at_most is not None:
-        tol = f"{check.at_most:g}{u}"
-    else:
-        tol = ""
-    asked = f"within {tol} of the true value" if tol else "the true value"
-    if _is_distance(check) and check.at_most is not None and check.tolerance is None:
-        asked = f"at most {tol} off the true value"
-    # Only the student's own number is echoed: a distance to the truth (two of them pin it down) and a value
-    # the grader measured (a tap's ring frequency is the next task's answer) are withheld too.
-    metric = MX.METRICS.get(check.metric)
-    own = result.get("value") if metric is not None and metric.needs == "answer" and not metric.distance else None
-    label = check.label or check.name
-    shown = f" {own:.3g}{u}" if isinstance(own, int | float) and math.isfinite(own) else ""
-    verdict = asked if result.get("passed") else \
-        asked.replace("at most", "more than", 1) if asked.startswith("at most") else "not " + asked
-    where = f" ({result['scenario']})" if result.get("scenario") else ""
-    return {**result, "value": own, "target": None, "low": None, "high": None, "asked": asked,
-            "feedback": f"{label}{shown}: {verdict}{where}"}

@@ -143,8 +143,11 @@ def parse_window(sheet: LabSheet, task: Task, answer: Any, recording: Recording 
         same = math.isclose(got, value, rel_tol=1e-9) if isinstance(value, float) and isinstance(got, int | float) \
             else got == value
         if not same:
-            raise SubmissionFormatError(f"recording.setup.{path}",
-                                        f"the recording ran with {got!r}; this lab needs {value!r}")
+            # A randomised path's value is the student's to measure: neither number is said.
+            said = f"the recording ran with {got!r}; this lab needs {value!r}" if path in sheet.fixed else \
+                "the recording ran on another variant than yours: record on a session of this lab opened now " \
+                "(after a redraw of the lab's variants, earlier sessions run the old ones)"
+            raise SubmissionFormatError(f"recording.setup.{path}", said)
     missing = [c for c in (*task.columns, "t") if c not in recording.columns]
     if missing:
         raise SubmissionFormatError("recording.columns", f"the recording lacks {', '.join(missing)}")

@@ -220,6 +220,16 @@ def latest_override(db: Session, submission_id: str) -> OverridePublic | None:
                           at=aware(o.created_at))
 
 
+def _task_of(db: Session, row: Submission) -> labs.Task | None:
+    record = db.get(LabSheetRecord, row.lab_id)
+    if record is None:
+        return None
+    try:
+        return sheets.sheet_of(record).task(row.task_id)
+    except KeyError:
+        return None
+
+
 def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
     """The submission as ``viewer`` may see it now: instructors all of it, students per the sheet's rule."""
     student = db.scalar(select(User.username).where(User.id == row.user_id)) or "?"
@@ -236,19 +246,11 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
         doc["points"] = override.points
         doc["score"] = min(1.0, override.points / doc["max_points"])
     if not viewer.is_instructor:
-        record = db.get(LabSheetRecord, row.lab_id)
-        if record is not None:
-            sheet = sheets.sheet_of(record)
-            try:
-                task = sheet.task(row.task_id)
-            except KeyError:
-                task = None
-            if task is not None:
-                deadline = deadline_of(task, publication_for(db, row.lab_id, viewer))
-                past = deadline is None or utcnow() > deadline
-                doc = labs.visible(doc, task, past, truths_shown=deadline is not None and utcnow() > deadline)
-                if task.feedback == "after_deadline" and not past:
-                    doc["feedback_after"] = deadline
+        task = _task_of(db, row)
+        if task is not None:
+            doc = labs.student_view(doc, task, deadline_of(task, publication_for(db, row.lab_id, viewer)), utcnow())
+        else:  # the lab or the task is gone: nothing but the score (labs.feedback cannot judge the rest)
+            doc = {k: doc.get(k) for k in ("score", "points", "max_points")}
     out.update(score=doc.get("score"), points=doc.get("points"), max_points=doc.get("max_points"),
                feedback_after=doc.get("feedback_after"), override=override)
     if "checks" in doc:
@@ -257,9 +259,6 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
         out["provenance"] = doc.get("provenance")
         out["output"] = doc.get("output") or None
         out["fault"] = doc.get("fault")
-        if not viewer.is_instructor and out["provenance"]:
-            # The variant's values (and the seeds they are drawn from) are what the student is asked to measure.
-            out["provenance"] = {k: v for k, v in out["provenance"].items() if k not in ("variant", "seeds")}
     return SubmissionPublic(**out)
 
 

@@ -110,8 +110,8 @@ def variant_of(db: Session, sheet: labs.LabSheet, user: User, key: bytes) -> dic
 
 
 def hidden_paths(sheet: labs.LabSheet) -> frozenset[str]:
-    """The student's own parameters: the sheet asks them to measure these, so their values are not shown to them."""
-    return frozenset(r.path for r in sheet.randomise)
+    """What a student's lab session does not show them: decided by :func:`labs.hidden_paths`."""
+    return labs.hidden_paths(sheet)
 
 
 def locked_paths(sheet: labs.LabSheet) -> frozenset[str]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from sim.rigs import RIGS
 from sim.settings import Value
 
 from .scene import SceneOptions
@@ -20,8 +21,14 @@ def _num(setup: Mapping[str, Value], path: str) -> float:
 
 
 def scene_options(session: Any) -> SceneOptions:
-    """Pendulum arm if the load emulates one; load inertia and backlash on the dynamic rig."""
-    setup: Mapping[str, Value] = session.setup
+    """Pendulum arm if the load emulates one; load inertia and backlash on the dynamic rig.
+
+    A lab's hidden parameter (the student's to measure: ``session.hidden``) is drawn at its default, so the
+    picture — a flywheel's radius grows with its inertia — does not give it away.
+    """
+    hidden: frozenset[str] = getattr(session, "hidden", frozenset())
+    setup: Mapping[str, Value] = {p: (RIGS[session.rig].settings[p].default if p in hidden else v)
+                                  for p, v in session.setup.items()}
     rig = session.rig
     if rig == "dynamic":
         kind = str(setup["load.kind"])

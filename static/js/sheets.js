@@ -208,6 +208,18 @@ async function publish() {
   }
 }
 
+async function redraw() {
+  if (!state.current) return showMessage("Pick a sheet in the table (or save one) first.");
+  const course = $("pub-course").value.trim() || state.user.course;
+  if (!window.confirm(`Draw every variant of ${state.current} in ${course} anew? Only possible before its first submission.`)) return;
+  try {
+    const r = await post(`/labs/${encodeURIComponent(state.current)}/variants/redraw`, { course });
+    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current} (${r.discarded} drawn before, now discarded).`;
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
 async function regrade(id) {
   if (!window.confirm(`Regrade every submission of ${id} with its current sheet?`)) return;
   try {
@@ -270,6 +282,7 @@ export async function initSheets(user) {
   $("save").addEventListener("click", save);
   $("preview").addEventListener("click", preview);
   $("publish").addEventListener("click", publish);
+  $("redraw").addEventListener("click", redraw);
   renderGutter();
   await refresh();
 }

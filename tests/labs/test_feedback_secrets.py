@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 
 import pytest
 
@@ -69,8 +68,14 @@ def test_the_students_view_holds_the_verdict_not_the_truth(lab, task):
     seen = labs.visible(raw, sheet_task, past_deadline=True)
     checks = {c.name: c for c in sheet_task.checks}
     for full, shown in zip(raw["checks"], seen["checks"], strict=True):
+        hidden = [sc.name for sc in sheet_task.run.scenarios if sc.hidden] if sheet_task.run else []
+        # A hidden scenario is never named to the student, in any check (labs.feedback).
+        assert not any(name in json.dumps(shown) for name in hidden), shown
         if not keeps_secret(checks[full["name"]]):
-            assert shown == full
+            same = ("scenario", "feedback")
+            assert {k: v for k, v in shown.items() if k not in same} == {k: v for k, v in full.items() if k not in same}
+            if not any(name in full["scenario"] for name in hidden):
+                assert shown == full
             continue
         assert shown["target"] is None and shown["low"] is None and shown["high"] is None
         assert shown["passed"] == full["passed"] and shown["points"] == full["points"]
@@ -99,17 +104,22 @@ def test_two_wrong_motor_gains_do_not_pin_down_the_true_one():
         assert "more than 3 % off the true value" in k_seen["feedback"]
 
 
-def test_a_truth_the_student_asked_for_is_shown_beside_their_result():
-    """load_emulation's felt inertia is compared with the inertia the student asked the drive to emulate."""
+def test_the_inertia_a_student_emulates_is_their_hidden_variant_and_is_not_shown():
+    """load_emulation's felt inertia is compared with the student's randomised inertia, which their bench hides:
+    neither it nor the felt J (within 2 % of it) is in their copy of the grade until the deadline."""
     sheet = labs.builtin_sheet("load_emulation")
     task = next(t for t in sheet.tasks if any(c.name == "felt inertia" for c in t.checks))
     ref = importlib.import_module("labs.builtin.load_emulation.reference")
     raw = grade("load_emulation", task.id, STUDENT, ref.answer(task.id, STUDENT)).to_json()
     felt = [c for c in labs.visible(raw, task, True)["checks"] if c["name"] == "felt inertia"]
-    assert felt and all(c["target"] is not None and math.isfinite(c["target"]) for c in felt)
+    assert felt and all(c["target"] is None and c["value"] is None for c in felt)
+    inertia = labs.draw_variant(sheet, STUDENT)["load.inertia.inertia_kg_m2"]
+    assert not any(n in json.dumps(felt) for n in _numbers(inertia))
 
 
 def test_after_the_deadline_the_student_sees_every_number():
     sheet = labs.builtin_sheet("sampling")
     raw = grade("sampling", "longest_period", STUDENT, {"period_s": 0.5}).to_json()
-    assert labs.visible(raw, sheet.task("longest_period"), True, truths_shown=True) == raw
+    # Every number, and the variant; the seeds of the draw never (labs.feedback).
+    shown = {**raw, "provenance": {k: v for k, v in raw["provenance"].items() if k != "seeds"}}
+    assert labs.visible(raw, sheet.task("longest_period"), True, truths_shown=True) == shown

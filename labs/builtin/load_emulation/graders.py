@@ -92,6 +92,7 @@ def felt_inertia_kg_m2(ctx: Context, from_s: float = 0.0) -> float:
     return j
 
 
-@truth("asked_inertia", public=True)  # the inertia the student asked the drive to emulate
+# Not public: the inertia is the student's variant, hidden on their bench; a felt J within 2 % of it would say it.
+@truth("asked_inertia")
 def asked_inertia(ctx: Context) -> float:
     return ctx.num("load.inertia.inertia_kg_m2")

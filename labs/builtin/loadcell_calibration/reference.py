@@ -11,7 +11,7 @@ from sim.settings import Values, number
 
 from ... import builtin_sheet
 from ...submissions import Recording
-from ...variants import variant_setup
+from ...variants import VariantSource, variant_setup
 from . import graders as G
 
 TAP_WINDOW = (0.02, 0.3)
@@ -50,8 +50,8 @@ def tap_recording(values: Values, quiet: bool = True) -> Recording:
     return Recording(out, rig.columns, rig.validate(changes, base=values))
 
 
-def answer(task_id: str, student: str) -> dict[str, Any]:
-    values = variant_setup(builtin_sheet("loadcell_calibration"), student)
+def answer(task_id: str, student: str, source: VariantSource | None = None) -> dict[str, Any]:
+    values = variant_setup(builtin_sheet("loadcell_calibration"), student, source)
     if task_id == "calibration":
         return calibrate(values)
     if task_id == "tap":
@@ -70,5 +70,7 @@ def rig_col(name: str) -> int:
     return RIGS["fractional"].columns.index(name)
 
 
-def recording(task_id: str, student: str) -> Recording | None:
-    return tap_recording(variant_setup(builtin_sheet("loadcell_calibration"), student)) if task_id == "tap" else None
+def recording(task_id: str, student: str, source: VariantSource | None = None) -> Recording | None:
+    if task_id != "tap":
+        return None
+    return tap_recording(variant_setup(builtin_sheet("loadcell_calibration"), student, source))

@@ -7,7 +7,7 @@ from typing import Any
 from sim.settings.spec import number
 
 from ... import builtin_sheet
-from ...variants import variant_setup
+from ...variants import VariantSource, variant_setup
 
 #: The built-in PID (derivative on the measurement, filtered; anti-windup) plus AFC, as a student writes it.
 AFC_CODE = '''
@@ -50,8 +50,8 @@ def afc_code(omega_rad_s: float) -> str:
     return AFC_CODE.replace("{omega!r}", repr(float(omega_rad_s)))
 
 
-def answer(task_id: str, student: str) -> dict[str, Any]:
-    v = variant_setup(builtin_sheet("nonlinear"), student)
+def answer(task_id: str, student: str, source: VariantSource | None = None) -> dict[str, Any]:
+    v = variant_setup(builtin_sheet("nonlinear"), student, source)
     pid = {"kp": 12.0, "ki": 4.0, "kd": 4.0, "derivative_filter_rad_s": 20.0}
     answers: dict[str, dict[str, Any]] = {
         "afc": {"setup": {"controller": {"pid": pid, "afc": {"omega_rad_s": v["load.profile.omega_rad_s"],

@@ -38,5 +38,5 @@ ANSWERS: dict[str, dict[str, Any]] = {
 }
 
 
-def answer(task_id: str, student: str) -> dict[str, Any]:
+def answer(task_id: str, student: str, source: Any = None) -> dict[str, Any]:
     return ANSWERS[task_id]

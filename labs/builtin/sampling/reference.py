@@ -8,12 +8,12 @@ from typing import Any
 from sim.settings import number, whole
 
 from ... import builtin_sheet
-from ...variants import variant_setup
+from ...variants import VariantSource, variant_setup
 from . import graders as G
 
 
-def answer(task_id: str, student: str) -> dict[str, Any]:
-    v = variant_setup(builtin_sheet("sampling"), student)
+def answer(task_id: str, student: str, source: VariantSource | None = None) -> dict[str, Any]:
+    v = variant_setup(builtin_sheet("sampling"), student, source)
     if task_id == "longest_period":
         return {"period_s": G.longest_period_of(v)}
     if task_id == "alias":

@@ -11,7 +11,7 @@ from sim.settings import number
 from sim.trace import Trace
 
 from ... import builtin_sheet
-from ...variants import variant_setup
+from ...variants import VariantSource, variant_setup
 
 STEP_V = 3.0
 
@@ -41,8 +41,8 @@ def identify_brake(values: dict) -> float:
     return float(np.mean(tr["loadcell_force"][late]) * arm / np.mean(tr["coil_current"][late]))
 
 
-def answer(task_id: str, student: str) -> dict[str, Any]:
-    values = variant_setup(builtin_sheet("system_id"), student)
+def answer(task_id: str, student: str, source: VariantSource | None = None) -> dict[str, Any]:
+    values = variant_setup(builtin_sheet("system_id"), student, source)
     if task_id == "motor":
         k, tau = identify_motor(values)
         return {"K": k, "tau": tau}
