@@ -45,3 +45,11 @@ def test_a_backlash_shaft_draws_its_gap_and_its_own_inertia():
 def test_an_idle_load_machine_draws_nothing():
     options = scene_options(session("dynamic", load={"kind": "none"}))
     assert options.load_inertia_kg_m2 == 0 and options.backlash_rad == 0
+
+
+def test_a_labs_hidden_inertia_is_drawn_at_the_default_not_the_students_own():
+    """The flywheel's radius grows with its inertia: drawn from a lab's hidden variant, it would give it away."""
+    s = session("dynamic", load={"inertia": {"inertia_kg_m2": 0.0731}})
+    assert scene_options(s).load_inertia_kg_m2 == 0.0731  # an open bench: what the student set
+    s.hidden = frozenset({"load.inertia.inertia_kg_m2"})
+    assert scene_options(s).load_inertia_kg_m2 == 0.08
