@@ -177,6 +177,20 @@ class GradebookRow(BaseModel):
     total: float
 
 
+class VariantExport(BaseModel):
+    student: str
+    variant: dict[str, Any] = Field(description="The student's drawn values of the randomised settings (flat paths).")
+    noise_seed: int = Field(description="The base of their graded runs' noise.")
+
+
+class VariantsPublic(BaseModel):
+    """Every student's variant of a lab in a course; each item is a file `dynolab lab grade --variant` reads."""
+
+    course: str
+    lab: str
+    data: list[VariantExport]
+
+
 class GradebookPublic(BaseModel):
     course: str
     tasks: list[GradebookTask]

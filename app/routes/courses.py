@@ -1,4 +1,4 @@
-"""A course's gradebook (JSON or CSV) and one student's submissions."""
+"""A course's gradebook (JSON or CSV), its students' variants of a lab, and one student's submissions."""
 
 from __future__ import annotations
 
@@ -8,11 +8,13 @@ from fastapi import APIRouter, Query
 from fastapi.responses import Response
 from sqlalchemy import select
 
-from ..deps import CurrentUser, DbSession
+import labs
+
+from ..deps import CurrentUser, DbSession, VariantKey
 from ..errors import NotFound
 from ..grading import gradebook as book
-from ..grading import service
-from ..grading.schemas import GradebookPublic, SubmissionsPublic
+from ..grading import service, sheets
+from ..grading.schemas import GradebookPublic, SubmissionsPublic, VariantExport, VariantsPublic
 from ..models import Submission, User
 
 router = APIRouter(prefix="/courses", tags=["courses"])
@@ -43,3 +45,20 @@ def student_submissions(course: str, username: str, user: CurrentUser, db: DbSes
                       .order_by(Submission.created_at.desc()))
     data = [service.public(db, r, user) for r in rows]
     return SubmissionsPublic(data=data, count=len(data))
+
+
+@router.get("/{course}/labs/{lab_id}/variants", response_model=VariantsPublic)
+def export_variants(course: str, lab_id: str, user: CurrentUser, db: DbSession, key: VariantKey) -> VariantsPublic:
+    """Every student's variant of the lab, as the server draws it (instructors of the course): the exports
+    `dynolab lab grade --variant` grades on."""
+    service.instructor_of(user, course)
+    sheet = sheets.sheet_of(sheets.get_record(db, lab_id))
+    course_id = service.course_row(db, course).id
+    if sheets.publication_of(db, lab_id, course_id) is None:
+        raise NotFound(f"{lab_id} is not published to {course}.")
+    source = sheets.variant_source(db, key, lab_id, course_id)
+    students = db.scalars(select(User.username).where(User.course_id == course_id, User.role == "student")
+                          .order_by(User.username))
+    data = [VariantExport(student=name, variant=labs.draw_variant(sheet, name, source),
+                          noise_seed=source.seed(sheet, name, "")) for name in students]
+    return VariantsPublic(course=course, lab=lab_id, data=data)

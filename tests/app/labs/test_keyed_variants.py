@@ -158,3 +158,20 @@ def test_offline_grading_names_its_variant_and_an_export_reproduces_the_servers_
     wrong = subprocess.run([*base[:-1], "someone-else", "--variant", str(export)], capture_output=True, text=True,
                            timeout=120)
     assert wrong.returncode == 2 and "student" in wrong.stdout, (wrong.stdout, wrong.stderr)
+
+
+def test_the_gradebooks_variant_export_is_the_servers_draw_for_instructors_only(course):
+    teacher, (ann, a) = course["teacher"], course["students"][0]
+    r = teacher.get(f"/courses/{course['name']}/labs/{course['lab']}/variants")
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["course"] == course["name"] and body["lab"] == course["lab"]
+    by_name = {item["student"]: item for item in body["data"]}
+    assert set(by_name) == {name for name, _ in course["students"]}
+    for name, _ in course["students"]:
+        preview = _preview(course, name)
+        assert by_name[name]["variant"] == preview["variant"]
+        assert by_name[name]["noise_seed"] == preview["noise_seed"]
+    assert a.get(f"/courses/{course['name']}/labs/{course['lab']}/variants").status_code == 403
+    assert teacher.get(f"/courses/{course['name']}/labs/no_such_lab/variants").status_code == 404
+    assert ann in by_name
