@@ -9,6 +9,8 @@ from collections.abc import Iterable
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
+import labs
+
 from ..models import GradeOverride, LabSheetRecord, Publication, Submission, User
 from . import sheets
 from .schemas import GradebookPublic, GradebookRow, GradebookTask
@@ -67,15 +69,19 @@ def as_csv(book: GradebookPublic) -> str:
     return out.getvalue()
 
 
-def regrade(db: Session, lab_id: str, course_id: int | None) -> list[str]:
+def regrade(db: Session, lab_id: str, course_id: int | None, key: bytes) -> list[str]:
     """Queue every graded (or failed by us) submission of the lab in the course again; the new generation's
-    grade is the one written."""
-    ids = list(db.scalars(select(Submission.id).where(
+    grade is the one written, on each student's variant as the sheet now draws it (recorded again)."""
+    rows = list(db.execute(select(Submission.id, User.username).join(User, User.id == Submission.user_id).where(
         Submission.lab_id == lab_id, Submission.course_id == course_id, Submission.status.in_(("graded", "error")),
-        (Submission.error_kind.is_(None)) | (Submission.error_kind != "format"))))
-    if ids:
+        (Submission.error_kind.is_(None)) | (Submission.error_kind != "format"))).all())
+    if rows:
         record = sheets.get_record(db, lab_id)
-        db.execute(update(Submission).where(Submission.id.in_(ids))
-                   .values(status="queued", generation=Submission.generation + 1, lease_until=None, worker=None,
-                           sheet_version=record.version, sheet_sha256=record.sha256))
-    return ids
+        sheet = sheets.sheet_of(record)
+        source = sheets.variant_source(db, key, lab_id, course_id)
+        for sid, username in rows:
+            db.execute(update(Submission).where(Submission.id == sid)
+                       .values(status="queued", generation=Submission.generation + 1, lease_until=None, worker=None,
+                               sheet_version=record.version, sheet_sha256=record.sha256,
+                               variant=labs.draw_variant(sheet, username, source)))
+    return [sid for sid, _ in rows]

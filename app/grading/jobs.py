@@ -70,7 +70,7 @@ def _grade(db: Database, submission_id: str, key: bytes) -> dict[str, Any]:
         assert row is not None
         sheet_record = s.get(LabSheetRecord, row.lab_id)
         username = s.scalar(select(User.username).where(User.id == row.user_id))
-        answer, task_id, packed = row.answer, row.task_id, row.recording
+        answer, task_id, packed, recorded = row.answer, row.task_id, row.recording, row.variant
         # The draw the POST checked and the bench ran: the server's, keyed, for the submission's course.
         source = variant_source(s, key, row.lab_id, row.course_id)
     try:
@@ -78,6 +78,10 @@ def _grade(db: Database, submission_id: str, key: bytes) -> dict[str, Any]:
             raise labs.GraderError(f"submission {submission_id}: its lab or its student is gone")
         sheet = parse(sheet_record.source, sheet_record.id)
         recording = unpack_recording(packed) if packed is not None else None
+        if recorded and labs.draw_variant(sheet, username, source) != recorded:
+            # What the POST recorded (and the bench ran) is not what this worker draws: its key is another's.
+            raise labs.GraderError(f"submission {submission_id}: this worker draws another variant than the one "
+                                   f"recorded at submission; is its DYNOLAB_VARIANT_KEY the server's?")
         grade = labs.grade(sheet, task_id, username, answer, recording, variant_source=source)
     except labs.SubmissionFormatError as exc:
         # Caught at the POST almost always; what only a run finds (a setup that diverges to NaN

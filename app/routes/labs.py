@@ -97,7 +97,7 @@ async def regrade_lab(lab_id: str, user: Instructor, request: Request) -> Regrad
     def run() -> list[str]:
         with request.app.state.db.session() as db:
             sheets.get_record(db, lab_id)
-            return gradebook.regrade(db, lab_id, user.course_id)
+            return gradebook.regrade(db, lab_id, user.course_id, request.app.state.settings.variants_key)
 
     ids = await asyncio.to_thread(run)
     await request.app.state.grading.enqueue(ids)

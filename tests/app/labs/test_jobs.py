@@ -87,7 +87,7 @@ def test_a_run_from_before_a_regrade_cannot_write_over_it(db):
     assert jobs._finish(db, sid, stale, KEY) is True
     course_id = _row(db, sid).course_id
     with db.session() as s:
-        assert sid in gradebook.regrade(s, "pid_tuning", course_id)
+        assert sid in gradebook.regrade(s, "pid_tuning", course_id, KEY)
     assert _row(db, sid).status == "queued" and _row(db, sid).generation == stale + 1
     assert jobs._finish(db, sid, stale, KEY) is False  # the old generation's write is refused
     assert jobs.grade_submission(db, sid, "after", key=KEY) is True
@@ -102,3 +102,13 @@ def test_grade_next_takes_the_oldest_due_row_until_none_is_due(db):
     assert _row(db, a).status == _row(db, b).status == "graded"
     assert _row(db, a).graded_at <= _row(db, b).graded_at
     assert jobs.due(db) == []
+
+
+def test_a_worker_with_another_variant_key_refuses_to_grade_rather_than_grade_another_variant(db):
+    """A `dynolab worker` started without the server's DYNOLAB_VARIANT_KEY would draw other variants than the
+    students' benches ran: it writes a grader error (ours, no attempt spent), never a grade."""
+    sid = _submission(db)
+    assert jobs.grade_submission(db, sid, "stray", key=b"another-servers-key") is True
+    row = _row(db, sid)
+    assert row.status == "error" and row.error_kind == "grader" and "DYNOLAB_VARIANT_KEY" in row.error
+    assert row.result["error"]["code"] == "grader"
