@@ -214,7 +214,8 @@ async function redraw() {
   if (!window.confirm(`Draw every variant of ${state.current} in ${course} anew? Only possible before its first submission.`)) return;
   try {
     const r = await post(`/labs/${encodeURIComponent(state.current)}/variants/redraw`, { course });
-    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current} (${r.discarded} drawn before, now discarded).`;
+    const recorded = r.discarded === 1 ? "1 student had opened it" : `${r.discarded} students had opened it`;
+    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current}: every student's is new (${recorded}).`;
   } catch (error) {
     showMessage(describe(error));
   }

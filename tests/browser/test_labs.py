@@ -125,6 +125,21 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
                                timeout=TIMEOUT_MS)
         shots(page, "instructor-sheet-published", full_page=True)
 
+        # Redrawn before its first submission: the chosen student's variant is drawn anew.
+        page.once("dialog", lambda dialog: dialog.accept())
+        page.click("#redraw")
+        page.wait_for_function("() => document.getElementById('publish-state').textContent.includes('Redrew')",
+                               timeout=TIMEOUT_MS)
+        assert "Redrew demo's variants of my_lab" in page.inner_text("#publish-state")
+        page.click("#preview")
+        page.wait_for_function("(old) => { const text = document.getElementById('preview-box').innerText;"
+                               " return text !== old && text.includes('rig.motor.gain_rad_s_per_v = ')"
+                               " && document.querySelector('#preview-box .task') !== null; }", arg=preview,
+                               timeout=TIMEOUT_MS)
+        redrawn = float(page.inner_text("#preview-box").split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
+        assert redrawn != gain and 1.52 * 0.9 <= redrawn <= 1.52 * 1.1, (gain, redrawn)
+        shots(page, "instructor-variants-redrawn", full_page=True)
+
         # A sheet from a file, and a built-in's text to start from (saved only as a copy under a new id).
         from labs.builtin import sheet_path
 
