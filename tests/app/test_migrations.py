@@ -89,3 +89,29 @@ def test_a_database_from_before_migrations_is_adopted(database: Database):
     with database.engine.connect() as conn:
         assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
+
+
+def test_keyed_variants_give_each_existing_publication_its_own_salt(database: Database):
+    """0005 on a database with publications and recorded variants: a salt each, the variants kept (and drawn
+    again on their next use, since they were drawn under no salt); down again drops both columns."""
+    database.migrate("0004")
+    with database.engine.begin() as conn:
+        conn.execute(text("INSERT INTO courses (id, name, created_at) VALUES (1, 'c', CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
+                          "VALUES (1, 'ann', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
+        for lab in ("a", "b"):
+            conn.execute(text("INSERT INTO lab_sheets (id, version, title, rig, source, sha256, builtin, created_at, "
+                              "updated_at) VALUES (:id, '1', 't', 'fractional', 's', 'h', false, CURRENT_TIMESTAMP, "
+                              "CURRENT_TIMESTAMP)"), {"id": lab})
+            conn.execute(text("INSERT INTO lab_publications (lab_id, course_id, published_at) "
+                              "VALUES (:id, 1, CURRENT_TIMESTAMP)"), {"id": lab})
+        conn.execute(text("INSERT INTO lab_variants (lab_id, user_id, \"values\", seed, created_at) "
+                          "VALUES ('a', 1, '{}', '6006', CURRENT_TIMESTAMP)"))
+    database.migrate()
+    with database.engine.connect() as conn:
+        salts = conn.execute(text("SELECT variant_salt FROM lab_publications ORDER BY lab_id")).scalars().all()
+        assert len(salts) == 2 and len(set(salts)) == 2 and all(len(s) == 16 for s in salts)
+        assert conn.execute(text("SELECT seed, publication_id FROM lab_variants")).all() == [("6006", None)]
+    database.downgrade("0004")
+    assert "variant_salt" not in {c["name"] for c in inspect(database.engine).get_columns("lab_publications")}
+    assert "publication_id" not in {c["name"] for c in inspect(database.engine).get_columns("lab_variants")}
