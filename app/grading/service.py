@@ -168,6 +168,8 @@ def submit(db: Session, user: User, lab_id: str, task_id: str, answer: Any, idem
     highest = db.scalar(select(func.max(Submission.attempt)).where(
         Submission.user_id == user.id, Submission.lab_id == lab_id, Submission.task_id == task_id)) or 0
     # Every read above, the writes last: SQLite's one write lock is held only from here to the commit.
+    # The publication locked first: a redraw waits for this submission (then refuses), or this one for it.
+    sheets.publication_of(db, lab_id, user.course_id, lock=True)
     variant = sheets.variant_of(db, sheet, user, key)
     row = Submission(id=uuid.uuid4().hex, lab_id=lab_id, task_id=task_id, user_id=user.id, course_id=user.course_id,
                      attempt=highest + 1, idempotency_key=idempotency_key, answer=answer,
@@ -296,7 +298,7 @@ def redraw(db: Session, user: User, lab_id: str, course: str) -> int:
     instructor_of(user, course)
     sheets.get_record(db, lab_id)
     course_id = course_row(db, course).id
-    pub = sheets.publication_of(db, lab_id, course_id)
+    pub = sheets.publication_of(db, lab_id, course_id, lock=True)  # no submission is filed while we look
     if pub is None:
         raise NotFound(f"{lab_id} is not published to {course}; publish it first.", field="course")
     filed = db.scalar(select(func.count()).select_from(Submission).where(Submission.lab_id == lab_id,

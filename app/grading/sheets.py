@@ -75,10 +75,15 @@ def ensure_builtins(db: Session) -> list[str]:
     return added
 
 
-def publication_of(db: Session, lab_id: str, course_id: int | None) -> Publication | None:
+def publication_of(db: Session, lab_id: str, course_id: int | None, *, lock: bool = False) -> Publication | None:
+    """The lab's publication to the course; ``lock``: its row locked to the transaction's end and read afresh,
+    so a redraw and a submission of the same publication take turns (PostgreSQL; SQLite has one writer)."""
     if course_id is None:
         return None
-    return db.scalar(select(Publication).where(Publication.lab_id == lab_id, Publication.course_id == course_id))
+    query = select(Publication).where(Publication.lab_id == lab_id, Publication.course_id == course_id)
+    if lock:
+        query = query.with_for_update().execution_options(populate_existing=True)
+    return db.scalar(query)
 
 
 def variant_source(db: Session, key: bytes, lab_id: str, course_id: int | None) -> labs.KeyedSource:

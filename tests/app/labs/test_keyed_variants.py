@@ -10,6 +10,7 @@ import stat
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -175,3 +176,37 @@ def test_the_gradebooks_variant_export_is_the_servers_draw_for_instructors_only(
     assert a.get(f"/courses/{course['name']}/labs/{course['lab']}/variants").status_code == 403
     assert teacher.get(f"/courses/{course['name']}/labs/no_such_lab/variants").status_code == 404
     assert ann in by_name
+
+
+def test_a_redraw_racing_submissions_never_leaves_one_graded_on_a_replaced_variant(course):
+    """Redraws and first submissions at once: each redraw is either before every submission (200) or refused
+    (409), so each submission's recorded variant is the one its worker draws (else it writes a grader error)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    live, teacher = course["live"], course["teacher"]
+    lab_id, source = H.copy_of("system_id", attempts=10, cooldown_s=0)
+    H.upload_and_publish(teacher, source, course["name"])
+    clients = [c for _, c in course["students"]]
+    for c in clients:
+        assert c.get(f"/labs/{lab_id}").status_code == 200
+
+    def redraw(_: int) -> int:
+        with live.client() as c:
+            c.headers.update(teacher.headers)
+            return c.post(f"/labs/{lab_id}/variants/redraw", json={"course": course["name"]}).status_code
+
+    def submit(c: Any) -> str:
+        r = H.submit(c, lab_id, "brake", {"k_brake": 0.01})
+        assert r.status_code == 202, r.text
+        return r.json()["id"]
+
+    with ThreadPoolExecutor(6) as pool:
+        redraws = [pool.submit(redraw, i) for i in range(4)]
+        filed = [pool.submit(submit, c) for c in clients]
+        codes = [f.result() for f in redraws]
+        ids = [f.result() for f in filed]
+    assert set(codes) <= {200, 409}, codes
+    for sid, c in zip(ids, clients):
+        graded = H.wait_graded(c, sid)
+        assert graded["status"] == "graded", graded
+    assert redraw(0) == 409
