@@ -2,11 +2,12 @@
 
 For every task of every built-in lab, three students of one course submit over the REST API — one the
 reference answer (labs/builtin/<lab>/reference.py, worked on that student's own variant), two plausible
-wrong ones — and everything each of them can then read (the labs, each lab's page, their lab sessions and
-their recordings' preamble, each submission's 202 and its grade, their submission list, the gradebook if
-they may, the OpenAPI document, every refusal) is scanned for each value drawn for them, as 4, 3 and 5
-significant digits and in full. None may be found before the deadline; after it, each value appears in
-the grades of the tasks whose sheet shows feedback.
+wrong ones — and everything each of them can then read (the labs, each lab's page, their lab sessions,
+their recordings' preamble, what their 3D view draws, each submission's 202 and its grade, their submission
+list, the gradebook if they may, the OpenAPI document, every refusal) is scanned for each value drawn for
+them, as 4 and 5 significant digits, 3 and 4 decimals and in full (a student's own numbers echoed back
+excepted). None may be found before the deadline; after it, each value is in the grades of the tasks whose
+sheet shows feedback.
 
 The submissions go in and are read back over HTTP; they are graded in the test's process by the job every
 worker runs (app.grading.jobs.grade_submission), which the REST path would only wait for.
@@ -29,6 +30,7 @@ import pytest
 
 import labs
 from app.grading import jobs
+from app.viewer.options import scene_options
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("grading_helpers", HERE / "grading_helpers.py")
@@ -216,6 +218,9 @@ def _read_everything(reader: Reader, scan: dict[str, Any]) -> list[tuple[str, st
         csv = reader.client.get(f"/sessions/{sid}/recording.csv").text
         reader.read.append((f"GET /sessions/{sid}/recording.csv (preamble)", lab_id,
                             "\n".join(ln for ln in csv.splitlines() if ln.startswith("#"))))
+        # The 3D view draws what scene_options makes of the session (a flywheel's radius from its inertia).
+        session = scan["live"].app.state.live.sessions[sid]
+        reader.read.append((f"3D view of {sid}", lab_id, repr(scene_options(session))))
     for who, lab_id, _, sid in scan["submitted"]:
         if who is reader:
             reader.get(f"/submissions/{sid}", lab=lab_id)
