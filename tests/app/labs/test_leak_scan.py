@@ -143,8 +143,8 @@ class Reader:
 
 
 @pytest.fixture(scope="module")
-def scan(sqlite_server):
-    live = sqlite_server
+def scan(live_server):
+    live = live_server
     course = "leaks"
     _, teacher = live.user_client("instructor", course, "teacher")
     readers = []
