@@ -5,7 +5,7 @@ reference answer (labs/builtin/<lab>/reference.py, worked on that student's own 
 wrong ones — and everything each of them can then read (the labs, each lab's page, their lab sessions,
 their recordings' preamble, what their 3D view draws, each submission's 202 and its grade, their submission
 list, the gradebook if they may, the OpenAPI document, every refusal) is scanned for each value drawn for
-them, as 4 and 5 significant digits, 3 and 4 decimals and in full (a student's own numbers echoed back
+them, in full and as 4 and 5 significant digits and 3 and 4 decimals (a student's own numbers echoed back
 excepted). None may be found before the deadline; after it, each value is in the grades of the tasks whose
 sheet shows feedback.
 
@@ -79,15 +79,19 @@ def _wrong(task: labs.Task, answer: Any, which: str) -> Any:
     return _scaled(answer, 0.55 if which == "low" else 1.8)
 
 
+def _digits(form: str) -> int:
+    return len(re.sub(r"[^0-9]", "", form.split("e")[0]).strip("0"))
+
+
 def _forms(value: float) -> set[str]:
-    """How a drawn value would be printed: 4 and 5 significant digits, 3 and 4 decimals, and in full. Short ones
-    are left out (a 2 or a 0.5 is in every response), and so are 3 significant digits: a value drawn within
-    ±10 % of a nominal the sheet states rounds to it as often as not."""
-    out = {repr(float(value)), f"{value:.4g}", f"{value:.5g}", f"{value:.3f}", f"{value:.4f}"}
-    if isinstance(value, int):
-        out.add(str(value))
-    out |= {re.sub(r"e([+-])0(\d)", r"e\1\2", f) for f in out}  # JSON's 7.8864e-5 beside Python's 7.8864e-05
-    return {f for f in out if len(re.sub(r"[^0-9]", "", f.split("e")[0]).strip("0")) >= 3}
+    """How a drawn value would be printed: in full, and as 4 and 5 significant digits, 3 and 4 decimals where
+    those keep 4 digits. Fewer are left out: a value drawn within ±10 % of a nominal the sheet states (1.0102 s
+    beside 1.01 s, which 4 significant digits print as 1.01) rounds to it as often as not, and a short value
+    (a 2, a 0.5) is in every response."""
+    if isinstance(value, int):  # a choice (encoder lines): as it is, if it is not short
+        return {str(value)} if _digits(str(value)) >= 3 else set()
+    out = {f for f in (repr(value), f"{value:.4g}", f"{value:.5g}", f"{value:.3f}", f"{value:.4f}") if _digits(f) >= 4}
+    return out | {re.sub(r"e([+-])0(\d)", r"e\1\2", f) for f in out}  # JSON's 7.8864e-5, Python's 7.8864e-05
 
 
 def _numbers(value: Any) -> set[str]:
