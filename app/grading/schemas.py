@@ -40,6 +40,16 @@ class PublishRequest(StrictModel):
         return value
 
 
+class RedrawRequest(StrictModel):
+    course: str = Field(max_length=100, examples=["demo"], description="Your course, to which the lab is published.")
+
+
+class RedrawPublic(BaseModel):
+    course: str
+    lab: str
+    discarded: int = Field(description="Variants recorded so far (students who had opened the lab), now drawn anew.")
+
+
 class PublicationPublic(BaseModel):
     course: str
     deadline: Utc | None
@@ -165,6 +175,20 @@ class GradebookRow(BaseModel):
     student: str
     points: dict[str, float | None] = Field(description="'lab/task' → best points (after overrides), null: none.")
     total: float
+
+
+class VariantExport(BaseModel):
+    student: str
+    variant: dict[str, Any] = Field(description="The student's drawn values of the randomised settings (flat paths).")
+    noise_seed: int = Field(description="The base of their graded runs' noise.")
+
+
+class VariantsPublic(BaseModel):
+    """Every student's variant of a lab in a course; each item is a file `dynolab lab grade --variant` reads."""
+
+    course: str
+    lab: str
+    data: list[VariantExport]
 
 
 class GradebookPublic(BaseModel):

@@ -209,6 +209,19 @@ async function publish() {
   }
 }
 
+async function redraw() {
+  if (!state.current) return showMessage("Pick a sheet in the table (or save one) first.");
+  const course = $("pub-course").value.trim() || state.user.course;
+  if (!window.confirm(`Draw every variant of ${state.current} in ${course} anew? Only possible before its first submission.`)) return;
+  try {
+    const r = await post(`/labs/${encodeURIComponent(state.current)}/variants/redraw`, { course });
+    const recorded = r.discarded === 1 ? "1 student had opened it" : `${r.discarded} students had opened it`;
+    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current}: every student's is new (${recorded}).`;
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
 async function regrade(id) {
   if (!window.confirm(`Regrade every submission of ${id} with its current sheet?`)) return;
   try {
@@ -273,6 +286,7 @@ export async function initSheets(user) {
   $("publish").addEventListener("click", publish);
   $("audit").addEventListener("click", () => state.current ? runAudit(state.current)
     : showMessage("Pick a sheet in the table (or save one) first."));
+  $("redraw").addEventListener("click", redraw);
   renderGutter();
   await refresh();
 }
