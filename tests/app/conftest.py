@@ -219,7 +219,10 @@ def sample_frames(frames: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [f for f in frames if f["type"] == "samples"]
 
 
-def wait_for(predicate, timeout: float = 10.0, interval: float = 0.05):
+def wait_for(predicate, timeout: float = 30.0, interval: float = 0.05):
+    """``predicate()``'s first truthy value. The timeout bounds only a failure (a passing wait returns as soon
+    as the condition holds), so it is long enough for a loaded 2-core machine; a test that asserts how soon
+    something happens says so with its own timeout."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()

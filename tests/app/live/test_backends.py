@@ -189,7 +189,7 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
             b.student.get(f"/sessions/{sid}")  # a page polling it: not "gone"
             return next(x for x in b.student.get("/sessions").json()["data"] if x["id"] == sid)
 
-        wait_for(lambda: status()["samples"] > 200, timeout=5)
+        wait_for(lambda: status()["samples"] > 200, timeout=30)
         emulator.pull_cable(replug_after_s=1.5)
         faulted = wait_for(lambda: (x := status())["status"] == "faulted" and x, timeout=10)
         assert "Stopped at t = " in faulted["message"] and "recording up to then is kept" in faulted["message"]
@@ -200,12 +200,12 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
         # Plugged back in: Start reconnects, and the recording goes on after what was kept.
         time.sleep(1.5)
         assert b.student.patch(f"/sessions/{sid}", json={"action": "run"}).json()["status"] == "running"
-        wait_for(lambda: status()["samples"] > kept + 200, timeout=5)
+        wait_for(lambda: status()["samples"] > kept + 200, timeout=30)
 
 
 def test_a_rig_removed_mid_run_stops_its_session_which_keeps_its_recording(board, wait_for):
     sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
-    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=5)
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=30)
     assert board.teacher.delete(f"/hardware/{board.rig_id}").status_code == 204
     s = board.student.get(f"/sessions/{sid}").json()
     assert s["status"] == "stopped" and "removed this rig" in s["message"] and s["samples"] > 100
@@ -248,7 +248,7 @@ def test_one_board_one_session_even_when_two_start_at_once_and_an_e_stop_while_i
 
 def test_cancelling_the_booking_on_now_stops_the_session_it_let_run(board, wait_for):
     sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
-    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=5)
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=30)
     mine = next(r for r in board.student.get("/hardware").json()["data"] if r["id"] == board.rig_id)
     assert mine["current"]["mine"] and mine["in_use"]
     assert board.student.delete(f"/hardware/{board.rig_id}/bookings/{mine['current']['id']}").status_code == 204
@@ -266,7 +266,7 @@ def test_a_window_recorded_on_the_board_is_not_graded_against_a_variant_it_does_
                                               **board.extra})
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
-    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=10)
+    wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=30)
     r = board.student.post("/labs/loadcell_calibration/tasks/tap/submissions",
                            json={"session_id": sid, "from_index": 0, "to_index": 200})
     assert r.status_code == 422, r.text

@@ -122,7 +122,7 @@ def test_a_server_restart_says_the_students_controller_was_unloaded(start_live, 
     username, c = live.user_client("student", "coder", "cr")
     sid = _session(c)
     assert c.put(f"/sessions/{sid}/controller", json={"code": PI_CODE, "run": True}).status_code == 200
-    wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=10)
+    wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=30)
     c.close()
     live.shut_down()
 
