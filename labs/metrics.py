@@ -158,12 +158,18 @@ def rms_of(ctx: Context, signal: str = "error", from_s: float = 0.0) -> float:
     return M.rms(tr[signal][keep])
 
 
-@metric("control_noise_rms_v", "run", "V", "Control noise")
+@metric("control_noise_rms_v", "run", "V", "Sample-to-sample change")
 def control_noise_rms_v(ctx: Context, from_s: float = 0.0) -> float:
-    """RMS of the control's sample-to-sample change over √2: the noise the loop puts on the DAC."""
+    """RMS of the control's sample-to-sample change, √mean((u[k] − u[k−1])²), after ``from_s``.
+
+    What the sheet's words say ("the control's sample-to-sample change under 0.3 V rms"), and what a
+    student computes from their recording's ``control`` column with one ``numpy.diff``. A settled loop's
+    control moves slowly, so nearly all of it is the noise the loop passes from the sensor to the DAC (for
+    white noise of σ it is σ√2).
+    """
     tr = ctx.run()
     u = tr["control"][tr["t"] >= from_s]
-    return float(np.sqrt(np.mean(np.diff(u) ** 2) / 2.0))
+    return float(np.sqrt(np.mean(np.diff(u) ** 2)))
 
 
 @metric("answer", "answer", "", "Answer")

@@ -30,7 +30,9 @@ class Controller:
 '''.format(kp=PI_SPEED["kp"], ki=PI_SPEED["ki"])  # the gains typed once, above
 ANSWERS: dict[str, dict[str, Any]] = {
     "speed_step": {"setup": {"controller": {"pid": PI_SPEED}}},
-    "position_step": {"setup": {"controller": {"pid": {"kp": 4.0, "ki": 0.0, "kd": 2.0,
+    # PD 10/4, not 4/2: Kp 4 left 1.0–1.4 % steady-state error (1 % asked) on one drawn variant in seven
+    # (tests/labs/builtin/test_pid_spec.py grades it on 400 drawn variants).
+    "position_step": {"setup": {"controller": {"pid": {"kp": 10.0, "ki": 0.0, "kd": 4.0,
                                                        "derivative_filter_rad_s": 100.0}}}},
     "load_step": {"setup": {"controller": {"pid": PI_SPEED}}},
     "derivative_filter": {"setup": {"controller": {"pid": {**PI_SPEED, "kd": 0.05}}}},

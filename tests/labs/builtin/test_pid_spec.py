@@ -17,6 +17,8 @@ import pytest
 import labs
 from labs.builtin.pid_tuning.reference import ANSWERS
 
+from .many import full_marks, grade_setup_many, students
+
 SHEET = labs.builtin_sheet("pid_tuning")
 FULL_V = 10.0
 SETTLING_S = 0.8
@@ -59,3 +61,11 @@ def test_the_reference_gains_get_full_marks_on_the_slowest_drawn_motors(task_id)
     for name in _slowest():
         g = labs.grade(SHEET, task_id, name, ANSWERS[task_id])
         assert g.score == 1.0, (name, [(c.name, c.scenario, c.value) for c in g.checks if not c.passed])
+
+
+def test_the_position_reference_meets_the_spec_on_400_drawn_variants():
+    """Version 2's reference (PD 4/2) missed the 1 % steady-state error on 58 of 400 variants: every
+    variant drawn, not three students, is the claim ``reference.py`` makes."""
+    results = grade_setup_many("pid_tuning", "position_step", students(400), lambda s: ANSWERS["position_step"])
+    misses = {s: [(c.name, c.scenario, c.value) for c in r if not c.passed] for s, r in results.items()}
+    assert full_marks(results) == 1.0, {s: m for s, m in misses.items() if m}
