@@ -14,6 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from sim import metrics as M
 from sim.loadcell import LoadCellParams
 from sim.settings import Value, number, whole
 
@@ -71,15 +72,11 @@ def damped_natural_frequency(ctx: Context) -> float:
 
 @metric("ring_frequency_hz", "recording", "Hz", "Ring frequency")
 def ring_frequency_hz(ctx: Context) -> float:
-    """The ringing's frequency in the window: zero crossings of the force about its mean, interpolated."""
+    """The ringing's frequency in the window: its spectral peak, refined by a damped-sine fit
+    (:func:`sim.metrics.ring_frequency_hz`). Version 1 counted zero crossings of the raw force, which read
+    the cell's noise once the ring had decayed: a 0.35 s window from the tap came out 12–50 % high."""
     tr = ctx.run()
-    t, f = tr["t"], tr["loadcell_force"]
-    x = f - np.mean(f[len(f) // 2:])
-    i = np.nonzero(np.signbit(x[1:]) != np.signbit(x[:-1]))[0]
-    if len(i) < 4:
-        return math.nan
-    tc = t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i])
-    return float(1.0 / (2.0 * np.mean(np.diff(tc[:20]))))
+    return M.ring_frequency_hz(tr["t"], tr["loadcell_force"])
 
 
 def lsb_v_of(values: Mapping[str, Value]) -> float:

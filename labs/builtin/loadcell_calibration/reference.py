@@ -14,7 +14,8 @@ from ...submissions import Recording
 from ...variants import variant_setup
 from . import graders as G
 
-TAP_WINDOW = (0.02, 0.3)
+#: From the tap to nearly the recording's end: the window the issue's students chose (0.35 s).
+TAP_WINDOW = (0.02, 0.37)
 
 
 def _run(values: Values, changes: dict, duration_s: float) -> np.ndarray:

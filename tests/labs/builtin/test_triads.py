@@ -99,17 +99,20 @@ def test_a_tap_window_from_another_setup_is_a_format_error():
 
 
 def test_a_tap_window_after_the_ringing_has_died_reads_the_noise_and_says_so():
-    """The student's own noisy recording, a window where the housing has stopped ringing: the zero
-    crossings are the cell's noise, kilohertz, not its natural frequency."""
+    """The student's own noisy recording, a window where the housing has stopped ringing: what peaks
+    there is the cell's noise, not its natural frequency."""
     ref = reference("loadcell_calibration")
     rec = ref.tap_recording(labs.variant_setup(labs.builtin_sheet("loadcell_calibration"), "ada"), quiet=False)
     g = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.25, "end_s": 0.4}}, rec)
     assert g.score == 0.0
     (check,) = g.checks
-    assert check.value > 5 * check.target and "Ring frequency" in check.feedback and "asked" in check.feedback
-    # The same recording, the window on the ringing: full marks — the noise alone did not fail it.
-    ok = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.0, "end_s": 0.05}}, rec)
-    assert ok.score == 1.0, failed(ok)
+    assert abs(check.value / check.target - 1) > 0.1 and "Ring frequency" in check.feedback
+    assert "asked" in check.feedback
+    # The same recording, the window on the ringing — 0.2 s, or the 0.35 s from the tap that zero crossings
+    # read 12–50 % high: full marks — the noise alone did not fail it.
+    for start, end in ((0.0, 0.2), (0.02, 0.37), (0.0, 0.4)):
+        ok = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": start, "end_s": end}}, rec)
+        assert ok.score == 1.0, (start, end, failed(ok))
 
 
 def _malformed(lab: str, task: str) -> tuple[object, str]:
