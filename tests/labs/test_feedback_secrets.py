@@ -86,17 +86,18 @@ def test_the_students_view_holds_the_verdict_not_the_truth(lab, task):
 
 
 def test_two_wrong_motor_gains_do_not_pin_down_the_true_one():
-    """With |K − K₀| / K₀ shown, two guesses give K₀; the student's view shows neither distance."""
+    """With the model's error shown, two guesses give K₀; the student's view shows neither distance."""
     sheet = labs.builtin_sheet("system_id")
     task = sheet.task("motor")
-    true_k = labs.variant_setup(sheet, STUDENT)["rig.motor.gain_rad_s_per_v"]
+    v = labs.variant_setup(sheet, STUDENT)
+    true_k, true_tau = v["rig.motor.gain_rad_s_per_v"], v["rig.motor.time_constant_s"]
     for guess in (1.2, 1.9):
-        raw = grade("system_id", "motor", STUDENT, {"K": guess, "tau": 1.0}).to_json()
-        k_raw = next(c for c in raw["checks"] if c["name"] == "K")
-        assert k_raw["value"] == pytest.approx(abs(guess - true_k) / true_k * 100)  # the instructor's copy
-        k_seen = next(c for c in labs.visible(raw, task, True)["checks"] if c["name"] == "K")
-        assert k_seen["value"] is None and not any(n in k_seen["feedback"] for n in _numbers(k_raw["value"]))
-        assert "more than 3 % off the true value" in k_seen["feedback"]
+        raw = grade("system_id", "motor", STUDENT, {"K": guess, "tau": true_tau}).to_json()
+        (model_raw,) = raw["checks"]
+        assert model_raw["value"] == pytest.approx(abs(guess - true_k) / true_k * 100 / 3)  # the instructor's copy
+        (seen,) = labs.visible(raw, task, True)["checks"]
+        assert seen["value"] is None and not any(n in seen["feedback"] for n in _numbers(model_raw["value"]))
+        assert "more than 1 off the true value" in seen["feedback"]
 
 
 def test_a_truth_the_student_asked_for_is_shown_beside_their_result():

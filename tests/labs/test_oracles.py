@@ -26,7 +26,8 @@ from sim.trace import Trace
 from .conftest import grade
 
 STEP_V = 3.0
-RUN_S = 10.0
+#: Eight time constants of the slowest motor (system_id's τ reaches 2 s): w[-1] is the steady speed.
+RUN_S = 16.0
 
 
 def _ideal_sensor_step(values) -> Trace:

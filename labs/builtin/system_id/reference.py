@@ -25,9 +25,10 @@ def _run(values: dict, changes: dict, duration_s: float) -> Trace:
 
 def identify_motor(values: dict) -> tuple[float, float]:
     """K = steady speed / volts; τ = time to 63.2 % of it (the first-order step's definition)."""
-    tr = _run(values, {"reference.kind": "step", "reference.amplitude": STEP_V, "reference.start_s": 0.5}, 8.5)
+    # 16 s: the steady speed read from 14 s on is 6.75 τ after the step on the slowest motor (τ 2 s).
+    tr = _run(values, {"reference.kind": "step", "reference.amplitude": STEP_V, "reference.start_s": 0.5}, 16.5)
     t, w = tr["t"], tr["velocity"]
-    steady = float(np.mean(w[t > 7.5]))
+    steady = float(np.mean(w[t > 14.0]))
     after = t >= 0.5
     crossing = t[after][np.argmax(w[after] >= 0.632 * steady)]
     return steady / STEP_V, float(crossing - 0.5)

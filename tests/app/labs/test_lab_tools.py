@@ -22,7 +22,8 @@ def test_validate_names_every_problem_at_its_line_and_stores_nothing(sqlite_serv
         assert "2 problem(s)" in error["message"] or "problem(s)" in error["message"]
         r = teacher.post("/labs/validate", json={"source": source})
         assert r.status_code == 200, r.text
-        assert r.json() == {"id": "tools_lab", "title": labs.parse_sheet(source).title, "version": "1",
+        assert r.json() == {"id": "tools_lab", "title": labs.parse_sheet(source).title,
+                            "version": labs.parse_sheet(source).version,
                             "rig": "fractional", "tasks": ["motor", "brake"]}
         assert teacher.get("/labs/tools_lab").status_code == 404  # validated, not stored
 

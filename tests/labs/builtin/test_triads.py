@@ -43,7 +43,9 @@ WRONG = {
     ("pid_tuning", "load_step"): (lambda s: _pid(kp=1.0, ki=2.0, kd=0.0), "Largest dip"),
     ("pid_tuning", "derivative_filter"): (lambda s: _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=1e5),
                                           "Sample-to-sample change"),
-    ("system_id", "motor"): (lambda s: {"K": 1.52 * 1.3, "tau": 1.01}, "Error in K"),
+    ("system_id", "motor"): (lambda s: {"K": 1.3 * labs.variant_setup(labs.builtin_sheet("system_id"), s)[
+        "rig.motor.gain_rad_s_per_v"], "tau": labs.variant_setup(labs.builtin_sheet("system_id"), s)[
+        "rig.motor.time_constant_s"]}, "K within 3 % and τ within 5 %"),
     ("system_id", "brake"): (lambda s: {"k_brake": 1.0}, "Brake torque constant"),
     ("sampling", "longest_period"): (lambda s: {"period_s": 0.1}, "Longest period"),
     ("sampling", "alias"): (lambda s: {"alias_hz": 900.0}, "Apparent frequency 900 Hz"),
