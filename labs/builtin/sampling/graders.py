@@ -33,16 +33,18 @@ OVERSHOOT_MAX_PCT = 20.0
 PERIODS_S = tuple(float(p) for p in np.round(np.geomspace(1e-3, 0.3, 86), 6))
 #: What the answer depends on: the plant and what the loop reads it with.
 PLANT_PATHS = ("rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s", "rig.daq.bits")
-SIGNAL_HZ, ALIAS_SAMPLE_HZ = 900.0, 1000.0
+SIGNAL_HZ = 900.0
 
 
 def overshoot_at(values: Mapping[str, Value], period_s: float) -> float:
-    """Overshoot (%) of the lab's PI step at control period ``period_s`` on ``values``; inf if it runs away."""
+    """True overshoot (%) of the lab's PI step at control period ``period_s`` on ``values``; inf if it runs away."""
     rig = RIGS["fractional"]
     v = rig.validate({**PI, "rig.sample_period_s": period_s}, base=dict(values))
     n = int(round(3.0 / period_s))
     out = rig.batch([rig.config(v)], np.random.default_rng(0)).advance(n)[0]
-    t, w = out[:, rig.columns.index("t")], out[:, rig.columns.index("velocity")]
+    # The true velocity (the sheet's "the step overshoots"), not the tachometer's codes: at 10 bits one code is
+    # ~10 % of the 0.4 rad/s step, and the quantised overshoot was flat and non-monotonic in the period.
+    t, w = out[:, rig.columns.index("t")], out[:, rig.columns.index("omega")]
     if not np.all(np.isfinite(w)):
         return math.inf
     return M.step_info(t, w, number(PI, "reference.amplitude")).overshoot_pct
@@ -89,7 +91,12 @@ def loadcell_torque_lsb(ctx: Context) -> float:
     return lsb_v / ctx.num("rig.loadcell.conditioner_v_per_n") * ctx.num("rig.loadcell.arm_m")
 
 
+def alias_of(signal_hz: float, sample_hz: float) -> float:
+    """Where a sine of ``signal_hz`` lands when sampled at ``sample_hz``: its distance to the nearest multiple."""
+    return abs(signal_hz - round(signal_hz / sample_hz) * sample_hz)
+
+
 @truth("alias_frequency")
 def alias_frequency(ctx: Context) -> float:
-    """Where a 900 Hz sine lands when sampled at 1 kHz: its distance to the nearest multiple of fs."""
-    return abs(SIGNAL_HZ - round(SIGNAL_HZ / ALIAS_SAMPLE_HZ) * ALIAS_SAMPLE_HZ)
+    """Where the 900 Hz ripple lands at the student's own sampling rate (1 / their control period)."""
+    return alias_of(SIGNAL_HZ, 1.0 / ctx.num("rig.sample_period_s"))

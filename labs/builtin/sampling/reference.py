@@ -17,7 +17,7 @@ def answer(task_id: str, student: str) -> dict[str, Any]:
     if task_id == "longest_period":
         return {"period_s": G.longest_period_of(v)}
     if task_id == "alias":
-        return {"alias_hz": 100.0}
+        return {"alias_hz": G.alias_of(G.SIGNAL_HZ, 1.0 / number(v, "rig.sample_period_s"))}
     if task_id == "encoder_velocity":
         counts = whole(v, "rig.encoder.lines") * whole(v, "rig.encoder.quadrature")
         return {"resolution_rad_s": 2 * math.pi / (counts * 4 * number(v, "rig.sample_period_s"))}
