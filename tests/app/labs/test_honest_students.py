@@ -1,0 +1,139 @@
+"""An honest student works the measured tasks over the REST API, from their own recording, and passes.
+
+Each opens a lab session (their variant, the lab's fixes, the rig's noise and quantisation on), runs the
+experiment the sheet describes, downloads the recording's CSV, computes the answer with a textbook
+method — K from the steady speed, τ from the 63 % crossing; the tap's ring from a damped-sine fit; a
+period, a count and a code read off the samples for the closed-form answers — and submits. Three
+students, so an answer is shown to hold across variants; the runs are short (a 16 s step is the
+longest) to keep the suite bounded.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim import metrics as M
+from sim.rigs import RIGS
+from sim.settings.spec import flatten
+
+HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("grading_helpers", HERE / "grading_helpers.py")
+H = importlib.util.module_from_spec(_spec)
+sys.modules["grading_helpers"] = H
+_spec.loader.exec_module(H)
+
+SERVER_SETTINGS = {"grading_workers": 1}
+LABS = ("system_id", "loadcell_calibration", "sampling")
+STUDENTS = ("hana", "ivo", "jun-3")
+STEP_V, STEP_START_S, STEADY_FROM_S = 3.0, 0.5, 14.0
+
+
+@pytest.fixture(scope="module")
+def course(sqlite_server):
+    _, teacher = sqlite_server.user_client("instructor", "honest", "t")
+    for lab in LABS:
+        assert teacher.post(f"/labs/{lab}/publish", json={"course": "honest"}).status_code == 200
+    clients = {name: sqlite_server.user_client("student", "honest", name)[1] for name in STUDENTS}
+    yield clients
+    for c in (teacher, *clients.values()):
+        c.close()
+
+
+def _columns(csv_text: str) -> dict[str, np.ndarray]:
+    """The recording's columns by name (units dropped), from its first segment."""
+    rows = [line for line in csv_text.splitlines() if line and not line.startswith("#")]
+    names = [h.split(" [")[0] for h in rows[0].split(",")]
+    data = np.loadtxt(io.StringIO("\n".join(rows[1:])), delimiter=",", ndmin=2)
+    cols = {n: data[:, i] for i, n in enumerate(names)}
+    first = cols["segment"] == cols["segment"][0]
+    return {n: c[first] for n, c in cols.items()}
+
+
+def _record(client, wait_for, lab: str, setup: dict, samples: int) -> tuple[str, dict[str, np.ndarray], dict]:
+    """(session id, the recording's columns, the bench's settings, flat) of one run of ``samples`` samples."""
+    r = client.post("/sessions", json={"rig": "fractional", "lab": lab})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    r = client.patch(f"/sessions/{sid}", json={"setup": setup, "action": "run"})
+    assert r.status_code == 200, r.text
+    wait_for(lambda: client.get(f"/sessions/{sid}").json()["samples"] >= samples, timeout=120)
+    assert client.patch(f"/sessions/{sid}", json={"action": "stop"}).status_code == 200
+    bench = flatten(client.get(f"/sessions/{sid}").json()["setup"], RIGS["fractional"].settings.paths)
+    csv = client.get(f"/sessions/{sid}/recording.csv")
+    assert csv.status_code == 200, csv.text[:200]
+    return sid, _columns(csv.text), bench
+
+
+def _graded(client, lab: str, task: str, answer) -> dict:
+    r = H.submit(client, lab, task, answer)
+    assert r.status_code == 202, r.text
+    graded = H.wait_graded(client, r.json()["id"])
+    assert graded["status"] == "graded", graded
+    return graded
+
+
+@pytest.mark.parametrize("name", STUDENTS)
+def test_an_honest_student_identifies_their_motor_from_their_own_step(course, wait_for, name):
+    s = course[name]
+    setup = {"reference": {"kind": "step", "amplitude": STEP_V, "start_s": STEP_START_S}}
+    _, rec, _ = _record(s, wait_for, "system_id", setup, 16_500)
+    t, w = rec["t"], rec["velocity"]
+    steady = float(np.mean(w[t > STEADY_FROM_S]))
+    after = t >= STEP_START_S
+    tau = float(t[after][np.argmax(w[after] >= (1 - math.exp(-1)) * steady)]) - STEP_START_S
+    graded = _graded(s, "system_id", "motor", {"K": steady / STEP_V, "tau": tau})
+    assert graded["score"] == 1.0, graded["checks"]
+
+
+@pytest.mark.parametrize("name", STUDENTS)
+def test_an_honest_student_reads_their_cells_ring_from_their_own_tap(course, wait_for, name):
+    """The tap as the sheet says (a brake step, the damper off), with the cell's noise on; a window from
+    the tap to 0.37 s — the one zero crossings read 12–50 % high — and a damped-sine fit of the same samples."""
+    s = course[name]
+    tap = {"load": {"profile": {"kind": "step", "amplitude": 3.0, "start_s": 0.02}}}
+    sid, rec, _ = _record(s, wait_for, "loadcell_calibration", tap, 4_000)
+    lo, hi = 200, 3_700
+    graded = _graded(s, "loadcell_calibration", "tap", {"session_id": sid, "from_index": lo, "to_index": hi})
+    assert graded["score"] == 1.0, graded["checks"]
+    idx = rec["index"]
+    keep = (idx >= lo) & (idx < hi)
+    f_hz = M.ring_frequency_hz(rec["t"][keep], rec["loadcell_force"][keep])
+    graded = _graded(s, "loadcell_calibration", "natural_frequency", {"frequency_hz": f_hz})
+    assert graded["score"] == 1.0, graded["checks"]
+
+
+def _smallest_step(x: np.ndarray) -> float:
+    """One code of a quantised signal: the smallest gap between the distinct values it took."""
+    gaps = np.diff(np.unique(x))
+    return float(np.min(gaps[gaps > 1e-12]))
+
+
+@pytest.mark.parametrize("name", STUDENTS)
+def test_an_honest_student_measures_their_bench_and_works_the_closed_form_answers(course, wait_for, name):
+    """The bench's own parameters are not shown (the session gives them as null): the student reads them
+    off a recording — the period from ``t``, one encoder count from ``position``, one ADC code from the
+    load cell's force and the arm from the brake's torque over that force — then does the arithmetic."""
+    s = course[name]
+    spin = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 6.0},
+            "load": {"profile": {"offset": 2.0}}}
+    _, rec, bench = _record(s, wait_for, "sampling", spin, 3_000)
+    assert bench["rig.sample_period_s"] is None  # their own: measured, not read
+    period = float(np.median(np.diff(rec["t"])))
+    fs = 1.0 / period
+    alias = abs(900.0 - round(900.0 / fs) * fs)
+    count_rad = _smallest_step(rec["position"])
+    resolution = count_rad / (4 * period)  # the sheet's 4-sample difference
+    late = rec["t"] > 1.0
+    arm_m = float(np.mean(rec["brake_torque"][late]) / np.mean(rec["loadcell_force"][late]))
+    lsb_nm = _smallest_step(rec["loadcell_force"]) * arm_m
+    for task, answer in (("alias", {"alias_hz": alias}), ("encoder_velocity", {"resolution_rad_s": resolution}),
+                         ("adc_bits", {"lsb_nm": lsb_nm})):
+        graded = _graded(s, "sampling", task, answer)
+        assert graded["score"] == 1.0, (task, answer, graded["checks"])
