@@ -21,7 +21,9 @@ def _lv(kw: float, kt: float = 0.0, g: float = 1.2) -> dict:
 #: (task, gains, phrases at least one failed check's feedback must hold, what it is)
 WRONG = [
     ("inertia", _lv(0.0), ["Speed error"], "zero gains: the speed lost in the kick never comes back"),
-    ("inertia", _lv(1.0), ["Speed error"], "K_ω too low: back in seconds, not in the 0.7 s allowed"),
+    ("inertia", {"setup": {"controller": {"lv": {}}}}, ["Speed error"], "the defaults (K_ω 50/s): back too slowly"),
+    ("backlash", {"setup": {"controller": {"lv": {}}}}, ["Speed error"], "the defaults: the speed lags the real shaft"),
+    ("inertia", _lv(1.0), ["Speed error"], "K_ω too low: back in seconds, not in the 0.2 s allowed"),
     ("inertia", _lv(40000.0), ["The drive feels J"], "K_ω·period of 4: the loop rings, the drive feels less"),
     ("inertia", _lv(200.0, 2000.0), ["Speed error", "The drive feels J"],
      "an angle gain on an inertia chases the lost angle and saturates the load machine again"),
