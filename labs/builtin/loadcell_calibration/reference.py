@@ -18,18 +18,19 @@ from . import graders as G
 TAP_WINDOW = (0.02, 0.37)
 
 
-def _run(values: Values, changes: dict, duration_s: float) -> np.ndarray:
+def _run(values: Values, changes: dict, duration_s: float, rng: np.random.Generator | None = None) -> np.ndarray:
     rig = RIGS["fractional"]
     v = rig.validate(changes, base=values)
-    return rig.batch([rig.config(v)], np.random.default_rng(0)).advance(int(round(duration_s / 1e-4)))[0]
+    rng = rng if rng is not None else np.random.default_rng(0)
+    return rig.batch([rig.config(v)], rng).advance(int(round(duration_s / 1e-4)))[0]
 
 
-def calibrate(values: Values) -> dict[str, float]:
+def calibrate(values: Values, rng: np.random.Generator | None = None) -> dict[str, float]:
     rig = RIGS["fractional"]
     volts = [-20.0, -10.0, 0.0, 10.0, 20.0, 10.0, 0.0, -10.0, -20.0]
     points = [(0.2 * i + 0.15, v) for i, v in enumerate(volts)]  # brake held 0.2 s at each level
     out = _run(values, {"load.profile.kind": "table", "load.profile.points": [[t - 0.15, v] for t, v in points],
-                        "rig.loadcell.damper": True}, 0.2 * len(volts))
+                        "rig.loadcell.damper": True}, 0.2 * len(volts), rng)
     t = out[:, rig.columns.index("t")]
     counts = out[:, rig.columns.index("loadcell_force")] * number(values, "rig.loadcell.conditioner_v_per_n") \
         / G.lsb_v_of(values)

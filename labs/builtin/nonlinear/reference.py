@@ -50,19 +50,25 @@ def afc_code(omega_rad_s: float) -> str:
     return AFC_CODE.replace("{omega!r}", repr(float(omega_rad_s)))
 
 
+#: The answers that need nothing from the bench: the paper's settings.
+ANSWERS_FIXED: dict[str, dict[str, Any]] = {
+    "rc": {"setup": {"controller": {"rc": {"period_s": 20.0, "cutoff_rad_s": 8.0, "gain": 1.0}}}},
+    "acfc": {"setup": {"controller": {"pid": {"kp": 5.0, "kd": 0.5}, "acfc": {"k": 10.0, "mu": 1.0}}}},
+    "smc": {"setup": {"controller": {"smc": {"law": "boundary_layer", "a1": 1.0, "kv": 0.1, "kc": 2.0,
+                                             "ks": 2.0, "boundary_layer": 2.0}}}},
+}
+
+
 def answer(task_id: str, student: str) -> dict[str, Any]:
     v = variant_setup(builtin_sheet("nonlinear"), student)
     pid = {"kp": 12.0, "ki": 4.0, "kd": 4.0, "derivative_filter_rad_s": 20.0}
     answers: dict[str, dict[str, Any]] = {
         "afc": {"setup": {"controller": {"pid": pid, "afc": {"omega_rad_s": v["load.profile.omega_rad_s"],
                                                              "gain": 10.0}}}},
-        "rc": {"setup": {"controller": {"rc": {"period_s": 20.0, "cutoff_rad_s": 8.0, "gain": 1.0}}}},
-        "acfc": {"setup": {"controller": {"pid": {"kp": 5.0, "kd": 0.5}, "acfc": {"k": 10.0, "mu": 1.0}}}},
+        **ANSWERS_FIXED,
         "spalc": {"setup": {"controller": {"spalc": {"alpha": 3.0, "lam": 3.0, "gain": 3.0},
                                            "plant_gain": v["rig.motor.gain_rad_s_per_v"],
                                            "plant_time_constant_s": v["rig.motor.time_constant_s"]}}},
-        "smc": {"setup": {"controller": {"smc": {"law": "boundary_layer", "a1": 1.0, "kv": 0.1, "kc": 2.0,
-                                                 "ks": 2.0, "boundary_layer": 2.0}}}},
         "afc_code": {"code": afc_code(number(v, "load.profile.omega_rad_s"))},
     }
     return answers[task_id]
