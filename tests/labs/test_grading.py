@@ -19,7 +19,8 @@ def test_hidden_scenarios_are_graded_and_named():
     g = grade("pid_tuning", "speed_step", "ada", {"setup": {"controller": {"pid": {"kp": 2.0, "ki": 20.0}}}})
     hidden = [c for c in g.checks if "hidden" in c.scenario]
     assert hidden and sum(c.max_points for c in hidden) > 0
-    assert len(g.plots) == 3 and g.plots[0].envelope["upper"]
+    assert len(g.plots) == len(labs.builtin_sheet("pid_tuning").task("speed_step").run.scenarios) == 8
+    assert g.plots[0].envelope["upper"]
 
 
 def test_variants_differ_between_students_and_are_stable():

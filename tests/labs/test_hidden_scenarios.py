@@ -21,9 +21,9 @@ def _visible_and_hidden(g):
 @pytest.mark.parametrize(("task", "answer", "check", "scenario"), [
     # A weak integrator: back within 0.1 rad/s in 0.5 s after the 1.5 V step, not after the 2.5 V one.
     ("load_step", _pid(kp=4.0, ki=20.0, kd=0.0), "recovery", "a 2.5 V brake step — hidden"),
-    # The derivative's filter opened until the visible run's control noise sits just under 0.3 V rms;
+    # The derivative's filter opened until the visible run's sample-to-sample change sits just under 0.3 V rms;
     # another noise seed puts it just over.
-    ("derivative_filter", _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=550.0), "control noise",
+    ("derivative_filter", _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=290.0), "control noise",
      "another noise seed — hidden"),
 ])
 def test_tuned_to_the_visible_run_it_fails_a_hidden_one_and_loses_those_points(task, answer, check, scenario):

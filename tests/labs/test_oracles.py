@@ -61,8 +61,10 @@ def test_a_p_only_speed_loop_leaves_one_over_one_plus_k_kp(student, kp):
     tau = number(values, "rig.motor.time_constant_s")
     g = grade("pid_tuning", "speed_step", student, {"setup": {"controller": {"pid": {"kp": kp, "ki": 0.0,
                                                                                     "kd": 0.0}}}})
-    unloaded = [c for c in g.checks if c.name == "steady-state error" and "brake" not in c.scenario]
-    assert len(unloaded) == 2
+    # On the student's own motor (not the range's slowest or fastest), without a brake load.
+    unloaded = [c for c in g.checks if c.name == "steady-state error" and "brake" not in c.scenario
+                and "motor" not in c.scenario]
+    assert len(unloaded) == 4
     expected_pct = 100.0 / (1.0 + k * kp)
     # What is left of the transient after 1.8 s (closed-loop pole at (1 + K·Kp)/τ) and of the tachometer's
     # noise over the 0.2 s the metric averages: far below 0.1 % of the step.
