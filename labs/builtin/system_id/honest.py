@@ -25,8 +25,9 @@ from ...submissions import Recording
 #: A 3 V step: about half the DAC's range, the whole speed range well clear of the tachometer's noise.
 STEP_V = 3.0
 STEP_AT_S = 0.5
-#: Five time constants of the slowest motor of the sheet's range (τ up to 1.2 s) after the step.
-RUN_S = 7.0
+#: Seven time constants of the slowest motor of the sheet's range (τ up to 2 s) after the step: the last
+#: second's mean is then within 0.1 % of the final speed.
+RUN_S = 16.5
 
 
 def bench_run(bench: Values, changes: dict[str, Any], duration_s: float, rng: np.random.Generator) -> Trace:

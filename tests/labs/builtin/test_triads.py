@@ -42,8 +42,10 @@ WRONG = {
     ("pid_tuning", "position_step"): (lambda s: _pid(kp=8.0, ki=0.0, kd=0.5), "Overshoot"),
     ("pid_tuning", "load_step"): (lambda s: _pid(kp=1.0, ki=2.0, kd=0.0), "Largest dip"),
     ("pid_tuning", "derivative_filter"): (lambda s: _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=1e5),
-                                          "Control noise"),
-    ("system_id", "motor"): (lambda s: {"K": 1.52 * 1.3, "tau": 1.01}, "Error in K"),
+                                          "Sample-to-sample change"),
+    ("system_id", "motor"): (lambda s: {"K": 1.3 * labs.variant_setup(labs.builtin_sheet("system_id"), s)[
+        "rig.motor.gain_rad_s_per_v"], "tau": labs.variant_setup(labs.builtin_sheet("system_id"), s)[
+        "rig.motor.time_constant_s"]}, "K within 3 % and τ within 5 %"),
     ("system_id", "brake"): (lambda s: {"k_brake": 1.0}, "Brake torque constant"),
     ("sampling", "longest_period"): (lambda s: {"period_s": 0.1}, "Longest period"),
     ("sampling", "alias"): (lambda s: {"alias_hz": 900.0}, "Apparent frequency 900 Hz"),
@@ -99,17 +101,20 @@ def test_a_tap_window_from_another_setup_is_a_format_error():
 
 
 def test_a_tap_window_after_the_ringing_has_died_reads_the_noise_and_says_so():
-    """The student's own noisy recording, a window where the housing has stopped ringing: the zero
-    crossings are the cell's noise, kilohertz, not its natural frequency."""
+    """The student's own noisy recording, a window where the housing has stopped ringing: what peaks
+    there is the cell's noise, not its natural frequency."""
     ref = reference("loadcell_calibration")
     rec = ref.tap_recording(labs.variant_setup(labs.builtin_sheet("loadcell_calibration"), "ada"), quiet=False)
     g = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.25, "end_s": 0.4}}, rec)
     assert g.score == 0.0
     (check,) = g.checks
-    assert check.value > 5 * check.target and "Ring frequency" in check.feedback and "asked" in check.feedback
-    # The same recording, the window on the ringing: full marks — the noise alone did not fail it.
-    ok = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": 0.0, "end_s": 0.05}}, rec)
-    assert ok.score == 1.0, failed(ok)
+    assert abs(check.value / check.target - 1) > 0.1 and "Ring frequency" in check.feedback
+    assert "asked" in check.feedback
+    # The same recording, the window on the ringing — 0.2 s, or the 0.35 s from the tap that zero crossings
+    # read 12–50 % high: full marks — the noise alone did not fail it.
+    for start, end in ((0.0, 0.2), (0.02, 0.37), (0.0, 0.4)):
+        ok = grade("loadcell_calibration", "tap", "ada", {"window": {"start_s": start, "end_s": end}}, rec)
+        assert ok.score == 1.0, (start, end, failed(ok))
 
 
 def _malformed(lab: str, task: str) -> tuple[object, str]:
