@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from . import rig_params as R
-from .brake import MODE_PHYSICAL, coil_voltage_for, hysteresis
+from .brake import MODE_PHYSICAL, N_PLAYS, coil_voltage_for, hysteresis
 from .controllers import layout as C
 from .controllers.law import COL_AFC, COL_RC, COL_SMC, law_at, observe_at
 from .controllers.pid import clip
@@ -54,6 +54,7 @@ def _inlined(dispatcher):
 
 _normal_pair = _inlined(normal_pair)
 _zoh_step4 = _inlined(zoh_step4)
+_hysteresis = _inlined(hysteresis)
 
 X_VAMP = 0
 X_IA = 1
@@ -70,7 +71,8 @@ X_K = 11
 X_UPREV = 12
 X_FAULT = 13
 X_LC_PLAY = 14  # the load cell's hysteresis state (N)
-N_STATES = 15
+X_PLAYS = 15  # the brake's N_PLAYS play outputs (A); 0 after a reset: demagnetised
+N_STATES = X_PLAYS + N_PLAYS
 
 COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "error", "theta", "omega",
            "brake_torque", "loadcell_force", "coil_current",
@@ -215,7 +217,7 @@ def plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, phy
         on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
         pole = p[R.R_COIL_POLE]
         x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R]
-        x[X_BRAKE] = hysteresis(x[X_BRAKE], p[R.R_BRAKE_K] * abs(x[X_COIL]), p[R.R_HYST_WIDTH])
+        x[X_BRAKE] = _hysteresis(x, X_PLAYS, p, R.R_PI, int(p[R.R_PI_N]), x[X_COIL], p[R.R_BRAKE_K])
     else:
         d = evaluate(load_w, t) + friction(lrow, v_m)
         if state_terms:

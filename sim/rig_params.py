@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .brake import MODES, BrakeParams
+from .brake import MODES, N_PLAYS, BrakeParams
 from .daq import DaqParams
 from .encoder import EncoderParams
 from .errors import SettingError
@@ -42,7 +42,7 @@ R_BRAKE_K = 20
 R_COIL_R = 21
 R_COIL_POLE = 22
 R_COIL_LIMIT = 23
-R_HYST_WIDTH = 24
+R_PI_N = 24  # plays the brake's hysteresis uses: 0 without hysteresis, else N_PLAYS
 R_STICK_BAND = 25
 R_KT = 26
 R_DAMPING = 27
@@ -58,7 +58,8 @@ R_LC_OFFSET = R_LC_SCALE + 1
 R_LC_NONLIN = R_LC_OFFSET + 1  # bow at half scale, as a fraction of full scale
 R_LC_HYST = R_LC_NONLIN + 1  # width of the hysteresis band, N
 R_LC_FULL = R_LC_HYST + 1
-RIG_LEN = R_LC_FULL + 1
+R_PI = R_LC_FULL + 1  # the brake's a₀, then N_PLAYS radii (A), then their weights
+RIG_LEN = R_PI + 1 + 2 * N_PLAYS
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,11 @@ class FractionalRigParams:
         row[R_COIL_R] = b.coil_resistance_ohm
         row[R_COIL_POLE] = b.coil_pole(dt)
         row[R_COIL_LIMIT] = b.coil_limit_v
-        row[R_HYST_WIDTH] = b.hysteresis_width_nm
+        weights = b.play_weights()
+        row[R_PI_N] = N_PLAYS if b.hysteresis_fraction > 0.0 else 0
+        row[R_PI] = weights[0]
+        row[R_PI + 1:R_PI + 1 + N_PLAYS] = b.play_radii_a()
+        row[R_PI + 1 + N_PLAYS:R_PI + 1 + 2 * N_PLAYS] = weights[1:]
         row[R_STICK_BAND] = b.stick_band_rad_s
         row[R_KT] = m.torque_const_nm_per_a
         extra_drag, extra_inertia = b.beyond_identified()

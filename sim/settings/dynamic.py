@@ -107,8 +107,8 @@ LOAD = (
        "N·m·s/rad", 0.0, 1.0e3, (0.0, 0.1), when=_load_kind("inertia")),
     _f("load.backlash.stiffness_nm_per_rad", _BL.stiffness_nm_per_rad, "Shaft stiffness", "Stiffness K of the "
        "compliant shaft.", "N·m/rad", 0.0, 1.0e6, (1.0, 500.0), open_lo=True, when=_load_kind("backlash")),
-    _f("load.backlash.backlash_rad", _BL.backlash_rad, "Backlash", "Total gap α of the gearbox: no torque while "
-       "it is open.", "rad", 0.0, 3.14, (0.0, 0.2), when=_load_kind("backlash")),
+    _f("load.backlash.backlash_rad", _BL.backlash_rad, "Backlash", "Half the gearbox's gap, α: no torque while "
+       "|θ_d − θ_L| < α, so the total play is 2α.", "rad", 0.0, 3.14, (0.0, 0.2), when=_load_kind("backlash")),
     _f("load.backlash.inertia_kg_m2", _BL.inertia_kg_m2, "Load inertia", "Inertia beyond the shaft.", "kg·m²",
        0.0, 1.0e3, (0.01, 1.0), open_lo=True, when=_load_kind("backlash")),
     _f("load.backlash.friction_nm_s_per_rad", _BL.friction_nm_s_per_rad, "Load friction", "Viscous friction "

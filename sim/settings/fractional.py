@@ -92,11 +92,20 @@ RIG = (
     _positive("rig.brake.coil_resistance_ohm", _B.coil_resistance_ohm, "Brake coil resistance",
               "Resistance of the brake's coil.", "Ω", 1.0e4, (10.0, 500.0)),
     _positive("rig.brake.coil_time_constant_s", _B.coil_time_constant_s, "Brake coil lag",
-              "Time constant of the coil current.", "s", 10.0, (1e-3, 0.2)),
+              "Time constant L/R of the coil current. No datasheet gives it: 20 ms is a default (plausible "
+              "5–50 ms), to be measured on a real rig (the current's step response).", "s", 10.0, (1e-3, 0.2)),
     _positive("rig.brake.coil_limit_v", _B.coil_limit_v, "Brake coil limit", "The most the brake amplifier "
               "puts across the coil.", "V", 1000.0, (5.0, 48.0)),
     _f("rig.brake.hysteresis_fraction", _B.hysteresis_fraction, "Brake hysteresis",
-       "Width of the hysteresis band, as a fraction of the rated torque.", "", 0.0, 1.0, (0.0, 0.3), open_hi=True),
+       "Width of the major hysteresis loop (falling minus rising branch after a full swing), as a fraction of "
+       "the rated torque; a full swing leaves half of it as residual torque. No datasheet gives it: 5 % is a "
+       "default, to be measured on a real rig (torque up and down a current sweep).", "", 0.0, 1.0, (0.0, 0.2),
+       open_hi=True),
+    _f("rig.brake.hysteresis_current_fraction", _B.hysteresis_current_fraction, "Brake hysteresis reach",
+       "Largest radius of the hysteresis model's plays, as a fraction of the rated current: an excursion "
+       "smaller than about twice this leaves a loop narrower than the major one. A default, to be measured on a "
+       "real rig (residual torque after excursions of growing peak).", "", 0.0, 1.0, (0.02, 0.9),
+       open_lo=True, open_hi=True),
     _f("rig.brake.drag_nm_at_1000rpm", _B.drag_nm_at_1000rpm, "Brake drag", "Drag torque at 1000 rpm with the "
        "coil off.", "N·m", 0.0, 10.0, (0.0, 0.05)),
     _f("rig.brake.rotor_inertia_kg_m2", _B.rotor_inertia_kg_m2, "Brake rotor inertia",
@@ -143,7 +152,8 @@ RIG = (
               "V/(rad/s)", 100.0, (0.05, 2.0)),
     Setting("rig.daq.bits", "int", _D.bits, "DAQ bits", "Resolution of the ADC and DAC.", "bits", 1, 24,
             slider=(4, 16), step=1),
-    _positive("rig.daq.dac_range_v", _D.dac_range_v, "DAC range", "The DAC's output range, ± this.", "V",
+    _positive("rig.daq.dac_range_v", _D.dac_range_v, "DAC range", "The DAC's output range, ± this. The brake's "
+              "channel uses only 0…+this (a brake only brakes): one bit fewer, 11 of the 12.", "V",
               1000.0, (1.0, 10.0)),
     _positive("rig.daq.tach_range_v", _D.tach_range_v, "Tachometer ADC range", "Input range of the tachometer's "
               "channel, ± this.", "V", 1000.0, (0.05, 10.0)),
@@ -296,7 +306,8 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
     with under("rig"):
         brake = BrakeParams(**_sub(v, "rig.brake", ("mode", "rated_torque_nm", "rated_current_a",
                                                     "coil_resistance_ohm", "coil_time_constant_s", "coil_limit_v",
-                                                    "hysteresis_fraction", "drag_nm_at_1000rpm",
+                                                    "hysteresis_fraction", "hysteresis_current_fraction",
+                                                    "drag_nm_at_1000rpm",
                                                     "rotor_inertia_kg_m2", "stick_band_rad_s")))
     with under("rig"):
         loadcell = LoadCellParams(**_sub(v, "rig.loadcell", ("arm_m", "housing_inertia_kg_m2",

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from sim import Waveform, simulate
-from sim.brake import BrakeParams
+from sim import rig_params as R
+from sim.brake import N_PLAYS, BrakeParams, hysteresis
 from sim.motor import MotorParams
+from sim.rig_params import FractionalRigParams
 
 K = 1.52
 VOLT_TO_NM = MotorParams().volt_to_nm
@@ -118,30 +120,137 @@ def test_coil_current_follows_its_voltage_through_the_coil_lag(quiet_rig, open_l
     assert t63 == pytest.approx(coil_tau, abs=dt)
 
 
-def test_rising_and_falling_branches_are_a_play_of_five_percent_of_rated(quiet_rig, open_loop):
+def _torque_along(brake, currents_a):
+    """The brake's torque capacity (N·m) along a current history, from a demagnetised rotor, through
+    the one hysteresis kernel the rig's loop also runs."""
+    row = FractionalRigParams(brake=brake).pack()
+    plays = np.zeros(N_PLAYS)
+    return np.array([hysteresis(plays, 0, row, R.R_PI, int(row[R.R_PI_N]), float(i), row[R.R_BRAKE_K])
+                     for i in currents_a])
+
+
+def _sweep(*turning_points, n=200):
+    """Per-unit current through the turning points, linearly, n samples a leg, as amperes of the HB-140."""
+    legs = [np.linspace(a, b, n) for a, b in zip(turning_points[:-1], turning_points[1:], strict=True)]
+    return np.concatenate(legs) * HB140.rated_current_a
+
+
+WIDTH_NM = HB140.hysteresis_fraction * HB140.rated_torque_nm  # 0.05 N·m
+
+
+def test_the_curve_from_rest_starts_at_the_origin_and_meets_the_rated_point():
+    rising = _torque_along(HB140, _sweep(0.0, 1.0))
+    assert rising[0] == 0.0
+    # A demagnetised brake answers the first milliamps: no dead band.
+    at_2p5_pct = float(np.interp(0.025, np.linspace(0.0, 1.0, 200), rising))
+    assert at_2p5_pct > 0.5 * 0.025 * HB140.rated_torque_nm
+    assert rising[-1] == pytest.approx(HB140.rated_torque_nm, rel=0.01)
+    assert np.all(np.diff(rising) >= 0.0)
+
+
+@pytest.mark.parametrize("peak,at_most", [(0.05, 0.02), (0.1, 0.05)])
+def test_a_small_excursion_leaves_almost_no_residual_torque(peak, at_most):
+    # The residual is what the plays narrower than the excursion keep: a
+    # small command leaves a few per cent of the width, not half of it.
+    residual = _torque_along(HB140, _sweep(0.0, peak, 0.0))[-1]
+    assert 0.0 < residual <= at_most * WIDTH_NM
+
+
+def test_a_full_swing_leaves_half_the_loop_width_as_residual_torque():
+    residual = _torque_along(HB140, _sweep(0.0, 1.0, 0.0))[-1]
+    assert residual == pytest.approx(0.5 * WIDTH_NM, rel=1e-9)
+
+
+def test_the_major_loop_is_hysteresis_fraction_wide_at_zero_current():
+    # Between ±rated current the loop crosses zero current at remanences of
+    # ±w/2 (w apart) and zero torque at the coercive current ∓(w/2)/(1 + w/2).
+    w = HB140.hysteresis_fraction
+    from_plus = _torque_along(HB140, _sweep(0.0, 1.0, 0.0))[-1]
+    from_minus = _torque_along(HB140, _sweep(0.0, 1.0, -1.0, 0.0))[-1]
+    assert from_plus == pytest.approx(0.5 * WIDTH_NM, rel=1e-9)
+    assert from_minus == pytest.approx(0.5 * WIDTH_NM, rel=1e-9)
+    coercive = -0.5 * w / (1.0 + 0.5 * w) * HB140.rated_current_a
+    assert _torque_along(HB140, np.r_[_sweep(0.0, 1.0), coercive])[-1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_minor_loop_is_narrower_than_the_major_one():
+    # Cycle 0.3 ↔ 0.7 of rated current after energising: the branches at 0.5
+    # differ by less than the major loop's 0.05 N·m.
+    t = _torque_along(HB140, _sweep(0.0, 0.7, 0.3, 0.7, 0.3, 0.7, 0.3))
+    falling_at_half = t[-200 + 100 - 1]
+    major = _torque_along(HB140, _sweep(0.0, 1.0, 0.0))[200 + 100 - 1] - \
+        _torque_along(HB140, _sweep(0.0, 1.0))[100 - 1]
+    rising_at_half = _torque_along(HB140, _sweep(0.0, 0.7, 0.3, 0.7, 0.3, 0.7, 0.3, 0.7))[-100 - 1]
+    minor = falling_at_half - rising_at_half
+    assert 0.5 * WIDTH_NM < major <= WIDTH_NM
+    assert 0.0 < minor < 0.5 * major
+
+
+def test_a_decaying_alternating_current_demagnetises_the_brake():
+    # MAGPOWR's recipe: sweep the setting down from maximum, alternating; the
+    # memory a full swing left (half the width) goes.
+    peaks = [(-0.8) ** k for k in range(40)] + [0.0]
+    remanent = _torque_along(HB140, _sweep(0.0, 1.0, 0.0))[-1]
+    cleared = _torque_along(HB140, _sweep(0.0, *peaks))[-1]
+    assert remanent == pytest.approx(0.5 * WIDTH_NM)
+    assert cleared < 0.02 * remanent
+
+
+def test_without_hysteresis_the_brake_is_exactly_linear():
+    currents = np.random.default_rng(3).uniform(-0.3, 0.3, 500)
+    np.testing.assert_array_equal(_torque_along(IDEAL_BRAKE, currents),
+                                  IDEAL_BRAKE.torque_per_amp * np.abs(currents))
+
+
+def test_a_polarity_reversal_loses_torque_until_the_remanence_is_overcome():
+    # From +rated down through zero to −rated: the torque falls to zero at
+    # about −w/2 of rated current (the remanence must be undone first), and at
+    # every reversed current it is below what the same current gave on the way
+    # down before the reversal, until the reversed branch meets rated torque.
+    i = _sweep(0.0, 1.0, -1.0)
+    t = _torque_along(HB140, i)
+    leg = slice(200, 400)
+    x = i[leg] / HB140.rated_current_a
+    zero_at = x[np.argmin(t[leg])]
+    assert zero_at == pytest.approx(-0.5 * HB140.hysteresis_fraction, abs=0.01)
+    before = x > 0.0
+    after = (x < 0.0) & (x > -0.95)
+    same_current_before = np.interp(-x[after], x[before][::-1], t[leg][before][::-1])
+    assert np.all(t[leg][after] < same_current_before)
+    # Near zero the deficit is the whole loop width.
+    small = after & (x > -0.04) & (x < -0.03)
+    assert np.all(same_current_before[small[after]] - t[leg][small] > 0.9 * WIDTH_NM)
+    assert t[-1] == pytest.approx(HB140.rated_torque_nm, rel=1e-9)
+
+
+def test_the_rig_brake_rises_from_rest_and_keeps_what_the_model_says(quiet_rig, open_loop):
     # Motor flat out so the shaft always slips and the brake shows its torque;
     # the load ramps 0 → 8 V → 0 slowly against the 20 ms coil.
     load = Waveform.from_table([(0.0, 0.0), (2.0, 8.0), (4.0, 0.0), (12.0, 0.0)])
     config = open_loop(10.0, quiet_rig(brake=HB140), load=load, initial_velocity_rad_s=15.0)
     tr = simulate(config, duration_s=12.0)
-    t = tr["t"]
     assert np.all(tr["omega"] > 0)
+    # A period brakes with the capacity the coil reached by the end of the one before.
+    np.testing.assert_allclose(tr["brake_torque"][1:], _torque_along(HB140, tr["coil_current"])[:-1], rtol=1e-12,
+                               atol=1e-15)
     static = HB140.torque_per_amp * tr["coil_current"]
-    torque = tr["brake_torque"]
-    rising = (t > 0.8) & (t < 1.9)  # static torque 0.08…0.19 N·m, well inside the ramp
-    falling = (t > 2.8) & (t < 3.2)  # static 0.08…0.10 N·m on the way down
-    half = 0.5 * 0.05 * HB140.rated_torque_nm
-    np.testing.assert_allclose(torque[rising] - static[rising], -half, atol=1e-3)
-    np.testing.assert_allclose(torque[falling] - static[falling], +half, atol=1e-3)
-    # Same current, two torques: the branches are the play width apart.
-    level = 0.09
-    up = np.interp(level, static[rising], torque[rising])
-    down = np.interp(level, static[falling][::-1], torque[falling][::-1])
-    assert down - up == pytest.approx(0.05 * HB140.rated_torque_nm, abs=2e-3)
-    # Current back to zero: the residual half-width still drags the shaft.
+    early = (tr["t"] > 0.1) & (tr["t"] < 0.3)  # 0.4–1.2 V of load: the old play gave 0 here
+    assert np.all(tr["brake_torque"][early] > 0.9 * static[early])
+    # Peak 0.2 N·m (a fifth of rated): a residual well under the full swing's half-width.
+    residual = tr["brake_torque"][-1]
     assert tr["coil_current"][-1] < 1e-12
-    assert torque[-1] == pytest.approx(half, rel=1e-9)
-    assert tr["omega"][-1] == pytest.approx(K * (10.0 - half / VOLT_TO_NM), rel=1e-3)
+    assert 0.0 < residual < 0.25 * 0.5 * WIDTH_NM
+    assert tr["omega"][-1] == pytest.approx(K * (10.0 - residual / VOLT_TO_NM), rel=1e-3)
+
+
+def test_the_hysteresis_reach_setting_changes_the_run(quiet_rig, open_loop):
+    load = Waveform.from_table([(0.0, 0.0), (1.0, 6.0), (2.0, 0.0), (3.0, 0.0)])
+    runs = [simulate(open_loop(10.0, quiet_rig(brake=BrakeParams(mode="physical", hysteresis_current_fraction=r)),
+                               load=load, initial_velocity_rad_s=15.0), duration_s=3.0)["brake_torque"][-1]
+            for r in (0.1, 0.5)]
+    # Peak 0.15 of rated current: plays of reach 0.1 all open up (residual near half the width),
+    # plays of reach 0.5 mostly do not.
+    assert runs[0] > 3.0 * runs[1] > 0.0
 
 
 def test_drag_is_inside_the_identified_plant_not_added_again(quiet_rig, open_loop):
@@ -174,6 +283,11 @@ def test_bad_brake_parameters_name_the_field():
         BrakeParams(mode="magnetic")
     with pytest.raises(ValueError, match="hysteresis_fraction"):
         BrakeParams(hysteresis_fraction=1.0)
+    with pytest.raises(ValueError, match="hysteresis_current_fraction"):
+        BrakeParams(hysteresis_current_fraction=0.0)
+    # Plays reaching 0.1 of rated current can make a loop at most 0.105 wide and still meet the rated point.
+    with pytest.raises(ValueError, match="hysteresis_fraction"):
+        BrakeParams(hysteresis_fraction=0.2, hysteresis_current_fraction=0.1)
 
 
 def test_a_bigger_brake_adds_its_extra_drag_and_rotor_inertia(quiet_rig, open_loop):

@@ -33,6 +33,20 @@ def test_afc_cancels_the_sinusoidal_load(overrides):
     assert afc["error_amplitude_rad_s"] <= 0.05 * base["error_amplitude_rad_s"]
 
 
+def test_the_physical_brake_delivers_the_afc_load_nearly_whole():
+    # 2.5 + 2 sin 2t V through the coil lag and the brake's hysteresis: the
+    # 2 rad/s part the shaft feels, against the 2 V asked for. A single play
+    # as wide as the sine gave 59 % at 35° late; the coil's 20 ms alone costs
+    # 2.3° (atan(2 · 0.02)).
+    tr = _run("afc", rig__brake__mode="physical", duration=30.0).traces["baseline"]
+    late = tr["t"] > 30.0 - 5 * math.pi
+    d = tr["disturbance"][late]
+    c, s = lockin(tr["t"][late], d - np.mean(d), 2.0)
+    amplitude, lag = math.hypot(c, s), math.atan2(-c, s)
+    assert amplitude >= 0.9 * 2.0
+    assert 0.0 < lag < math.radians(5.0)
+
+
 @pytest.mark.parametrize("omega,amplitude,phase", [(2.0, 2.0, 0.0), (3.0, 1.0, 0.5), (1.0, 3.0, -1.0)])
 def test_afc_parameters_converge_to_the_loads_fourier_coefficients(omega, amplitude, phase):
     r = _run("afc", disturbance__omega=omega, disturbance__amplitude=amplitude, disturbance__phase=phase,
@@ -203,6 +217,13 @@ def test_every_named_key_changes_the_run(name, variant, key, value, column):
     a = get(name).run(short).traces[variant][column]
     b = get(name).run({**short, key: value}).traces[variant][column]
     assert len(a) != len(b) or not np.array_equal(a, b)
+
+
+def test_the_brakes_hysteresis_reach_changes_a_physical_run():
+    physical = {"duration": 5.0, "rig.brake.mode": "physical"}
+    a = get("afc").run(physical).traces["baseline"]["disturbance"]
+    b = get("afc").run({**physical, "rig.brake.hysteresis_current_fraction": 0.2}).traces["baseline"]["disturbance"]
+    assert not np.array_equal(a, b)
 
 
 def test_lockin_of_the_afc_disturbance_recovers_its_coefficients():
