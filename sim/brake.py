@@ -29,6 +29,10 @@ MODE_PHYSICAL, MODE_EMULATED = range(2)
 #: Plays of the Prandtl–Ishlinskii model: ten clamps a step keep the kernel
 #: near its plain cost, and ten steps of radius already look like a smooth loop.
 N_PLAYS = 10
+#: Copper's temperature coefficient of resistance near room temperature (1/K).
+COPPER_PER_K = 0.0039
+#: The temperature the coil's rated resistance is given at (°C).
+RATED_AT_C = 25.0
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,7 @@ class BrakeParams:
     coil_resistance_ohm: float = 95.0
     coil_time_constant_s: float = 0.020
     coil_limit_v: float = 24.0
+    coil_temperature_c: float = RATED_AT_C
     hysteresis_fraction: float = 0.05
     hysteresis_current_fraction: float = 0.5
     drag_nm_at_1000rpm: float = 4.94e-3
@@ -63,6 +68,8 @@ class BrakeParams:
                                "brake ratings, coil resistance, time constant and limit must be positive")
         if not 0 <= self.hysteresis_fraction < 1 or self.drag_nm_at_1000rpm < 0:
             raise SettingError("brake.hysteresis_fraction", "must be in [0, 1) and drag non-negative")
+        if not -50.0 <= self.coil_temperature_c <= 200.0:
+            raise SettingError("brake.coil_temperature_c", f"must be in [-50, 200] °C, got {self.coil_temperature_c}")
         if not 0 < self.hysteresis_current_fraction < 1:
             raise SettingError("brake.hysteresis_current_fraction",
                                f"must be in (0, 1), got {self.hysteresis_current_fraction}")
@@ -109,8 +116,20 @@ class BrakeParams:
         a = self.hysteresis_fraction / (2.0 * sum(radii))
         return (1.0 - sum(a * (1.0 - r) for r in radii), *([a] * N_PLAYS))
 
+    @property
+    def coil_resistance_hot_ohm(self) -> float:
+        """The coil's resistance at its temperature (copper, +0.39 %/K): under voltage drive a warm
+        coil draws less current and the brake loses torque, which is why Magtrol recommends current
+        drive. The rig's software still converts torque to volts with the rated resistance."""
+        return self.coil_resistance_ohm * (1.0 + COPPER_PER_K * (self.coil_temperature_c - RATED_AT_C))
+
     def coil_pole(self, dt_s: float) -> float:
-        return math.exp(-dt_s / self.coil_time_constant_s)
+        # L/R: the time constant is given at the rated resistance, the inductance does not drift.
+        hot = self.coil_resistance_hot_ohm
+        tau = self.coil_time_constant_s
+        if hot != self.coil_resistance_ohm:
+            tau = tau * self.coil_resistance_ohm / hot
+        return math.exp(-dt_s / tau)
 
 
 #: The brake that was on the shaft when the paper identified the plant.

@@ -216,7 +216,8 @@ def plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, phy
         brake_nm = x[X_BRAKE]
         on_rotor = _plant_step(p, x, u_amp, 0.0, brake_nm)
         pole = p[R.R_COIL_POLE]
-        x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R]
+        # The coil's own, temperature-dependent resistance, not the rated one the volts were computed with.
+        x[X_COIL] = pole * x[X_COIL] + (1.0 - pole) * coil_v / p[R.R_COIL_R_HOT]
         x[X_BRAKE] = _hysteresis(x, X_PLAYS, p, R.R_PI, int(p[R.R_PI_N]), x[X_COIL], p[R.R_BRAKE_K])
     else:
         d = evaluate(load_w, t) + friction(lrow, v_m)

@@ -59,7 +59,8 @@ R_LC_NONLIN = R_LC_OFFSET + 1  # bow at half scale, as a fraction of full scale
 R_LC_HYST = R_LC_NONLIN + 1  # width of the hysteresis band, N
 R_LC_FULL = R_LC_HYST + 1
 R_PI = R_LC_FULL + 1  # the brake's a₀, then N_PLAYS radii (A), then their weights
-RIG_LEN = R_PI + 1 + 2 * N_PLAYS
+R_COIL_R_HOT = R_PI + 1 + 2 * N_PLAYS  # the coil's resistance at its temperature
+RIG_LEN = R_COIL_R_HOT + 1
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,7 @@ class FractionalRigParams:
         row[R_BRAKE_MODE] = MODES.index(b.mode)
         row[R_BRAKE_K] = b.torque_per_amp
         row[R_COIL_R] = b.coil_resistance_ohm
+        row[R_COIL_R_HOT] = b.coil_resistance_hot_ohm
         row[R_COIL_POLE] = b.coil_pole(dt)
         row[R_COIL_LIMIT] = b.coil_limit_v
         weights = b.play_weights()

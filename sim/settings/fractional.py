@@ -96,6 +96,10 @@ RIG = (
               "5–50 ms), to be measured on a real rig (the current's step response).", "s", 10.0, (1e-3, 0.2)),
     _positive("rig.brake.coil_limit_v", _B.coil_limit_v, "Brake coil limit", "The most the brake amplifier "
               "puts across the coil.", "V", 1000.0, (5.0, 48.0)),
+    _f("rig.brake.coil_temperature_c", _B.coil_temperature_c, "Brake coil temperature", "The coil's "
+       "temperature. Its resistance (rated at 25 °C) rises 0.39 %/K (copper), so under the rig's voltage drive a "
+       "warm coil draws less current and the brake gives less torque than asked.", "°C", -50.0, 200.0,
+       (0.0, 120.0)),
     _f("rig.brake.hysteresis_fraction", _B.hysteresis_fraction, "Brake hysteresis",
        "Width of the major hysteresis loop (falling minus rising branch after a full swing), as a fraction of "
        "the rated torque; a full swing leaves half of it as residual torque. No datasheet gives it: 5 % is a "
@@ -306,6 +310,7 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
     with under("rig"):
         brake = BrakeParams(**_sub(v, "rig.brake", ("mode", "rated_torque_nm", "rated_current_a",
                                                     "coil_resistance_ohm", "coil_time_constant_s", "coil_limit_v",
+                                                    "coil_temperature_c",
                                                     "hysteresis_fraction", "hysteresis_current_fraction",
                                                     "drag_nm_at_1000rpm",
                                                     "rotor_inertia_kg_m2", "stick_band_rad_s")))

@@ -253,6 +253,20 @@ def test_the_hysteresis_reach_setting_changes_the_run(quiet_rig, open_loop):
     assert runs[0] > 3.0 * runs[1] > 0.0
 
 
+def test_a_warm_coil_under_voltage_drive_gives_less_torque(quiet_rig, open_loop):
+    # Copper +0.39 %/K: at 75 °C the coil is 19.5 % above its rated 95 Ω, the
+    # rig's software still asks for volts at 95 Ω, so the current (and, on the
+    # linear brake, the torque) falls to 1/1.195 of what was asked, and L/R with it.
+    warm = BrakeParams(mode="physical", hysteresis_fraction=0.0, coil_temperature_c=75.0)
+    assert warm.coil_resistance_hot_ohm == pytest.approx(95.0 * 1.195)
+    load = Waveform.step(4.0, at_s=0.1)
+    cold_tr = simulate(open_loop(10.0, quiet_rig(brake=IDEAL_BRAKE), load=load, initial_velocity_rad_s=15.0), 0.6)
+    warm_tr = simulate(open_loop(10.0, quiet_rig(brake=warm), load=load, initial_velocity_rad_s=15.0), 0.6)
+    assert warm_tr["coil_current"][-1] == pytest.approx(cold_tr["coil_current"][-1] / 1.195, rel=1e-6)
+    assert warm_tr["brake_torque"][-1] == pytest.approx(4.0 * VOLT_TO_NM / 1.195, rel=1e-4)
+    assert warm.coil_pole(1e-3) == pytest.approx(math.exp(-1e-3 * 1.195 / 0.020))
+
+
 def test_drag_is_inside_the_identified_plant_not_added_again(quiet_rig, open_loop):
     drag = HB140.drag_nm_s_per_rad
     assert drag == pytest.approx(4.94e-3 / (1000.0 * 2.0 * math.pi / 60.0))
