@@ -30,7 +30,8 @@ from .waveforms import WAVE_LEN, Waveform
 COLUMNS = K.COLUMNS
 UNITS = {"t": "s", "reference": "loop unit", "position": "rad", "velocity": "rad/s", "control": "V",
          "disturbance": "V (motor-volt equivalent)", "error": "loop unit", "theta": "rad", "omega": "rad/s",
-         "brake_torque": "N·m", "loadcell_force": "N", "coil_current": "A", "afc.theta1": "V", "afc.theta2": "V",
+         "brake_torque": "N·m", "loadcell_force": "N", "coil_current": "A", "calibration_torque": "N·m",
+         "afc.theta1": "V", "afc.theta2": "V",
          "rc.correction": "loop unit", "acfc.a_hat": "V", "acfc.z": "V", "spalc.a_hat": "rad/s²",
          "spalc.distance": "rad", "smc.surface": "rad/s"}
 

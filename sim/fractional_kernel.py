@@ -73,7 +73,7 @@ X_LC_PLAY = 14  # the load cell's hysteresis state (N)
 N_STATES = 15
 
 COLUMNS = ("t", "reference", "position", "velocity", "control", "disturbance", "error", "theta", "omega",
-           "brake_torque", "loadcell_force", "coil_current",
+           "brake_torque", "loadcell_force", "coil_current", "calibration_torque",
            # Each controller's internal signals, named for what they hold; 0 while another law runs.
            "afc.theta1", "afc.theta2", "rc.correction", "acfc.a_hat", "acfc.z", "spalc.a_hat", "spalc.distance",
            "smc.surface")
@@ -226,8 +226,10 @@ def plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, phy
 
     alc = R.R_ALC
     phi, phidot = x[X_PHI], x[X_PHIDOT]
-    x[X_PHI] = p[alc] * phi + p[alc + 1] * phidot + p[R.R_BLC] * on_rotor
-    x[X_PHIDOT] = p[alc + 2] * phi + p[alc + 3] * phidot + p[R.R_BLC + 1] * on_rotor
+    # The housing feels the brake's reaction and the dead weights' m g L (sim.loadcell.CalibrationArm).
+    on_housing = on_rotor + p[R.R_CAL_TORQUE]
+    x[X_PHI] = p[alc] * phi + p[alc + 1] * phidot + p[R.R_BLC] * on_housing
+    x[X_PHIDOT] = p[alc + 2] * phi + p[alc + 3] * phidot + p[R.R_BLC + 1] * on_housing
     tp = p[R.R_TACH_POLE]
     x[X_TACH] = tp * x[X_TACH] + (1.0 - tp) * x[X_OMEGA]
     x[X_T] = t + p[R.R_DT]
@@ -252,6 +254,7 @@ def record(p, x, o, t, r, theta_m, v_m, u_out, e, on_rotor, force_m):
     o[9] = on_rotor
     o[10] = force_m
     o[11] = x[X_COIL]
+    o[12] = p[R.R_CAL_TORQUE]
     for col in range(COL_AFC, N_COLUMNS):
         o[col] = 0.0
 

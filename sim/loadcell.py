@@ -9,6 +9,12 @@ wide and ``bow`` a terminal-line nonlinearity, zero at 0 and at full scale
 and ``nonlinearity`` × full scale at half scale. The ``loadcell_force``
 column is that voltage read back through the *nominal* gain ``g``: what an
 uncalibrated display shows. All four default to zero, an ideal cell.
+
+A :class:`CalibrationArm` on the housing carries dead weights: a mass ``m``
+hung ``L`` from the shaft's axis adds ``m g L`` to the housing's torque
+balance, ``J_h φ'' + c φ' + k r² φ = T_brake + m g L``, so the settled cell
+reads ``F = m g L / r`` through its gain error, offset, bow and hysteresis:
+what a calibration against known weights finds.
 """
 
 from __future__ import annotations
@@ -20,6 +26,33 @@ import numpy as np
 
 from .errors import SettingError
 from .motor import discretise
+
+#: Standard gravity (m/s², CGPM 1901): the g of every dead weight.
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True)
+class CalibrationArm:
+    """Dead weights on the brake housing: ``mass_kg`` hung ``arm_m`` from the shaft's axis.
+
+    The weights pull the housing the way a brake resisting forward rotation
+    does, so a hung mass reads positive; they act on the housing only, never
+    on the shaft.
+    """
+
+    arm_m: float = 0.1
+    mass_kg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.arm_m > 0:
+            raise SettingError("calibration.arm_m", "must be positive")
+        if not self.mass_kg >= 0:
+            raise SettingError("calibration.mass_kg", "must be non-negative (a weight only pulls down)")
+
+    @property
+    def torque_nm(self) -> float:
+        """m g L on the housing."""
+        return self.mass_kg * STANDARD_GRAVITY_M_S2 * self.arm_m
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from .brake import MODES, BrakeParams
 from .daq import DaqParams
 from .encoder import EncoderParams
 from .errors import SettingError
-from .loadcell import LoadCellParams
+from .loadcell import CalibrationArm, LoadCellParams
 from .motor import MotorParams, discretise, discretise_stuck
 from .tachometer import TachParams
 
@@ -53,7 +53,8 @@ R_AS = R_BD + 8  # 2×2 held-shaft transition
 R_BS = R_AS + 4  # 2×1
 R_ALC = R_BS + 2  # 2×2 load-cell transition
 R_BLC = R_ALC + 4  # 2×1
-R_LC_SCALE = R_BLC + 2  # true over nominal conditioner gain, 1 + gain_error
+R_CAL_TORQUE = R_BLC + 2  # m g L of the dead weights on the housing, N·m
+R_LC_SCALE = R_CAL_TORQUE + 1  # true over nominal conditioner gain, 1 + gain_error
 R_LC_OFFSET = R_LC_SCALE + 1
 R_LC_NONLIN = R_LC_OFFSET + 1  # bow at half scale, as a fraction of full scale
 R_LC_HYST = R_LC_NONLIN + 1  # width of the hysteresis band, N
@@ -71,6 +72,7 @@ class FractionalRigParams:
     encoder: EncoderParams = EncoderParams()
     tach: TachParams = TachParams()
     daq: DaqParams = DaqParams()
+    calibration: CalibrationArm = CalibrationArm()
     sample_period_s: float = 1.0e-3
     computation_delay: bool = False
     velocity_source: str = "tach"
@@ -128,6 +130,7 @@ class FractionalRigParams:
         row[R_BS:R_BS + 2] = bs.ravel()
         row[R_ALC:R_ALC + 4] = alc.ravel()
         row[R_BLC:R_BLC + 2] = blc.ravel()
+        row[R_CAL_TORQUE] = self.calibration.torque_nm
         row[R_LC_SCALE] = 1.0 + lc.gain_error
         row[R_LC_OFFSET] = lc.offset_v
         row[R_LC_NONLIN] = lc.nonlinearity

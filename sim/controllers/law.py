@@ -48,7 +48,7 @@ _afc_step = _inline(afc_step.py_func)
 _pid_step = _inline(pid_step.py_func)
 
 #: First internal column of each law that has internal signals, in sim.fractional.COLUMNS.
-COL_AFC, COL_RC, COL_ACFC, COL_SPALC, COL_SMC = 12, 14, 15, 17, 19
+COL_AFC, COL_RC, COL_ACFC, COL_SPALC, COL_SMC = 13, 15, 16, 18, 20
 #: Half-width of the central differences SPALC takes of the reference (s).
 DIFF_H = 1.0e-3
 

@@ -18,7 +18,7 @@ from ..daq import DaqParams
 from ..encoder import EncoderParams
 from ..errors import SettingError, under
 from ..fractional import SessionConfig
-from ..loadcell import LoadCellParams
+from ..loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
 from ..loads import Friction, LoadSpec, Pendulum, StatePeriodic
 from ..motor import MotorParams
 from ..rig_params import MAX_VELOCITY_WINDOW, FractionalRigParams
@@ -27,7 +27,7 @@ from .spec import LoopUnit, Setting, SettingSet, Value, When
 from .waveform import SignalDefaults, check_signal, signal, signal_settings
 
 _M, _B, _LC, _ENC, _T, _D = MotorParams(), BrakeParams(), LoadCellParams(), EncoderParams(), TachParams(), DaqParams()
-_RIG, _SPEC = FractionalRigParams(), ControllerSpec()
+_CAL, _RIG, _SPEC = CalibrationArm(), FractionalRigParams(), ControllerSpec()
 _PID, _AFC, _RC, _ACFC, _SP, _SMC = PIDParams(), AFCParams(), RCParams(), ACFCParams(), SPALCParams(), SMCParams()
 _F = Friction()
 
@@ -129,6 +129,11 @@ RIG = (
        "the bow at half scale, as a fraction of full scale.", "", 0.0, 0.2, (0.0, 0.02), open_hi=True),
     _f("rig.loadcell.hysteresis", _LC.hysteresis, "Load-cell hysteresis", "Width of the cell's hysteresis "
        "band, as a fraction of full scale.", "", 0.0, 0.2, (0.0, 0.02), open_hi=True),
+    _positive("rig.calibration.arm_m", _CAL.arm_m, "Calibration arm", "Distance from the shaft's axis to "
+              "where the dead weights hang on the brake housing.", "m", 1.0, (0.02, 0.5)),
+    _f("rig.calibration.mass_kg", _CAL.mass_kg, "Hung mass", "Dead weight hung on the calibration arm now: "
+       f"it loads the housing with m·g·L (g = {STANDARD_GRAVITY_M_S2:g} m/s²), which the load cell reads; "
+       "0 takes it off.", "kg", 0.0, 10.0, (0.0, 5.0), step=0.01),
     Setting("rig.encoder.lines", "int", _ENC.lines, "Encoder lines", "Lines per revolution (counted ×4 in "
             "quadrature).", "lines/rev", 1, 1 << 20, slider=(16, 4096), step=1),
     Setting("rig.encoder.quadrature", "int", _ENC.quadrature, "Quadrature", "Counts per line: 1, 2 or 4.",
@@ -306,6 +311,8 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
                                                              "conditioner_v_per_n", "noise_n", "gain_error",
                                                              "offset_v", "nonlinearity", "hysteresis")))
     with under("rig"):
+        calibration = CalibrationArm(**_sub(v, "rig.calibration", ("arm_m", "mass_kg")))
+    with under("rig"):
         encoder = EncoderParams(**_sub(v, "rig.encoder", ("lines", "quadrature", "enabled")))
     with under("rig"):
         tach = TachParams(**_sub(v, "rig.tach", ("time_constant_s", "noise_rad_per_s", "gain_v_per_rad_s")))
@@ -314,6 +321,7 @@ def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
                                               "enabled")))
     # Each part names its errors from its own name (``motor.…``); the rig names its own fields ``rig.…``.
     rig = FractionalRigParams(motor=motor, brake=brake, loadcell=loadcell, encoder=encoder, tach=tach, daq=daq,
+                              calibration=calibration,
                               sample_period_s=_num(v, "rig.sample_period_s"),
                               computation_delay=bool(v["rig.computation_delay"]),
                               velocity_source=str(v["rig.velocity_source"]),
