@@ -20,7 +20,8 @@ def _num(setup: Mapping[str, Value], path: str) -> float:
 
 
 def scene_options(session: Any) -> SceneOptions:
-    """Pendulum arm if the load emulates one; load inertia and backlash on the dynamic rig."""
+    """Pendulum arm if the load emulates one, dead weights if any hang; load inertia and backlash on the dynamic
+    rig."""
     setup: Mapping[str, Value] = session.setup
     rig = session.rig
     if rig == "dynamic":
@@ -29,7 +30,9 @@ def scene_options(session: Any) -> SceneOptions:
         backlash = _num(setup, "load.backlash.backlash_rad") if kind == "backlash" else 0.0
         return SceneOptions(rig=rig, load_inertia_kg_m2=inertia, backlash_rad=backlash)
     gain = _num(setup, "load.pendulum.gain_v")
-    return SceneOptions(rig=rig, pendulum=gain != 0.0, pendulum_offset_rad=_num(setup, "load.pendulum.offset_rad"))
+    return SceneOptions(rig=rig, pendulum=gain != 0.0, pendulum_offset_rad=_num(setup, "load.pendulum.offset_rad"),
+                        calibration_arm_m=_num(setup, "rig.calibration.arm_m"),
+                        calibration_mass_kg=_num(setup, "rig.calibration.mass_kg"))
 
 
 def is_gone(session: Any) -> bool:

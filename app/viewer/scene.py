@@ -4,7 +4,8 @@ World frame: +Z up, the shaft along +X, lengths in metres and roughly to
 scale. Everything that turns with the shaft is a child of ``/rig/shaft``, so
 one orientation message per frame moves the shaft, both encoder and brake
 discs and the pendulum together. The brake housing and its moment arm are
-children of ``/rig/brake``, posed from the load-cell force.
+children of ``/rig/brake``, posed from the load-cell force; so is the
+calibration arm with its dead weight, shown while a mass hangs on it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from sim.brake import BrakeParams
-from sim.loadcell import LoadCellParams
+from sim.loadcell import STANDARD_GRAVITY_M_S2, LoadCellParams
 
 SHAFT_HEIGHT_M = 0.12
 # The housing turns a few milliradians at full scale; drawn ×50 it is visible.
@@ -50,6 +51,15 @@ _ACCENT = (250, 250, 250)
 _MARK = (255, 140, 0)
 #: Labels: large enough to read in the bench's 360 px view, each placed apart from the others.
 _LABEL_SCALE = 1.1
+#: The dead weight is drawn as a steel cylinder as tall as it is wide, so its size says its mass.
+STEEL_KG_M3 = 7850.0
+#: The calibration arm sits just past the housing's end (±35 mm along the shaft), clear of the cell's arm.
+_CAL_X = 0.045
+
+
+def weight_radius_m(mass_kg: float) -> float:
+    """Radius of a steel cylinder of height 2r holding ``mass_kg``: m = 2π r³ ρ (1 kg: 27 mm)."""
+    return (max(mass_kg, 0.0) / (2 * math.pi * STEEL_KG_M3)) ** (1 / 3)
 
 
 def about_x(angle_rad: float) -> tuple[float, float, float, float]:
@@ -106,6 +116,8 @@ class SceneOptions:
     pendulum_offset_rad: float = 0.0
     load_inertia_kg_m2: float = 0.0
     backlash_rad: float = 0.0
+    calibration_arm_m: float = 0.0
+    calibration_mass_kg: float = 0.0
 
 
 def _finite(sample: Mapping[str, float], key: str, default: float = 0.0) -> float:
@@ -156,7 +168,7 @@ class RigScene:
         # A plain steel rod looks the same at every angle: an orange key along it shows it turning.
         s.add_box("/rig/shaft/key", color=_MARK, dimensions=(0.40, 0.004, 0.004), position=(0.02, 0.0, 0.0062))
         self._build_encoder()
-        self.brake = self.arm_label = None
+        self.brake = self.arm_label = self.weights = None
         if self.options.rig == "dynamic":
             self._build_load_machine(h)
         else:
@@ -222,8 +234,40 @@ class RigScene:
                   position=(0.0, -0.05 - (ARM_M - 0.05) / 2, 0.0))
         s.add_box("/rig/brake/arm_tip", color=(230, 120, 30), dimensions=(0.02, 0.012, 0.006),
                   position=(0.0, -ARM_M, -0.008))
+        self._weight_parts: list[Any] = []
+        self.weight: Any = None
+        self.weights = s.add_frame("/rig/brake/weights", show_axes=False, visible=False)
+        self._build_weights(self.options)
         s.add_label("/rig/brake_label", "hysteresis brake", position=(0.13, 0.03, h + 0.065),
                     anchor="bottom-center", font_screen_scale=_LABEL_SCALE)
+
+    def _build_weights(self, o: SceneOptions) -> None:
+        """The calibration arm out along −Y (where a weight presses the cell), the mass hung from its end."""
+        assert self.weights is not None
+        for part in self._weight_parts:
+            part.remove()
+        self._weight_parts = []
+        self.weight = None
+        shown = o.calibration_mass_kg > 0 and o.calibration_arm_m > 0
+        self.weights.visible = shown
+        if not shown:
+            return
+        s, arm, mass = self.scene, o.calibration_arm_m, o.calibration_mass_kg
+        r = weight_radius_m(mass)
+        hook = 0.02
+        torque = mass * STANDARD_GRAVITY_M_S2 * arm
+        self.weight = s.add_cylinder("/rig/brake/weights/mass", radius=r, height=2 * r, color=(95, 100, 112),
+                                     position=(_CAL_X, -arm, -hook - r))
+        self._weight_parts = [
+            self.weight,
+            s.add_box("/rig/brake/weights/arm", color=(120, 125, 135), dimensions=(0.01, arm, 0.008),
+                      position=(_CAL_X, -arm / 2, 0.0)),
+            s.add_box("/rig/brake/weights/hook", color=(40, 40, 40), dimensions=(0.002, 0.002, hook),
+                      position=(_CAL_X, -arm, -hook / 2)),
+            s.add_label("/rig/brake/weights/label", f"{mass:g} kg × g × {arm:g} m = {torque:.3g} N·m",
+                        position=(_CAL_X + r + 0.01, -arm, -hook - r), anchor="center-left",
+                        font_screen_scale=_LABEL_SCALE),
+        ]
 
     def _build_loadcell(self, h: float) -> None:
         s = self.scene
@@ -289,6 +333,9 @@ class RigScene:
         self.coupling.visible = self.jaw.visible = options.backlash_rad > 0
         if options.backlash_rad != old.backlash_rad:
             self._build_stops(options.backlash_rad)
+        hung = (options.calibration_arm_m, options.calibration_mass_kg)
+        if self.weights is not None and hung != (old.calibration_arm_m, old.calibration_mass_kg):
+            self._build_weights(options)
 
     @staticmethod
     def _arm_text(force_n: float) -> str:

@@ -6,9 +6,9 @@ from app.viewer.options import is_gone, scene_options
 from sim.rigs import RIGS
 
 
-def session(rig: str, **changes):
-    setup = RIGS[rig].validate(changes)
-    return SimpleNamespace(rig=rig, setup=setup, deleted=False, status="stopped")
+def session(kind: str, **changes):
+    setup = RIGS[kind].validate(changes)
+    return SimpleNamespace(rig=kind, setup=setup, deleted=False, status="stopped")
 
 
 def test_default_fractional_setup_shows_no_load_visuals():
@@ -20,6 +20,14 @@ def test_default_fractional_setup_shows_no_load_visuals():
 def test_an_emulated_pendulum_is_drawn_at_its_offset():
     options = scene_options(session("fractional", load={"pendulum": {"gain_v": 2.0, "offset_rad": 1.5708}}))
     assert options.pendulum and options.pendulum_offset_rad == 1.5708
+
+
+def test_hung_weights_are_drawn_from_their_declared_settings():
+    bare = scene_options(session("fractional"))
+    assert bare.calibration_mass_kg == 0.0
+    assert bare.calibration_arm_m == RIGS["fractional"].settings["rig.calibration.arm_m"].default
+    hung = scene_options(session("fractional", rig={"calibration": {"arm_m": 0.25, "mass_kg": 1.5}}))
+    assert (hung.calibration_arm_m, hung.calibration_mass_kg) == (0.25, 1.5)
 
 
 def test_a_deleted_session_is_gone():

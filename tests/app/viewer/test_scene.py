@@ -86,6 +86,19 @@ def test_configure_shows_a_pendulum_added_while_watching(server):
     assert not rig.pendulum.visible and not rig.coupling.visible
 
 
+def test_a_hung_weight_is_drawn_at_the_arms_end_sized_by_its_mass(server):
+    rig = S.RigScene(server.scene, S.SceneOptions(calibration_arm_m=0.1))
+    assert rig.weights is not None and not rig.weights.visible
+    rig.configure(S.SceneOptions(calibration_arm_m=0.2, calibration_mass_kg=1.0))
+    mass = rig.weight
+    assert rig.weights.visible and mass.position[1] == pytest.approx(-0.2)
+    # Steel, as tall as wide: 1 kg is a 27 mm radius, 8 kg twice that.
+    assert mass.radius == pytest.approx(S.weight_radius_m(1.0)) == pytest.approx(0.0273, abs=1e-4)
+    assert S.weight_radius_m(8.0) == pytest.approx(2 * S.weight_radius_m(1.0))
+    rig.configure(S.SceneOptions(calibration_arm_m=0.2))
+    assert not rig.weights.visible and rig.weight is None
+
+
 def test_dynamic_rig_shows_a_load_machine_coloured_by_its_current(server):
     rig = S.RigScene(server.scene, S.SceneOptions(rig="dynamic", backlash_rad=0.02, load_inertia_kg_m2=0.3))
     assert rig.brake is None and rig.arm_label is None
