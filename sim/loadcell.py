@@ -40,7 +40,8 @@ class CalibrationArm:
     on the shaft.
     """
 
-    arm_m: float = 0.1
+    #: Past the cell's own arm (0.1 m), so the weights hang clear of the cell and its post.
+    arm_m: float = 0.15
     mass_kg: float = 0.0
 
     def __post_init__(self) -> None:

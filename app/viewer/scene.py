@@ -256,7 +256,7 @@ class RigScene:
         r = weight_radius_m(mass)
         hook = 0.02
         torque = mass * STANDARD_GRAVITY_M_S2 * arm
-        self.weight = s.add_cylinder("/rig/brake/weights/mass", radius=r, height=2 * r, color=(95, 100, 112),
+        self.weight = s.add_cylinder("/rig/brake/weights/mass", radius=r, height=2 * r, color=(190, 150, 60),
                                      position=(_CAL_X, -arm, -hook - r))
         self._weight_parts = [
             self.weight,
@@ -264,8 +264,10 @@ class RigScene:
                       position=(_CAL_X, -arm / 2, 0.0)),
             s.add_box("/rig/brake/weights/hook", color=(40, 40, 40), dimensions=(0.002, 0.002, hook),
                       position=(_CAL_X, -arm, -hook / 2)),
-            s.add_label("/rig/brake/weights/label", f"{mass:g} kg × g × {arm:g} m = {torque:.3g} N·m",
-                        position=(_CAL_X + r + 0.01, -arm, -hook - r), anchor="center-left",
+            # On the base in front of the weight: beside it the label ran out of the bench's narrow view,
+            # just under it the load cell's label covered it.
+            s.add_label("/rig/brake/weights/label", f"{mass:g} kg: m·g·L = {torque:.3g} N·m",
+                        position=(_CAL_X - 0.02, -arm - 0.04, 0.02 - SHAFT_HEIGHT_M), anchor="top-center",
                         font_screen_scale=_LABEL_SCALE),
         ]
 

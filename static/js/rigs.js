@@ -11,6 +11,7 @@ export const OVERLAYS = {
       { title: "Controller", paths: ["controller"] },
       { title: "Reference", paths: ["reference"] },
       { title: "Brake and load", paths: ["rig.brake.mode", "load"] },
+      { title: "Calibration weights", paths: ["rig.calibration"], open: false },
       { title: "Sampling and sensors", paths: ["rig.sample_period_s", "rig.computation_delay", "rig.velocity_source",
         "rig.velocity_window", "rig.encoder", "rig.daq", "rig.tach"] },
       { title: "Motor", paths: ["rig.motor"], open: false },
@@ -21,6 +22,8 @@ export const OVERLAYS = {
     notes: {
       "rig.brake.mode": "With the physical brake a load level up to about 1 V gives no torque: that is the " +
         "brake's hysteresis band, by design, not a fault.",
+      "rig.calibration.mass_kg": "Hang it with the shaft still (motor off, or the brake holding it): the load " +
+        "cell then reads m·g·L on top of any brake torque.",
     },
     readout: (data, setup) => {
       const force = last(data, "loadcell_force");
@@ -31,7 +34,7 @@ export const OVERLAYS = {
     },
     unitNote: (setup) => loadcellNote(setup["rig.loadcell.arm_m"]),
     viewHint: "Shaft and encoder disc turn with the measured angle; the brake housing glows with coil current; " +
-      "the moment arm's deflection is drawn ×50.",
+      "the moment arm's deflection is drawn ×50; a hung calibration weight hangs at its arm's end.",
   },
   dynamic: {
     groups: [

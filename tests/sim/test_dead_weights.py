@@ -71,7 +71,7 @@ def test_the_weights_load_the_housing_not_the_shaft(quiet_rig, open_loop):
                      duration_s=0.5) for m in (0.0, 2.0)]
     np.testing.assert_array_equal(runs[0]["omega"], runs[1]["omega"])
     shift = runs[1]["loadcell_force"][-1] - runs[0]["loadcell_force"][-1]
-    assert shift == pytest.approx(2.0 * STANDARD_GRAVITY_M_S2 * 0.1 / 0.1, rel=1e-9)
+    assert shift == pytest.approx(2.0 * STANDARD_GRAVITY_M_S2 * CalibrationArm().arm_m / 0.1, rel=1e-9)
 
 
 def test_loading_up_then_down_shows_the_cells_declared_hysteresis(quiet_rig, open_loop):
