@@ -70,6 +70,8 @@ class _Session:
         self.daq = rig.daq
         self.volt_to_nm = rig.motor.volt_to_nm
         self.brake = rig.brake
+        # The dead weights the student says hang on the real arm: recorded as declared, not measured.
+        self.calibration_nm = rig.calibration.torque_nm
 
 
 class RealtimeLoop:
@@ -311,6 +313,7 @@ class RealtimeLoop:
         row[_C["control"]] = u_out
         row[_C["error"]] = r - (theta_m if s.position_loop else v_m)
         row[_C["loadcell_force"]] = force_m
+        row[_C["calibration_torque"]] = s.calibration_nm
         law.fill_internal(row)
         self.rows.append(row)
         self.last_t, self.last_theta = t, theta_m

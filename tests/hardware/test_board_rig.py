@@ -169,3 +169,15 @@ def test_on_a_board_with_its_own_clock_the_loop_measures_its_jitter():
     # Over TCP too the commands make their ticks: with Nagle on (pyserial's socket:// default) every one
     # waited for the board's next frame and missed (3001 of 2987 periods, measured); now a few per cent.
     assert timing.missed_deadlines < timing.samples // 4, timing.as_dict()
+
+
+def test_a_real_rig_records_the_dead_weights_its_student_declares(emulator):
+    """A board cannot weigh what hangs on its arm: the row carries the declared m g L, the cell measures it."""
+    from sim.loadcell import CalibrationArm
+
+    base = speed_step(0.0)
+    arm = CalibrationArm(arm_m=0.15, mass_kg=1.0)
+    config = replace(base, rig=replace(base.rig, calibration=arm))
+    with connect(emulator.address, config, **TOLERANT) as rig:
+        rows = collect(rig, 200)[:200]
+    np.testing.assert_array_equal(rows[:, C["calibration_torque"]], arm.torque_nm)
