@@ -198,6 +198,7 @@ def python_loop(config: SessionConfig, rng_state: int, n_steps: int) -> np.ndarr
     ad, bd, alc, blc = p[R.R_AD:R.R_AD + 16], p[R.R_BD:R.R_BD + 8], p[R.R_ALC:R.R_ALC + 4], p[R.R_BLC:R.R_BLC + 2]
     gain, sig_t, sig_l = p[R.R_TACH_GAIN], p[R.R_TACH_NOISE], p[R.R_LC_NOISE]
     lcg, dac, amp, v2nm, tp = p[R.R_LC_GAIN], p[R.R_DAC_RANGE], p[R.R_AMP_LIMIT], p[R.R_VOLT_TO_NM], p[R.R_TACH_POLE]
+    weights = p[R.R_CAL_TORQUE]  # m g L on the housing (none hung in this workload)
     x = [0.0, 0.0, 0.0, 0.0]
     tach = phi = phidot = t = 0.0
     integ = dterm = yprev = th1 = th2 = 0.0
@@ -230,11 +231,12 @@ def python_loop(config: SessionConfig, rng_state: int, n_steps: int) -> np.ndarr
         t_load = (off_d + amp_d * math.sin(w_d * t + ph_d) + 0.0) * v2nm
         x = [ad[4 * r] * x[0] + ad[4 * r + 1] * x[1] + ad[4 * r + 2] * x[2] + ad[4 * r + 3] * x[3]
              + bd[2 * r] * u_amp + bd[2 * r + 1] * t_load for r in range(4)]
-        phi, phidot = (alc[0] * phi + alc[1] * phidot + blc[0] * t_load,
-                       alc[2] * phi + alc[3] * phidot + blc[1] * t_load)
+        on_housing = t_load + weights
+        phi, phidot = (alc[0] * phi + alc[1] * phidot + blc[0] * on_housing,
+                       alc[2] * phi + alc[3] * phidot + blc[1] * on_housing)
         tach = tp * tach + (1.0 - tp) * x[2]
         rows.append((t, ref, theta_m, v_m, u_out, t_load / v2nm, e, x[3], x[2], t_load, force_m,
-                     abs(t_load) / p[R.R_BRAKE_K], th1, th2, *_OTHER_LAWS))
+                     abs(t_load) / p[R.R_BRAKE_K], weights, th1, th2, *_OTHER_LAWS))
         t += dt
     return np.array(rows)
 
