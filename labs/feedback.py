@@ -19,7 +19,9 @@ deadline:
 
 What a lab session shows of its setup is decided here too
 (:func:`hidden_paths`): the paths a sheet randomises are the student's to
-measure, so their values are not shown to them.
+measure, so their values are not shown to them — except those of
+:data:`READ_OFF_EVERY_SAMPLE`, which the student needs to run their bench and
+which no lab can hide.
 """
 
 from __future__ import annotations
@@ -32,11 +34,18 @@ from typing import Any
 from . import metrics as MX
 from .sheet import Check, LabSheet, Task
 
+#: Randomised settings shown on the student's bench all the same. The control period: every recording's ``t``
+#: column and every streamed sample's time give it to full precision, a student's controller is handed it
+#: (``reset(params)``), and the session's clock is it — hiding it in the setup would hide nothing. A sheet
+#: that draws it (sampling) makes its answers differ between students, not the period a secret.
+READ_OFF_EVERY_SAMPLE: frozenset[str] = frozenset({"rig.sample_period_s"})
+
 
 def hidden_paths(sheet: LabSheet) -> frozenset[str]:
     """The student's own parameters: the sheet asks them to measure these, so their values are not shown to them
-    (the sheet's one rule, :meth:`LabSheet.hidden_paths`)."""
-    return sheet.hidden_paths()
+    (the sheet's randomised paths, :meth:`LabSheet.hidden_paths`, less :data:`READ_OFF_EVERY_SAMPLE`). They stay
+    locked all the same (:meth:`LabSheet.locked_paths`)."""
+    return sheet.hidden_paths() - READ_OFF_EVERY_SAMPLE
 
 
 def student_view(grade_doc: Mapping[str, Any], task: Task, deadline: datetime | None,

@@ -150,7 +150,8 @@ class LabSheet:
         return task.audit or self.audit
 
     def hidden_paths(self) -> frozenset[str]:
-        """The student's own parameters: the sheet asks them to measure these, so their values are not shown."""
+        """The student's own parameters, the paths the sheet randomises: what of them a student is shown is
+        decided by :func:`labs.feedback.hidden_paths`."""
         return frozenset(r.path for r in self.randomise)
 
     def locked_paths(self) -> frozenset[str]:

@@ -117,21 +117,26 @@ def _smallest_step(x: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", STUDENTS)
 def test_an_honest_student_measures_their_bench_and_works_the_closed_form_answers(course, wait_for, name):
-    """The bench's own parameters are not shown (the session gives them as null): the student reads them
-    off a recording — the period from ``t``, one encoder count from ``position``, one ADC code from the
-    load cell's force and the arm from the brake's torque over that force — then does the arithmetic."""
+    """The bench's own parameters are not shown (the session gives them as null) but for the control period,
+    which every sample's time gives anyway: the student reads them off a recording — the period from ``t``, one
+    encoder count from ``position``, one ADC code from the load cell's force and the arm as the slope of the
+    brake's torque over that force under a slow sine load — then does the arithmetic."""
     s = course[name]
+    # A slow sine load (0.25-0.75 N·m) sweeps the force over many codes: one steady torque of 2 V (0.05 N·m)
+    # is ~3 codes of a 10-bit channel, and the arm from its quantised mean missed by up to 5 %.
     spin = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 6.0},
-            "load": {"profile": {"offset": 2.0}}}
+            "load": {"profile": {"kind": "sine", "offset": 20.0, "amplitude": 10.0, "omega_rad_s": 12.0}}}
     _, rec, bench = _record(s, wait_for, "sampling", spin, 3_000)
-    assert bench["rig.sample_period_s"] is None  # their own: measured, not read
+    # Their own arm and lines are not shown; their control period is, and it is what their samples' times say.
+    assert bench["rig.loadcell.arm_m"] is None and bench["rig.encoder.lines"] is None
     period = float(np.median(np.diff(rec["t"])))
+    assert period == pytest.approx(bench["rig.sample_period_s"], rel=1e-6)
     fs = 1.0 / period
     alias = abs(900.0 - round(900.0 / fs) * fs)
     count_rad = _smallest_step(rec["position"])
     resolution = count_rad / (4 * period)  # the sheet's 4-sample difference
-    late = rec["t"] > 1.0
-    arm_m = float(np.mean(rec["brake_torque"][late]) / np.mean(rec["loadcell_force"][late]))
+    late = rec["t"] > 0.5
+    arm_m = float(np.polyfit(rec["loadcell_force"][late], rec["brake_torque"][late], 1)[0])  # dT/dF
     lsb_nm = _smallest_step(rec["loadcell_force"]) * arm_m
     for task, answer in (("alias", {"alias_hz": alias}), ("encoder_velocity", {"resolution_rad_s": resolution}),
                          ("adc_bits", {"lsb_nm": lsb_nm})):

@@ -9,6 +9,14 @@ them, in full and as 4 and 5 significant digits and 3 and 4 decimals (a student'
 excepted). None may be found before the deadline; after it, each value is in the grades of the tasks whose
 sheet shows feedback.
 
+One drawn value is measurable, not secret, and is not looked for: the control period
+(``rig.sample_period_s``, drawn by sampling so that its alias and encoder answers differ between students).
+Every recording's ``t`` column and every streamed sample's time give it to full precision, a student's
+controller is handed it, and a student needs it to run their bench, so the session shows it
+(labs.feedback.READ_OFF_EVERY_SAMPLE). The scan keeps to exactly that one path: every other drawn value —
+the load cell's arm, the encoder's lines, a motor's K and τ — is looked for everywhere, and a test below
+holds the product's hidden paths to "all that is drawn but the period".
+
 The submissions go in and are read back over HTTP; they are graded in the test's process by the job every
 worker runs (app.grading.jobs.grade_submission), which the REST path would only wait for.
 """
@@ -58,6 +66,8 @@ FAILING_CODE = """class Controller:
         return 1.0
 """
 STUDENTS = ("ref", "low", "high")
+#: Drawn, but read off every sample: see the module's docstring.
+MEASURABLE = frozenset({"rig.sample_period_s"})
 
 
 def _reference(lab_id: str) -> Any:
@@ -235,7 +245,7 @@ def _leaks(reader: Reader, drawn: dict[str, dict[str, Any]], texts: list[tuple[s
     found = []
     for lab_id, values in drawn.items():
         for path, value in values.items():
-            if isinstance(value, bool) or not isinstance(value, int | float):
+            if isinstance(value, bool) or not isinstance(value, int | float) or path in MEASURABLE:
                 continue
             for form in _forms(value) - reader.sent:
                 for where, lab, text in texts:
@@ -276,3 +286,10 @@ def test_after_the_deadline_the_grades_show_the_variant_where_the_sheet_shows_fe
             if node != value:
                 missing.append(f"{reader.name}: {lab_id}/{task_id} {path} = {value}, shown {node}")
     assert not missing, "\n".join(missing[:20])
+
+
+def test_a_lab_session_hides_every_drawn_setting_but_the_control_period():
+    """The one exemption above is the product's only one: each built-in lab hides all it randomises but that."""
+    for sheet in labs.builtin_sheets():
+        randomised = {r.path for r in sheet.randomise}
+        assert labs.hidden_paths(sheet) == randomised - MEASURABLE, sheet.id
