@@ -69,8 +69,9 @@ def honest(task_id: str, bench: Values, rng: np.random.Generator) -> tuple[dict[
     if task_id == "longest_period":
         return {"period_s": longest_period(bench, rng)}, None
     if task_id == "alias":
-        # A sampled sine folds to its distance from the nearest multiple of the sampling rate.
-        f, fs = 900.0, 1000.0
+        # A sampled sine folds to its distance from the nearest multiple of the sampling rate: the bench's own,
+        # 1 / its control period (drawn per student since version 3; the bench shows it).
+        f, fs = 900.0, 1.0 / number(bench, "rig.sample_period_s")
         return {"alias_hz": abs(f - round(f / fs) * fs)}, None
     if task_id == "encoder_velocity":
         counts = whole(bench, "rig.encoder.lines") * whole(bench, "rig.encoder.quadrature")
