@@ -42,9 +42,9 @@ def test_an_instructor_audits_a_lab_from_the_sheets_tab(browser, audit_server, s
         page.click("#audit")
         page.wait_for_selector("#audit-box table.audit tr[data-task=brake]", timeout=AUDIT_MS)
         motor = page.inner_text("#audit-box tr[data-task=motor]")
-        # A blind guesser passes motor on most variants today: marked against the 5 % allowed.
-        assert "at most 5 %" in motor, motor
-        assert page.locator("#audit-box tr[data-task=motor] td.bad").count() >= 1
+        # The motor task meets every threshold since its retune (issue 16): nothing marked bad, the reference
+        # at full marks on every variant drawn.
+        assert page.locator("#audit-box tr[data-task=motor] td.bad").count() == 0, motor
         assert "100 %" in page.inner_text("#audit-box tr[data-task=motor] td:nth-child(4)")
         page.locator("#audit-box").scroll_into_view_if_needed()
         shots(page, "instructor-lab-audit")

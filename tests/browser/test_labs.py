@@ -20,11 +20,14 @@ from pathlib import Path
 import httpx
 import pytest
 
+import labs
 from app.bootstrap import DEMO_FILE
 
 pytestmark = pytest.mark.browser
 
 TIMEOUT_MS = 20_000
+#: The system_id motor task as its sheet declares it: what the page must say of its attempts and checks.
+MOTOR = labs.builtin_sheet("system_id").task("motor")
 #: A grade waits for a worker process (its first run compiles the rig's kernels).
 GRADE_MS = 120_000
 
@@ -189,7 +192,8 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
 
         task = "#task-motor"
         meta = page.inner_text(f"{task} .meta")
-        assert "5 of 5 attempts left" in meta and "60 s between attempts" in meta, meta
+        n = MOTOR.attempts
+        assert f"{n} of {n} attempts left" in meta and f"{MOTOR.cooldown_s:g} s between attempts" in meta, meta
 
         # A malformed answer (τ missing): a readable 422 that says no attempt was spent.
         page.fill("#t-motor-K", "1,5")  # a decimal comma reads as 1.5
@@ -198,7 +202,7 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         note = page.inner_text(f"{task} .submit-note")
         assert "no attempt spent" in note and "Time constant τ: missing" in note, note
         assert "bad" in page.get_attribute("#t-motor-tau", "class")
-        assert "5 of 5 attempts left" in page.inner_text(f"{task} .meta")
+        assert f"{n} of {n} attempts left" in page.inner_text(f"{task} .meta")
         shots(page, "student-format-error")
 
         # A graded answer: each check's measured value and sentence; one attempt spent.
@@ -206,13 +210,13 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=graded] table.checks", timeout=GRADE_MS)
         rows = page.locator(f"{task} table.checks tbody tr")
-        assert rows.count() == 2
+        assert rows.count() == len(MOTOR.checks)
         text = page.inner_text(f"{task} .feedback")
         assert "of 10 points" in text, text
         names = page.eval_on_selector_all(f"{task} table.checks tbody td:nth-child(2)", "els => els.map(e => e.textContent)")
-        assert names == ["K", "tau"], names
-        page.wait_for_function("(t) => document.querySelector(t + ' .meta').textContent.includes('4 of 5 attempts left')",
-                               arg=task, timeout=TIMEOUT_MS)
+        assert names == [c.name for c in MOTOR.checks], names
+        page.wait_for_function("([t, left]) => document.querySelector(t + ' .meta').textContent.includes(left)",
+                               arg=[task, f"{n - 1} of {n} attempts left"], timeout=TIMEOUT_MS)
         shots(page, "student-answer-graded")
 
         # A "score only" task: the score, no checks.
@@ -240,7 +244,8 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
         captions = page.eval_on_selector_all(f"{task} .run-plot figcaption", "els => els.map(e => e.textContent)")
         assert any("hidden" not in c and "5 rad/s" in c for c in captions), captions
-        assert any("did not see" in c for c in captions), captions
+        # The hidden scenarios' runs are not plotted before the deadline: a plot would show what they hide.
+        assert not any("did not see" in c or "hidden" in c for c in captions), captions
         legend = page.eval_on_selector_all(f"{task} .run-plot:first-child .u-legend th",
                                            "els => els.map(e => e.textContent.trim())")
         assert "velocity" in legend and any(name.startswith("envelope") for name in legend), legend
@@ -439,9 +444,15 @@ def test_a_lab_page_opened_without_a_login_asks_for_one_and_students_are_kept_of
 
 
 def test_a_submission_whose_answer_was_lost_is_resent_with_its_key_and_filed_once(browser, lab_server):
+    # A student of their own, with the brake task's two attempts unspent by the tests before.
+    from app import bootstrap
+
+    with lab_server.app.state.db.session() as db:
+        bootstrap.add_user(db, "student-lost", "lost-answer-password", "student", "demo")
+    lab_server.accounts["student-lost"] = "lost-answer-password"
     context, page, errors = open_page(browser)
     try:
-        log_in_at_bench(page, lab_server, "student")
+        log_in_at_bench(page, lab_server, "student-lost")
         page.goto(lab_server.base_url + "/labs/system_id")
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
         before = page.evaluate("() => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used")
@@ -467,8 +478,8 @@ def test_a_submission_whose_answer_was_lost_is_resent_with_its_key_and_filed_onc
         page.wait_for_function("(n) => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used > n",
                                arg=before, timeout=TIMEOUT_MS)
         assert page.evaluate("() => window.__lab.lab.tasks.find((t) => t.id === 'brake').attempts_used") == before + 1
-        with api_client(lab_server, "student") as student:
-            mine = student.get("/courses/demo/students/student/submissions").json()["data"]
+        with api_client(lab_server, "student-lost") as student:
+            mine = student.get("/courses/demo/students/student-lost/submissions").json()["data"]
         assert len([s for s in mine if s["task"] == "brake" and s["lab"] == "system_id"]) == before + 1
         assert not errors, errors
     finally:
