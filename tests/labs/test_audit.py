@@ -1,5 +1,9 @@
 """The lab audit: its strategy is the best cover, its computed guess rate is what graded guessers get, and
-every built-in task's figures are measured (at N = 100 for the tasks that do not run the rig)."""
+every built-in task's figures are measured (at N = 100 for the tasks that do not run the rig).
+
+The audit's arithmetic is tested on sheets written here (``MOTOR_SHEET``, ``FIXED_RATE_SHEET``), so its
+closed-form oracles do not move when the built-in labs are retuned; only the tests whose point is the
+built-ins themselves audit those."""
 
 from __future__ import annotations
 
@@ -26,6 +30,84 @@ N = 100
 #: Setup and code tasks run the rig for every variant and every guess (a 100 s repetitive-control run is
 #: 11 s for 100 variants): the suite audits them on this many, benchmarks/lab_audit.py on more.
 N_RUN = 3
+
+#: system_id version 1 (before issue 16's retune): K ±10 % accepted within 3 %, τ ±15 % within 5 %, each
+#: check's verdict told, five attempts — the closed-form shares of one guess are 32.0 % and 36.5 %.
+MOTOR_SHEET = """---
+id: motor_audit
+title: K and τ, each its own check
+version: 1
+rig: fractional
+seed: 6006
+fixes:
+  rig.sample_period_s: 0.001
+  controller.kind: open_loop
+randomise:
+  rig.motor.gain_rad_s_per_v: {relative: 0.1}
+  rig.motor.time_constant_s: {relative: 0.15}
+tasks:
+  - id: motor
+    title: K and τ of your motor from a voltage step
+    points: 10
+    attempts: 5
+    feedback: immediately
+    submit:
+      answer:
+        K: {type: number, unit: (rad/s)/V, label: Motor gain K}
+        tau: {type: number, unit: s, label: Time constant τ}
+    checks:
+      - {name: K, metric: answer_relative_error_pct, args: {field: K, truth: motor_gain}, at_most: 3, points: 5,
+         label: Error in K}
+      - {name: tau, metric: answer_relative_error_pct, args: {field: tau, truth: motor_time_constant}, at_most: 5,
+         points: 5, label: Error in τ}
+---
+# K and τ
+
+Step the amplifier's voltage and identify your motor's velocity plant `K/(τs + 1)`.
+"""
+
+#: sampling version 2's alias and ADC tasks: at a fixed 1 kHz the 900 Hz ripple always lands at 100 Hz
+#: (a blind guesser passes 100 %); one ADC code takes one of three values (the bits), unlimited attempts.
+FIXED_RATE_SHEET = """---
+id: fixed_rate
+title: Sampling at a fixed 1 kHz
+version: 1
+rig: fractional
+seed: 3003
+fixes:
+  rig.sample_period_s: 0.001
+  rig.velocity_window: 4
+randomise:
+  rig.daq.bits: {choices: [10, 12, 14]}
+tasks:
+  - id: alias
+    title: Where a 900 Hz ripple appears at 1 kHz
+    points: 5
+    submit:
+      answer: {alias_hz: {type: number, unit: Hz}}
+    checks:
+      - {name: alias, metric: answer, args: {field: alias_hz}, target: {truth: alias_frequency}, tolerance: 1,
+         unit: Hz, label: Apparent frequency, points: 5}
+  - id: adc_bits
+    title: One code of the load-cell ADC, in N·m
+    points: 5
+    submit:
+      answer: {lsb_nm: {type: number, unit: N·m}}
+    checks:
+      - {name: lsb, metric: answer, args: {field: lsb_nm}, target: {truth: loadcell_torque_lsb}, tolerance: 2%,
+         unit: N·m, label: Torque per code, points: 5}
+---
+# Sampling at a fixed 1 kHz
+
+1. A 900 Hz tachometer ripple is sampled at 1 kHz. At what frequency does it appear in your recording?
+2. Your DAQ's bits are on your bench. What torque is one code of the load-cell channel worth?
+"""
+
+
+def _sheet(text: str, **task_changes: object) -> labs.LabSheet:
+    """A sheet of this file, as an instructor's upload (no reference or honest module), its tasks changed."""
+    sheet = labs.parse_sheet(text, "upload.md")
+    return dataclasses.replace(sheet, tasks=tuple(dataclasses.replace(t, **task_changes) for t in sheet.tasks))
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +144,7 @@ def test_one_guess_covers_the_closed_form_share_of_each_motor_parameter():
     and the best x puts that top at 1.1 K0, covering 1.1 (1 − 0.97/1.03) / 0.2 = 32.0 % of the range.
     τ (± 15 %, 5 %): 1.15 (1 − 0.95/1.05) / 0.3 = 36.5 %. The value is learnt from 1000 variants' truths and
     its share measured on 1000 others."""
-    sheet = labs.builtin_sheet("system_id")
+    sheet = _sheet(MOTOR_SHEET)
     task = sheet.task("motor")
     plan, test = (field_intervals(task, [Context(labs.variant_setup(sheet, s)) for s in students(who, 1000, 0)])
                   for who in ("plan", "audit"))
@@ -107,10 +189,10 @@ def test_the_honest_students_of_system_id_and_sampling_are_measured(audits):
             assert t.honest.rate is not None and t.honest.n == N, (lab, t.task, t.honest)
 
 
-def test_a_scripted_blind_guesser_passes_system_id_motor_no_more_than_the_audit_says(audits):
+def test_a_scripted_blind_guesser_passes_a_motor_task_no_more_than_the_audit_says():
     """A guesser who read the sheet (K ±10 %, τ ±15 % around the rig's defaults) sweeps each in steps of the
     tolerance's width and keeps a value once its check passes — written here, not by the audit's code."""
-    sheet = labs.builtin_sheet("system_id")
+    sheet = _sheet(MOTOR_SHEET)
     task = sheet.task("motor")
     k0, tau0 = 1.52, 1.01  # the rig's defaults (the sheet randomises around them)
     ks = k0 * np.array([1.0, 0.94, 1.06, 0.88, 1.12])
@@ -128,7 +210,8 @@ def test_a_scripted_blind_guesser_passes_system_id_motor_no_more_than_the_audit_
             ok = {c["name"]: c["passed"] for c in seen["checks"]}
             ki += 0 if ok["K"] else 1
             ti += 0 if ok["tau"] else 1
-    rate = audits["system_id"].tasks[0].guess.rate
+    rate = audit_sheet(sheet, variants=N).tasks[0].guess.rate
+    assert rate is not None
     margin = 3 * _sigma(rate, 50) + 1 / 50
     assert passed / 50 <= rate + margin, (passed, rate)
 
@@ -139,15 +222,8 @@ def test_the_builtin_labs_meet_their_thresholds(audits):
     assert not warnings, "\n".join(warnings)
 
 
-def _copy_sheet(lab: str, **task_changes: object) -> labs.LabSheet:
-    """The built-in sheet's text as an instructor's upload (another title, so no reference module applies)."""
-    source = Path(labs.builtin_sheet(lab).file).read_text(encoding="utf-8").replace("title: ", "title: Uploaded — ", 1)
-    sheet = labs.parse_sheet(source, "upload.md")
-    return dataclasses.replace(sheet, tasks=tuple(dataclasses.replace(t, **task_changes) for t in sheet.tasks))
-
-
 def test_an_uploaded_sheet_is_audited_from_its_truths_and_says_what_it_cannot_compute():
-    audit = audit_sheet(_copy_sheet("system_id"), variants=40)
+    audit = audit_sheet(_sheet(MOTOR_SHEET), variants=40)
     motor = audit.tasks[0]
     assert motor.guess.rate is not None and motor.copy.rate is not None
     assert "exact answer" in motor.copy.note
@@ -158,16 +234,15 @@ def test_an_uploaded_sheet_is_audited_from_its_truths_and_says_what_it_cannot_co
 def test_a_guesser_told_nothing_until_the_deadline_passes_less_often():
     """Per-check verdicts let a guesser search K and τ apart (5 tries each); with nothing told, five whole
     answers must each land both at once."""
-    told = audit_sheet(_copy_sheet("system_id"), variants=N, tasks=["motor"]).tasks[0].guess
-    blind = audit_sheet(_copy_sheet("system_id", feedback="after_deadline"), variants=N,
-                        tasks=["motor"]).tasks[0].guess
+    told = audit_sheet(_sheet(MOTOR_SHEET), variants=N).tasks[0].guess
+    blind = audit_sheet(_sheet(MOTOR_SHEET, feedback="after_deadline"), variants=N).tasks[0].guess
     assert "nothing told" in blind.note and "verdict told" in told.note
     assert blind.rate < told.rate
     assert abs(blind.rate - blind.simulated) <= 3 * math.sqrt(2) * _sigma(blind.rate, N)
 
 
 def test_thresholds_come_from_the_sheet_and_a_task_overrides_them():
-    sheet = labs.builtin_sheet("sampling")
+    sheet = _sheet(FIXED_RATE_SHEET)
     lenient = dataclasses.replace(sheet, audit=AuditThresholds(guess_max=1.0, copy_max=1.0, honest_min=0.0))
     strict_alias = dataclasses.replace(lenient, tasks=tuple(
         dataclasses.replace(t, audit=AuditThresholds(guess_max=0.0)) if t.id == "alias" else t for t in sheet.tasks))
@@ -177,15 +252,18 @@ def test_thresholds_come_from_the_sheet_and_a_task_overrides_them():
     assert any("blind guesser passes 100%" in w for w in alias.warnings())
 
 
-def test_the_cli_prints_a_table_or_json_and_validate_warns_but_passes(capsys):
-    path = labs.builtin_sheet("sampling").file
+def test_the_cli_prints_a_table_or_json_and_validate_warns_but_passes(capsys, tmp_path):
+    path = str(tmp_path / "fixed_rate.md")
+    Path(path).write_text(FIXED_RATE_SHEET, encoding="utf-8")
     assert main(["lab", "audit", path, "--variants", "10", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["variants"] == 10 and [t["task"] for t in doc["tasks"]][0] == "longest_period"
+    assert doc["variants"] == 10 and [t["task"] for t in doc["tasks"]] == ["alias", "adc_bits"]
+    assert main(["lab", "audit", path, "--variants", "10"]) == 0
+    assert "fixed_rate — audit on 10 variants" in capsys.readouterr().out
     assert main(["lab", "validate", path, "--variants", "10"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[-1] == f"{path}: ok"
-    assert any("warning: sampling/alias: a blind guesser passes 100%" in line for line in out)
+    assert any("warning: fixed_rate/alias: a blind guesser passes 100%" in line for line in out)
 
 
 def test_the_table_and_markdown_hold_every_task(audits):

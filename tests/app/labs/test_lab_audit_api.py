@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import time
 
+import labs
+from labs.audit import audit_sheet
+
 
 def test_an_instructor_reads_a_labs_audit_and_a_student_may_not(sqlite_server):
     _, teacher = sqlite_server.user_client("instructor", "c-audit", "teacher")
@@ -18,7 +21,11 @@ def test_an_instructor_reads_a_labs_audit_and_a_student_may_not(sqlite_server):
         assert motor["copy"]["n"] == 10 and motor["reference"]["rate"] == 1.0
         assert motor["thresholds"] == {"guess_max": 0.05, "copy_max": 0.05, "reference_min": 1.0,
                                        "honest_min": 0.99}
-        assert any("blind guesser" in w for w in motor["warnings"])
+        # The figures and warnings are the audit's own (not a claim about how the built-in lab is tuned).
+        direct = audit_sheet(labs.builtin_sheet("system_id"), variants=10, run_variants=0).tasks[0].to_json()
+        for name in ("guess", "copy", "reference", "honest"):
+            assert motor[name]["rate"] == direct[name]["rate"], name
+        assert motor["warnings"] == direct["warnings"]
         # The second ask is the kept audit: no recomputation.
         t0 = time.perf_counter()
         assert teacher.get("/labs/system_id/audit", params={"variants": 10}).json() == doc
