@@ -48,7 +48,8 @@ where `bench` is the student's variant setup (`labs.variant_setup(sheet, student
 it (noise from `rng`, the bench's quantisation) and measures as the sheet says, and raises `KeyError`
 for a task it does not model. `labs/builtin/system_id/honest.py` is the pattern.
 
-These figures are the "before" of issue 16: the built-in labs are being retuned to meet the thresholds.
+These figures are the "after" of issue 16: the built-in labs as retuned to meet the thresholds (the
+"past thresholds" column names what some still miss).
 """
 
 
