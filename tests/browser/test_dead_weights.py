@@ -29,6 +29,12 @@ def test_hanging_a_weight_moves_the_load_cell_plot_and_draws_it(browser, bench_s
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     try:
         bench_server.log_in(page)
+        # A session of its own: the demo student's earlier sessions (other tests on this server) may carry a
+        # brake load that the cell would read.
+        before = page.evaluate("() => window.__bench.session?.id")
+        page.click("#new-session")
+        page.wait_for_function("(b) => window.__bench.session && window.__bench.session.id !== b", arg=before,
+                               timeout=TIMEOUT_MS)
         page.click("#run")
         page.wait_for_function("() => window.__bench.session.status === 'running'", timeout=TIMEOUT_MS)
         page.wait_for_function("() => window.__bench.plots.points > 50", timeout=TIMEOUT_MS)

@@ -102,6 +102,8 @@ def test_cli_validate_prints_one_error_a_line_and_exits_1(tmp_path, capsys):
 
 
 def test_cli_validate_accepts_every_builtin_sheet(capsys):
+    # Validation is the point here; the audit validate adds (its warnings) is tested in test_audit.py, so it
+    # draws the fewest variants it takes.
     for sheet in labs.builtin_sheets():
-        assert main(["lab", "validate", sheet.file]) == 0
+        assert main(["lab", "validate", sheet.file, "--variants", "2"]) == 0
     assert len(labs.builtin_sheets()) == 6

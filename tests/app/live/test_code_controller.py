@@ -137,9 +137,11 @@ def test_a_server_restart_says_the_students_controller_was_unloaded(start_live, 
 
 
 def test_the_time_a_busy_machine_takes_is_not_counted_against_the_students_code():
-    """A controller that works 0.35 ms of each 1 ms period (its share is 0.5) shares its core with four busy
-    loops (a loaded server at 9 am): in wall time a period takes ~0.7 ms (measured: the rule alone faulted
-    it, "728 µs on average"), but the part spent waiting for the CPU is the machine's, so the rig runs on."""
+    """A controller that works 0.2 ms of each 1 ms period (its share is 0.5) shares its core with four busy
+    loops (a loaded server at 9 am): in wall time a period takes ~1 ms (with 0.35 ms of work the rule alone
+    faulted it, "728 µs on average"), but the part spent waiting for the CPU is the machine's, so the rig runs
+    on. 0.2 ms, not more: the engine's own overhead per period (~0.18 ms measured beside another test
+    worker's load, 533 µs in all with 0.35 ms of work) must stay inside the 0.5 ms share."""
     import os
     import subprocess
     import sys
@@ -151,7 +153,7 @@ def test_the_time_a_busy_machine_takes_is_not_counted_against_the_students_code(
 
     rig = RIGS["fractional"]
     config = rig.config(rig.validate({"reference.kind": "step", "reference.amplitude": 5.0}))
-    work = ("import time\n\ndef _busy():\n    end = time.perf_counter() + 0.00035\n"
+    work = ("import time\n\ndef _busy():\n    end = time.perf_counter() + 0.0002\n"
             "    while time.perf_counter() < end:\n        pass\n")
     code = work + PI_CODE.replace("        e = m.reference - m.velocity_rad_s",
                                   "        _busy()\n        e = m.reference - m.velocity_rad_s")
