@@ -201,7 +201,10 @@ def _variant_source(sheet: Any, args: argparse.Namespace) -> Any:
     noise = doc.get("noise_seed") or 0
     if isinstance(noise, bool) or not isinstance(noise, int):
         raise ValueError(f"{args.variant}: noise_seed must be a whole number, got {noise!r}")
-    return labs.GivenVariant(drawn, noise_seed=noise, student=str(doc.get("student") or ""))
+    specs = doc.get("specs") or {}
+    if not isinstance(specs, dict) or not all(isinstance(v, dict) for v in specs.values()):
+        raise ValueError(f"{args.variant}: specs must be an object of tasks' specs (the preview's JSON has one)")
+    return labs.GivenVariant(drawn, noise_seed=noise, student=str(doc.get("student") or ""), specs=specs)
 
 
 def cmd_rig(args: argparse.Namespace) -> int:

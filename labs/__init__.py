@@ -12,9 +12,19 @@ from .grading import Grade, grade, submission_schema, visible
 from .reader import load_sheet, parse_sheet, validate_sheet
 from .sheet import AuditThresholds, LabSheet, Task
 from .submissions import Recording
-from .variants import GivenVariant, KeyedSource, SheetSeed, VariantSource, draw_variant, variant_setup
+from .variants import (
+                       GivenVariant,
+                       KeyedSource,
+                       SheetSeed,
+                       VariantSource,
+                       draw_specs,
+                       draw_variant,
+                       task_specs,
+                       variant_setup,
+)
 
 __all__ = ["AuditThresholds", "GivenVariant", "Grade", "GraderError", "KeyedSource", "LabSheet", "Recording",
-           "SheetError", "SheetIssue", "SheetSeed", "SubmissionFormatError", "Task", "VariantSource", "builtin_sheet",
-           "builtin_sheets", "draw_variant", "grade", "hidden_paths", "load_sheet", "parse_sheet", "student_view",
-           "submission_schema", "validate_sheet", "variant_setup", "visible"]
+           "SheetError", "SheetIssue", "SheetSeed", "SubmissionFormatError", "Task", "VariantSource",
+           "builtin_sheet", "builtin_sheets", "draw_specs", "draw_variant", "grade", "hidden_paths", "load_sheet",
+           "parse_sheet", "student_view", "submission_schema", "task_specs", "validate_sheet", "variant_setup",
+           "visible"]

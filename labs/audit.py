@@ -41,7 +41,7 @@ from .errors import SubmissionFormatError
 from .grading import grade, visible
 from .sheet import AuditThresholds, LabSheet, Task
 from .submissions import Recording
-from .variants import variant_setup
+from .variants import task_specs, variant_setup
 
 #: Unlimited attempts, counted as this many: a class's patience, and enough to sweep any built-in range.
 UNLIMITED_ATTEMPTS = 50
@@ -217,8 +217,8 @@ def attempts_of(task: Task) -> int:
     return task.attempts if task.attempts is not None else UNLIMITED_ATTEMPTS
 
 
-def _contexts(sheet: LabSheet, group: Sequence[str]) -> list[MX.Context]:
-    return [MX.Context(variant_setup(sheet, s)) for s in group]
+def _contexts(sheet: LabSheet, group: Sequence[str], task: Task | None = None) -> list[MX.Context]:
+    return [MX.Context(variant_setup(sheet, s), specs=task_specs(sheet, task, s) if task else {}) for s in group]
 
 
 def _answer_guess(sheet: LabSheet, task: Task, sol: Solutions, group: list[str], seed: int) -> Figure:
@@ -226,8 +226,8 @@ def _answer_guess(sheet: LabSheet, task: Task, sol: Solutions, group: list[str],
     truths), and on a third by guessers graded through the engine: two independent estimates of one chance."""
     k = attempts_of(task)
     n = len(group)
-    plan_on = C.field_intervals(task, _contexts(sheet, students("plan", n, seed)))
-    fields = C.field_intervals(task, _contexts(sheet, group))
+    plan_on = C.field_intervals(task, _contexts(sheet, students("plan", n, seed), task))
+    fields = C.field_intervals(task, _contexts(sheet, group, task))
     told = C.per_check_verdicts_known(task, task.feedback == "immediately")
     limit = f"{task.attempts} attempts" if task.attempts is not None else f"unlimited attempts (as {k})"
     if plan_on is None or fields is None:
@@ -324,7 +324,7 @@ def _answer_copy(sheet: LabSheet, task: Task, sol: Solutions, group: list[str]) 
         answers = [sol.answer(task.id, s) for s in group]
         note = "student i's reference answer on student i+1's variant"
     else:
-        fields = C.field_intervals(task, _contexts(sheet, group))
+        fields = C.field_intervals(task, _contexts(sheet, group, task))
         if fields is None:
             return Figure(None, 0, "no reference answer and checks the audit cannot invert")
         answers = [_exact_answer(task, fields, i) for i in range(n)]
@@ -349,7 +349,10 @@ def _honest(sheet: LabSheet, task: Task, sol: Solutions, group: list[str], seed:
     answers, recs = [], []
     for i, s in enumerate(group):
         try:
-            a, rec = sol.honest(task.id, variant_setup(sheet, s), np.random.default_rng([seed, i]))
+            # A task with specs hands the student's own (they read them on the task); the others' hooks
+            # predate specs and take none.
+            specs = {"specs": task_specs(sheet, task, s)} if task.specs else {}
+            a, rec = sol.honest(task.id, variant_setup(sheet, s), np.random.default_rng([seed, i]), **specs)
         except KeyError:
             return Figure(None, 0, "no honest model for this task")
         answers.append(a)

@@ -40,12 +40,13 @@ def check_interval(check: Check, ctx: MX.Context) -> tuple[str, float, float] | 
     if not isinstance(field, str):
         return None
     if check.metric == "answer":
-        truth = float(MX.TRUTHS[check.truth](ctx)) if check.truth else None
+        truth = float(MX.TRUTHS[check.truth](ctx)) if check.truth else \
+            float(ctx.specs[check.spec]) if check.spec is not None else None
         _, low, high = bounds(check, truth)
         return field, -math.inf if low is None else low, math.inf if high is None else high
     if check.metric == "answer_relative_error_pct" and check.at_most is not None and check.at_least is None:
         true = float(MX.TRUTHS[args["truth"]](ctx))
-        half = abs(true) * check.at_most / 100.0
+        half = abs(true) * (ctx.specs[check.spec] if check.spec is not None else check.at_most) / 100.0
         return field, true - half, true + half
     return None
 

@@ -24,7 +24,7 @@ from .grading import _grade_runs
 from .runs import ScenarioRun, run_scenarios, scenario_setups
 from .sheet import LabSheet, Scenario, Task
 from .submissions import parse_code, parse_setup
-from .variants import variant_setup
+from .variants import task_specs, variant_setup
 
 #: Bytes of traces one chunk may hold ((rows, columns, steps) float64): a 100 s run is 16 MB a row.
 CHUNK_BYTES = 256 * 2**20
@@ -67,14 +67,15 @@ def scores(sheet: LabSheet, task: Task, pairs: Sequence[tuple[str, Any]], seed: 
     assert task.run is not None
     out = np.zeros(len(pairs))
     jobs: list[tuple[int, list[tuple[Scenario, Values]]]] = []
+    specs = [task_specs(sheet, task, student) for student, _ in pairs]
     for i, (student, answer) in enumerate(pairs):
         variant = variant_setup(sheet, student)
         try:
             if task.kind == "code":
                 parse_code(task, answer)
-                setups = scenario_setups(sheet, task, variant)
+                setups = scenario_setups(sheet, task, variant, specs[i])
             else:
-                setups = scenario_setups(sheet, task, parse_setup(sheet, task, answer, variant))
+                setups = scenario_setups(sheet, task, parse_setup(sheet, task, answer, variant), specs[i])
         except (SubmissionFormatError, SettingError):
             continue
         jobs.append((i, setups))
@@ -94,7 +95,7 @@ def scores(sheet: LabSheet, task: Task, pairs: Sequence[tuple[str, Any]], seed: 
             for i, setups in chunk:
                 mine = runs[at:at + len(setups)]
                 at += len(setups)
-                results = _grade_runs(task, mine)
+                results = _grade_runs(task, mine, specs[i])
                 out[i] = sum(r.points for r in results) / task.points
     return out
 

@@ -34,14 +34,15 @@ class CheckResult:
 
 
 def bounds(check: Check, truth: float | None = None) -> tuple[float | None, float | None, float | None]:
-    """(target, low, high) of the acceptable values."""
+    """(target, low, high) of the acceptable values; ``truth``: the check's truth, or its spec's drawn value."""
+    given = check.truth is not None or check.spec is not None
     if check.at_most is not None:
-        return None, None, check.at_most
+        return None, None, truth if check.spec is not None else check.at_most
     if check.at_least is not None:
-        return None, check.at_least, None
+        return None, truth if check.spec is not None else check.at_least, None
     if check.band is not None:
         return None, check.band[0], check.band[1]
-    target = truth if check.truth is not None else check.target
+    target = truth if given else check.target
     assert target is not None and check.tolerance is not None
     tol = check.tolerance * abs(target) if check.relative else check.tolerance
     return target, target - tol, target + tol
@@ -55,9 +56,9 @@ def _num(x: float) -> str:
 def asked(check: Check, target: float | None, low: float | None, high: float | None) -> str:
     u = f" {check.unit}" if check.unit else ""
     if check.at_most is not None:
-        return f"at most {check.at_most:g}{u} asked"
+        return f"at most {high:g}{u} asked"
     if check.at_least is not None:
-        return f"at least {check.at_least:g}{u} asked"
+        return f"at least {low:g}{u} asked"
     if check.band is not None:
         return f"between {check.band[0]:g} and {check.band[1]:g}{u} asked"
     assert target is not None and check.tolerance is not None

@@ -32,7 +32,7 @@ from .provenance import code_version
 from .runs import ScenarioRun, run_scenarios, scenario_setups
 from .sheet import Check, LabSheet, Task
 from .submissions import Recording, parse_answer, parse_code, parse_setup, parse_window
-from .variants import VariantSource, draw_variant, offline_source, variant_seed, variant_setup
+from .variants import VariantSource, draw_variant, offline_source, task_specs, variant_seed, variant_setup
 
 __all__ = ["Grade", "Plot", "grade", "keeps_secret", "submission_schema", "visible"]
 
@@ -86,7 +86,8 @@ def _measure(check: Check, ctx: MX.Context) -> tuple[float, float | None]:
     """(value, truth) of one check; a failure here is ours, never the student's."""
     try:
         value = float(MX.METRICS[check.metric].fn(ctx, **_args(check)))
-        truth = float(MX.TRUTHS[check.truth](ctx)) if check.truth else None
+        truth = float(MX.TRUTHS[check.truth](ctx)) if check.truth else \
+            float(ctx.specs[check.spec]) if check.spec is not None else None
     except SubmissionFormatError:
         raise
     except Exception as exc:
@@ -94,12 +95,12 @@ def _measure(check: Check, ctx: MX.Context) -> tuple[float, float | None]:
     return value, truth
 
 
-def _grade_runs(task: Task, runs: list[ScenarioRun]) -> list[CheckResult]:
+def _grade_runs(task: Task, runs: list[ScenarioRun], specs: Mapping[str, float]) -> list[CheckResult]:
     results = []
     for check in task.checks:
         chosen = [r for r in runs if not check.scenarios or r.scenario.name in check.scenarios]
         for r in chosen:
-            ctx = MX.Context(r.setup, r.trace, r.baseline, scenario=r.scenario.name)
+            ctx = MX.Context(r.setup, r.trace, r.baseline, scenario=r.scenario.name, specs=specs)
             value, truth = _measure(check, ctx)
             label = r.scenario.name + (" — hidden" if r.scenario.hidden else "") if len(chosen) > 1 else ""
             results.append(judge(check, value, truth, label, share=1.0 / len(chosen)))
@@ -110,7 +111,13 @@ def _downsample(x: np.ndarray, stride: int) -> list[float]:
     return [float(v) if math.isfinite(v) else None for v in x[::stride]]  # type: ignore[misc]
 
 
-def _envelope(task: Task, t: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarray]:
+def _limit(check: Check, specs: Mapping[str, float]) -> float:
+    """An ``at_most`` check's limit: its number, or its spec as the student drew it."""
+    assert check.at_most is not None
+    return float(specs[check.spec]) if check.spec is not None else check.at_most
+
+
+def _envelope(task: Task, t: np.ndarray, ref: np.ndarray, specs: Mapping[str, float]) -> dict[str, np.ndarray]:
     """Upper and lower bounds a step response must keep to, from the task's overshoot and settling checks."""
     over = next((c for c in task.checks if c.metric == "overshoot_pct" and c.at_most is not None), None)
     settle = next((c for c in task.checks if c.metric == "settling_time_s" and c.at_most is not None), None)
@@ -122,15 +129,15 @@ def _envelope(task: Task, t: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarra
     initial = float(ref[before][-1]) if before.any() else 0.0
     final = float(ref[-1])
     span = final - initial
-    os = (over.at_most if over else 100.0) / 100.0  # type: ignore[operator]
+    os = (_limit(over, specs) if over else 100.0) / 100.0
     band = float(dict(settle.args).get("band_pct", 2.0)) / 100.0 if settle else os
-    t_settle = start + (settle.at_most if settle else 0.0)  # type: ignore[operator]
+    t_settle = start + (_limit(settle, specs) if settle else 0.0)
     upper = np.where(t < start, np.nan, np.where(t < t_settle, final + os * span, final + band * abs(span)))
     lower = np.where(t < t_settle, np.nan, final - band * abs(span))
     return {"upper": upper, "lower": lower}
 
 
-def _plots(task: Task, runs: list[ScenarioRun]) -> list[Plot]:
+def _plots(task: Task, runs: list[ScenarioRun], specs: Mapping[str, float]) -> list[Plot]:
     assert task.run is not None
     signal = task.run.plot_signal
     if not signal:
@@ -146,7 +153,7 @@ def _plots(task: Task, runs: list[ScenarioRun]) -> list[Plot]:
             series["reference"] = r.trace["reference"][keep]
         if r.baseline is not None:
             series[f"{signal} (baseline)"] = r.baseline[signal][keep]
-        env = _envelope(task, t, series["reference"]) if "reference" in series else {}
+        env = _envelope(task, t, series["reference"], specs) if "reference" in series else {}
         plots.append(Plot(r.scenario.name, r.scenario.hidden, _downsample(t, stride),
                           {k: _downsample(v, stride) for k, v in series.items()},
                           {k: _downsample(v, stride) for k, v in env.items()}))
@@ -170,6 +177,7 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
                                             f"{', '.join(t.id for t in sheet.tasks)}") from None
     source = variant_source or offline_source(sheet)
     variant = variant_setup(sheet, student, source)
+    specs = task_specs(sheet, task, student, source)
     noise_seed = variant_seed(sheet, student, "", source)
     plots: list[Plot] = []
     # The source is described, never its per-path seeds: with one of those, public code redraws the value.
@@ -177,38 +185,40 @@ def grade(sheet: LabSheet, task_id: str, student: str, answer: Any, recording: R
     output, fault = "", None
     if task.kind == "answer":
         parsed = parse_answer(task, answer)
-        ctx = MX.Context(variant, answer=parsed)
+        ctx = MX.Context(variant, answer=parsed, specs=specs)
         results = [judge(c, *_measure(c, ctx)) for c in task.checks]
     elif task.kind == "setup":
         setup = parse_setup(sheet, task, answer, variant)
         try:
-            setups = scenario_setups(sheet, task, setup)
+            setups = scenario_setups(sheet, task, setup, specs)
             runs = run_scenarios(sheet, task, setups, noise_seed)
         except SettingError as exc:
             raise SubmissionFormatError(f"setup.{exc.path}", exc.reason) from None
-        results = _grade_runs(task, runs)
-        plots = _plots(task, runs)
+        results = _grade_runs(task, runs, specs)
+        plots = _plots(task, runs, specs)
         assert task.run is not None
         seeds["noise"] = [noise_seed, *(s.seed for s in task.run.scenarios)]
     elif task.kind == "code":
-        results, plots, output, fault = _grade_code(sheet, task, parse_code(task, answer), variant, noise_seed)
+        results, plots, output, fault = _grade_code(sheet, task, parse_code(task, answer), variant, specs,
+                                                    noise_seed)
         assert task.run is not None
         seeds["noise"] = [noise_seed, *(s.seed for s in task.run.scenarios)]
     else:
         window = parse_window(sheet, task, answer, recording, variant)
-        ctx = MX.Context(variant, window)
+        ctx = MX.Context(variant, window, specs=specs)
         results = [judge(c, *_measure(c, ctx)) for c in task.checks]
     points = sum(r.points for r in results)
     max_points = sum(r.max_points for r in results)
     if not math.isclose(max_points, task.points, rel_tol=1e-9):
         raise GraderError(f"{sheet.id}/{task.id}: checks worth {max_points}, task worth {task.points}")
     provenance = {"sheet": sheet.id, "version": sheet.version, "sheet_sha256": sheet.sha256,
-                  "variant": nest(draw_variant(sheet, student, source)), "seeds": seeds, "code_version": code_version()}
+                  "variant": nest(draw_variant(sheet, student, source)), "specs": specs, "seeds": seeds,
+                  "code_version": code_version()}
     return Grade(sheet.id, task.id, student, round(points / max_points, 12), round(points, 12), max_points, results,
                  plots, provenance, output, fault)
 
 
-def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, Any],
+def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, Any], specs: Mapping[str, float],
                 noise_seed: int) -> tuple[list[CheckResult], list[Plot], str, dict[str, Any] | None]:
     """Run the student's code on every scenario and judge it as the tuned task is judged.
 
@@ -218,7 +228,7 @@ def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, An
     """
     from .code_runs import run_code
 
-    setups = scenario_setups(sheet, task, variant)
+    setups = scenario_setups(sheet, task, variant, specs)
     try:
         runs, output = run_code(sheet, task, code, setups, noise_seed)
     except sandbox.ControllerFault as fault:
@@ -231,7 +241,7 @@ def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, An
         return results, [], fault.output, doc
     except sandbox.SandboxUnavailable as exc:
         raise GraderError(str(exc)) from exc
-    return _grade_runs(task, runs), _plots(task, runs), output, None
+    return _grade_runs(task, runs, specs), _plots(task, runs, specs), output, None
 
 
 def submission_schema(sheet: LabSheet, task_id: str) -> dict[str, Any]:

@@ -37,6 +37,8 @@ class Context:
     baseline: Trace | None = None
     answer: Mapping[str, Any] = field(default_factory=dict)
     scenario: str = ""
+    #: The task's specs as the student drew them (``{name: value}``).
+    specs: Mapping[str, float] = field(default_factory=dict)
 
     def run(self) -> Trace:
         if self.trace is None:

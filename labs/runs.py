@@ -31,13 +31,21 @@ class ScenarioRun:
     baseline: Trace | None
 
 
-def scenario_setups(sheet: LabSheet, task: Task, student_setup: Mapping[str, Value]) -> list[tuple[Scenario, Values]]:
-    """The validated setup of every scenario; a SettingError names the student's path at fault."""
+def scenario_setups(sheet: LabSheet, task: Task, student_setup: Mapping[str, Value],
+                    specs: Mapping[str, float] | None = None) -> list[tuple[Scenario, Values]]:
+    """The validated setup of every scenario; a SettingError names the student's path at fault.
+
+    ``specs``: the task's specs as the student drew them; those that set a setting set it over the run's
+    base (a scenario's changes still win). A task whose specs set settings cannot run without them.
+    """
     assert task.run is not None
+    if specs is None and any(s.setting for s in task.specs):
+        raise GraderError(f"{sheet.id}/{task.id}: its runs need the student's specs")
     rig = RIGS[sheet.rig]
+    drawn = task.spec_settings(specs) if specs is not None else {}
     out = []
     for sc in task.run.scenarios:
-        values = rig.settings.validate({**dict(task.run.base), **dict(sc.changes)}, base=student_setup)
+        values = rig.settings.validate({**dict(task.run.base), **drawn, **dict(sc.changes)}, base=student_setup)
         out.append((sc, values))
     return out
 

@@ -9,13 +9,15 @@ docs/lab-sheets.md. Adding a key is one :class:`~labs.schema_types.Key` here (an
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 from datetime import datetime
 from typing import Any
 
 from . import metrics as MX
 from . import schema_rules as R
-from .schema_settings import Column, Randomisations, RigName, Settings
+from .schema_settings import Column, Randomisations, RigName, SettingPath, Settings
 from .schema_types import (
     BAD,
     Flag,
@@ -34,7 +36,7 @@ from .schema_types import (
     Variant,
     is_number,
 )
-from .sheet import FEEDBACK, AnswerField, AuditThresholds, Check, RunSpec, Scenario, Task
+from .sheet import FEEDBACK, AnswerField, AuditThresholds, Check, RunSpec, Scenario, Spec, Task
 
 SLUG = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 FEEDBACK_MEANINGS = dict(zip(FEEDBACK, (
@@ -91,10 +93,41 @@ class Band(Type):
         return float(value[0]), float(value[1])
 
 
-class Target(Type):
-    """A number, or ``{truth: NAME}``: a registered truth of the student's variant. Fills ``target`` or ``truth``."""
+def _spec_ref(r: Reading, raw: Any, path: str) -> str | None:
+    """The spec named by ``{spec: NAME}`` (the task's rule checks it exists), None if ``raw`` is not that form."""
+    if isinstance(raw, dict) and set(raw) == {"spec"}:
+        if not isinstance(raw["spec"], str):
+            r.issue(path, f"a spec is named by text, got {raw['spec']!r}")
+            return BAD
+        return str(raw["spec"])
+    return None
 
-    text = "a number, or `{truth: NAME}` (a registered truth)"
+
+class Limit(Type):
+    """A number, or ``{spec: NAME}``: the student's own drawn value of the task's spec. Fills the comparison
+    (``at_most``, ``at_least``) and ``spec``."""
+
+    def __init__(self, field: str):
+        self.field = field
+        self.text = "a number, or `{spec: NAME}` (one of the task's specs)"
+
+    def read(self, r: Reading, raw: Any, path: str) -> Any:
+        spec = _spec_ref(r, raw, path)
+        if spec is BAD:
+            return BAD
+        if spec is not None:
+            return {self.field: math.nan, "spec": spec}
+        if is_number(raw):
+            return {self.field: float(raw)}
+        r.issue(path, "must be a number or {spec: NAME}")
+        return BAD
+
+
+class Target(Type):
+    """A number, ``{truth: NAME}`` (a registered truth of the student's variant) or ``{spec: NAME}`` (the
+    task's spec as the student drew it). Fills ``target``, ``truth`` or ``spec``."""
+
+    text = "a number, `{truth: NAME}` (a registered truth) or `{spec: NAME}` (one of the task's specs)"
 
     def read(self, r: Reading, raw: Any, path: str) -> Any:
         if isinstance(raw, dict) and set(raw) == {"truth"}:
@@ -102,9 +135,14 @@ class Target(Type):
                 r.issue(path, f"unknown truth {raw['truth']!r}; known: {', '.join(sorted(MX.TRUTHS))}")
                 return BAD
             return {"truth": raw["truth"]}
+        spec = _spec_ref(r, raw, path)
+        if spec is BAD:
+            return BAD
+        if spec is not None:
+            return {"target": math.nan, "spec": spec}
         if is_number(raw):
             return {"target": float(raw)}
-        r.issue(path, "must be a number or {truth: NAME}")
+        r.issue(path, "must be a number, {truth: NAME} or {spec: NAME}")
         return BAD
 
 
@@ -158,7 +196,7 @@ TASK_AUDIT = Model("task audit", "A task's own audit thresholds; a key left out 
 
 def _check(metric: str, unit: str | None, label: str | None, args: dict[str, Any], **fields: Any) -> Check:
     m = MX.METRICS[metric]
-    if "target" not in fields and "truth" not in fields:  # a tolerance beside a limit or band means nothing
+    if fields.get("target") is None and "truth" not in fields:  # a tolerance beside a limit or band means nothing
         fields.pop("tolerance", None), fields.pop("relative", None)
     return Check(metric=metric, unit=m.unit if unit is None else unit, label=m.label if label is None else label,
                  args=tuple(sorted(args.items())), **fields)
@@ -169,8 +207,8 @@ CHECK = Model("check", "One graded comparison: a registered metric, measured, ag
     Key("metric", MetricName(), "What is measured: a registered metric.", required=True),
     Key("args", Named(Type()), "The metric's keyword arguments (its signature, below).", default={}),
     Key("points", Number(0, why="must be ≥ 0"), "What passing it is worth.", required=True),
-    Key("at_most", Number(), "Pass if the value is at most this."),
-    Key("at_least", Number(), "Pass if the value is at least this."),
+    Key("at_most", Limit("at_most"), "Pass if the value is at most this.", field="*"),
+    Key("at_least", Limit("at_least"), "Pass if the value is at least this.", field="*"),
     Key("band", Band(), "Pass if the value is within [lo, hi]."),
     Key("target", Target(), "Pass if the value is within `tolerance` of this.", field="*"),
     Key("tolerance", Tolerance(), "A target's tolerance.", field="*"),
@@ -253,6 +291,38 @@ RUN = Model("run", "How a setup or code task's submission is run.", (
     Key("plot", Sub(PLOT), "What the grade plots.", default=None),
 ), rules=(R.scenarios_build, R.one_visible_scenario), make=_run)
 
+
+def _specs(specs: dict[str, dict[str, Any]]) -> tuple[Spec, ...]:
+    out = []
+    for name, f in specs.items():
+        low, high = f["range"] or (0.0, 0.0)
+        out.append(Spec(name, low=low, high=high, choices=tuple(float(c) for c in f["choices"]), unit=f["unit"],
+                        label=f["label"] if f["label"] is not None else name, setting=f["setting"] or "",
+                        digits=f["digits"]))
+    return tuple(out)
+
+
+SPEC = Model("spec", "One number of the task's specification, drawn per student and shown on their task: their "
+                     "own target (an overshoot, a time constant, a reference's period). Checks compare with it "
+                     "by `{spec: NAME}`.", (
+    Key("range", Band(), "Drawn uniformly from [lo, hi].", default_text="none"),
+    Key("choices", ListOf(Number()), "Or drawn from these numbers.", default=[]),
+    Key("unit", Text(), "Its unit, as the student reads it.", default=""),
+    Key("label", Text(), "What the student reads it as.", default_text="the spec's name"),
+    Key("setting", SettingPath(), "A setting of the rig the drawn value also sets in every run of the task "
+                                  "(over the run's base; the student sets it on their bench).",
+        default_text="none"),
+    Key("digits", Number(1, 6, whole=True), "Significant digits the drawn value keeps.", default=3),
+), rules=(R.one_draw, R.spec_fits_its_setting))
+
+def _task(**fields: Any) -> Task:
+    """A task; a check against a spec and without a unit of its own (an answer's) says the spec's."""
+    units = {s.name: s.unit for s in fields.get("specs") or ()}
+    fields["checks"] = tuple(dataclasses.replace(c, unit=units[c.spec]) if c.spec in units and not c.unit else c
+                             for c in fields["checks"])
+    return Task(**fields)
+
+
 TASK = Model("task", "One graded part of the lab.", (
     Key("id", SLUG_TEXT, "The task's id, a URL part.", required=True),
     Key("title", Text(), "Its title.", required=True),
@@ -270,8 +340,10 @@ TASK = Model("task", "One graded part of the lab.", (
         default_text="none"),
     Key("feedback", OneOf(FEEDBACK_MEANINGS), "What the student reads of a grade, and when.", default="immediately"),
     Key("audit", Sub(TASK_AUDIT), "This task's own audit thresholds.", default_text="the sheet's"),
+    Key("specs", Named(Sub(SPEC), build=_specs), "Its specification's numbers, each student's own (shown to them).",
+        default={}, default_text="none"),
 ), rules=(R.runs_for_setups_and_code, R.check_names_differ, R.metrics_fit_the_submission, R.check_scenarios_exist,
-          R.checks_add_up), make=Task)
+          R.checks_add_up, R.check_specs_exist), make=_task)
 
 SHEET = Model("sheet", "The front matter: what the lab fixes, varies and grades.", (
     Key("id", SLUG_TEXT, "The lab's id, a URL part.", required=True),

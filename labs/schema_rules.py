@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from sim.errors import SettingError
+
 from . import metrics as MX
 from .schema_settings import whole
 from .schema_types import BAD, Reading, ok
@@ -196,3 +198,38 @@ def one_visible_scenario(r: Reading, v: dict[str, Any], path: str) -> None:
     names = [s["name"] for s in scenarios if ok(s["name"])]
     if len(set(names)) != len(names):
         r.issue(join(path, "scenarios"), "scenario names must differ")
+
+
+def one_draw(r: Reading, v: dict[str, Any], path: str) -> None:
+    """A spec is drawn one way: from a ``range`` or from ``choices``."""
+    if not ok(v["range"], v["choices"]):
+        return
+    if (v["range"] is None) == (not v["choices"]):
+        r.issue(path, "give exactly one of range: [lo, hi] or choices: [...]")
+    elif v["range"] is not None and not v["range"][0] < v["range"][1]:
+        r.issue(join(path, "range"), "must be [lo, hi] with lo < hi")
+
+
+def spec_fits_its_setting(r: Reading, v: dict[str, Any], path: str) -> None:
+    """A spec that sets a setting draws only values the setting accepts (both ends of its range, every choice)."""
+    if r.rig is None or not v["setting"] or not ok(v["setting"], v["range"], v["choices"]):
+        return
+    setting = r.rig.settings[v["setting"]]
+    for value in [*(v["range"] or ()), *(v["choices"] or ())]:
+        try:
+            setting.check(value)
+        except SettingError as exc:
+            r.issue(join(path, "setting"), f"{v['setting']} cannot take the spec's {value:g}: {exc.reason}")
+            return
+
+
+def check_specs_exist(r: Reading, v: dict[str, Any], path: str) -> None:
+    """A check's ``{spec: NAME}`` names one of the task's specs."""
+    specs = set(v["specs"]) if ok(v["specs"]) and v["specs"] else set()
+    for i, c in _checks(v):
+        for key in ("at_most", "at_least", "target"):
+            form = c.get(key)
+            name = form.get("spec") if isinstance(form, dict) else None
+            if name is not None and name not in specs:
+                known = f"; the task's specs: {', '.join(sorted(specs))}" if specs else "; the task declares no specs"
+                r.issue(join(join(join(path, "checks"), i), key), f"no spec named {name!r}{known}")

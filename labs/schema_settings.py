@@ -45,6 +45,21 @@ class Column(Type):
         return raw
 
 
+class SettingPath(Type):
+    """The dotted path of one setting of the sheet's rig (``reference.period_s``)."""
+
+    text = "a setting of the rig (its dotted path)"
+
+    def read(self, r: Reading, raw: Any, path: str) -> Any:
+        if not isinstance(raw, str):
+            r.issue(path, f"must be a setting's dotted path, got {raw!r}")
+            return BAD
+        if r.rig is not None and raw not in r.rig.settings.paths:
+            r.issue(path, f"not a setting of the {r.rig.name} rig")
+            return BAD
+        return raw
+
+
 class Settings(Type):
     """Settings of the sheet's rig, nested or as dotted paths; each checked by its declaration (flat paths)."""
 

@@ -8,6 +8,7 @@ need alike — which settings the lab sets, and so which a student may set.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, Literal
@@ -29,6 +30,27 @@ class Randomise:
     low: float = 0.0
     high: float = 0.0
     choices: tuple[Value, ...] = ()
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One number of a task's specification, drawn per student and shown to them: *their* target.
+
+    A plant parameter is the student's to measure and stays hidden; a spec is what they are asked to meet
+    (an overshoot, a time constant, a disturbance's period), so it is printed on their task. Drawing it per
+    student is what makes a classmate's answer, tuned to another spec, fail. ``setting``: a setting of the
+    rig the value also sets in every run of the task (the reference's period the student must learn).
+    """
+
+    name: str
+    low: float = 0.0
+    high: float = 0.0
+    choices: tuple[float, ...] = ()
+    unit: str = ""
+    label: str = ""
+    setting: str = ""
+    #: Significant digits the drawn value keeps: a spec reads like one on a datasheet (0.183 s).
+    digits: int = 3
 
 
 @dataclass(frozen=True)
@@ -60,6 +82,9 @@ class Check:
     feedback: str = ""
     #: Scenario names the check applies to; empty: all of them.
     scenarios: tuple[str, ...] = ()
+    #: The task's spec whose drawn value is this check's limit or target (``at_most: {spec: NAME}``); the
+    #: comparison's own field then holds NaN, a placeholder never compared with.
+    spec: str | None = None
 
 
 @dataclass(frozen=True)
@@ -119,6 +144,12 @@ class Task:
     feedback: Feedback = "immediately"
     #: This task's own audit thresholds; None: the sheet's (:meth:`LabSheet.audit_of`).
     audit: AuditThresholds | None = None
+    #: The numbers of its specification each student draws and reads (:class:`Spec`).
+    specs: tuple[Spec, ...] = ()
+
+    def spec_settings(self, drawn: Mapping[str, Value]) -> dict[str, Value]:
+        """The settings the drawn specs set in every run (``drawn``: this task's ``{name: value}``)."""
+        return {s.setting: drawn[s.name] for s in self.specs if s.setting}
 
 
 @dataclass(frozen=True)
@@ -163,7 +194,8 @@ class LabSheet:
         run = task.run
         if run is None:
             return self.locked_paths()
-        return self.locked_paths() | {p for p, _ in run.base} | {p for s in run.scenarios for p, _ in s.changes}
+        return (self.locked_paths() | {p for p, _ in run.base} | {p for s in run.scenarios for p, _ in s.changes}
+                | {s.setting for s in task.specs if s.setting})
 
     def settable_paths(self, task: Task) -> tuple[str, ...]:
         """The settings a setup task lets its student set: those under its ``allowed`` prefixes that the lab

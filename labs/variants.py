@@ -36,7 +36,7 @@ from sim.rigs import RIGS
 from sim.settings.spec import Value, Values
 
 from .errors import GraderError, SubmissionFormatError
-from .sheet import LabSheet, Randomise
+from .sheet import LabSheet, Randomise, Spec, Task
 
 
 class VariantSource:
@@ -47,6 +47,10 @@ class VariantSource:
 
     def values(self, sheet: LabSheet, student: str) -> dict[str, Value] | None:
         """The drawn values if the source holds them (an exported variant); None: draw them from :meth:`seed`."""
+        return None
+
+    def spec_values(self, sheet: LabSheet, student: str) -> dict[str, dict[str, float]] | None:
+        """Each task's drawn specs if the source holds them; None: draw them from :meth:`seed`."""
         return None
 
     def describe(self) -> dict[str, Any]:
@@ -96,6 +100,8 @@ class GivenVariant(VariantSource):
     drawn: Mapping[str, Value]
     noise_seed: int = 0
     student: str = ""
+    #: Each task's drawn specs, ``{task: {name: value}}`` (the export's ``specs``).
+    specs: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
     def seed(self, sheet: LabSheet, student: str, path: str) -> int:
         if path:
@@ -113,6 +119,18 @@ class GivenVariant(VariantSource):
                                         + "; ".join([*(f"{p} missing" for p in missing),
                                                      *(f"{p} is not randomised" for p in extra)]))
         return {p: self.drawn[p] for p in paths}
+
+    def spec_values(self, sheet: LabSheet, student: str) -> dict[str, dict[str, float]]:
+        self.values(sheet, student)  # the same student and sheet, or the same error
+        out: dict[str, dict[str, float]] = {}
+        for task in sheet.tasks:
+            given = self.specs.get(task.id, {})
+            missing = [s.name for s in task.specs if s.name not in given]
+            if missing:
+                raise SubmissionFormatError("specs", f"the variant given has no {', '.join(missing)} for task "
+                                                     f"{task.id}")
+            out[task.id] = {s.name: float(given[s.name]) for s in task.specs}
+        return out
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "given"}
@@ -152,6 +170,41 @@ def draw_variant(sheet: LabSheet, student: str, source: VariantSource | None = N
         rng = np.random.default_rng(source.seed(sheet, student, r.path))
         out[r.path] = _draw(r, rng, settings[r.path].kind == "int")
     return out
+
+
+def spec_path(task: str, name: str) -> str:
+    """The seed path of a task's spec: never a setting's path, so a spec and a parameter never share a draw."""
+    return f"spec/{task}/{name}"
+
+
+def _draw_spec(spec: Spec, rng: np.random.Generator) -> float:
+    if spec.choices:
+        return float(spec.choices[int(rng.integers(len(spec.choices)))])
+    x = float(rng.uniform(spec.low, spec.high))
+    rounded = float(f"{x:.{spec.digits}g}")
+    return rounded if spec.low <= rounded <= spec.high else x
+
+
+def draw_specs(sheet: LabSheet, student: str, source: VariantSource | None = None) -> dict[str, dict[str, float]]:
+    """``{task: {name: value}}`` of every task's specs for ``student`` (tasks without specs: ``{}``).
+
+    Drawn from the same source as the variant (the server's key), rounded to the spec's digits: the
+    student reads them on their task, and a classmate's differ.
+    """
+    if not isinstance(student, str) or not student:
+        raise SubmissionFormatError("student", "a variant needs the student's name")
+    source = source or offline_source(sheet)
+    given = source.spec_values(sheet, student)
+    if given is not None:
+        return given
+    return {task.id: {s.name: _draw_spec(s, np.random.default_rng(source.seed(sheet, student,
+                                                                            spec_path(task.id, s.name))))
+                      for s in task.specs} for task in sheet.tasks}
+
+
+def task_specs(sheet: LabSheet, task: Task, student: str, source: VariantSource | None = None) -> dict[str, float]:
+    """``task``'s specs as ``student`` drew them."""
+    return draw_specs(sheet, student, source)[task.id]
 
 
 def variant_setup(sheet: LabSheet, student: str, source: VariantSource | None = None) -> Values:

@@ -56,6 +56,20 @@ class PublicationPublic(BaseModel):
     published_at: Utc
 
 
+class SpecPublic(BaseModel):
+    """One number of the task's specification: yours (each student draws their own) — what to meet."""
+
+    name: str
+    label: str
+    unit: str = Field(description="Its unit (SI unless it says otherwise).")
+    value: float | None = Field(description="Your value; null for an instructor, who sees the range.")
+    low: float | None = Field(None, description="The range it is drawn from (instructors).")
+    high: float | None = None
+    choices: list[float] | None = None
+    setting: str | None = Field(None, description="The setting of your bench this value is for (set it there "
+                                                  "to run what the grader runs).")
+
+
 class TaskPublic(BaseModel):
     id: str
     title: str
@@ -69,6 +83,8 @@ class TaskPublic(BaseModel):
     next_submission_at: Utc | None = Field(description="When the cooldown lets you submit again.")
     deadline: Utc | None
     feedback: Literal["immediately", "score_only", "after_deadline"]
+    specs: list[SpecPublic] = Field(default_factory=list, description="Your specification for this task: numbers "
+                                    "drawn for you, to meet (they differ between students).")
 
 
 class LabSummary(BaseModel):
@@ -181,6 +197,8 @@ class VariantExport(BaseModel):
     student: str
     variant: dict[str, Any] = Field(description="The student's drawn values of the randomised settings (flat paths).")
     noise_seed: int = Field(description="The base of their graded runs' noise.")
+    specs: dict[str, dict[str, float]] = Field(default_factory=dict, description="Each task's specs as the student "
+                                               "drew them (task → name → value).")
 
 
 class VariantsPublic(BaseModel):

@@ -33,6 +33,7 @@ from .schemas import (
     LabSummary,
     OverridePublic,
     PublicationPublic,
+    SpecPublic,
     SubmissionPublic,
     TaskPublic,
 )
@@ -101,8 +102,10 @@ def attempts_used(db: Session, user_id: int, lab_id: str, task_id: str) -> tuple
 def lab_detail(db: Session, record: LabSheetRecord, user: User, key: bytes) -> LabPublic:
     sheet = sheets.sheet_of(record)
     pub = publication_for(db, record.id, user)
+    drawn: dict[str, dict[str, float]] = {}
     if not user.is_instructor:
         sheets.variant_of(db, sheet, user, key)  # drawn and recorded the first time the student opens the lab
+        drawn = labs.draw_specs(sheet, user.username, sheets.variant_source(db, key, sheet.id, user.course_id))
     tasks = []
     for task in sheet.tasks:
         used, last = attempts_used(db, user.id, record.id, task.id)
@@ -112,10 +115,19 @@ def lab_detail(db: Session, record: LabSheetRecord, user: User, key: bytes) -> L
             submission_schema=api_schema(sheet, task), attempts=task.attempts, attempts_used=used,
             attempts_left=None if task.attempts is None else max(0, task.attempts - used),
             cooldown_s=task.cooldown_s, next_submission_at=next_at if next_at and next_at > utcnow() else None,
-            deadline=deadline_of(task, pub), feedback=task.feedback))
+            deadline=deadline_of(task, pub), feedback=task.feedback, specs=_specs(task, drawn.get(task.id))))
     base = summary(db, record, user)
     return LabPublic(**base.model_dump(), markdown=sheet.body, fixed=dict(sheet.fixed),
                      randomised=[r.path for r in sheet.randomise], tasks=tasks)
+
+
+def _specs(task: labs.Task, drawn: dict[str, float] | None) -> list[SpecPublic]:
+    """A student's own specs (their values); an instructor's view: the ranges they are drawn from."""
+    return [SpecPublic(name=s.name, label=s.label, unit=s.unit, value=drawn[s.name] if drawn is not None else None,
+                       low=None if drawn is not None or s.choices else s.low,
+                       high=None if drawn is not None or s.choices else s.high,
+                       choices=list(s.choices) if s.choices and drawn is None else None, setting=s.setting or None)
+            for s in task.specs]
 
 
 WINDOW_SCHEMA: dict[str, Any] = {

@@ -60,5 +60,6 @@ def export_variants(course: str, lab_id: str, user: CurrentUser, db: DbSession, 
     students = db.scalars(select(User.username).where(User.course_id == course_id, User.role == "student")
                           .order_by(User.username))
     data = [VariantExport(student=name, variant=labs.draw_variant(sheet, name, source),
-                          noise_seed=source.seed(sheet, name, "")) for name in students]
+                          noise_seed=source.seed(sheet, name, ""), specs=labs.draw_specs(sheet, name, source))
+            for name in students]
     return VariantsPublic(course=course, lab=lab_id, data=data)

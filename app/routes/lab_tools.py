@@ -46,6 +46,8 @@ class LabPreview(LabPublic):
     noise_seed: int | None = Field(description="The base of that student's graded runs' noise. Saved with the "
                                    "variant, this JSON grades their work offline as the server does: "
                                    "`dynolab lab grade sheet.md answer.json --variant this.json`.")
+    specs: dict[str, dict[str, float]] = Field(default_factory=dict, description="That student's specs, task by "
+                                               "task (what their tasks ask them to meet).")
 
 
 class FigurePublic(BaseModel):
@@ -110,6 +112,7 @@ def preview_lab(lab_id: str, user: Instructor, db: DbSession, key: VariantKey,
     record = sheets.get_record(db, lab_id)
     detail = service.lab_detail(db, record, user, key)
     variant: dict[str, Any] = {}
+    specs: dict[str, dict[str, float]] = {}
     noise_seed = None
     if student:
         found = db.scalar(select(User).where(User.username == student, User.course_id == user.course_id))
@@ -118,8 +121,9 @@ def preview_lab(lab_id: str, user: Instructor, db: DbSession, key: VariantKey,
         source = sheets.variant_source(db, key, lab_id, user.course_id)
         sheet = sheets.sheet_of(record)
         variant = dict(labs.draw_variant(sheet, student, source))
+        specs = labs.draw_specs(sheet, student, source)
         noise_seed = source.seed(sheet, student, "")
-    return LabPreview(**detail.model_dump(), student=student, variant=variant, noise_seed=noise_seed)
+    return LabPreview(**detail.model_dump(), student=student, variant=variant, noise_seed=noise_seed, specs=specs)
 
 
 @router.get("/{lab_id}/audit", response_model=LabAudit, response_model_by_alias=True)

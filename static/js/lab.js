@@ -44,6 +44,21 @@ function taskMeta(task) {
   return parts.join(" · ");
 }
 
+// The task's specification drawn for this student: their own numbers to meet (a classmate's differ).
+function specBox(task) {
+  const specs = task.specs ?? [];
+  if (!specs.length) return null;
+  const items = specs.map((s) => {
+    const unit = s.unit ? ` ${s.unit}` : "";
+    const value = s.value !== null && s.value !== undefined ? `${Number(s.value.toPrecision(6))}${unit}`
+      : s.choices ? `one of ${s.choices.join(", ")}${unit}` : `drawn from ${s.low}…${s.high}${unit}`;
+    const where = s.setting ? el("span", { class: "hint", text: ` (set ${s.setting} on your bench)` }) : null;
+    return el("li", { "data-spec": s.name }, el("span", { text: `${s.label}: ` }), el("strong", { text: value }),
+      ...(where ? [where] : []));
+  });
+  return el("div", { class: "specs" }, el("h4", { text: "Your specification" }), el("ul", {}, ...items));
+}
+
 function renderTask(task) {
   const prefix = `t-${task.id}`;
   const fieldsBox = el("div", { class: "task-fields" });
@@ -54,7 +69,7 @@ function renderTask(task) {
   const history = el("select", { class: "history", "aria-label": "Earlier attempts", hidden: true });
   const meta = el("p", { class: "meta" });
   const article = el("article", { class: "card task", id: `task-${task.id}`, "data-task": task.id },
-    el("h3", { text: task.title }), meta, form,
+    el("h3", { text: task.title }), meta, ...[specBox(task)].filter(Boolean), form,
     el("div", { class: "feedback-head" }, el("h4", { text: "Feedback" }), history), feedback);
   const entry = { task, article, form, submit, note, feedback, history, meta, key: null, submissions: [] };
   entry.answer = answerForm(fieldsBox, task.submission_schema, prefix, state.rig,

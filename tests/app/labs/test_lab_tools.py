@@ -76,3 +76,55 @@ def test_the_sheet_format_reference_is_served_for_the_editors_link(sqlite_server
         assert md.text == doc.read_text(encoding="utf-8")
         assert anon.get("/docs/settings.md").status_code == 200  # its links
         assert anon.get("/docs/server.md").status_code == 404  # only the generated references
+
+
+SPEC_SHEET = """---
+id: tools_spec
+title: Your own step
+version: 1
+rig: fractional
+seed: 3
+fixes:
+  controller.kind: pid
+tasks:
+  - id: step
+    title: A step of your own size
+    points: 1
+    specs:
+      amp: {range: [2, 6], unit: rad/s, label: Speed step, setting: reference.amplitude}
+    submit:
+      setup: {allowed: [controller.pid]}
+    run:
+      duration_s: 0.5
+      base: {controller.loop: velocity, reference.kind: step}
+      scenarios:
+        - {name: your step}
+    checks:
+      - {name: step, metric: setting, args: {path: reference.amplitude}, target: {spec: amp}, tolerance: 0.001,
+         points: 1}
+---
+# A step of your own size
+"""
+
+
+def test_a_student_reads_their_own_spec_and_the_instructor_its_range(sqlite_server):
+    _, teacher = sqlite_server.user_client("instructor", "specs", "teacher")
+    names_clients = [sqlite_server.user_client("student", "specs", n) for n in ("sa", "sb")]
+    with teacher:
+        H.upload_and_publish(teacher, SPEC_SHEET, "specs")
+        r = teacher.get("/labs/tools_spec")
+        assert r.status_code == 200, r.text
+        (spec,) = r.json()["tasks"][0]["specs"]
+        assert spec == {"name": "amp", "label": "Speed step", "unit": "rad/s", "value": None, "low": 2.0,
+                        "high": 6.0, "choices": None, "setting": "reference.amplitude"}
+        values = []
+        for name, client in names_clients:
+            with client:
+                (mine,) = client.get("/labs/tools_spec").json()["tasks"][0]["specs"]
+                assert 2.0 <= mine["value"] <= 6.0 and mine["low"] is None
+                preview = teacher.get("/labs/tools_spec/preview", params={"student": name}).json()
+                assert preview["specs"] == {"step": {"amp": mine["value"]}}  # the server's draw, as read
+                values.append(mine["value"])
+        assert values[0] != values[1]
+        exported = teacher.get("/courses/specs/labs/tools_spec/variants").json()["data"]
+        assert [e["specs"]["step"]["amp"] for e in exported] == values

@@ -17,6 +17,7 @@ import labs
 from labs import grading as GR
 from labs.runs import ScenarioRun, _columns_of, scenario_setups
 from labs.submissions import parse_setup
+from labs.variants import task_specs
 from sim.rigs import RIGS
 from sim.trace import Trace
 
@@ -36,7 +37,8 @@ def grade_setup_many(lab: str, task_id: str, names: list[str], answer: Callable[
     rows = []
     for name in names:
         variant = labs.variant_setup(sheet, name)
-        setups = scenario_setups(sheet, task, parse_setup(sheet, task, answer(name), variant))
+        setups = scenario_setups(sheet, task, parse_setup(sheet, task, answer(name), variant),
+                                 task_specs(sheet, task, name))
         per.append((name, setups))
         rows += [v for _, v in setups]
         if task.run.baseline:
@@ -53,7 +55,7 @@ def grade_setup_many(lab: str, task_id: str, names: list[str], answer: Callable[
         base = traces[i + n:i + 2 * n] if task.run.baseline else [None] * n
         i += 2 * n if task.run.baseline else n
         runs = [ScenarioRun(sc, v, mine[k], base[k]) for k, (sc, v) in enumerate(setups)]
-        out[name] = GR._grade_runs(task, runs)
+        out[name] = GR._grade_runs(task, runs, task_specs(sheet, task, name))
     return out
 
 
