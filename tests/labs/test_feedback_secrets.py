@@ -105,17 +105,17 @@ def test_two_wrong_motor_gains_do_not_pin_down_the_true_one():
         assert "more than 1 off the true value" in seen["feedback"]
 
 
-def test_the_inertia_a_student_emulates_is_their_hidden_variant_and_is_not_shown():
-    """load_emulation's felt inertia is compared with the student's randomised inertia, which their bench hides:
-    neither it nor the felt J (within 2 % of it) is in their copy of the grade until the deadline."""
+def test_the_inertia_a_student_emulates_is_their_own_spec_and_is_shown_to_them():
+    """load_emulation's felt inertia is compared with the student's spec — the load they were asked to emulate,
+    printed on their task — so the target is in their copy of the grade: a spec is to meet, not to find."""
     sheet = labs.builtin_sheet("load_emulation")
     task = next(t for t in sheet.tasks if any(c.name == "felt inertia" for c in t.checks))
     ref = importlib.import_module("labs.builtin.load_emulation.reference")
     raw = grade("load_emulation", task.id, STUDENT, ref.answer(task.id, STUDENT)).to_json()
     felt = [c for c in labs.visible(raw, task, True)["checks"] if c["name"] == "felt inertia"]
-    assert felt and all(c["target"] is None and c["value"] is None for c in felt)
-    inertia = labs.draw_variant(sheet, STUDENT)["load.inertia.inertia_kg_m2"]
-    assert not any(n in json.dumps(felt) for n in _numbers(inertia))
+    asked = labs.task_specs(sheet, task, STUDENT)["inertia"]
+    assert felt and all(c["target"] == asked and c["value"] is not None for c in felt)
+    assert all(f"{asked:.4g} kg·m² ± 2 %" in c["feedback"] for c in felt)
 
 
 def test_after_the_deadline_the_student_sees_every_number():

@@ -92,6 +92,25 @@ def felt_inertia_kg_m2(ctx: Context, from_s: float = 0.0) -> float:
     return j
 
 
+@metric("emulation_recovery_time_constant_s", "run", "s", "Recovery time constant")
+def emulation_recovery_time_constant_s(ctx: Context, from_s: float = 0.0, to_s: float = 1.0, high: float = 0.3,
+                                       low: float = 0.03) -> float:
+    """How fast the emulated speed comes back onto the desired load's, once the load machine no longer saturates:
+    the time |ω − ω_ideal| takes to fall from ``high`` to ``low`` rad/s (its last crossings in [``from_s``,
+    ``to_s``)) over ln(high/low), in s. In the LV loop that error decays as e^(−K_ω t), so this is 1/K_ω where the
+    update keeps up; NaN if the error never rose above ``high`` or never fell below ``low``."""
+    tr, ideal = ctx.run(), ideal_run(ctx)
+    n = min(len(tr), len(ideal))
+    t = tr["t"][:n]
+    window = (t >= from_s) & (t < to_s)
+    error = np.abs(tr["velocity"][:n] - ideal["velocity"][:n])[window]
+    times = t[window]
+    above_high, above_low = np.flatnonzero(error > high), np.flatnonzero(error > low)
+    if not len(above_high) or not len(above_low) or above_low[-1] >= len(error) - 1:
+        return float("nan")
+    return float((times[above_low[-1]] - times[above_high[-1]]) / np.log(high / low))
+
+
 # Not public: the inertia is the student's variant, hidden on their bench; a felt J within 2 % of it would say it.
 @truth("asked_inertia")
 def asked_inertia(ctx: Context) -> float:

@@ -19,6 +19,8 @@ def test_the_honest_hook_gets_full_marks(lab, task):
     sheet = labs.builtin_sheet(lab)
     honest = importlib.import_module(f"labs.builtin.{lab}.honest").honest
     for i, name in enumerate(("ada", "bo.chen")):
-        answer, recording = honest(task, labs.variant_setup(sheet, name), np.random.default_rng(i))
+        # A task with specs hands the student theirs, as the audit does.
+        specs = {"specs": labs.task_specs(sheet, sheet.task(task), name)} if sheet.task(task).specs else {}
+        answer, recording = honest(task, labs.variant_setup(sheet, name), np.random.default_rng(i), **specs)
         g = labs.grade(sheet, task, name, answer, recording)
         assert g.score == 1.0, (name, [c.feedback for c in g.checks if not c.passed])
