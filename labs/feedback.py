@@ -133,7 +133,9 @@ def _withheld(check: Check, result: Mapping[str, Any]) -> dict[str, Any]:
         tol = ""
     asked = f"within {tol} of the true value" if tol else "the true value"
     if _is_distance(check) and check.at_most is not None and check.tolerance is None:
-        asked = f"at most {tol} off the true value"
+        # A distance without a unit is a count of tolerances (system_id's model error): its label says the
+        # condition ("K within 3 % and τ within 5 %"), and "at most 1 off" would read as a number of units.
+        asked = f"at most {tol} off the true value" if check.unit else "met"
     # Only the student's own number is echoed: a distance to the truth (two of them pin it down) and a value
     # the grader measured (a tap's ring frequency is the next task's answer) are withheld too.
     metric = MX.METRICS.get(check.metric)
@@ -142,6 +144,8 @@ def _withheld(check: Check, result: Mapping[str, Any]) -> dict[str, Any]:
     shown = f" {own:.3g}{u}" if isinstance(own, int | float) and math.isfinite(own) else ""
     verdict = asked if result.get("passed") else \
         asked.replace("at most", "more than", 1) if asked.startswith("at most") else "not " + asked
+    if asked == "met":
+        verdict = "yes" if result.get("passed") else "no"
     where = f" ({result['scenario']})" if result.get("scenario") else ""
     return {**result, "value": own, "target": None, "low": None, "high": None, "asked": asked,
             "feedback": f"{label}{shown}: {verdict}{where}"}

@@ -86,6 +86,9 @@ def test_the_students_view_holds_the_verdict_not_the_truth(lab, task):
         # A band around the truth is the truth; a limit on a distance (at most 3 % off) is the sheet's, public.
         for secret in (full["target"], full["low"], full["high"]) if full["target"] is not None else ():
             assert not any(n in text for n in _numbers(secret)), (secret, text)
+        if shown["asked"] == "met":  # a count of tolerances: the label says the condition, the verdict answers it
+            assert shown["feedback"].endswith(": yes" if full["passed"] else ": no"), shown["feedback"]
+            continue
         verdict = "within" if full["passed"] else ("not within" if "within" in shown["asked"] else "more than")
         assert verdict in shown["feedback"] and "true value" in shown["feedback"], shown["feedback"]
 
@@ -102,7 +105,8 @@ def test_two_wrong_motor_gains_do_not_pin_down_the_true_one():
         assert model_raw["value"] == pytest.approx(abs(guess - true_k) / true_k * 100 / 3)  # the instructor's copy
         (seen,) = labs.visible(raw, task, True)["checks"]
         assert seen["value"] is None and not any(n in seen["feedback"] for n in _numbers(model_raw["value"]))
-        assert "more than 1 off the true value" in seen["feedback"]
+        # The label says the condition; the verdict answers it (not "more than 1 off", a count of tolerances).
+        assert seen["feedback"] == "K within 3 % and τ within 5 %: no"
 
 
 def test_the_inertia_a_student_emulates_is_their_own_spec_and_is_shown_to_them():
