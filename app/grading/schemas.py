@@ -48,6 +48,8 @@ class RedrawPublic(BaseModel):
     course: str
     lab: str
     discarded: int = Field(description="Variants recorded so far (students who had opened the lab), now drawn anew.")
+    sessions_reset: int = Field(0, description="Your students' open sessions of the lab, reset onto their new "
+                                              "variants.")
 
 
 class PublicationPublic(BaseModel):

@@ -325,6 +325,17 @@ def redraw(db: Session, user: User, lab_id: str, course: str) -> int:
     return int(gone.rowcount or 0)  # type: ignore[attr-defined]
 
 
+def course_variants(db: Session, lab_id: str, course: str, key: bytes) -> tuple[dict[int, Any], frozenset[str]]:
+    """Each student's variant of the lab in ``course`` as the server draws it now (user id → drawn values), and
+    the paths drawn: what their open lab sessions must run."""
+    sheet = sheets.sheet_of(sheets.get_record(db, lab_id))
+    course_id = course_row(db, course).id
+    source = sheets.variant_source(db, key, lab_id, course_id)
+    students = db.execute(select(User.id, User.username).where(User.course_id == course_id, User.role == "student"))
+    return ({uid: labs.draw_variant(sheet, name, source) for uid, name in students},
+            frozenset(r.path for r in sheet.randomise))
+
+
 def override(db: Session, user: User, submission_id: str, points: float, reason: str) -> Submission:
     row = get_submission(db, submission_id, user)
     if not user.is_instructor:

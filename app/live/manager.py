@@ -330,6 +330,31 @@ class LiveManager(BoardSessions):
                 await self._db(self.store.delete, session.id)
         self._turns.pop(session.id, None)
 
+    async def rebase_lab(self, lab_id: str, variants: dict[int, Values], paths: frozenset[str]) -> int:
+        """Put each student's new variant (``variants``: owner id → their drawn values of ``paths``) on their
+        open sessions of lab ``lab_id``, after an instructor redrew the course's variants: a session kept on
+        the old draw would measure a rig the grader no longer knows. A running rig is stopped first and each
+        is reset to rest on the new values; returns how many sessions were rebased."""
+        count = 0
+        for session in [s for s in list(self.sessions.values()) if s.lab_id == lab_id and s.owner_id in variants]:
+            async with self._turn(session):
+                if session.deleted:
+                    continue
+                drawn = {p: v for p, v in variants[session.owner_id].items() if p in paths}
+                setup = self._validated(session.kind, drawn, session.setup)
+                config = await asyncio.to_thread(self._config, session.kind, setup)
+                said = "Your instructor drew the lab's variants anew: the rig was reset onto your new one."
+                if session.status == "running":
+                    await self._stop(session, "stopped", said, "stop")
+                await self._configure(session, setup, config)
+                await self._reset(session)
+                session.message = said
+                session.updated_at = _now()
+                session.changed()
+                await self._save(session)
+                count += 1
+        return count
+
     # The pieces.
 
     def _validated(self, kind: RigKind, changes: dict[str, Any], base: Values | None) -> Values:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 from fastapi import APIRouter, Request
 
@@ -84,10 +85,20 @@ def publish_lab(lab_id: str, body: PublishRequest, user: Instructor, db: DbSessi
 
 @router.post("/{lab_id}/variants/redraw", response_model=RedrawPublic,
              responses={409: {"description": "A student of the course has submitted: the variants are in use."}})
-def redraw_variants(lab_id: str, body: RedrawRequest, user: Instructor, db: DbSession) -> RedrawPublic:
-    """Draw your course's variants of the lab anew, before its first submission (409 after it)."""
-    discarded = service.redraw(db, user, lab_id, body.course)
-    return RedrawPublic(course=body.course, lab=lab_id, discarded=discarded)
+async def redraw_variants(lab_id: str, body: RedrawRequest, user: Instructor, request: Request) -> RedrawPublic:
+    """Draw your course's variants of the lab anew, before its first submission (409 after it). Your students'
+    open sessions of the lab are reset onto their new variants (a running rig is stopped first)."""
+
+    def draw() -> tuple[int, dict[int, Any], frozenset[str]]:
+        with request.app.state.db.session() as db:
+            discarded = service.redraw(db, user, lab_id, body.course)
+            db.commit()
+            return (discarded, *service.course_variants(db, lab_id, body.course,
+                                                        request.app.state.settings.variants_key))
+
+    discarded, variants, paths = await asyncio.to_thread(draw)
+    rebased = await request.app.state.live.rebase_lab(lab_id, variants, paths)
+    return RedrawPublic(course=body.course, lab=lab_id, discarded=discarded, sessions_reset=rebased)
 
 
 @router.post("/{lab_id}/regrade", response_model=RegradePublic, status_code=202)

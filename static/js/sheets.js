@@ -216,7 +216,8 @@ async function redraw() {
   try {
     const r = await post(`/labs/${encodeURIComponent(state.current)}/variants/redraw`, { course });
     const recorded = r.discarded === 1 ? "1 student had opened it" : `${r.discarded} students had opened it`;
-    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current}: every student's is new (${recorded}).`;
+    const benches = r.sessions_reset ? `; ${r.sessions_reset} open bench${r.sessions_reset === 1 ? " was" : "es were"} reset onto the new variants` : "";
+    $("publish-state").textContent = `Redrew ${course}'s variants of ${state.current}: every student's is new (${recorded}${benches}).`;
   } catch (error) {
     showMessage(describe(error));
   }

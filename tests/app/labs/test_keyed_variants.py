@@ -82,6 +82,10 @@ def test_an_instructor_redraws_before_the_first_submission_and_not_after(course)
     lab = course["lab"]
     assert a.get(f"/labs/{lab}").status_code == 200  # ann's variant is drawn and recorded
     before = _preview(course, ann)["variant"]
+    # ann has her bench open and running on the old draw.
+    r = a.post("/sessions", json={"rig": "fractional", "lab": lab, "run": True})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
     r = a.post(f"/labs/{lab}/variants/redraw", json={"course": course["name"]})
     assert r.status_code == 403, r.text
     r = teacher.post(f"/labs/{lab}/variants/redraw", json={"course": "not-mine"})
@@ -90,9 +94,19 @@ def test_an_instructor_redraws_before_the_first_submission_and_not_after(course)
     assert r.status_code == 422 and r.json()["error"]["field"] == "course", r.text
     r = teacher.post(f"/labs/{lab}/variants/redraw", json={"course": course["name"]})
     assert r.status_code == 200, r.text
-    assert r.json() == {"course": course["name"], "lab": lab, "discarded": 1}
+    assert r.json() == {"course": course["name"], "lab": lab, "discarded": 1, "sessions_reset": 1}
     after = _preview(course, ann)["variant"]
     assert after != before
+    # Her open bench now runs the new draw (the one her grades will be on), stopped and at rest.
+    bench = course["teacher"].get(f"/sessions/{sid}").json()
+    assert bench["status"] == "stopped" and "drew the lab's variants anew" in bench["message"]
+    for path, value in after.items():
+        head, *rest = path.split(".")
+        on_bench = bench["setup"][head]
+        for part in rest:
+            on_bench = on_bench[part]
+        assert on_bench == pytest.approx(value), path
+    a.delete(f"/sessions/{sid}")
     # Stable across attempts: both submissions carry the one variant, the one the preview shows.
     ids = [H.submit(a, lab, "brake", {"k_brake": 0.01}).json()["id"] for _ in range(2)]
     graded = [course["teacher"].get(f"/submissions/{H.wait_graded(a, i)['id']}").json() for i in ids]
