@@ -10,7 +10,7 @@ import { linkLine, loadHardware, rigLabel } from "./booking.js";
 import { loadUPlot, renderSubmission } from "./feedback.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
 import { RigPanel } from "./rigpanel.js";
-import { deadlineOf, renderSheet } from "./sheetview.js";
+import { deadlineOf, renderSheet, specBox } from "./sheetview.js";
 import { fmt } from "./units.js";
 
 const POLL_MS = 400;
@@ -42,21 +42,6 @@ function taskMeta(task) {
   if (deadline) parts.push(`due ${when(deadline)}`);
   if (task.feedback) parts.push(FEEDBACK_RULE[task.feedback] ?? task.feedback);
   return parts.join(" · ");
-}
-
-// The task's specification drawn for this student: their own numbers to meet (a classmate's differ).
-function specBox(task) {
-  const specs = task.specs ?? [];
-  if (!specs.length) return null;
-  const items = specs.map((s) => {
-    const unit = s.unit ? ` ${s.unit}` : "";
-    const value = s.value !== null && s.value !== undefined ? `${Number(s.value.toPrecision(6))}${unit}`
-      : s.choices ? `one of ${s.choices.join(", ")}${unit}` : `drawn from ${s.low}…${s.high}${unit}`;
-    const where = s.setting ? el("span", { class: "hint", text: ` (set ${s.setting} on your bench)` }) : null;
-    return el("li", { "data-spec": s.name }, el("span", { text: `${s.label}: ` }), el("strong", { text: value }),
-      ...(where ? [where] : []));
-  });
-  return el("div", { class: "specs" }, el("h4", { text: "Your specification" }), el("ul", {}, ...items));
 }
 
 function renderTask(task) {

@@ -7,7 +7,7 @@ import { ApiError, describe, get, post, put } from "./api.js";
 import { $, el, showMessage, when } from "./page.js";
 import { answerForm } from "./answerform.js";
 import { runAudit } from "./audit.js";
-import { renderSheet } from "./sheetview.js";
+import { renderSheet, specBox } from "./sheetview.js";
 
 const TEMPLATE = `---
 id: my_lab
@@ -162,8 +162,18 @@ async function loadSource(id) {
   $("save-state").textContent = "";
 }
 
+// The variants export of the sheet picked, in the course typed (or the instructor's own).
+function exportLink() {
+  const link = $("export-variants");
+  const course = $("pub-course").value.trim() || state.user?.course;
+  if (!state.current || !course) { link.removeAttribute("href"); return; }
+  link.href = `/api/v1/courses/${encodeURIComponent(course)}/labs/${encodeURIComponent(state.current)}/variants`;
+  link.setAttribute("download", `variants-${state.current}-${course}.json`);
+}
+
 function select(id) {
   state.current = id;
+  exportLink();
   $("preview-lab").textContent = id ? `(${id})` : "";
   for (const tr of $("sheet-table").querySelectorAll("tr[data-lab]")) tr.classList.toggle("current", tr.dataset.lab === id);
 }
@@ -186,7 +196,7 @@ async function preview() {
       box.append(el("article", { class: "card task", "data-task": t.id }, el("h3", { text: t.title }),
         el("p", { class: "meta", text: `${t.points} points · ${t.attempts ?? "unlimited"} attempts` +
           `${t.cooldown_s ? ` · ${t.cooldown_s} s between attempts` : ""} · feedback ${t.feedback.replace("_", " ")}` }),
-        fields));
+        ...[specBox(t, lab.specs)].filter(Boolean), fields));
       answerForm(fields, t.submission_schema, `p-${t.id}`, rig, null);
       for (const input of fields.querySelectorAll("input, select, textarea, button")) input.disabled = true;
     }
@@ -288,6 +298,7 @@ export async function initSheets(user) {
   $("audit").addEventListener("click", () => state.current ? runAudit(state.current)
     : showMessage("Pick a sheet in the table (or save one) first."));
   $("redraw").addEventListener("click", redraw);
+  $("pub-course").addEventListener("input", exportLink);
   renderGutter();
   await refresh();
 }

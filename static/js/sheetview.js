@@ -45,3 +45,20 @@ export async function renderSheet(root, lab, course, variant = null, rig = null)
     body);
   await renderMarkdown(body, lab.markdown ?? "");
 }
+
+// A task's specification: the student's own numbers to meet (a classmate's differ); `values` (the preview's
+// task → name → value of a chosen student) stands in for the student's own, else an instructor reads the ranges.
+export function specBox(task, values = null) {
+  const drawn = values?.[task.id];
+  const specs = (task.specs ?? []).map((s) => (drawn && s.name in drawn ? { ...s, value: drawn[s.name] } : s));
+  if (!specs.length) return null;
+  const items = specs.map((s) => {
+    const unit = s.unit ? ` ${s.unit}` : "";
+    const value = s.value !== null && s.value !== undefined ? `${Number(s.value.toPrecision(6))}${unit}`
+      : s.choices ? `one of ${s.choices.join(", ")}${unit}` : `drawn from ${s.low}…${s.high}${unit}`;
+    const where = s.setting ? el("span", { class: "hint", text: ` (set ${s.setting} on your bench)` }) : null;
+    return el("li", { "data-spec": s.name }, el("span", { text: `${s.label}: ` }), el("strong", { text: value }),
+      ...(where ? [where] : []));
+  });
+  return el("div", { class: "specs" }, el("h4", { text: "Your specification" }), el("ul", {}, ...items));
+}

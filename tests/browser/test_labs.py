@@ -142,6 +142,10 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         redrawn = float(page.inner_text("#preview-box").split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
         assert redrawn != gain and 1.52 * 0.9 <= redrawn <= 1.52 * 1.1, (gain, redrawn)
         shots(page, "instructor-variants-redrawn", full_page=True)
+        # The export link: every student's variant as the server now draws it (what offline grading reads).
+        exported = page.request.get(lab_server.base_url + page.get_attribute("#export-variants", "href")).json()
+        mine = next(d for d in exported["data"] if d["student"] == "student")
+        assert mine["variant"]["rig.motor.gain_rad_s_per_v"] == pytest.approx(redrawn, rel=1e-3)
 
         # A sheet from a file, and a built-in's text to start from (saved only as a copy under a new id).
         from labs.builtin import sheet_path
@@ -547,3 +551,34 @@ def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, l
         assert not errors, errors
     finally:
         context.close()
+
+
+def test_a_student_reads_their_own_specification_on_the_task(browser, lab_server, shots):
+    """load_emulation's tasks are each student's own (an inertia to emulate, a recovery time constant): the page
+    shows the student's values, the ones the API gives them, and an instructor's preview of that student too."""
+    with api_client(lab_server, "student") as api:
+        tasks = {t["id"]: t for t in api.get("/labs/load_emulation").json()["tasks"]}
+    inertia = {s["name"]: s for s in tasks["inertia"]["specs"]}
+    assert set(inertia) == {"inertia", "recovery"} and all(s["value"] is not None for s in inertia.values())
+    context, page, errors = open_page(browser)
+    with context:
+        log_in_at_bench(page, lab_server, "student")
+        page.goto(lab_server.base_url + "/labs/load_emulation")
+        box = page.wait_for_selector("#task-inertia .specs", timeout=TIMEOUT_MS)
+        text = box.inner_text()
+        assert "Your specification" in text
+        for spec in inertia.values():
+            assert f"{spec['label']}: {spec['value']:g} {spec['unit']}" in text, text
+        shots(page, "student-specification", full_page=True)
+        assert not errors, errors
+    context, page, errors = open_page(browser)
+    with context:
+        log_in_at_bench(page, lab_server, "instructor")
+        page.goto(lab_server.base_url + "/instructor")
+        page.wait_for_selector("#sheet-table tr[data-lab=load_emulation]", timeout=TIMEOUT_MS)
+        page.click("#sheet-table tr[data-lab=load_emulation] button:text(\"select\")")
+        page.select_option("#preview-student", "student")
+        page.click("#preview")
+        box = page.wait_for_selector("#preview-box .task[data-task=inertia] .specs", timeout=TIMEOUT_MS)
+        assert f"{inertia['recovery']['value']:g} s" in box.inner_text(), box.inner_text()
+        assert not errors, errors
