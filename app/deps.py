@@ -1,7 +1,7 @@
 """Dependencies as ``Annotated`` aliases: who is asking, the database, the live sessions.
 
 Every route and every WebSocket goes through :func:`current_login` or
-:func:`websocket_user`; session access goes through :func:`owned_session`,
+:func:`websocket_login`; session access goes through :func:`owned_session`,
 the one place that decides who may see or change a session.
 """
 
@@ -157,13 +157,7 @@ async def websocket_login(websocket: WebSocket) -> Login:
     return await asyncio.to_thread(lookup)
 
 
-async def websocket_user(websocket: WebSocket) -> User:
-    """:func:`websocket_login`'s user."""
-    return (await websocket_login(websocket)).user
-
-
 WebSocketLogin = Annotated[Login, Depends(websocket_login)]
-WebSocketUser = Annotated[User, Depends(websocket_user)]
 
 
 def owned_session(live: LiveManager, session_id: str, user: User, *, write: bool = False) -> LiveSession:

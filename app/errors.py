@@ -94,11 +94,6 @@ class InvalidInput(AppError, ValueError):
     code = "invalid"
 
 
-class UnsupportedMediaType(AppError):
-    status = 415
-    code = "unsupported_media_type"
-
-
 class RetryLater(AppError):
     """A refusal that passes: the response says when to try again (``Retry-After``, whole seconds)."""
 
@@ -115,11 +110,6 @@ class TooManyRequests(RetryLater):
 class ServerBusy(RetryLater):
     status = 503
     code = "busy"
-
-
-class BadHost(AppError):
-    status = 400
-    code = "bad_host"
 
 
 class ErrorBody(BaseModel):

@@ -43,10 +43,3 @@ def write_private(path: Path, data: str | bytes) -> None:
     with os.fdopen(fd, "wb") as fh:
         fh.write(raw)
 
-
-def append_private(path: Path, data: bytes) -> None:
-    fd = open_private(path, os.O_WRONLY | os.O_APPEND)
-    try:
-        os.write(fd, data)
-    finally:
-        os.close(fd)

@@ -60,10 +60,6 @@ class BoardSessions:
     def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:
         raise NotImplementedError
 
-    @staticmethod
-    def _config(kind: RigKind, setup: Any) -> Any:
-        raise NotImplementedError
-
     async def _run_board(self, session: LiveSession, user: User) -> None:
         """Run on the board: the caller's booking must be on now, and no other session may hold the rig."""
         if session.status == "running" or session.deleted:
@@ -89,7 +85,7 @@ class BoardSessions:
         self._opening[rig_id] = session.id
         try:
             if session.config is None:
-                session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
+                session.config = await asyncio.to_thread(session.kind.config, session.setup)
             session.hardware = binding
             board = await asyncio.to_thread(open_board, binding, session.config, self.settings.rig_link_timeout_s)
         except BaseException:

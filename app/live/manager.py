@@ -246,7 +246,7 @@ class LiveManager(BoardSessions):
             _check_locked(lab.lab_id, lab.locked, lab.base, setup)
         if run:
             self._check_can_run(user)
-        config = await asyncio.to_thread(self._config, kind, setup)
+        config = await asyncio.to_thread(kind.config, setup)
         seed = secrets.randbits(62)
         # A board is connected only while its session runs (in _run): a stopped session leaves the rig free.
         batch = None if hardware else await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
@@ -342,7 +342,7 @@ class LiveManager(BoardSessions):
                     continue
                 drawn = {p: v for p, v in variants[session.owner_id].items() if p in paths}
                 setup = self._validated(session.kind, drawn, session.setup)
-                config = await asyncio.to_thread(self._config, session.kind, setup)
+                config = await asyncio.to_thread(session.kind.config, setup)
                 said = "Your instructor drew the lab's variants anew: the rig was reset onto your new one."
                 if session.status == "running":
                     await self._stop(session, "stopped", said, "stop")
@@ -372,14 +372,10 @@ class LiveManager(BoardSessions):
                                    field="controller.rc.period_s")
         return setup
 
-    @staticmethod
-    def _config(kind: RigKind, setup: Values) -> Any:
-        return kind.config(setup)
-
     async def _ensure_parked(self, session: LiveSession) -> None:
         """A session restored from the database gets its rig (at rest) when first needed."""
         if session.config is None:
-            session.config = await asyncio.to_thread(self._config, session.kind, session.setup)
+            session.config = await asyncio.to_thread(session.kind.config, session.setup)
         if not self.scheduler.has(session):
             rng = np.random.default_rng(session.seed)
             batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
@@ -392,7 +388,7 @@ class LiveManager(BoardSessions):
         setup = self._validated(session.kind, changes, session.setup)
         if session.lab_id is not None:
             _check_locked(session.lab_id, session.locked, session.setup, setup)
-        return setup, await asyncio.to_thread(self._config, session.kind, setup)
+        return setup, await asyncio.to_thread(session.kind.config, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
         if session.hardware is None:

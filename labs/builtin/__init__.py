@@ -8,7 +8,6 @@ the tests grade on several variants.
 
 from __future__ import annotations
 
-import importlib
 from functools import cache
 from pathlib import Path
 
@@ -18,18 +17,17 @@ from ..sheet import LabSheet
 HERE = Path(__file__).resolve().parent
 LABS = ("pid_tuning", "loadcell_calibration", "sampling", "nonlinear", "load_emulation", "system_id")
 
-
-def module_name(lab_id: str) -> str:
-    return lab_id
-
-
-for _lab in LABS:
-    if (HERE / module_name(_lab) / "graders.py").exists():
-        importlib.import_module(f"{__name__}.{module_name(_lab)}.graders")
+# Registered by plain imports, as the rigs are (sim.rigs): each lab's metrics and truths (pid_tuning has none
+# of its own).
+from .load_emulation import graders as _load_emulation  # noqa: E402, F401
+from .loadcell_calibration import graders as _loadcell_calibration  # noqa: E402, F401
+from .nonlinear import graders as _nonlinear  # noqa: E402, F401
+from .sampling import graders as _sampling  # noqa: E402, F401
+from .system_id import graders as _system_id  # noqa: E402, F401
 
 
 def sheet_path(lab_id: str) -> Path:
-    return HERE / module_name(lab_id) / "sheet.md"
+    return HERE / lab_id / "sheet.md"
 
 
 @cache
