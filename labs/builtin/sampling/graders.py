@@ -1,13 +1,12 @@
 """Sampling and quantisation: closed-form truths for the student's variant, and one found by simulation.
 
-The longest control period is found the way a student would, by running
-the lab's PI speed loop at longer and longer periods and taking the longest
-that still meets the overshoot spec. What sets it is the plant: the ZOH's
-half-period delay eats the phase margin of a loop whose crossover is near
-K·Kp/τ, so the answer scales roughly with τ/K — and the sheet varies τ and K
-widely enough that two students' answers differ by more than the tolerance.
-The search is a bisection over a fine grid (overshoot grows with the period),
-cached per variant: a class shares few variants' worth of work per process.
+The longest control period is the longest at which the lab's PI speed step overshoots by at most 20 %, on
+the true shaft speed (no tachometer noise; the loop reads its tachometer through the DAQ as the bench
+does). What sets it is the zero-order hold: the step's first period drives the motor with Kp·0.4 V held
+for the whole period, so the first sample lands at K·(Kp + Ki·T)·0.4·(1 − e^(−T/τ)) — 20 % over the step
+at T ≈ 1.2·τ/(K·Kp). The answer scales with τ/K, which the sheet draws from 0.58 to 6.7 (T from 36 ms to
+0.41 s), and the overshoot there climbs 1.2 points per 1 % of period, so a bench sweep resolves it. The
+search doubles from 1 ms, then bisects geometrically to 0.05 %, cached per variant.
 """
 
 from __future__ import annotations
@@ -26,13 +25,17 @@ from ...metrics import Context, truth
 
 #: The lab's PI speed loop and its spec (the sheet's body says the same).
 PI: dict[str, Value] = {"controller.kind": "pid", "controller.loop": "velocity", "controller.pid.kp": 20.0,
-                        "controller.pid.ki": 60.0, "controller.pid.kd": 0.0, "reference.kind": "step",
+                        "controller.pid.ki": 10.0, "controller.pid.kd": 0.0, "reference.kind": "step",
                         "reference.amplitude": 0.4, "reference.start_s": 0.0}
 OVERSHOOT_MAX_PCT = 20.0
-#: Periods tried: 7 % apart, half the answer's 15 % tolerance.
-PERIODS_S = tuple(float(p) for p in np.round(np.geomspace(1e-3, 0.3, 86), 6))
+#: The shortest period tried, and the longest the rig accepts.
+FIRST_PERIOD_S, LAST_PERIOD_S = 1e-3, 0.5
+#: Bisect until the bracket is 0.05 % wide: a fortieth of the answer's tolerance.
+BRACKET = 1.0005
+RUN_S = 3.0
 #: What the answer depends on: the plant and what the loop reads it with.
-PLANT_PATHS = ("rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s", "rig.daq.bits")
+PLANT_PATHS = ("rig.motor.gain_rad_s_per_v", "rig.motor.time_constant_s", "rig.daq.bits",
+               "rig.daq.tach_range_v")
 SIGNAL_HZ = 900.0
 
 
@@ -40,10 +43,10 @@ def overshoot_at(values: Mapping[str, Value], period_s: float) -> float:
     """True overshoot (%) of the lab's PI step at control period ``period_s`` on ``values``; inf if it runs away."""
     rig = RIGS["fractional"]
     v = rig.validate({**PI, "rig.sample_period_s": period_s}, base=dict(values))
-    n = int(round(3.0 / period_s))
+    n = max(int(round(RUN_S / period_s)), 2)
     out = rig.batch([rig.config(v)], np.random.default_rng(0)).advance(n)[0]
-    # The true velocity (the sheet's "the step overshoots"), not the tachometer's codes: at 10 bits one code is
-    # ~10 % of the 0.4 rad/s step, and the quantised overshoot was flat and non-monotonic in the period.
+    # The true velocity (the sheet's "the step overshoots"), not the tachometer's codes. Between samples the
+    # motor relaxes exponentially towards the held volts, so the sampled peak is the continuous one.
     t, w = out[:, rig.columns.index("t")], out[:, rig.columns.index("omega")]
     if not np.all(np.isfinite(w)):
         return math.inf
@@ -54,21 +57,24 @@ def overshoot_at(values: Mapping[str, Value], period_s: float) -> float:
 def _longest(plant: tuple[tuple[str, Value], ...]) -> float:
     values = RIGS["fractional"].settings.validate({**dict(plant), "rig.velocity_window": 4,
                                                    "rig.tach.noise_rad_per_s": 0.0})
-    lo, hi = 0, len(PERIODS_S)  # PERIODS_S[lo] meets the spec (at 1 ms it does); PERIODS_S[hi] does not
-    if overshoot_at(values, PERIODS_S[-1]) <= OVERSHOOT_MAX_PCT:
-        return PERIODS_S[-1]
-    hi = len(PERIODS_S) - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if overshoot_at(values, PERIODS_S[mid]) <= OVERSHOOT_MAX_PCT:
-            lo = mid
+    good, bad = FIRST_PERIOD_S, 2 * FIRST_PERIOD_S
+    if overshoot_at(values, good) > OVERSHOOT_MAX_PCT:
+        return 0.0  # no period meets the spec; the sheet's ranges never draw such a motor (a test holds them)
+    while overshoot_at(values, bad) <= OVERSHOOT_MAX_PCT:
+        if bad >= LAST_PERIOD_S:
+            return LAST_PERIOD_S
+        good, bad = bad, min(2 * bad, LAST_PERIOD_S)
+    while bad / good > BRACKET:
+        mid = math.sqrt(good * bad)
+        if overshoot_at(values, mid) <= OVERSHOOT_MAX_PCT:
+            good = mid
         else:
-            hi = mid
-    return PERIODS_S[lo]
+            bad = mid
+    return good
 
 
 def longest_period_of(values: Mapping[str, Value]) -> float:
-    """The longest period of :data:`PERIODS_S` at which the PI step overshoots by at most 20 %."""
+    """The longest control period (s) at which the lab's PI step overshoots by at most 20 %."""
     return _longest(tuple((p, values[p]) for p in PLANT_PATHS))
 
 

@@ -5,8 +5,10 @@ The hook :mod:`labs.audit` calls (see ``labs/builtin/system_id/honest.py`` for i
     honest(task_id, bench, rng) -> (answer, recording or None)
 
 Task 1 is measured: the lab's PI step is run on the bench, with its tachometer noise and ADC, at longer
-and longer control periods — doubling until the overshoot is past the spec, then halving the gap — and the
-overshoot read from the recorded velocity against the 0.4 rad/s step, as a student reads it off the plot.
+and longer control periods — doubling until the overshoot is past the spec, bisecting to a 4 % bracket,
+then sweeping nine periods across it and interpolating the 20 % crossing with a straight line. Each
+period's step is repeated and the recorded velocities averaged, and the tachometer's 7 ms lag (the bench
+shows it) is taken out where the period is longer than it, as a student reads the overshoot off a plot of their own samples.
 Tasks 2–4 are worked from the bench's visible settings with the textbook formulas the sheet points to
 (the folding of a sampled sine, one encoder count over the difference window, one ADC code through the
 conditioner and the arm): an honest student computes them, and the bench tells them every input.
@@ -19,50 +21,75 @@ from typing import Any
 
 import numpy as np
 
-from sim import metrics as M
 from sim.rigs import RIGS
 from sim.settings.spec import Values, number, whole
 
 from ...submissions import Recording
 
-KP, KI, STEP_RAD_S = 20.0, 60.0, 0.4
+KP, KI, STEP_RAD_S = 20.0, 10.0, 0.4
 #: The step 0.2 s into the run, as the bench's reference starts it: the loop at rest first.
 STEP_AT_S = 0.2
-RUN_S = 3.0
+RUN_S = 2.0
 OVERSHOOT_MAX_PCT = 20.0
-#: Stop the search when the bracket is 3 % wide: a fifth of the answer's 15 % tolerance.
-BRACKET = 1.03
+FIRST_PERIOD_S, LAST_PERIOD_S = 1e-3, 0.5
+#: Repeats of each step: the tachometer's 0.01 rad/s noise is 2.5 % of the 0.4 rad/s step, and it enters
+#: twice — in the sample the loop acts on at the step (its kick is Kp times it) and in the sample read at
+#: the peak — about 4 points of overshoot a run, 3 % of period. Four runs while searching; 24 at each of the
+#: sweep's nine periods bring the crossing to 0.24 % rms (12: 0.37 %), within the sheet's 1.5 % at 6 σ.
+SEARCH_RUNS, SWEEP_RUNS = 4, 24
+#: The bisection stops at a 4 % bracket; the sweep spans it and 4 % either side, in nine periods.
+BRACKET, SWEEP_MARGIN, SWEEP_POINTS = 1.04, 1.04, 9
 
 
-def bench_overshoot(bench: Values, period_s: float, rng: np.random.Generator) -> float:
-    """Overshoot (%) of the lab's PI step at ``period_s`` on the bench, noise and all; inf if it runs away."""
+def bench_overshoot(bench: Values, period_s: float, rng: np.random.Generator, runs: int) -> float:
+    """Overshoot (%) of the lab's PI step at ``period_s``, from the mean of ``runs`` recorded steps on the bench,
+    noise and all, with the tachometer's first-order lag undone; inf if it runs away."""
     rig = RIGS["fractional"]
     v = rig.validate({"rig.sample_period_s": period_s, "controller.kind": "pid", "controller.loop": "velocity",
                       "controller.pid.kp": KP, "controller.pid.ki": KI, "controller.pid.kd": 0.0,
                       "reference.kind": "step", "reference.amplitude": STEP_RAD_S,
                       "reference.start_s": STEP_AT_S}, base=dict(bench))
-    out = rig.batch([rig.config(v)], rng).advance(int(round(RUN_S / period_s)))[0]
-    t, w = out[:, rig.columns.index("t")], out[:, rig.columns.index("velocity")]
+    config = rig.config(v)
+    out = rig.batch([config] * runs, rng).advance(int(round((STEP_AT_S + RUN_S) / period_s)))
+    t = out[0, :, rig.columns.index("t")]
+    w = out[:, :, rig.columns.index("velocity")].mean(axis=0)
     if not np.all(np.isfinite(w)):
         return math.inf
+    lag_s = number(bench, "rig.tach.time_constant_s")
+    if period_s >= lag_s:
+        # The tachometer reads a first-order lag of the shaft's speed, v[k] = a·v[k−1] + (1 − a)·ω[k] with
+        # a = e^(−T/τt): undone, since at 20 ms (a = 0.06) it takes 7 points off a 20 % overshoot. At periods
+        # shorter than the lag, undoing it would multiply the noise by (1 + a)/(1 − a); the overshoot there is far
+        # under the spec, and the lag only lowers it further.
+        a = math.exp(-period_s / lag_s)
+        t, w = t[1:], (w[1:] - a * w[:-1]) / (1.0 - a)
     after = t >= STEP_AT_S
-    return M.step_info(t[after], w[after], STEP_RAD_S).overshoot_pct
+    return max(0.0, (float(np.max(w[after])) / STEP_RAD_S - 1.0) * 100.0)
+
+
+def _meets(bench: Values, period_s: float, rng: np.random.Generator) -> bool:
+    return bench_overshoot(bench, period_s, rng, SEARCH_RUNS) <= OVERSHOOT_MAX_PCT
 
 
 def longest_period(bench: Values, rng: np.random.Generator) -> float:
-    """Double the period from 1 ms until the step overshoots past the spec, then bisect (geometrically)."""
-    good, bad = 1e-3, 2e-3
-    while bad < 0.3 and bench_overshoot(bench, bad, rng) <= OVERSHOOT_MAX_PCT:
-        good, bad = bad, bad * 2.0
-    if bad >= 0.3:
-        return good
+    """Double the period from 1 ms until the step overshoots past the spec, bisect to a 4 % bracket, then sweep
+    across it and interpolate where the overshoot crosses 20 %."""
+    good, bad = FIRST_PERIOD_S, 2 * FIRST_PERIOD_S
+    while _meets(bench, bad, rng):
+        if bad >= LAST_PERIOD_S:
+            return LAST_PERIOD_S
+        good, bad = bad, min(2 * bad, LAST_PERIOD_S)
     while bad / good > BRACKET:
         mid = math.sqrt(good * bad)
-        if bench_overshoot(bench, mid, rng) <= OVERSHOOT_MAX_PCT:
-            good = mid
-        else:
-            bad = mid
-    return good
+        good, bad = (mid, bad) if _meets(bench, mid, rng) else (good, mid)
+    periods = np.geomspace(good / SWEEP_MARGIN, min(bad * SWEEP_MARGIN, LAST_PERIOD_S), SWEEP_POINTS)
+    overshoot = np.array([bench_overshoot(bench, float(p), rng, SWEEP_RUNS) for p in periods])
+    near = np.isfinite(overshoot) & (np.abs(overshoot - OVERSHOOT_MAX_PCT) < 15.0)
+    if near.sum() >= 3:
+        slope, offset = np.polyfit(np.log(periods[near]), overshoot[near], 1)
+        if slope > 0:
+            return float(math.exp((OVERSHOOT_MAX_PCT - offset) / slope))
+    return math.sqrt(good * bad)
 
 
 def honest(task_id: str, bench: Values, rng: np.random.Generator) -> tuple[dict[str, Any], Recording | None]:
