@@ -219,7 +219,7 @@ def test_a_scripted_blind_guesser_passes_a_motor_task_no_more_than_the_audit_say
 @pytest.mark.xfail(strict=False, reason=(
     "issue 16 open (N 100, 3 for setup/code): a copy passes 100 % on every setup and code task of pid_tuning, "
     "nonlinear and load_emulation; a blind guess passes 100 % on pid_tuning/derivative_filter, nonlinear/rc, "
-    "acfc, spalc and sampling/longest_period (its copy 34 %); sampling/alias's honest student 0 %"))
+    "acfc and spalc; sampling meets every threshold since its version 4 (tests/labs/builtin/test_sampling.py)"))
 def test_the_builtin_labs_meet_their_thresholds(audits):
     warnings = [w for audit in audits.values() for w in audit.warnings()]
     assert not warnings, "\n".join(warnings)

@@ -3,10 +3,12 @@
 The longest control period is the longest at which the lab's PI speed step overshoots by at most 20 %, on
 the true shaft speed (no tachometer noise; the loop reads its tachometer through the DAQ as the bench
 does). What sets it is the zero-order hold: the step's first period drives the motor with Kp·0.4 V held
-for the whole period, so the first sample lands at K·(Kp + Ki·T)·0.4·(1 − e^(−T/τ)) — 20 % over the step
-at T ≈ 1.2·τ/(K·Kp). The answer scales with τ/K, which the sheet draws from 0.58 to 6.7 (T from 36 ms to
-0.41 s), and the overshoot there climbs 1.2 points per 1 % of period, so a bench sweep resolves it. The
-search doubles from 1 ms, then bisects geometrically to 0.05 %, cached per variant.
+for the whole period (the integral joins from the next), so the first sample lands at
+K·Kp·0.4·(1 − e^(−(T − L/R)/τ)), the armature's L/R = 1 ms delaying the torque — 20 % over the step at
+T ≈ 1.2·τ/(K·Kp) + 1 ms (tests/labs/builtin/test_sampling.py holds the truth to it within 0.3 %). The
+answer scales with τ/K, which the sheet draws from 0.32 to 7.3 (T from 20 ms to 0.46 s), and the overshoot
+there climbs 1.2 points per 1 % of period, so a bench sweep resolves it. The search doubles from 1 ms,
+then bisects geometrically to 0.05 %, cached per variant.
 """
 
 from __future__ import annotations

@@ -41,9 +41,10 @@ SEARCH_RUNS, SWEEP_RUNS = 4, 24
 BRACKET, SWEEP_MARGIN, SWEEP_POINTS = 1.04, 1.04, 9
 
 
-def bench_overshoot(bench: Values, period_s: float, rng: np.random.Generator, runs: int) -> float:
+def bench_overshoot(bench: Values, period_s: float, rng: np.random.Generator, runs: int,
+                    undo_lag: bool = True) -> float:
     """Overshoot (%) of the lab's PI step at ``period_s``, from the mean of ``runs`` recorded steps on the bench,
-    noise and all, with the tachometer's first-order lag undone; inf if it runs away."""
+    noise and all, with the tachometer's first-order lag undone (``undo_lag``); inf if it runs away."""
     rig = RIGS["fractional"]
     v = rig.validate({"rig.sample_period_s": period_s, "controller.kind": "pid", "controller.loop": "velocity",
                       "controller.pid.kp": KP, "controller.pid.ki": KI, "controller.pid.kd": 0.0,
@@ -56,7 +57,7 @@ def bench_overshoot(bench: Values, period_s: float, rng: np.random.Generator, ru
     if not np.all(np.isfinite(w)):
         return math.inf
     lag_s = number(bench, "rig.tach.time_constant_s")
-    if period_s >= lag_s:
+    if undo_lag and period_s >= lag_s:
         # The tachometer reads a first-order lag of the shaft's speed, v[k] = a·v[k−1] + (1 − a)·ω[k] with
         # a = e^(−T/τt): undone, since at 20 ms (a = 0.06) it takes 7 points off a 20 % overshoot. At periods
         # shorter than the lag, undoing it would multiply the noise by (1 + a)/(1 − a); the overshoot there is far

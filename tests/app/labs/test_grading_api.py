@@ -281,7 +281,7 @@ def test_replacing_a_sheet_and_regrading_gives_every_submission_the_new_grade(co
 
 def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
     """sampling's answers are compared with each student's truth: the student's copy of the grade says
-    'not within 15 % of the true value'; the instructor's keeps the truth and the band."""
+    'not within 1.5 % of the true value'; the instructor's keeps the truth and the band."""
     alice, a = course["alice"]
     lab_id, source = H.copy_of("sampling", attempts=3, cooldown_s=0)
     H.upload_and_publish(course["teacher"], source, course["course"])
@@ -290,7 +290,7 @@ def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
     seen = H.wait_graded(a, r.json()["id"])
     (check,) = seen["checks"]
     assert check["passed"] is False and check["target"] is None and check["low"] is None and check["high"] is None
-    assert check["value"] == 0.5 and check["feedback"] == "Longest period 0.5 s: not within 15 % of the true value"
+    assert check["value"] == 0.5 and check["feedback"] == "Longest period 0.5 s: not within 1.5 % of the true value"
     truth = labs.grade(labs.parse_sheet(source), "longest_period", alice, {"period_s": 0.5},
                        variant_source=_source(course, alice, lab_id)).checks[0].target
     assert f"{truth:.3g}" not in str(seen)

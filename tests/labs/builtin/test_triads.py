@@ -47,7 +47,9 @@ WRONG = {
         "rig.motor.gain_rad_s_per_v"], "tau": labs.variant_setup(labs.builtin_sheet("system_id"), s)[
         "rig.motor.time_constant_s"]}, "K within 3 % and τ within 5 %"),
     ("system_id", "brake"): (lambda s: {"k_brake": 1.0}, "Brake torque constant"),
-    ("sampling", "longest_period"): (lambda s: {"period_s": 0.1}, "Longest period"),
+    # The overshoot read off the tachometer without undoing its lag: the crossing lands ~5 % long.
+    ("sampling", "longest_period"): (lambda s: {"period_s": 1.05 * reference("sampling").answer(
+        "longest_period", s)["period_s"]}, "Longest period"),
     ("sampling", "alias"): (lambda s: {"alias_hz": 900.0}, "Apparent frequency 900 Hz"),
     ("sampling", "encoder_velocity"): (lambda s: {"resolution_rad_s": 2 * 3.14159 / 1000 / 0.001},
                                        "Velocity resolution"),
