@@ -41,6 +41,14 @@ from .sheet import Check, LabSheet, Task
 READ_OFF_EVERY_SAMPLE: frozenset[str] = frozenset({"rig.sample_period_s"})
 
 
+def session_locked_paths(sheet: LabSheet) -> frozenset[str]:
+    """What a student's lab session may not change: the sheet's locks (:meth:`LabSheet.locked_paths`) less the
+    drawn paths of :data:`READ_OFF_EVERY_SAMPLE`. Such a value is the student's own (their answers use it) but no
+    secret, and it is where their bench opens, not a setting they may never leave: sampling asks them to run at
+    longer and longer control periods. A sheet that fixes one keeps it locked."""
+    return sheet.locked_paths() - (READ_OFF_EVERY_SAMPLE - frozenset(sheet.fixed))
+
+
 def hidden_paths(sheet: LabSheet) -> frozenset[str]:
     """The student's own parameters: the sheet asks them to measure these, so their values are not shown to them
     (the sheet's randomised paths, :meth:`LabSheet.hidden_paths`, less :data:`READ_OFF_EVERY_SAMPLE`). They stay

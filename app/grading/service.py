@@ -114,8 +114,10 @@ def lab_detail(db: Session, record: LabSheetRecord, user: User, key: bytes) -> L
             cooldown_s=task.cooldown_s, next_submission_at=next_at if next_at and next_at > utcnow() else None,
             deadline=deadline_of(task, pub), feedback=task.feedback))
     base = summary(db, record, user)
+    # The student's own values to measure: a drawn value every sample shows (the control period) is not one.
+    hidden = sheets.hidden_paths(sheet)
     return LabPublic(**base.model_dump(), markdown=sheet.body, fixed=dict(sheet.fixed),
-                     randomised=[r.path for r in sheet.randomise], tasks=tasks)
+                     randomised=[r.path for r in sheet.randomise if r.path in hidden], tasks=tasks)
 
 
 WINDOW_SCHEMA: dict[str, Any] = {

@@ -21,6 +21,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
+from labs.feedback import session_locked_paths
 
 from ..errors import NotFound
 from ..models import LabSheetRecord, Publication, User, VariantRecord, utcnow
@@ -120,8 +121,8 @@ def hidden_paths(sheet: labs.LabSheet) -> frozenset[str]:
 
 
 def locked_paths(sheet: labs.LabSheet) -> frozenset[str]:
-    """What a student's lab session may not change (:meth:`labs.LabSheet.locked_paths`, as their submissions)."""
-    return sheet.locked_paths()
+    """What a student's lab session may not change: decided by :func:`labs.feedback.session_locked_paths`."""
+    return session_locked_paths(sheet)
 
 
 def select_records(db: Session) -> list[LabSheetRecord]:

@@ -279,6 +279,30 @@ def test_replacing_a_sheet_and_regrading_gives_every_submission_the_new_grade(co
     assert teacher.put("/labs/pid_tuning", json={"source": fixed}).status_code == 403  # built in: not replaced
 
 
+def test_a_sampling_session_sweeps_the_control_period_but_not_the_motor(course):
+    """sampling draws each student's control period (their alias and encoder answers use it), and its first task
+    asks them to run at longer and longer periods: the drawn period is where the bench opens, shown and
+    settable; the motor they are to measure stays hidden and locked."""
+    alice, a = course["alice"]
+    lab_id, source = H.copy_of("sampling", attempts=3, cooldown_s=0)
+    H.upload_and_publish(course["teacher"], source, course["course"])
+    lab = a.get(f"/labs/{lab_id}").json()
+    assert "rig.sample_period_s" not in lab["randomised"] and "rig.motor.gain_rad_s_per_v" in lab["randomised"]
+    r = a.post("/sessions", json={"rig": "fractional", "lab": lab_id})
+    assert r.status_code == 201, r.text
+    s = r.json()
+    drawn = labs.variant_setup(labs.parse_sheet(source), alice, _source(course, alice, lab_id))
+    assert s["setup"]["rig"]["sample_period_s"] == pytest.approx(drawn["rig.sample_period_s"])
+    r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"sample_period_s": 0.05}}})
+    assert r.status_code == 200, r.text
+    assert r.json()["setup"]["rig"]["sample_period_s"] == 0.05
+    r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"motor": {"time_constant_s": 1.0}}}})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "rig.motor.time_constant_s"
+    r = a.patch(f"/sessions/{s['id']}", json={"setup": {"rig": {"daq": {"tach_range_v": 10.0}}}})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "rig.daq.tach_range_v"  # fixed by the sheet
+    a.delete(f"/sessions/{s['id']}")
+
+
 def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
     """sampling's answers are compared with each student's truth: the student's copy of the grade says
     'not within 1.5 % of the true value'; the instructor's keeps the truth and the band."""
