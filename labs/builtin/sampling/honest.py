@@ -9,9 +9,11 @@ and longer control periods — doubling until the overshoot is past the spec, bi
 then sweeping nine periods across it and interpolating the 20 % crossing with a straight line. Each
 period's step is repeated and the recorded velocities averaged, and the tachometer's 7 ms lag (the bench
 shows it) is taken out where the period is longer than it, as a student reads the overshoot off a plot of their own samples.
-Tasks 2–4 are worked from the bench's visible settings with the textbook formulas the sheet points to
-(the folding of a sampled sine, one encoder count over the difference window, one ADC code through the
-conditioner and the arm): an honest student computes them, and the bench tells them every input.
+Task 2 is measured too: the sheet's 900 Hz sine on the brake's load, a second of the load cell's force
+recorded at the bench's own control period, and the ripple's frequency read off its spectrum.
+Tasks 3–4 are worked with the textbook formulas the sheet points to (one encoder count over the difference
+window, one ADC code through the conditioner and the arm) from the bench's settings, which a recording
+gives (tests/app/labs/test_honest_students.py reads them off one).
 """
 
 from __future__ import annotations
@@ -37,6 +39,11 @@ FIRST_PERIOD_S, LAST_PERIOD_S = 1e-3, 0.5
 #: the peak — about 4 points of overshoot a run, 3 % of period. Four runs while searching; 24 at each of the
 #: sweep's nine periods bring the crossing to 0.24 % rms (12: 0.37 %), within the sheet's 1.5 % at 6 σ.
 SEARCH_RUNS, SWEEP_RUNS = 4, 24
+#: Task 2's ripple: a 900 Hz sine of 20 V (motor-volt equivalent, 0.5 N·m) on the brake's load. The housing
+#: (100 Hz) passes little of a 700 Hz alias — at worst 0.15 of a code of a 10-bit force channel — but the cell's
+#: noise (0.2 code) dithers it and a second's spectrum (1,000-1,700 samples) lifts it clear: at most 0.05 Hz off
+#: over 150 benches. At 5 V one bench in 40 read the noise's peak instead.
+RIPPLE_HZ, RIPPLE_V, RIPPLE_RECORD_S = 900.0, 20.0, 1.0
 #: The bisection stops at a 4 % bracket; the sweep spans it and 4 % either side, in nine periods.
 BRACKET, SWEEP_MARGIN, SWEEP_POINTS = 1.04, 1.04, 9
 
@@ -93,14 +100,31 @@ def longest_period(bench: Values, rng: np.random.Generator) -> float:
     return math.sqrt(good * bad)
 
 
+def apparent_ripple_hz(bench: Values, rng: np.random.Generator) -> float:
+    """Put the sheet's 900 Hz sine on the brake's load, record a second of the load cell's force at the bench's own
+    control period, and read the ripple's frequency off its spectrum: the peak of a Hann-windowed FFT (16× zero
+    padded), refined by a parabola through the log magnitudes of the peak and its neighbours."""
+    rig = RIGS["fractional"]
+    v = rig.validate({"controller.kind": "open_loop", "reference.kind": "constant", "reference.amplitude": 0.0,
+                      "load.profile.kind": "sine", "load.profile.offset": 0.0,
+                      "load.profile.amplitude": RIPPLE_V, "load.profile.omega_rad_s": 2 * math.pi * RIPPLE_HZ},
+                     base=dict(bench))
+    period_s = number(v, "rig.sample_period_s")
+    out = rig.batch([rig.config(v)], rng).advance(int(round(RIPPLE_RECORD_S / period_s)))[0]
+    force = out[:, rig.columns.index("loadcell_force")]
+    x = (force - force.mean()) * np.hanning(len(force))
+    n = 16 * len(x)
+    spectrum = np.abs(np.fft.rfft(x, n))
+    k = int(np.argmax(spectrum[1:-1])) + 1
+    a, b, c = np.log(spectrum[k - 1:k + 2])
+    return float((k + 0.5 * (a - c) / (a - 2 * b + c)) / (n * period_s))
+
+
 def honest(task_id: str, bench: Values, rng: np.random.Generator) -> tuple[dict[str, Any], Recording | None]:
     if task_id == "longest_period":
         return {"period_s": longest_period(bench, rng)}, None
     if task_id == "alias":
-        # A sampled sine folds to its distance from the nearest multiple of the sampling rate: the bench's own,
-        # 1 / its control period (drawn per student since version 3; the bench shows it).
-        f, fs = 900.0, 1.0 / number(bench, "rig.sample_period_s")
-        return {"alias_hz": abs(f - round(f / fs) * fs)}, None
+        return {"alias_hz": apparent_ripple_hz(bench, rng)}, None
     if task_id == "encoder_velocity":
         counts = whole(bench, "rig.encoder.lines") * whole(bench, "rig.encoder.quadrature")
         window = whole(bench, "rig.velocity_window")

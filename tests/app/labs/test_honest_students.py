@@ -120,7 +120,8 @@ def test_an_honest_student_measures_their_bench_and_works_the_closed_form_answer
     """The bench's own parameters are not shown (the session gives them as null) but for the control period,
     which every sample's time gives anyway: the student reads them off a recording — the period from ``t``, one
     encoder count from ``position``, one ADC code from the load cell's force and the arm as the slope of the
-    brake's torque over that force under a slow sine load — then does the arithmetic."""
+    brake's torque over that force under a slow sine load — then does the arithmetic; and reads where a 900 Hz
+    load's ripple appears off the spectrum of the force it records."""
     s = course[name]
     # A slow sine load (0.25-0.75 N·m) sweeps the force over many codes: one steady torque of 2 V (0.05 N·m)
     # is ~3 codes of a 10-bit channel, and the arm from its quantised mean missed by up to 5 %.
@@ -131,8 +132,18 @@ def test_an_honest_student_measures_their_bench_and_works_the_closed_form_answer
     assert bench["rig.loadcell.arm_m"] is None and bench["rig.encoder.lines"] is None
     period = float(np.median(np.diff(rec["t"])))
     assert period == pytest.approx(bench["rig.sample_period_s"], rel=1e-6)
-    fs = 1.0 / period
-    alias = abs(900.0 - round(900.0 / fs) * fs)
+    # The 900 Hz sine on the brake's load, a second of the load cell's force at the bench's period: where its
+    # spectrum peaks (Hann window, zero padded, a parabola through the peak) is where the ripple appears.
+    ripple = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
+              "load": {"profile": {"kind": "sine", "offset": 0.0, "amplitude": 20.0,
+                                   "omega_rad_s": 2 * math.pi * 900.0}}}
+    _, shaken, _ = _record(s, wait_for, "sampling", ripple, int(round(1.0 / period)))
+    force = shaken["loadcell_force"][: int(round(1.0 / period))]
+    x = (force - force.mean()) * np.hanning(len(force))
+    spectrum = np.abs(np.fft.rfft(x, 16 * len(x)))
+    k = int(np.argmax(spectrum[1:-1])) + 1
+    a, b, c = np.log(spectrum[k - 1:k + 2])
+    alias = (k + 0.5 * (a - c) / (a - 2 * b + c)) / (16 * len(x) * period)
     count_rad = _smallest_step(rec["position"])
     resolution = count_rad / (4 * period)  # the sheet's 4-sample difference
     late = rec["t"] > 0.5

@@ -109,3 +109,25 @@ def test_the_longest_period_meets_the_audit_thresholds():
     assert task.copy.rate is not None and task.copy.rate <= 0.05, task.copy
     assert task.reference.rate == 1.0
     assert task.honest.rate is not None and task.honest.rate >= 0.99, task.honest
+
+
+@pytest.mark.parametrize("student", STUDENTS)
+def test_the_900_hz_load_appears_folded_in_the_recorded_force(student):
+    """Task 2 measured: the brake's 900 Hz load, sampled with its command at the bench's own period, shakes the
+    housing at |900 − fs|, and a second of the load cell's force shows it within a tenth of the 1 Hz asked."""
+    bench = labs.variant_setup(SHEET, student)
+    fs = 1.0 / bench["rig.sample_period_s"]
+    seen = H.apparent_ripple_hz(bench, np.random.default_rng(1))
+    assert seen == pytest.approx(fs - 900.0, abs=0.1)
+    assert grade("sampling", "alias", student, {"alias_hz": seen}).score == 1.0
+
+
+def test_the_fold_moves_with_the_sampling_rate_and_a_1_khz_answer_fails():
+    """At 1 kHz the ripple would sit at 100 Hz for everyone (version 2); each bench's own rate moves it, so the
+    1 kHz fold fails with the check's feedback."""
+    bench = labs.variant_setup(SHEET, "ada")
+    at_1khz = H.apparent_ripple_hz({**bench, "rig.sample_period_s": 1e-3}, np.random.default_rng(2))
+    assert at_1khz == pytest.approx(100.0, abs=0.1)
+    assert abs(H.apparent_ripple_hz(bench, np.random.default_rng(2)) - at_1khz) > 50.0
+    g = grade("sampling", "alias", "ada", {"alias_hz": at_1khz})
+    assert g.score == 0.0 and "Apparent frequency" in g.checks[0].feedback
