@@ -8,7 +8,8 @@ Task 1 is measured: the lab's PI step is run on the bench, with its tachometer n
 and longer control periods — doubling until the overshoot is past the spec, bisecting to a 4 % bracket,
 then sweeping nine periods across it and interpolating the 20 % crossing with a straight line. Each
 period's step is repeated and the recorded velocities averaged, and the tachometer's 7 ms lag (the bench
-shows it) is taken out where the period is longer than it, as a student reads the overshoot off a plot of their own samples.
+shows it) is taken out where the period is longer than it, as a student reads the overshoot off a plot of
+their own samples.
 Task 2 is measured too: the sheet's 900 Hz sine on the brake's load, a second of the load cell's force
 recorded at the bench's own control period, and the ripple's frequency read off its spectrum.
 Tasks 3–4 are worked with the textbook formulas the sheet points to (one encoder count over the difference

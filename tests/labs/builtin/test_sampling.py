@@ -38,7 +38,7 @@ def test_the_truth_is_where_the_held_first_period_lands_20_percent_over_the_step
     kp = G.PI["controller.pid.kp"]
     for k, tau in ((2.5, 0.8), (1.0, 1.0), (1.5, 2.0), (0.55, 4.0)):
         truth = G.longest_period_of(_bench(gain_rad_s_per_v=k, time_constant_s=tau))
-        kick = brentq(lambda t: k * kp * (1 - math.exp(-(t - delay_s) / tau)) - 1.2, delay_s, 1.0)
+        kick = brentq(lambda t, k=k, tau=tau: k * kp * (1 - math.exp(-(t - delay_s) / tau)) - 1.2, delay_s, 1.0)
         assert truth == pytest.approx(kick, rel=3e-3), (k, tau)
 
 
@@ -54,7 +54,7 @@ def test_the_overshoot_climbs_steeply_through_the_spec_at_the_truth():
 def test_variants_spread_over_a_decade_of_periods():
     periods = [_answer(f"spread-{i}") for i in range(40)]
     # The sheet's τ/K from 0.32 to 7.3: 20 ms to 0.46 s; 40 students reach a factor 6 at least.
-    assert 0.019 < min(periods) and max(periods) < 0.47
+    assert min(periods) > 0.019 and max(periods) < 0.47
     assert max(periods) / min(periods) > 6, periods
 
 
