@@ -25,10 +25,12 @@ run: $(STAMP) $(NODE_STAMP)
 # Two workers, a file each at a time (a module's server starts once); the 20 slowest tests are printed
 # at the end (pyproject's addopts). scripts/test-setup.sh installs Chromium / starts PostgreSQL where it
 # can, and prints DYNOLAB_TEST_NO_POSTGRES=1 when there is none, so those tests skip with the reason.
+# One BLAS thread per process: two workers (and their servers) already fill both cores, and a second BLAS
+# thread each made a session's matrix exponential ~20 ms instead of ~1 ms on a loaded machine.
 test: $(STAMP) $(NODE_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	env $$(scripts/test-setup.sh) $(BIN)/python -m pytest -n 2 --dist loadfile
+	env OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $$(scripts/test-setup.sh) $(BIN)/python -m pytest -n 2 --dist loadfile
 
 bench: $(STAMP) $(NODE_STAMP)
 	$(BIN)/python benchmarks/sim_throughput.py
