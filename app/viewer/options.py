@@ -10,14 +10,27 @@ from collections.abc import Mapping
 from typing import Any
 
 from sim.rigs import RIGS
-from sim.settings import Value
+from sim.settings import Value, number
 
 from .scene import SceneOptions
 
+#: The settings the picture reads, per rig, by their declared paths. Checked against the rigs' declarations when
+#: this module loads: a renamed setting is an error at the server's start, not a load silently drawn at 0 (the
+#: shape of the earlier flywheel bug).
+READS: dict[str, tuple[str, ...]] = {
+    "fractional": ("load.pendulum.gain_v", "load.pendulum.offset_rad", "rig.calibration.arm_m",
+                   "rig.calibration.mass_kg"),
+    "dynamic": ("load.kind", "load.inertia.inertia_kg_m2", "load.backlash.inertia_kg_m2",
+                "load.stiction.inertia_kg_m2", "load.backlash.backlash_rad"),
+}
+_unknown = [f"{rig}: {p}" for rig, paths in READS.items() for p in paths if p not in RIGS[rig].settings.paths]
+if _unknown:
+    raise RuntimeError(f"the 3D view reads settings no rig declares: {', '.join(_unknown)}")
+
 
 def _num(setup: Mapping[str, Value], path: str) -> float:
-    value = setup.get(path, 0.0)
-    return float(value) if isinstance(value, int | float) else 0.0
+    """The number at ``path`` of a resolved setup (every declared path is in it)."""
+    return number(setup, path)
 
 
 def scene_options(session: Any) -> SceneOptions:
@@ -33,7 +46,7 @@ def scene_options(session: Any) -> SceneOptions:
     rig = session.rig
     if rig == "dynamic":
         kind = str(setup["load.kind"])
-        inertia = _num(setup, f"load.{kind}.inertia_kg_m2") if kind != "none" else 0.0
+        inertia = _num(setup, f"load.{kind}.inertia_kg_m2") if kind != "none" else 0.0  # each kind's, in READS
         backlash = _num(setup, "load.backlash.backlash_rad") if kind == "backlash" else 0.0
         return SceneOptions(rig=rig, load_inertia_kg_m2=inertia, backlash_rad=backlash)
     gain = _num(setup, "load.pendulum.gain_v")

@@ -37,15 +37,20 @@ def test_a_deleted_session_is_gone():
     assert is_gone(s)
 
 
+DYNAMIC = RIGS["dynamic"].settings
+
+
 def test_the_default_dynamic_rig_draws_its_flywheel_from_sims_default():
-    # The API's default load is sim's InertiaLoad: 0.08 kg·m², and no gap to draw.
+    # The API's default load is sim's InertiaLoad at its declared inertia, and no gap to draw.
     options = scene_options(session("dynamic"))
-    assert options.load_inertia_kg_m2 == 0.08 and options.backlash_rad == 0
+    assert options.load_inertia_kg_m2 == DYNAMIC["load.inertia.inertia_kg_m2"].default > 0
+    assert options.backlash_rad == 0
 
 
 def test_a_backlash_shaft_draws_its_gap_and_its_own_inertia():
     options = scene_options(session("dynamic", load={"kind": "backlash"}))
-    assert options.backlash_rad == 0.02 and options.load_inertia_kg_m2 == 0.3
+    assert options.backlash_rad == DYNAMIC["load.backlash.backlash_rad"].default > 0
+    assert options.load_inertia_kg_m2 == DYNAMIC["load.backlash.inertia_kg_m2"].default
     options = scene_options(session("dynamic", load={"kind": "backlash", "backlash": {"backlash_rad": 0.05}}))
     assert options.backlash_rad == 0.05
 
@@ -60,4 +65,14 @@ def test_a_labs_hidden_inertia_is_drawn_at_the_default_not_the_students_own():
     s = session("dynamic", load={"inertia": {"inertia_kg_m2": 0.0731}})
     assert scene_options(s).load_inertia_kg_m2 == 0.0731  # an open bench: what the student set
     s.hidden = frozenset({"load.inertia.inertia_kg_m2"})
-    assert scene_options(s).load_inertia_kg_m2 == 0.08
+    assert scene_options(s).load_inertia_kg_m2 == DYNAMIC["load.inertia.inertia_kg_m2"].default != 0.0731
+
+
+def test_every_setting_the_picture_reads_is_declared_by_its_rig():
+    """Read by declared path: each is the rig's, and each dynamic load kind but none has the inertia it draws."""
+    from app.viewer.options import READS
+
+    for rig, paths in READS.items():
+        assert set(paths) <= set(RIGS[rig].settings.paths), rig
+    kinds = [k for k, _ in RIGS["dynamic"].settings["load.kind"].choices if k != "none"]
+    assert {f"load.{k}.inertia_kg_m2" for k in kinds} <= set(READS["dynamic"])
