@@ -11,6 +11,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from . import metrics as MX
 from .sheet import Check
 
 
@@ -28,6 +29,9 @@ class CheckResult:
     passed: bool
     feedback: str
     scenario: str = ""
+    #: A failed answer's known mistake, in words (:data:`labs.metrics.HINTS`): shown even where the verdict
+    #: hides the numbers.
+    hint: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -85,5 +89,10 @@ def judge(check: Check, value: float, truth: float | None = None, scenario: str 
     else:
         text = f"{check.label}: never reached (the response did not get there) — " \
                f"{asked(check, target, low, high)}{where}"
+    hint = ""
+    if not passed and finite and truth is not None and check.truth in MX.HINTS:
+        hint = MX.HINTS[check.truth](value, truth)
+    if hint:
+        text = f"{text}. {hint}"
     return CheckResult(check.name, check.metric, value if finite else None, target, low, high, check.unit,
-                       max_points if passed else 0.0, max_points, passed, text, scenario)
+                       max_points if passed else 0.0, max_points, passed, text, scenario, hint)

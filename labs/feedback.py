@@ -143,5 +143,6 @@ def _withheld(check: Check, result: Mapping[str, Any]) -> dict[str, Any]:
     verdict = asked if result.get("passed") else \
         asked.replace("at most", "more than", 1) if asked.startswith("at most") else "not " + asked
     where = f" ({result['scenario']})" if result.get("scenario") else ""
+    hint = f". {result['hint']}" if result.get("hint") else ""
     return {**result, "value": own, "target": None, "low": None, "high": None, "asked": asked,
-            "feedback": f"{label}{shown}: {verdict}{where}"}
+            "feedback": f"{label}{shown}: {verdict}{where}{hint}"}

@@ -75,6 +75,9 @@ TRUTHS: dict[str, Callable[[Context], float]] = {}
 #: Truths the student knows already (what they asked for): shown beside their result. Every other truth is
 #: their variant's hidden value or the answer itself, and the student's view never shows it (labs.visible).
 PUBLIC_TRUTHS: set[str] = set()
+#: Per truth, what a wrong answer may have come from: ``hint(answer, truth)`` → a sentence naming the mistake
+#: it matches ("" for none). Said beside the verdict, never a number (labs.visible keeps it, and only it).
+HINTS: dict[str, Callable[[float, float], str]] = {}
 
 
 def metric(name: str, needs: Needs, unit: str = "", label: str = "",
@@ -95,6 +98,16 @@ def truth(name: str, public: bool = False) -> Callable[[Callable[[Context], floa
         TRUTHS[name] = fn
         if public:
             PUBLIC_TRUTHS.add(name)
+        return fn
+    return register
+
+
+def hint(truth_name: str) -> Callable[[Callable[[float, float], str]], Callable[[float, float], str]]:
+    """Register what a failed answer compared with ``truth_name`` matches (a known mistake), in one sentence."""
+    def register(fn: Callable[[float, float], str]) -> Callable[[float, float], str]:
+        if truth_name in HINTS:
+            raise AssertionError(f"hint for {truth_name} registered twice")
+        HINTS[truth_name] = fn
         return fn
     return register
 
