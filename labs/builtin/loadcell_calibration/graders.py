@@ -1,10 +1,11 @@
-"""Load-cell calibration: graded against the student's true sensor over its whole range.
+"""Load-cell calibration with dead weights: graded against the student's own cell.
 
-A calibration is a line, counts → N·m. Its error is measured where it
-matters — at every torque the cell can see — against the true sensor
-(gain error, offset, bow and hysteresis band included), not against the
-student's own data, so a fit to a few noisy points is judged by what it
-would display.
+The cell (:mod:`sim.loadcell`) reports ``(1 + gain_error)·(play(F) + bow(F)) + offset_v / gain`` newtons on
+the nominal scale, ``play`` a hysteresis band ``hysteresis`` × full scale wide and ``bow`` zero at 0 and at
+full scale, ``nonlinearity`` × full scale at half scale. Those four are each student's (the sheet draws
+them); the truths below are them, in the units the sheet asks. The calibration line is judged where it
+matters — at every torque the weights put on the cell — against the true sensor, not against the student's
+own readings, so a fit to a few noisy points is judged by what it would display.
 """
 
 from __future__ import annotations
@@ -33,27 +34,23 @@ def cell(ctx: Context) -> LoadCellParams:
                           offset_v=n("offset_v"), nonlinearity=n("nonlinearity"), hysteresis=n("hysteresis"))
 
 
-def lsb_v(ctx: Context) -> float:
-    return lsb_v_of(ctx.setup)
-
-
 def true_counts(ctx: Context, torque_nm: np.ndarray) -> np.ndarray:
-    """Noise-free ADC counts at each torque, both ways round the hysteresis band (mean of the two)."""
+    """Noise-free ADC counts at each torque, midway between the loading and unloading branches."""
     c = cell(ctx)
     force = torque_nm / c.arm_m
     half = 0.5 * c.hysteresis * c.full_scale_n
     volts = np.array([(c.true_output_v(f, f - half) + c.true_output_v(f, f + half)) / 2 for f in force])
-    return volts / lsb_v(ctx)
+    return volts / lsb_v_of(ctx.setup)
 
 
 @metric("calibration_error_pct_fs", "answer", "% of range", "Calibration error", distance=True)
-def calibration_error_pct_fs(ctx: Context, range_nm: float = 0.5, gain: str = "gain_nm_per_count",
+def calibration_error_pct_fs(ctx: Context, high_nm: float, low_nm: float = 0.0, gain: str = "gain_nm_per_count",
                              offset: str = "offset_counts") -> float:
-    """Worst |displayed − true torque| over the ±``range_nm`` the brake can apply, in % of that range."""
-    full_nm = range_nm
-    torque = np.linspace(-full_nm, full_nm, 81)
+    """Worst |displayed − true torque| over ``low_nm``…``high_nm`` (the torques the weights apply), in % of
+    that span. Version 2 graded ±0.5 N·m of brake torque, which the motor cannot hold (it stalls near 0.3)."""
+    torque = np.linspace(low_nm, high_nm, 81)
     shown = (true_counts(ctx, torque) - float(ctx.answer[offset])) * float(ctx.answer[gain])
-    return float(np.max(np.abs(shown - torque))) / full_nm * 100.0
+    return float(np.max(np.abs(shown - torque))) / (high_nm - low_nm) * 100.0
 
 
 @metric("oz_in_consistency_pct", "answer", "%", "oz·in per count vs N·m per count")
@@ -61,6 +58,30 @@ def oz_in_consistency_pct(ctx: Context) -> float:
     """The display's oz·in per count must be the same calibration: N·m per count × 141.61."""
     g = float(ctx.answer["gain_nm_per_count"])
     return abs(float(ctx.answer["oz_in_per_count"]) / (g * OZ_IN_PER_NM) - 1.0) * 100.0 if g else math.inf
+
+
+@truth("loadcell_gain_error_pct")
+def gain_error_pct(ctx: Context) -> float:
+    """The cell and conditioner's gain over the nominal one, minus 1, in %: the slope of the terminal line."""
+    return 100.0 * ctx.num("rig.loadcell.gain_error")
+
+
+@truth("loadcell_offset_v")
+def offset_v(ctx: Context) -> float:
+    """The conditioner's volts with nothing on the cell (its bridge imbalance), before any weight is hung."""
+    return ctx.num("rig.loadcell.offset_v")
+
+
+@truth("loadcell_nonlinearity_pct_fs")
+def nonlinearity_pct_fs(ctx: Context) -> float:
+    """The bow at half scale above the terminal line, in % of full scale."""
+    return 100.0 * ctx.num("rig.loadcell.nonlinearity")
+
+
+@truth("loadcell_hysteresis_pct_fs")
+def hysteresis_pct_fs(ctx: Context) -> float:
+    """Unloading minus loading reading at one load (the band's width), in % of full scale."""
+    return 100.0 * ctx.num("rig.loadcell.hysteresis")
 
 
 @truth("damped_natural_frequency")

@@ -1,61 +1,74 @@
-"""The instructor's procedure: known brake torques up and down, counts read, a least-squares line."""
+"""The instructor's procedure: dead weights up to 3 kg and back, each read settled, a least-squares fit.
+
+The reference reads a quiet bench (the cell's noise and the ADC's quantisation off) so that its answer is
+the cell's own to the fit's rounding; the honest student (:mod:`.honest`) does the same on the noisy one.
+"""
 
 from __future__ import annotations
 
+from functools import cache
 from typing import Any
 
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings import Values, number
+from sim.settings import Values
 
 from ... import builtin_sheet
+from ...metrics import Context
 from ...submissions import Recording
 from ...variants import VariantSource, variant_setup
 from . import graders as G
+from . import weights as W
 
 #: From the tap to nearly the recording's end: the window the issue's students chose (0.35 s).
 TAP_WINDOW = (0.02, 0.37)
+#: The tap: a brake step on the bare housing (the damper off).
+TAP: dict[str, Any] = {"load.profile.kind": "step", "load.profile.amplitude": 3.0, "load.profile.start_s": 0.02,
+                       "rig.loadcell.damper": False}
+QUIET: dict[str, Any] = {"rig.loadcell.noise_n": 0.0, "rig.daq.enabled": False}
 
 
 def _run(values: Values, changes: dict, duration_s: float, rng: np.random.Generator | None = None) -> np.ndarray:
     rig = RIGS["fractional"]
     v = rig.validate(changes, base=values)
     rng = rng if rng is not None else np.random.default_rng(0)
-    return rig.batch([rig.config(v)], rng).advance(int(round(duration_s / 1e-4)))[0]
+    return rig.batch([rig.config(v)], rng).advance(int(round(duration_s / rig.sample_period_s(v))))[0]
 
 
-def calibrate(values: Values, rng: np.random.Generator | None = None) -> dict[str, float]:
-    rig = RIGS["fractional"]
-    volts = [-20.0, -10.0, 0.0, 10.0, 20.0, 10.0, 0.0, -10.0, -20.0]
-    points = [(0.2 * i + 0.15, v) for i, v in enumerate(volts)]  # brake held 0.2 s at each level
-    out = _run(values, {"load.profile.kind": "table", "load.profile.points": [[t - 0.15, v] for t, v in points],
-                        "rig.loadcell.damper": True}, 0.2 * len(volts), rng)
-    t = out[:, rig.columns.index("t")]
-    counts = out[:, rig.columns.index("loadcell_force")] * number(values, "rig.loadcell.conditioner_v_per_n") \
-        / G.lsb_v_of(values)
-    torque = out[:, rig.columns.index("brake_torque")]
-    settled = ((t % 0.2) > 0.12)
-    slope, intercept = np.polyfit(counts[settled], torque[settled], 1)
-    return {"gain_nm_per_count": float(slope), "offset_counts": float(-intercept / slope),
-            "oz_in_per_count": float(slope * G.OZ_IN_PER_NM)}
+def readings(values: Values) -> W.Readings:
+    return W.hang(values, np.random.default_rng(0), QUIET)
+
+
+@cache
+def _readings_of(student: str) -> tuple[Values, W.Readings]:
+    """One student's quiet readings (the offline variant): both weight tasks and the audit share them."""
+    values = variant_setup(builtin_sheet("loadcell_calibration"), student)
+    return values, readings(values)
+
+
+def _weighed(student: str, source: VariantSource | None) -> tuple[Values, W.Readings]:
+    if source is None:
+        return _readings_of(student)
+    values = variant_setup(builtin_sheet("loadcell_calibration"), student, source)
+    return values, readings(values)
 
 
 def tap_recording(values: Values, quiet: bool = True) -> Recording:
     """A brake step that makes the bare housing ring; ``quiet`` turns the cell's noise off, as the sheet allows."""
     rig = RIGS["fractional"]
-    changes: dict[str, Any] = {"load.profile.kind": "step", "load.profile.amplitude": 3.0,
-                               "load.profile.start_s": 0.02}
-    if quiet:
-        changes["rig.loadcell.noise_n"] = 0.0
+    changes = {**TAP, "rig.loadcell.noise_n": 0.0} if quiet else dict(TAP)
     out = _run(values, changes, 0.4)
     return Recording(out, rig.columns, rig.validate(changes, base=values))
 
 
 def answer(task_id: str, student: str, source: VariantSource | None = None) -> dict[str, Any]:
-    values = variant_setup(builtin_sheet("loadcell_calibration"), student, source)
     if task_id == "calibration":
-        return calibrate(values)
+        return W.calibration_answer(*_weighed(student, source))
+    if task_id == "cell":
+        values, r = _weighed(student, source)
+        return W.cell_answer(W.fit_cell(values, r))
+    values = variant_setup(builtin_sheet("loadcell_calibration"), student, source)
     if task_id == "tap":
         return {"window": {"start_s": TAP_WINDOW[0], "end_s": TAP_WINDOW[1]}}
     rec = tap_recording(values)
@@ -63,7 +76,6 @@ def answer(task_id: str, student: str, source: VariantSource | None = None) -> d
     keep = (t >= TAP_WINDOW[0]) & (t < TAP_WINDOW[1])
     from sim.trace import Trace
 
-    from ...metrics import Context
     ctx = Context(values, Trace({"t": t[keep], "loadcell_force": f[keep]}))
     return {"frequency_hz": G.ring_frequency_hz(ctx)}
 
