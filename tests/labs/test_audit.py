@@ -180,13 +180,24 @@ def test_the_computed_guess_rate_is_what_graded_guessers_get(audits):
             p = (g.rate + g.simulated) / 2
             assert abs(g.rate - g.simulated) <= 3 * math.sqrt(2) * _sigma(p, N), (lab, t.task, g)
             checked += 1
-    assert checked == 8
+    assert checked == 9
 
 
 def test_the_honest_students_of_system_id_and_sampling_are_measured(audits):
     for lab in ("system_id", "sampling"):
         for t in audits[lab].tasks:
             assert t.honest.rate is not None and t.honest.n == N, (lab, t.task, t.honest)
+
+
+def test_the_dead_weight_tasks_of_loadcell_calibration_meet_the_thresholds(audits):
+    """Issue 17's rebuilt tasks: the calibration line (a custom metric, so guessed from classmates' answers)
+    and the cell's four numbers (each field's interval), at N = 100."""
+    tasks = {t.task: t for t in audits["loadcell_calibration"].tasks}
+    for name in ("calibration", "cell"):
+        t = tasks[name]
+        assert t.past() == [] and t.honest.n == N, (name, t.warnings())
+        assert t.reference.rate == 1.0 and (t.honest.rate or 0.0) >= 0.99, name
+        assert (t.guess.rate or 0.0) <= 0.05 and (t.guess.simulated or 0.0) <= 0.05 and (t.copy.rate or 0.0) <= 0.05
 
 
 def test_a_scripted_blind_guesser_passes_a_motor_task_no_more_than_the_audit_says():

@@ -34,6 +34,9 @@ WRONG = {
     ("loadcell_calibration", "natural_frequency"): {"frequency_hz": 1.0},
     ("loadcell_calibration", "calibration"): {"gain_nm_per_count": 0.01, "offset_counts": 0.0,
                                               "oz_in_per_count": 1.4161},
+    ("loadcell_calibration", "cell"): {"gain_error_pct": -4.44, "offset_v": 0.0777, "nonlinearity_pct_fs": 0.0333,
+                                       "hysteresis_pct_fs": 0.0555},
+    ("system_id", "brake"): {"k_brake": 1.0},
 }
 
 

@@ -97,7 +97,8 @@ def test_an_honest_student_reads_their_cells_ring_from_their_own_tap(course, wai
     """The tap as the sheet says (a brake step, the damper off), with the cell's noise on; a window from
     the tap to 0.37 s — the one zero crossings read 12–50 % high — and a damped-sine fit of the same samples."""
     s = course[name]
-    tap = {"load": {"profile": {"kind": "step", "amplitude": 3.0, "start_s": 0.02}}}
+    tap = {"load": {"profile": {"kind": "step", "amplitude": 3.0, "start_s": 0.02}},
+           "rig": {"loadcell": {"damper": False}}}
     sid, rec, _ = _record(s, wait_for, "loadcell_calibration", tap, 4_000)
     lo, hi = 200, 3_700
     graded = _graded(s, "loadcell_calibration", "tap", {"session_id": sid, "from_index": lo, "to_index": hi})

@@ -20,7 +20,9 @@ _spec.loader.exec_module(H)
 SERVER_SETTINGS = {"grading_workers": 1}
 DYNOLAB = [sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())"]
 ROOT = HERE.parents[2]
-TAP = {"load": {"profile": {"kind": "step", "amplitude": 3.0, "start_s": 0.02}}, "rig": {"loadcell": {"noise_n": 0.0}}}
+#: The tap on the bare housing: the damper off (the lab leaves it to the student: on for the weights).
+TAP = {"load": {"profile": {"kind": "step", "amplitude": 3.0, "start_s": 0.02}},
+       "rig": {"loadcell": {"noise_n": 0.0, "damper": False}}}
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 
 import labs
 
-HOOKS = {"loadcell_calibration": ("calibration", "tap", "natural_frequency"),
+HOOKS = {"loadcell_calibration": ("calibration", "cell", "tap", "natural_frequency"),
          "load_emulation": ("inertia", "backlash"), "pid_tuning": ("speed_step", "position_step"),
          "nonlinear": ("afc",)}
 

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import labs
-from labs.audit import audit_sheet
 from labs.builtin.loadcell_calibration import graders as G
 from labs.builtin.loadcell_calibration import honest as HON
 from labs.builtin.loadcell_calibration import reference as R
@@ -147,16 +146,3 @@ def test_the_calibration_is_judged_over_the_weights_range_against_the_true_senso
     chord = (G.true_counts(ctx, torque) - lo) * gain
     assert err == pytest.approx(np.max(np.abs(chord - torque)) / 4.413 * 100, rel=1e-9)
     assert 0 < err < 0.25  # the bow alone: at most 0.2 % of full scale
-
-
-@pytest.fixture(scope="module")
-def audit():
-    return {t.task: t for t in audit_sheet(SHEET, variants=100, tasks=WEIGHT_TASKS).tasks}
-
-
-@pytest.mark.parametrize("task", WEIGHT_TASKS)
-def test_the_weight_tasks_meet_the_audit_thresholds_at_100_variants(audit, task):
-    t = audit[task]
-    assert t.past() == [], t.warnings()
-    assert t.reference.rate == 1.0 and t.honest.rate is not None and t.honest.rate >= 0.99
-    assert t.guess.rate is not None and t.guess.rate <= 0.05 and t.copy.rate is not None and t.copy.rate <= 0.05

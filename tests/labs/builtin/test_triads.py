@@ -64,6 +64,10 @@ WRONG = {
     ("loadcell_calibration", "calibration"): (
         lambda s: {**reference("loadcell_calibration").answer("calibration", s), "offset_counts": 0.0},
         "Calibration error"),
+    # The hysteresis read as the return-to-zero error: half the band.
+    ("loadcell_calibration", "cell"): (
+        lambda s: {**(a := reference("loadcell_calibration").answer("cell", s)),
+                   "hysteresis_pct_fs": a["hysteresis_pct_fs"] / 2}, "Hysteresis"),
     ("load_emulation", "inertia"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0}}}},
                                     "Speed error"),
     ("load_emulation", "backlash"): (lambda s: {"setup": {"controller": {"lv": {"speed_gain_per_s": 0.0,
@@ -91,10 +95,10 @@ def test_a_plausible_wrong_answer_gets_the_specific_feedback(lab, task):
 def test_a_tap_window_from_another_setup_is_a_format_error():
     ref = reference("loadcell_calibration")
     rec = ref.recording("tap", "ada")
-    other = labs.Recording(rec.samples, rec.columns, {**rec.setup, "rig.loadcell.damper": True})
+    other = labs.Recording(rec.samples, rec.columns, {**rec.setup, "rig.daq.bits": 12})
     with pytest.raises(labs.SubmissionFormatError) as exc:
         grade("loadcell_calibration", "tap", "ada", ref.answer("tap", "ada"), other)
-    assert exc.value.field == "recording.setup.rig.loadcell.damper"
+    assert exc.value.field == "recording.setup.rig.daq.bits"
     # Someone else's rig is another setup too: the window must be the student's own variant.
     with pytest.raises(labs.SubmissionFormatError):
         grade("loadcell_calibration", "tap", "ada", ref.answer("tap", "ada"), ref.recording("tap", "bo.chen"))
