@@ -33,7 +33,7 @@ def _seen(student: str, k: float) -> tuple[labs.Grade, dict]:
 
 def test_the_sheet_says_the_motor_must_keep_turning_and_why():
     text = " ".join(SHEET.body.split())
-    assert "Keep the motor turning" in text and "holds the shaft at stall" in text
+    assert "Keep the motor turning" in text and "holds the shaft at stall" in text and "motor's torque" in text
     assert TASK.feedback == "immediately" and SHEET.version == "3"
 
 
