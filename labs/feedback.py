@@ -155,5 +155,6 @@ def _withheld(check: Check, result: Mapping[str, Any]) -> dict[str, Any]:
     if asked == "met":
         verdict = "yes" if result.get("passed") else "no"
     where = f" ({result['scenario']})" if result.get("scenario") else ""
+    hint = f". {result['hint']}" if result.get("hint") else ""
     return {**result, "value": own, "target": None, "low": None, "high": None, "asked": asked,
-            "feedback": f"{label}{shown}: {verdict}{where}"}
+            "feedback": f"{label}{shown}: {verdict}{where}{hint}"}
