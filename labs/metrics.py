@@ -122,6 +122,12 @@ def settling_time_s(ctx: Context, signal: str = "velocity", start_s: float = 0.0
     return _step(ctx, signal, start_s, band_pct).settling_time_s
 
 
+@metric("rise_time_s", "run", "s", "Rise time")
+def rise_time_s(ctx: Context, signal: str = "velocity", start_s: float = 0.0) -> float:
+    """Time from the first sample at 10 % of the step to the first at 90 % (after ``start_s``); NaN if never."""
+    return _step(ctx, signal, start_s).rise_time_s
+
+
 @metric("steady_state_error_pct", "run", "%", "Steady-state error")
 def steady_state_error_pct(ctx: Context, signal: str = "velocity", tail_s: float = 0.2) -> float:
     """|reference − mean of the last ``tail_s``| as a percentage of the final reference."""
@@ -151,6 +157,17 @@ def recovery_time_s(ctx: Context, signal: str = "velocity", start_s: float = 0.0
     if outside[-1] == len(t) - 1:
         return float("nan")
     return float(t[outside[-1] + 1] - start_s)
+
+
+@metric("integrated_error", "run", "", "Integrated error")
+def integrated_error(ctx: Context, signal: str = "velocity", start_s: float = 0.0) -> float:
+    """∫(reference − signal) dt from ``start_s`` to the run's end, in the signal's unit × s (for a speed: the
+    angle the shaft falls behind the reference, rad). A PI loop that rejects a load step of d volts ends
+    with this equal to d/Ki: its integrator must make up the load."""
+    tr = ctx.run()
+    after = tr["t"] >= start_s
+    dt = float(tr["t"][1] - tr["t"][0])
+    return float(np.sum(tr["reference"][after] - tr[signal][after]) * dt)
 
 
 @metric("rms", "run", "", "RMS")
