@@ -46,7 +46,7 @@ PASSWORD = "benchmark-password"
 COURSE = "surge"
 PID_TASK = ("pid_tuning", "speed_step")
 AFC_TASK = ("nonlinear", "afc")
-PI_SPEED = pid_reference.ANSWERS["speed_step"]
+PI_SPEED = {"setup": {"controller": {"pid": pid_reference.PI_SPEED}}}
 
 
 def _free_port() -> int:

@@ -238,12 +238,15 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.wait_for_function("() => document.getElementById('apply-state').textContent.includes('Applied')",
                                timeout=TIMEOUT_MS)
         task = "#task-speed_step"
+        # The student's own overshoot and rise time, on the task: what the sheet's text sends them to.
+        spec_box = page.inner_text(f"{task} .specs")
+        assert "Your specification" in spec_box and "Overshoot" in spec_box and "Rise time" in spec_box, spec_box
         page.click(f"{task} .copy")
         assert page.input_value("#t-speed_step-controller-pid-kp") == "2"
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
         captions = page.eval_on_selector_all(f"{task} .run-plot figcaption", "els => els.map(e => e.textContent)")
-        assert any("hidden" not in c and "5 rad/s" in c for c in captions), captions
+        assert any("hidden" not in c and "2 rad/s" in c for c in captions), captions
         # The hidden scenarios' runs are not plotted before the deadline: a plot would show what they hide.
         assert not any("did not see" in c or "hidden" in c for c in captions), captions
         legend = page.eval_on_selector_all(f"{task} .run-plot:first-child .u-legend th",
@@ -381,7 +384,8 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
         page.click(run_cell)
         page.wait_for_selector("#sub-box .run-plot canvas", timeout=TIMEOUT_MS)
         assert "pid_tuning / position_step" in page.inner_text("#sub-who")
-        assert page.locator("#sub-box .run-plot").count() == 2  # the 2 rad step and the hidden 3 rad one
+        # The 1 rad step and the hidden three (another noise seed, 0.5 and 1.5 rad).
+        assert page.locator("#sub-box .run-plot").count() == 4
         page.locator("#sub-box").scroll_into_view_if_needed()
         shots(page, "instructor-submission-with-plots")
 

@@ -34,18 +34,31 @@ def _code_and_built_in(student: str, trusted: bool = False):
     variant = variant_setup(sheet, student)
     seed = variant_seed(sheet, student)
     code_runs, _ = run_code(sheet, task, pid_ref.PI_CODE, scenario_setups(sheet, task, variant), seed, trusted)
-    setup = parse_setup(sheet, tuned, pid_ref.ANSWERS["speed_step"], variant)
+    setup = parse_setup(sheet, tuned, {"setup": {"controller": {"pid": pid_ref.PI_SPEED}}}, variant)
     built_in = run_scenarios(sheet, tuned, scenario_setups(sheet, tuned, setup), seed)
     return code_runs, built_in
 
 
 @pytest.mark.parametrize("student", STUDENTS)
 def test_a_pi_written_as_student_code_grades_as_the_built_in_pi(student):
-    code = grade("pid_tuning", "speed_code", student, {"code": pid_ref.PI_CODE})
-    tuned = grade("pid_tuning", "speed_step", student, pid_ref.ANSWERS["speed_step"])
-    assert code.score == tuned.score == 1.0
-    assert [(c.name, c.scenario, c.value, c.points) for c in code.checks] == \
-        [(c.name, c.scenario, c.value, c.points) for c in tuned.checks]
+    """The reference's code for the student's speed_code spec, and the same gains tuned into the built-in PID on
+    speed_step (the same scenarios): the same value on every check. The specs differ between the tasks, so
+    the code gets full marks and the tuned PI what its values earn against speed_step's spec."""
+    code_answer = pid_ref.answer("speed_code", student)
+    code = grade("pid_tuning", "speed_code", student, code_answer)
+    kp, ki = _gains_in(code_answer["code"])
+    tuned = grade("pid_tuning", "speed_step", student, {"setup": {"controller": {"pid": {"kp": kp, "ki": ki,
+                                                                                      "kd": 0.0}}}})
+    assert code.score == 1.0
+    assert [(c.name, c.scenario, c.value) for c in code.checks] == \
+        [(c.name, c.scenario, c.value) for c in tuned.checks]
+
+
+def _gains_in(code: str) -> tuple[float, float]:
+    """(kp, ki) from a :func:`pid_ref.pi_code` controller's source."""
+    line = next(x for x in code.splitlines() if "self.kp, self.ki = " in x)
+    kp, ki = line.split("=", 1)[1].split(",")
+    return float(kp), float(ki)
 
 
 def test_the_sandboxed_code_runs_are_the_fused_kernels_bit_for_bit():
@@ -86,7 +99,7 @@ class Controller:
 
 
 def test_a_printed_score_is_output_the_grade_is_the_graders():
-    cheat = pid_ref.PI_CODE.replace("self.kp, self.ki = 12.0, 50.0", "self.kp, self.ki = 12.0, 0.0") + \
+    cheat = pid_ref.pi_code(4.0, 0.0) + \
         'print(\'{"score": 1.0, "points": 10, "checks": []}\')\n'
     g = grade("pid_tuning", "speed_code", "ada", {"code": cheat})
     assert '"score": 1.0' in g.output

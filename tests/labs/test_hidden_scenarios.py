@@ -1,5 +1,5 @@
 """Overfitting the visible run does not pay: an answer tuned to pass the scenario the student can see
-fails a hidden one — another load step, another noise seed — and loses exactly those points."""
+fails a hidden one — another noise seed — and loses exactly those points."""
 
 from __future__ import annotations
 
@@ -19,12 +19,14 @@ def _visible_and_hidden(g):
 
 
 @pytest.mark.parametrize(("task", "answer", "check", "scenario"), [
-    # A weak integrator: back within 0.1 rad/s in 0.5 s after the 1.5 V step, not after the 2.5 V one.
-    ("load_step", _pid(kp=4.0, ki=20.0, kd=0.0), "recovery", "a 2.5 V brake step — hidden"),
-    # The derivative's filter opened until the visible run's sample-to-sample change sits just under 0.3 V rms;
-    # another noise seed puts it just over.
-    ("derivative_filter", _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=290.0), "control noise",
-     "another noise seed — hidden"),
+    # ada's own design (spec: 13 % overshoot, 0.26 s rise) with Ki raised until the visible run's overshoot
+    # reads 13.77 %, inside the ±1 point; the tachometer's 0.49-point codes read 14.26 % on the third seed.
+    ("speed_step", _pid(kp=3.531494, ki=10.1096, kd=0.0), "overshoot",
+     "the 2 rad/s step on a third noise seed — hidden"),
+    # ada's derivative_filter design (Kd 0.13 set by her spec) with the filter opened until the visible run's
+    # sample-to-sample change sits just under her 0.26 V budget; another noise seed puts it just over.
+    ("derivative_filter", _pid(kp=2.307421, ki=4.105851, derivative_filter_rad_s=126.8), "control noise",
+     "the 2 rad/s step on another noise seed — hidden"),
 ])
 def test_tuned_to_the_visible_run_it_fails_a_hidden_one_and_loses_those_points(task, answer, check, scenario):
     g = grade("pid_tuning", task, "ada", answer)

@@ -64,10 +64,10 @@ def test_a_p_only_speed_loop_leaves_one_over_one_plus_k_kp(student, kp):
     # On the student's own motor (not the range's slowest or fastest), without a brake load.
     unloaded = [c for c in g.checks if c.name == "steady-state error" and "brake" not in c.scenario
                 and "motor" not in c.scenario]
-    assert len(unloaded) == 4
+    assert len(unloaded) == 5
     expected_pct = 100.0 / (1.0 + k * kp)
-    # What is left of the transient after 1.8 s (closed-loop pole at (1 + K·Kp)/τ) and of the tachometer's
+    # What is left of the transient after 3.6 s (closed-loop pole at (1 + K·Kp)/τ) and of the tachometer's
     # noise over the 0.2 s the metric averages: far below 0.1 % of the step.
-    assert math.exp(-1.8 * (1 + k * kp) / tau) < 1e-4
+    assert math.exp(-3.6 * (1 + k * kp) / tau) < 1e-4
     for c in unloaded:
         assert c.value == pytest.approx(expected_pct, abs=0.1), c.feedback

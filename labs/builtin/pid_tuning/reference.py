@@ -52,7 +52,8 @@ def pi_code(kp: float, ki: float) -> str:
 
 
 PI_CODE = pi_code(PI_SPEED["kp"], PI_SPEED["ki"])
-ROUNDS, REPEATS = 4, 4
+#: Up to five tries on the bench, each averaged over eight noise seeds, kept within a tenth of a point and 1 %.
+ROUNDS, REPEATS, CLOSE = 5, 8, (0.1, 0.01)
 TASKS = ("speed_step", "position_step", "load_step", "derivative_filter", "speed_code")
 #: The derivative corner the sheet asks at least (its filter-corner check).
 LOWEST_CORNER_RAD_S = 20.0
@@ -64,15 +65,15 @@ def true_plant(bench: Values, position: bool = False) -> D.Plant:
 
 
 def design(task_id: str, bench: Values, specs: dict[str, float], plant: D.Plant, sigma: float,
-           rng: np.random.Generator, rounds: int, repeats: int) -> dict[str, Any]:
+           rng: np.random.Generator, rounds: int, repeats: int, close: tuple[float, float] = W.CLOSE) -> dict[str, Any]:
     """The answer to ``task_id`` from a plant model, tried on ``bench``: what the reference and the honest
     student both submit, from the true and from their identified plant."""
     if task_id in ("speed_step", "speed_code"):
-        g = W.tune_step(task_id, bench, specs, plant, rng, rounds, repeats)
+        g = W.tune_step(task_id, bench, specs, plant, rng, rounds, repeats, close=close)
         return {"code": pi_code(round(g.kp, 6), round(g.ki, 6))} if task_id == "speed_code" else g.setup()
     if task_id == "position_step":
         return W.tune_step(task_id, bench, specs, D.Plant(plant.gain, plant.tau_s, position=True), rng, rounds,
-                           repeats).setup()
+                           repeats, close=close).setup()
     if task_id == "load_step":
         return W.tune_load(bench, specs, plant, rng, rounds, repeats).setup()
     if task_id == "derivative_filter":
@@ -86,11 +87,16 @@ def design(task_id: str, bench: Values, specs: dict[str, float], plant: D.Plant,
 TACH_SIGMA = float(np.hypot(0.01, 20.0 / 2048 / np.sqrt(12.0)))
 
 
+def on_bench(task_id: str, bench: Values, specs: dict[str, float]) -> dict[str, Any]:
+    """The reference's answer for ``specs`` on ``bench`` (a variant's, or the nominal rig's)."""
+    return design(task_id, bench, specs, true_plant(bench), TACH_SIGMA, np.random.default_rng(0), ROUNDS, REPEATS,
+                  CLOSE)
+
+
 def _design_for(task_id: str, student: str, source: VariantSource | None) -> dict[str, Any]:
     sheet = labs.builtin_sheet("pid_tuning")
-    bench = labs.variant_setup(sheet, student, source)
-    specs = labs.task_specs(sheet, sheet.task(task_id), student, source)
-    return design(task_id, bench, specs, true_plant(bench), TACH_SIGMA, np.random.default_rng(0), ROUNDS, REPEATS)
+    return on_bench(task_id, labs.variant_setup(sheet, student, source),
+                    labs.task_specs(sheet, sheet.task(task_id), student, source))
 
 
 @functools.lru_cache(maxsize=4096)

@@ -24,10 +24,9 @@ from sim.trace import Trace
 
 from . import design as D
 
-#: Within these of the spec the bench's try is kept: a fifth of the overshoot's ±1 point, a quarter of the
-#: rise time's ±5–6 %.
-OVERSHOOT_CLOSE = 0.2
-RISE_CLOSE = 0.015
+#: Within these of the spec (points of overshoot, relative rise time) the bench's try is kept: a fifth of
+#: the overshoot's ±1 point, a fifth of the rise time's ±5 %.
+CLOSE = (0.2, 0.01)
 #: The least damping ratio of a load-rejecting PI, and when the sheet's brake steps.
 ZETA_LOAD, LOAD_AT_S = 0.7, 3.0
 
@@ -64,7 +63,8 @@ def _measure(traces: list[Trace], metric: str, **args: Any) -> float:
 
 
 def tune_step(task_id: str, bench: Values, specs: Mapping[str, float], plant: D.Plant, rng: np.random.Generator,
-              rounds: int, repeats: int, kd: float = 0.0, n: float = 100.0) -> D.Gains:
+              rounds: int, repeats: int, kd: float = 0.0, n: float = 100.0,
+              close: tuple[float, float] = CLOSE) -> D.Gains:
     """Gains for the step's overshoot and rise time: solved on the model, tried on the bench and the model's
     targets moved by what the bench missed, up to ``rounds`` times."""
     signal = "position" if plant.position else "velocity"
@@ -75,7 +75,7 @@ def tune_step(task_id: str, bench: Values, specs: Mapping[str, float], plant: D.
         traces = bench_runs(task_id, bench, specs, g.setup(), rng, repeats)
         measured = (_measure(traces, "overshoot_pct", signal=signal, start_s=0.2),
                     _measure(traces, "rise_time_s", signal=signal, start_s=0.2))
-        if abs(measured[0] - spec[0]) < OVERSHOOT_CLOSE and abs(math.log(measured[1] / spec[1])) < RISE_CLOSE:
+        if abs(measured[0] - spec[0]) < close[0] and abs(math.log(measured[1] / spec[1])) < close[1]:
             break
         aim = D.corrected_targets(spec, aim, measured)
         g = D.solve_gains(plant, *aim, g)

@@ -12,7 +12,8 @@ import httpx
 import labs
 from labs.builtin.pid_tuning import reference as pid_reference
 
-PI_SPEED = pid_reference.ANSWERS["speed_step"]
+#: A fast PI for the speed loop (not any student's spec): it settles and holds, so it earns those checks.
+PI_SPEED = {"setup": {"controller": {"pid": pid_reference.PI_SPEED}}}
 # Too little gain: slow and with a steady-state error, so it loses the settling and error checks.
 PI_WEAK = {"setup": {"controller": {"pid": {"kp": 0.05, "ki": 0.0, "kd": 0.0}}}}
 

@@ -68,7 +68,8 @@ def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
     offline = labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED, variant_source=_source(course, alice))
-    assert offline.score >= 0.9  # the reference gains, on a ±10 % variant
+    # A fast PI, not tuned to alice's own overshoot and rise: it settles and holds on every scenario.
+    assert offline.score >= 0.4
     assert graded["score"] == offline.score and graded["points"] == offline.points
     assert graded["max_points"] == 10
     assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
@@ -262,7 +263,7 @@ def test_replacing_a_sheet_and_regrading_gives_every_submission_the_new_grade(co
     before = H.wait_graded(a, sid)
     assert before["score"] < 1.0
     # The instructor finds the position spec too strict for these gains: a settling limit of 10 s.
-    fixed = source.replace("band_pct: 2}, at_most: 2.0,", "band_pct: 2}, at_most: 10.0,", 1)
+    fixed = source.replace("band_pct: 5}, at_most: 4.0,", "band_pct: 5}, at_most: 10.0,", 1)
     assert fixed != source
     r = teacher.put(f"/labs/{lab_id}", json={"source": fixed})
     assert r.status_code == 200, r.text

@@ -1,71 +1,121 @@
-"""pid_tuning's speed specification can be met on every student's motor, and the reference gains meet it.
+"""pid_tuning's specifications: each student's own, met by the reference and by an honest student on their own
+motor, and not by a classmate's gains.
 
-Each student's motor gain K and time constant τ are drawn within ±10 % of
-1.52 (rad/s)/V and 1.01 s. A step's rise is bounded by physics: at the
-DAC's full 10 V the speed goes as 10·K·(1 − e^(−t/τ)), so the hidden step
-must reach its ±2 % band well inside the 0.8 s settling spec on the slowest
-motor (low K, long τ) — version 1's 7 rad/s step did not (0.77 s at full
-voltage), and about one student in twelve could not pass whatever the gains.
+Every task draws its numbers per student (an overshoot and a rise time, a brake step with the angle the
+shaft may lose and the dip, a Kd with a noise budget), so one set of gains cannot pass everyone as version
+3's PI (12, 50) did. The physics the tasks rest on is checked first: the design model's step is
+python-control's, and the rig's; a PI's lost angle under a load step is load/Ki whatever the motor; the
+fastest rise asked is within reach at the DAC's full voltage on the slowest motor of the range.
 """
 
 from __future__ import annotations
 
 import math
 
+import control as ct
+import numpy as np
 import pytest
 
 import labs
-from labs.builtin.pid_tuning.reference import ANSWERS
-
-from .many import full_marks, grade_setup_many, students
+from labs.audit import students
+from labs.audit_runs import blind_answers, scores
+from labs.builtin.pid_tuning import design as D
+from labs.builtin.pid_tuning import reference as R
+from labs.builtin.pid_tuning.honest import honest
+from labs.builtin.pid_tuning.work import bench_runs
 
 SHEET = labs.builtin_sheet("pid_tuning")
+TASKS = ("speed_step", "position_step", "load_step", "derivative_filter", "speed_code")
+SETUP_TASKS = TASKS[:4]
 FULL_V = 10.0
-SETTLING_S = 0.8
+#: Variants each claim is graded on here (the audit's figures are on 40, docs/lab-audit.md).
+N = 12
 
 
-def _steps(task_id: str) -> list[float]:
-    task = SHEET.task(task_id)
-    assert task.run is not None
-    base = dict(task.run.base)["reference.amplitude"]
-    return [float(dict(sc.changes).get("reference.amplitude", base)) for sc in task.run.scenarios]
+def _full(task_id: str, pairs: list[tuple[str, dict]]) -> np.ndarray:
+    """Full marks (bool) of each (student, answer), every pair's scenarios in one batch."""
+    return scores(SHEET, SHEET.task(task_id), pairs, seed=5) >= 1.0 - 1e-12
 
 
-def _full_voltage_rise_s(k: float, tau: float, step: float) -> float:
-    """Time to the lower edge of the ±2 % band at full voltage from rest (inf if it never gets there)."""
-    top = FULL_V * k
-    target = 0.98 * step
-    return math.inf if target >= top else -tau * math.log(1.0 - target / top)
+@pytest.mark.parametrize(("kp", "ki", "kd"), [(3.0, 6.0, 0.0), (1.5, 4.0, 0.0), (4.5, 13.0, 0.2)])
+def test_the_design_models_step_is_python_controls(kp, ki, kd):
+    """The model's closed loop, K(Kp s + Ki)(s + N) over its characteristic polynomial with the tachometer's
+    lag, is the same system python-control builds from the blocks: plant, lag, PI on the error, filtered
+    derivative on the measurement."""
+    plant, g = D.Plant(1.52, 1.01), D.Gains(kp, ki, kd, 50.0)
+    t, y = D.step_response(plant, g, 3.0)
+    s = ct.tf("s")
+    p = 1.52 / (1.01 * s + 1) / (0.007 * s + 1)
+    loop = ct.feedback(p * (kp + ki / s), 1 + kd * 50.0 * s / (s + 50.0) / (kp + ki / s))
+    _, y_ct = ct.step_response(loop, T=t)
+    np.testing.assert_allclose(y, y_ct, atol=1e-6)
 
 
-def _slowest(n: int = 400, keep: int = 3) -> list[str]:
-    """Of ``n`` student names, the ``keep`` whose motors rise slowest to the largest step."""
-    largest = max(_steps("speed_step"))
-
-    def rise(name: str) -> float:
-        v = labs.variant_setup(SHEET, name)
-        return _full_voltage_rise_s(v["rig.motor.gain_rad_s_per_v"], v["rig.motor.time_constant_s"], largest)
-    return sorted((f"student-{i}" for i in range(n)), key=rise, reverse=True)[:keep]
-
-
-@pytest.mark.parametrize("task_id", ["speed_step", "speed_code"])
-def test_every_step_is_reachable_within_the_spec_on_the_slowest_motor_of_the_range(task_id):
-    slowest_k, slowest_tau = 1.52 * 0.9, 1.01 * 1.1
-    for step in _steps(task_id):
-        # At most three quarters of the settling time at full voltage: the rest is for the PI to brake in.
-        assert _full_voltage_rise_s(slowest_k, slowest_tau, step) < 0.8 * SETTLING_S, step
+def test_the_design_models_step_is_the_rigs_within_the_tachometers_noise():
+    """On the noise-free rig (the DAC's and tachometer's quantisation still in), a linear PI step's overshoot
+    is the model's within 0.3 points and its rise within 3 ms (the model leaves out the half-period of the
+    hold and the amplifier)."""
+    bench = {**labs.variant_setup(SHEET, "ada"), "rig.tach.noise_rad_per_s": 0.0}
+    plant = R.true_plant(bench)
+    g = D.Gains(3.0, 6.0)
+    (tr,) = bench_runs("speed_step", bench, {}, g.setup(), np.random.default_rng(0))
+    os_b, tr_b = D.step_metrics(tr["t"][200:] - 0.2, tr["velocity"][200:], 2.0)
+    os_m, tr_m = D.model_metrics(*D.step_response(plant, g, 3.0))
+    assert os_b == pytest.approx(os_m, abs=0.3)
+    assert tr_b == pytest.approx(tr_m, abs=0.003)
 
 
-@pytest.mark.parametrize("task_id", ["speed_step", "load_step", "derivative_filter"])
-def test_the_reference_gains_get_full_marks_on_the_slowest_drawn_motors(task_id):
-    for name in _slowest():
-        g = labs.grade(SHEET, task_id, name, ANSWERS[task_id])
-        assert g.score == 1.0, (name, [(c.name, c.scenario, c.value) for c in g.checks if not c.passed])
+@pytest.mark.parametrize("ki", [15.0, 40.0])
+def test_a_pis_lost_angle_under_a_load_step_is_the_load_over_ki(ki):
+    """The integrator must end holding the load's volts: Ki·∫e dt = load, so ∫e dt = load/Ki on every motor
+    (within the tachometer's noise integrated over 2.5 s, a few tenths of a percent)."""
+    for name in ("ada", "bo.chen"):
+        specs = labs.task_specs(SHEET, SHEET.task("load_step"), name)
+        g = labs.grade(SHEET, "load_step", name, D.Gains(4.0, ki).setup())
+        lost = [c.value for c in g.checks if c.name == "lost angle"]
+        assert lost and all(v == pytest.approx(specs["load"] / ki, rel=0.005) for v in lost), (name, lost)
 
 
-def test_the_position_reference_meets_the_spec_on_400_drawn_variants():
-    """Version 2's reference (PD 4/2) missed the 1 % steady-state error on 58 of 400 variants: every
-    variant drawn, not three students, is the claim ``reference.py`` makes."""
-    results = grade_setup_many("pid_tuning", "position_step", students(400), lambda s: ANSWERS["position_step"])
-    misses = {s: [(c.name, c.scenario, c.value) for c in r if not c.passed] for s, r in results.items()}
-    assert full_marks(results) == 1.0, {s: m for s, m in misses.items() if m}
+def test_the_fastest_rise_asked_is_within_reach_at_full_voltage_on_the_slowest_motor():
+    """At 10 V the speed goes as 10·K·(1 − e^(−t/τ)): the slowest motor of the range (K 1.37, τ 1.11 s)
+    rises from 10 % to 90 % of the 2 rad/s step in well under the 0.2 s the fastest spec asks."""
+    k, tau, step = 1.52 * 0.9, 1.01 * 1.1, 2.0
+
+    def reach(frac: float) -> float:
+        return -tau * math.log(1.0 - frac * step / (FULL_V * k))
+    assert reach(0.9) - reach(0.1) < 0.75 * SHEET.task("speed_step").specs[1].low
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+def test_the_reference_meets_its_students_spec_on_every_variant_drawn(task_id):
+    group = students("ref", N, 0)
+    full = _full(task_id, [(s, R.answer(task_id, s)) for s in group])
+    assert full.all(), [s for s, ok in zip(group, full, strict=True) if not ok]
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+def test_an_honest_student_meets_their_own_spec(task_id):
+    """Identify on the bench, design on the model, try and correct twice: full marks."""
+    group = students("honest", N, 0)
+    answers = [honest(task_id, labs.variant_setup(SHEET, s), np.random.default_rng([7, i]),
+                      specs=labs.task_specs(SHEET, SHEET.task(task_id), s))[0] for i, s in enumerate(group)]
+    full = _full(task_id, list(zip(group, answers, strict=True)))
+    assert full.all(), [s for s, ok in zip(group, full, strict=True) if not ok]
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+def test_a_classmates_answer_fails_your_spec(task_id):
+    """Student i's reference, submitted by student i + 1: two independent two-sided specs (or a Ki to ±4 %)
+    leave it about 2 % of passing (docs/lab-audit.md), so none of these does."""
+    group = students("copy", N, 0)
+    pairs = [(group[(i + 1) % N], R.answer(task_id, s)) for i, s in enumerate(group)]
+    assert not _full(task_id, pairs).any()
+
+
+@pytest.mark.parametrize("task_id", SETUP_TASKS)
+def test_the_benchs_defaults_and_textbook_gains_fail(task_id):
+    """The blind guesses the audit tries: the bench untouched and PID 10/0/0, 10/10/0, 10/10/0.1 (on
+    derivative_filter the last sets a Kd the task sets itself: a format error, no marks)."""
+    group = students("blind", N, 0)
+    for _, answer in blind_answers(SHEET.task(task_id)):
+        assert not _full(task_id, [(s, answer) for s in group]).any(), answer

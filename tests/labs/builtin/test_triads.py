@@ -36,12 +36,22 @@ def _pid(**gains):
     return {"setup": {"controller": {"pid": gains}}}
 
 
+def _scaled(task: str, student: str, **factors: float) -> dict:
+    """The student's reference gains for ``task`` with some of them multiplied by a factor."""
+    pid = reference("pid_tuning").answer(task, student)["setup"]["controller"]["pid"]
+    return _pid(**{k: v * factors.get(k, 1.0) for k, v in pid.items()})
+
+
 #: (lab, task) → (a plausible wrong answer built from the reference, a phrase its feedback must hold).
 WRONG = {
-    ("pid_tuning", "speed_step"): (lambda s: _pid(kp=2.0, ki=20.0, kd=0.0), "Overshoot"),
-    ("pid_tuning", "position_step"): (lambda s: _pid(kp=8.0, ki=0.0, kd=0.5), "Overshoot"),
-    ("pid_tuning", "load_step"): (lambda s: _pid(kp=1.0, ki=2.0, kd=0.0), "Largest dip"),
-    ("pid_tuning", "derivative_filter"): (lambda s: _pid(kp=8.0, ki=40.0, kd=0.05, derivative_filter_rad_s=1e5),
+    # The student's own design with twice its Ki: more overshoot than their spec.
+    ("pid_tuning", "speed_step"): (lambda s: _scaled("speed_step", s, ki=2.0), "Overshoot"),
+    # Half the derivative: a position step that rings past its overshoot.
+    ("pid_tuning", "position_step"): (lambda s: _scaled("position_step", s, kd=0.5), "Overshoot"),
+    # Half the integral gain: the shaft falls twice as far behind (lost angle = load/Ki).
+    ("pid_tuning", "load_step"): (lambda s: _scaled("load_step", s, ki=0.5), "Angle lost"),
+    # The filter opened to 10⁴ rad/s: the derivative of the tachometer's noise reaches the DAC.
+    ("pid_tuning", "derivative_filter"): (lambda s: _scaled("derivative_filter", s, derivative_filter_rad_s=100.0),
                                           "Sample-to-sample change"),
     ("system_id", "motor"): (lambda s: {"K": 1.3 * labs.variant_setup(labs.builtin_sheet("system_id"), s)[
         "rig.motor.gain_rad_s_per_v"], "tau": labs.variant_setup(labs.builtin_sheet("system_id"), s)[
@@ -71,8 +81,8 @@ WRONG = {
                                      "Angle error"),
     ("loadcell_calibration", "natural_frequency"): (lambda s: {"frequency_hz": 200.0}, "Natural frequency"),
     # A P controller: no integrator, so the speed settles short of the reference.
-    ("pid_tuning", "speed_code"): (lambda s: {"code": reference("pid_tuning").PI_CODE.replace(
-        "self.kp, self.ki = 12.0, 50.0", "self.kp, self.ki = 12.0, 0.0")}, "Steady-state error"),
+    ("pid_tuning", "speed_code"): (lambda s: {"code": reference("pid_tuning").pi_code(4.0, 0.0)},
+                                   "Steady-state error"),
     # AFC tuned to the nominal 2 rad/s load whatever the bench's is (ada's is not 2): no cancellation.
     ("nonlinear", "afc_code"): (lambda s: {"code": reference("nonlinear").afc_code(
         2.0 if labs.variant_setup(labs.builtin_sheet("nonlinear"), s)["load.profile.omega_rad_s"] != 2.0 else 3.0)},
