@@ -34,20 +34,46 @@ def cancellation_ratio(ctx: Context, omega_path: str = "load.profile.omega_rad_s
     return with_ / without if without > 0 else math.inf
 
 
+def _period_s(ctx: Context, period_s: float | None) -> float:
+    """``period_s`` if given, else the reference's period in force (a spec may have set its frequency)."""
+    return period_s if period_s is not None else 2 * math.pi / ctx.num("reference.omega_rad_s")
+
+
 @metric("error_decay_ratio", "run", "", "Error decay")
-def error_decay_ratio(ctx: Context, period_s: float) -> float:
-    """RMS error of the last period over that of the second (repetitive control learns period by period)."""
+def error_decay_ratio(ctx: Context, period_s: float | None = None) -> float:
+    """RMS error of the last period over that of the second (repetitive control learns period by period);
+    the period is the reference's unless given."""
+    period_s = _period_s(ctx, period_s)
     tr = ctx.run()
     t, e = tr["t"], tr["error"]
     second = (t >= period_s) & (t < 2 * period_s)
     return M.rms(e[_last_periods(t, period_s, 1)]) / M.rms(e[second])
 
 
+@metric("fundamental_decay_ratio", "run", "", "Error decay at the reference's frequency")
+def fundamental_decay_ratio(ctx: Context) -> float:
+    """The error's amplitude at the reference's frequency ω in the last period over that in the second.
+
+    What repetitive control learns first and best: its loop contracts that component by |1 − T(jω)| a period
+    (T the base loop's), small on every motor, while a memory off by δP leaves about ω·δP of it. The error's
+    other harmonics carry the encoder's noise the memory accumulates, more on a slower motor: not the
+    period's test."""
+    omega = ctx.num("reference.omega_rad_s")
+    period = 2 * math.pi / omega
+    tr = ctx.run()
+    t, e = tr["t"], tr["error"]
+    second = (t >= period) & (t < 2 * period)
+    last = _last_periods(t, period, 1)
+    return M.lockin_amplitude(t[last], e[last], omega) / M.lockin_amplitude(t[second], e[second], omega)
+
+
 @metric("cycle_decay_ratio", "run", "", "Error decay over cycles")
-def cycle_decay_ratio(ctx: Context, period_s: float) -> float:
-    """Largest error of the last cycle over that of the first (SPALC's learning over the trajectory)."""
+def cycle_decay_ratio(ctx: Context, period_s: float | None = None) -> float:
+    """Largest error of the last cycle over that of the first (SPALC's learning over the trajectory); the
+    cycle is the reference's period unless given."""
     from sim.trace import Trace
 
+    period_s = _period_s(ctx, period_s)
     tr = ctx.run()
     maxima = cycle_maxima(Trace({"t": tr["t"], "error": tr["error"]}), period_s)
     return float(maxima[-1] / maxima[0])
@@ -83,3 +109,15 @@ def end_error_mean(ctx: Context, half_period_s: float) -> float:
 
     errs = end_of_half_period_errors(ctx.run(), half_period_s)
     return float(np.mean(errs[len(errs) // 2:]))
+
+
+@metric("friction_tracking_error_v", "run", "V", "Friction tracking error")
+def friction_tracking_error_v(ctx: Context, from_s: float, moving_rad_s: float = 0.3) -> float:
+    """Mean |â sgn ω − f| while the shaft turns faster than ``moving_rad_s`` after ``from_s``: how closely the
+    observer follows the friction the brake applies (eq. 11 at the shaft's speed). Its error decays at
+    k/m̂ only if the model m̂ = τ̂/K̂, 1/K̂ is the motor's: a model off by a few per cent lags the friction
+    through each acceleration."""
+    tr = ctx.run()
+    w = tr["omega"]
+    moving = (tr["t"] >= from_s) & (np.abs(w) > moving_rad_s)
+    return float(np.mean(np.abs(tr["acfc.a_hat"][moving] * np.sign(w[moving]) - tr["disturbance"][moving])))
