@@ -258,6 +258,11 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
         assert page.is_visible("#t-afc-controller-afc-omega_rad_s")
         assert page.is_visible("#t-smc-controller-smc-k")
+        # Version 3: RC's and SPALC's references are the student's own (their spec, shown on the task), and
+        # ACFC's plant model is theirs to set.
+        assert "Reference frequency ω" in page.inner_text("#task-rc .specs [data-spec=omega]")
+        assert "Reference amplitude A" in page.inner_text("#task-spalc .specs [data-spec=amplitude]")
+        assert page.is_visible("#t-acfc-controller-plant_gain")
 
         # "Submit this recording window": a window of the lab session's own recording, named by sample index.
         page.goto(lab_server.base_url + "/labs/loadcell_calibration")

@@ -114,9 +114,11 @@ def end_error_mean(ctx: Context, half_period_s: float) -> float:
 @metric("friction_tracking_error_v", "run", "V", "Friction tracking error")
 def friction_tracking_error_v(ctx: Context, from_s: float, moving_rad_s: float = 0.3) -> float:
     """Mean |â sgn ω − f| while the shaft turns faster than ``moving_rad_s`` after ``from_s``: how closely the
-    observer follows the friction the brake applies (eq. 11 at the shaft's speed). Its error decays at
-    k/m̂ only if the model m̂ = τ̂/K̂, 1/K̂ is the motor's: a model off by a few per cent lags the friction
-    through each acceleration."""
+    observer follows the friction the brake applies (eq. 11 at the shaft's speed, the rotor's load).
+
+    The observer's error decays at kμ/m̂ as the friction only when its model (m̂ = τ̂/K̂, and 1/K̂ for the
+    back-EMF) is the motor's; with another it lags the friction through each acceleration: 0.10–0.13 V on
+    the motor's own model, 0.14 V and up with m̂ 3 % low or 10 % high (paper friction, a = 1–1.4 V)."""
     tr = ctx.run()
     w = tr["omega"]
     moving = (tr["t"] >= from_s) & (np.abs(w) > moving_rad_s)
