@@ -41,11 +41,13 @@ An uploaded sheet has no reference or honest student: its guess and copy figures
 compute. A built-in lab's honest student is `labs/builtin/<lab>/honest.py`:
 
 ```python
-def honest(task_id: str, bench: Values, rng: numpy.random.Generator) -> tuple[answer, Recording | None]
+def honest(task_id: str, bench: Values, rng: numpy.random.Generator,
+           specs: Mapping[str, float] | None = None) -> tuple[answer, Recording | None]
 ```
 
-where `bench` is the student's variant setup (`labs.variant_setup(sheet, student)`); it runs the rig on
-it (noise from `rng`, the bench's quantisation) and measures as the sheet says, and raises `KeyError`
+where `bench` is the student's variant setup (`labs.variant_setup(sheet, student)`) and `specs` the
+task's specification as that student reads it (passed only for a task with `specs:`); it runs the rig
+on it (noise from `rng`, the bench's quantisation) and measures as the sheet says, and raises `KeyError`
 for a task it does not model. `labs/builtin/system_id/honest.py` is the pattern.
 
 These figures are the "after" of issue 16: the built-in labs as retuned to meet the thresholds (the
@@ -71,7 +73,8 @@ def table(audit: SheetAudit) -> str:
 
 def markdown(audit: SheetAudit) -> str:
     """The audit as a Markdown table (docs/lab-audit.md), with the figures past their thresholds named."""
-    lines = [f"### {audit.lab}", "", "| task | kind | feedback | attempts | guess | copy | reference | honest | N | "
+    lines = [f"### {audit.lab}", "", f"Sheet `{audit.sha256[:12]}` (sha-256 of its text).", "",
+             "| task | kind | feedback | attempts | guess | copy | reference | honest | N | "
              "past thresholds |", "|---|---|---|---|---|---|---|---|---|---|"]
     for t in audit.tasks:
         honest = t.honest.text() if t.honest.rate is not None else t.honest.note

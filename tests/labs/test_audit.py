@@ -227,13 +227,28 @@ def test_a_scripted_blind_guesser_passes_a_motor_task_no_more_than_the_audit_say
     assert passed / 50 <= rate + margin, (passed, rate)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 16 open (N 100, 3 for setup/code): a copy passes 100 % on every setup and code task of pid_tuning, "
-    "nonlinear and load_emulation; a blind guess passes 100 % on pid_tuning/derivative_filter, nonlinear/rc, "
-    "acfc and spalc; sampling meets every threshold since its version 4 (tests/labs/builtin/test_sampling.py)"))
 def test_the_builtin_labs_meet_their_thresholds(audits):
-    warnings = [w for audit in audits.values() for w in audit.warnings()]
-    assert not warnings, "\n".join(warnings)
+    """Answer and recording tasks at N = 100, every figure. Setup and code tasks run the rig per variant (the
+    nonlinear lab's six tasks at 40 are 8 min of one core), so the suite holds their reference and honest
+    students to 100 % on its three; their guess and copy at 40 are in docs/lab-audit.md, checked below."""
+    for lab, audit in audits.items():
+        for t in audit.tasks:
+            if t.kind in ("answer", "recording"):
+                assert t.past() == [], (lab, t.task, t.warnings())
+            else:
+                assert t.reference.rate == 1.0 and t.honest.rate == 1.0, (lab, t.task, t.reference, t.honest)
+
+
+def test_the_audit_in_the_docs_is_of_these_sheets_and_within_every_threshold():
+    """docs/lab-audit.md (``python -m labs.audit_doc --run-variants 40``) names each sheet's hash: a sheet
+    changed since is an error here until the table is measured again, and no figure is past its threshold."""
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "lab-audit.md").read_text(encoding="utf-8")
+    for sheet in labs.builtin_sheets():
+        section = doc.split(f"### {sheet.id}\n", 1)[1].split("###", 1)[0]
+        assert f"Sheet `{sheet.sha256[:12]}`" in section, f"{sheet.id}: docs/lab-audit.md is of another sheet"
+        rows = [line for line in section.splitlines() if line.startswith("| ") and not line.startswith("| task")]
+        assert len(rows) == len(sheet.tasks)
+        assert all(row.rstrip().endswith("| none |") for row in rows), (sheet.id, rows)
 
 
 def test_an_uploaded_sheet_is_audited_from_its_truths_and_says_what_it_cannot_compute():

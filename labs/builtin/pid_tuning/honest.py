@@ -26,9 +26,9 @@ from .reference import design
 #: A P loop of Kp₀ = 1 on a 3 rad/s step: 3 V at the start, well inside the DAC's 10 V, so the rise is the
 #: linear loop's; it settles at about 1.8 rad/s, 180 tachometer codes.
 KP0, STEP_RAD_S, STEP_AT_S, RUN_S = 1.0, 3.0, 0.5, 3.5
-#: Two corrections after trying the first design on the bench, each try run three times and its overshoot
+#: Three corrections after trying the first design on the bench, each try run three times and its overshoot
 #: and rise averaged: one run's peak reads the tachometer's noise and its 0.5-point codes as well.
-ROUNDS, REPEATS = 2, 3
+ROUNDS, REPEATS = 3, 3
 
 
 def identify(bench: Values, rng: np.random.Generator) -> tuple[float, float, float]:
