@@ -8,9 +8,12 @@ import shutil
 from collections.abc import Callable, Iterator
 
 import pytest
+from pwdlib import PasswordHash
+from pwdlib.hashers.argon2 import Argon2Hasher
 
 import app  # noqa: F401  (first: it sets OpenBLAS to one thread before numpy loads; see app/__init__)
 import sandbox
+from app import security
 from hardware.emulator import EmulatorProcess
 
 
@@ -49,3 +52,24 @@ def rig_emulator() -> Iterator[EmulatorProcess]:
     """One emulator for a module; ``.address`` is its pyserial address, ``socket://127.0.0.1:PORT``."""
     with EmulatorProcess("tcp", seed=7) as emulator:
         yield emulator
+
+
+#: argon2id at its cheapest (one pass over 1 MiB, one lane): ~1 ms, where the server's own parameters cost
+#: ~0.4 s of CPU (3 passes over 64 MiB in 4 lanes) for every user a test adds and every login it makes.
+_CHEAP_HASH = PasswordHash((Argon2Hasher(time_cost=1, memory_cost=1024, parallelism=1),))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def cheap_password_hash(request) -> Iterator[None]:
+    """Passwords hashed and checked with cheap argon2 parameters in this module's in-process servers: the same
+    code (pwdlib's argon2id, the login gate, the unknown-user check against a dummy hash) at a thousandth of
+    the cost. A module whose point is what a real check costs (login storms, queues, limits) sets
+    ``REAL_PASSWORD_HASH = True`` and keeps the server's parameters. Hashes are verified with the parameters
+    stored in them, so a user added under either verifies under the other."""
+    if getattr(request.module, "REAL_PASSWORD_HASH", False):
+        yield
+        return
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(security, "_hasher", _CHEAP_HASH)
+        mp.setattr(security, "_DUMMY_HASH", _CHEAP_HASH.hash("dynolab-no-such-user"))
+        yield

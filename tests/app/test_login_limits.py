@@ -20,6 +20,8 @@ from sqlalchemy import select
 
 from app.models import LoginFailures
 
+#: The limits are measured against real checks (a flood costs a read, not an argon2 check): real parameters.
+REAL_PASSWORD_HASH = True
 # Long enough for five failed logins on a loaded 2-core machine (~0.5 s each), short for the sleeps.
 WINDOW_S = 6.0
 

@@ -6,6 +6,8 @@ import asyncio
 
 import httpx
 
+#: The queue fills only while real checks take their time: the server's own argon2 parameters.
+REAL_PASSWORD_HASH = True
 SERVER_SETTINGS = {"login_hash_concurrency": 1, "login_queue_max": 3}
 
 

@@ -18,6 +18,8 @@ import httpx
 # 10 + 20 connections held through the check and SQLite's writer lock: 60 at once overrun both, in 6 s of an
 # idle 2-core machine instead of 20. The class-sized storm (200, and the watcher's p99) is measured by
 # benchmarks/class_storm.py.
+#: The storm's point is what real password checks cost: the server's own argon2 parameters (tests/conftest.py).
+REAL_PASSWORD_HASH = True
 STORM = {"sqlite": 60, "postgres": 50}
 
 

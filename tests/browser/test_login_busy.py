@@ -20,6 +20,8 @@ from app.settings import Settings
 
 pytestmark = pytest.mark.browser
 
+#: The storm the page meets is one of real password checks: the server's own argon2 parameters.
+REAL_PASSWORD_HASH = True
 TIMEOUT_MS = 30_000
 
 
