@@ -110,6 +110,64 @@ def test_an_honest_student_reads_their_cells_ring_from_their_own_tap(course, wai
     assert graded["score"] == 1.0, graded["checks"]
 
 
+#: The sheet's weights, up and down, and how long each hangs: a few tenths of a second of a critically
+#: damped housing, the first tenth dropped as it creeps onto its reading.
+WEIGHTS_KG = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 2.5, 2.0, 1.5, 1.0, 0.5, 0.0)
+HOLD_SAMPLES, SETTLE_SAMPLES = 3_000, 1_000
+#: What the sheet states: the cell's 0.1 m lever and 44.5 N full scale, the conditioner's nominal 0.1 V/N,
+#: the ADC's 16 bits over ±5 V, the arm's 0.15 m.
+LEVER_M, FULL_SCALE_N, V_PER_N, LSB_V, ARM_M, G0 = 0.1, 44.5, 0.1, 10.0 / 2**16, 0.15, 9.80665
+
+
+@pytest.mark.parametrize("name", STUDENTS)
+def test_an_honest_student_calibrates_their_cell_with_dead_weights_they_hang_live(course, wait_for, name):
+    """Issue 17: the shaft still, the damper on, weights hung one at a time on the running bench (a live
+    PATCH each), the recording's ``calibration_torque`` column telling which weight each sample had; the
+    student averages each settled hold, fits the sheet's model by least squares and submits both tasks."""
+    s = course[name]
+    still = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
+             "load": {"profile": {"kind": "constant", "offset": 0.0}}, "rig": {"loadcell": {"damper": True}}}
+    r = s.post("/sessions", json={"rig": "fractional", "lab": "loadcell_calibration"})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert s.patch(f"/sessions/{sid}", json={"setup": still, "action": "run"}).status_code == 200
+    for m in WEIGHTS_KG:
+        start = s.get(f"/sessions/{sid}").json()["samples"]
+        r = s.patch(f"/sessions/{sid}", json={"setup": {"rig": {"calibration": {"mass_kg": m}}}})
+        assert r.status_code == 200, r.text
+        wait_for(lambda start=start: s.get(f"/sessions/{sid}").json()["samples"] >= start + HOLD_SAMPLES,
+                 timeout=120)
+    assert s.patch(f"/sessions/{sid}", json={"action": "stop"}).status_code == 200
+    csv = s.get(f"/sessions/{sid}/recording.csv")
+    assert csv.status_code == 200 and "calibration_torque [N·m]" in csv.text, csv.text[:300]
+    rows = [line for line in csv.text.splitlines() if line and not line.startswith("#")]
+    names = [h.split(" [")[0] for h in rows[0].split(",")]
+    data = np.loadtxt(io.StringIO("\n".join(rows[1:])), delimiter=",", ndmin=2)
+    torque, force = data[:, names.index("calibration_torque")], data[:, names.index("loadcell_force")]
+    # Each hold is a run of one applied torque; the recording's torque is m·g·L to the last digit.
+    edges = np.flatnonzero(np.diff(torque) != 0.0) + 1
+    holds = [(torque[a], force[a + SETTLE_SAMPLES:b]) for a, b in zip(np.r_[0, edges], np.r_[edges, len(torque)],
+                                                                      strict=True)]
+    holds = [(t, f) for t, f in holds if len(f) >= 500]
+    applied = np.array([t for t, _ in holds])
+    assert applied.max() == pytest.approx(3.0 * G0 * ARM_M, rel=1e-9)
+    reading = np.array([f.mean() for _, f in holds])
+    peak = int(np.argmax(applied))
+    branch = np.array([0.0 if i == 0 else -1.0 if i <= peak else 1.0 for i in range(len(holds))])
+    f_cell = applied / LEVER_M
+    basis = np.column_stack([np.ones_like(f_cell), f_cell, f_cell * (1 - f_cell / FULL_SCALE_N), branch / 2])
+    (a0, a1, a2, a3), *_ = np.linalg.lstsq(basis, reading, rcond=None)
+    cell = {"gain_error_pct": 100 * (a1 - 1), "offset_v": a0 * V_PER_N,
+            "nonlinearity_pct_fs": 100 * a2 / (4 * a1), "hysteresis_pct_fs": 100 * a3 / a1 / FULL_SCALE_N}
+    graded = _graded(s, "loadcell_calibration", "cell", cell)
+    assert graded["score"] == 1.0, (cell, graded["checks"])
+    counts = reading * V_PER_N / LSB_V
+    slope, intercept = np.polyfit(counts, applied, 1)
+    line = {"gain_nm_per_count": slope, "offset_counts": -intercept / slope, "oz_in_per_count": slope * 141.612}
+    graded = _graded(s, "loadcell_calibration", "calibration", line)
+    assert graded["score"] == 1.0, (line, graded["checks"])
+
+
 def _smallest_step(x: np.ndarray) -> float:
     """One code of a quantised signal: the smallest gap between the distinct values it took."""
     gaps = np.diff(np.unique(x))
