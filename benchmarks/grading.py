@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 import httpx  # noqa: E402
 import numpy as np  # noqa: E402
 
-import app  # noqa: E402, F401  (first: the floor grades with the server's one BLAS thread, see app/__init__)
+import app  # noqa: E402, F401  (first: the floor grades with the server's one BLAS thread, see sim/__init__)
 from labs.builtin.pid_tuning import reference as pid_reference  # noqa: E402
 
 PASSWORD = "benchmark-password"

@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import app  # noqa: E402, F401  (first: numpy with one BLAS thread, see app/__init__)
+import app  # noqa: E402, F401  (first: numpy with one BLAS thread, see sim/__init__)
 import labs  # noqa: E402
 from labs.audit import audit_sheet  # noqa: E402
 from labs.builtin import LABS  # noqa: E402

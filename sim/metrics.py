@@ -197,13 +197,21 @@ def _damped_sine_fit_hz(t: np.ndarray, x: np.ndarray, f0: float) -> tuple[float,
         c, d, lam, a, b, sigma, w = p
         return c + d * np.exp(-lam * tt) + np.exp(-sigma * tt) * (a * np.cos(w * tt) + b * np.sin(w * tt)) - xx
 
+    def jac(p: np.ndarray) -> np.ndarray:
+        # Exact, so the solver evaluates the model once a step instead of eight times (finite differences).
+        c, d, lam, a, b, sigma, w = p
+        slow, env, cos, sin = np.exp(-lam * tt), np.exp(-sigma * tt), np.cos(w * tt), np.sin(w * tt)
+        ring = env * (a * cos + b * sin)
+        return np.column_stack([np.ones_like(tt), slow, -tt * d * slow, env * cos, env * sin, -tt * ring,
+                                tt * env * (b * cos - a * sin)])
+
     w0 = 2 * np.pi * f0
     p0 = np.array([float(np.mean(xx[len(xx) // 2:])), 0.0, 50.0, float(ring[i0]), 0.0, 0.3 * f0, w0])
     # Decay rates and the frequency bounded: a rate past 1/dt or a frequency far off the peak is no ring's.
     inf, top = np.inf, 1.0 / dt
     bounds = ([-inf, -inf, 0.0, -inf, -inf, 0.0, 0.5 * w0], [inf, inf, top, inf, inf, top, 1.5 * w0])
     try:
-        fit = least_squares(resid, p0, x_scale="jac", max_nfev=400, bounds=bounds)
+        fit = least_squares(resid, p0, jac=jac, x_scale="jac", max_nfev=400, bounds=bounds)
     except (ValueError, np.linalg.LinAlgError):
         return None
     return (float(fit.x[6] / (2 * np.pi)), float(fit.cost)) if fit.success and fit.x[6] > 0 else None

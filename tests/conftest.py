@@ -11,7 +11,7 @@ import pytest
 from pwdlib import PasswordHash
 from pwdlib.hashers.argon2 import Argon2Hasher
 
-import app  # noqa: F401  (first: it sets OpenBLAS to one thread before numpy loads; see app/__init__)
+import app  # noqa: F401  (first: through sim it sets OpenBLAS to one thread before numpy loads; see sim/__init__)
 import sandbox
 from app import security
 from hardware.emulator import EmulatorProcess

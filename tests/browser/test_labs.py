@@ -274,6 +274,8 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         # "Submit this recording window": a window of the lab session's own recording, named by sample index.
         page.goto(lab_server.base_url + "/labs/loadcell_calibration")
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        # Version 3 calibrates with dead weights: the hung mass is the student's to set beside the sheet.
+        assert page.is_enabled("#f-rig-calibration-mass_kg")
         page.click("#run")
         page.wait_for_function("() => window.__lab.panel.samples > 600", timeout=TIMEOUT_MS)
         page.click("#stop")
