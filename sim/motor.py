@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import expm
@@ -85,13 +86,30 @@ class MotorParams:
 
 
 def discretise(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of (A, B) via one matrix exponential."""
+    """Exact zero-order-hold discretisation of (A, B) via one matrix exponential.
+
+    Remembered by value (read-only arrays): every configure packs a rig's three blocks, and a live change of
+    anything — a hung weight, a gain — configures again with the same plant; scipy's expm was most of what
+    a configure cost (60 % of the sampling lab's audit).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return _discretise(a.tobytes(), a.shape, b.tobytes(), b.shape, float(dt_s))
+
+
+@lru_cache(maxsize=4096)
+def _discretise(a_bytes: bytes, a_shape: tuple[int, ...], b_bytes: bytes, b_shape: tuple[int, ...],
+                dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.frombuffer(a_bytes).reshape(a_shape)
+    b = np.frombuffer(b_bytes).reshape(b_shape)
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = a
     block[:n, n:] = b
     e = expm(block * dt_s)
-    return e[:n, :n], e[:n, n:]
+    ad, bd = e[:n, :n].copy(), e[:n, n:].copy()
+    ad.setflags(write=False)
+    bd.setflags(write=False)
+    return ad, bd
 
 
 def discretise_stuck(motor: MotorParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
