@@ -223,13 +223,12 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
                                arg=[task, f"{n - 1} of {n} attempts left"], timeout=TIMEOUT_MS)
         shots(page, "student-answer-graded")
 
-        # A "score only" task: the score, no checks.
+        # The brake task (version 3: its one verdict is the score's, so it is told at once): one check.
         page.fill("#t-brake-k_brake", "1.0")  # far off: no points, so the gradebook test's override is the best
         page.click("#task-brake button[type=submit]")
-        page.wait_for_selector("#task-brake .feedback[data-status=graded]", timeout=GRADE_MS)
-        assert "of 5 points" in page.inner_text("#task-brake .sub-status")
-        assert page.locator("#task-brake table.checks").count() == 0
-        assert "score only" in page.inner_text("#task-brake .meta")
+        page.wait_for_selector("#task-brake .feedback[data-status=graded] table.checks", timeout=GRADE_MS)
+        assert "0 of 5 points" in page.inner_text("#task-brake .sub-status")
+        assert page.locator("#task-brake table.checks tbody tr").count() == 1
         page.click("#stop")
 
         # A controller-setup task: the setup comes from the rig's form; the grade plots each run against its envelope.
@@ -275,7 +274,7 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.goto(lab_server.base_url + "/labs/loadcell_calibration")
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
         # Version 3 calibrates with dead weights: the hung mass is the student's to set beside the sheet.
-        assert page.is_enabled("#f-rig-calibration-mass_kg")
+        assert page.is_enabled("#rig-rig-calibration-mass_kg")
         page.click("#run")
         page.wait_for_function("() => window.__lab.panel.samples > 600", timeout=TIMEOUT_MS)
         page.click("#stop")
@@ -501,6 +500,28 @@ def test_a_submission_whose_answer_was_lost_is_resent_with_its_key_and_filed_onc
         context.close()
 
 
+def test_a_score_only_task_shows_the_score_and_no_checks(browser, lab_server):
+    from labs.builtin import sheet_path
+
+    source = (sheet_path("system_id").read_text(encoding="utf-8").replace("id: system_id\n", "id: sysid_score\n", 1)
+              .replace("feedback: immediately", "feedback: score_only"))
+    with api_client(lab_server, "instructor") as teacher:
+        assert teacher.post("/labs", json={"source": source}).status_code == 201
+        assert teacher.post("/labs/sysid_score/publish", json={"course": "demo"}).status_code == 200
+    context, page, errors = open_page(browser)
+    with context:
+        log_in_at_bench(page, lab_server, "student")
+        page.goto(lab_server.base_url + "/labs/sysid_score")
+        page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
+        assert "score only" in page.inner_text("#task-brake .meta")
+        page.fill("#t-brake-k_brake", "1.0")
+        page.click("#task-brake button[type=submit]")
+        page.wait_for_selector("#task-brake .feedback[data-status=graded]", timeout=GRADE_MS)
+        assert "of 5 points" in page.inner_text("#task-brake .sub-status")
+        assert page.locator("#task-brake table.checks").count() == 0
+        assert not errors, errors
+
+
 def test_feedback_after_the_deadline_is_held_back_and_says_when(browser, lab_server):
     from labs.builtin import sheet_path
 
@@ -532,8 +553,16 @@ def test_feedback_after_the_deadline_is_held_back_and_says_when(browser, lab_ser
 
 def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, lab_server, shots):
     """A code task: the editor starts from the interface's skeleton; a syntax error comes back from the sandbox
-    with its line marked and no attempt spent; the PI written as code is graded, its runs plotted."""
-    from labs.builtin.pid_tuning.reference import PI_CODE
+    with its line marked and no attempt spent; the PI written as code is graded, its runs plotted. Since
+    pid_tuning v4 the gains must meet the student's own spec on their own motor: the test writes the
+    reference's design for them, from the variant and specs the instructor exports."""
+    from labs.builtin.pid_tuning import reference
+
+    with api_client(lab_server, "instructor") as teacher:
+        exported = teacher.get("/courses/demo/labs/pid_tuning/variants").json()["data"]
+    mine = next(d for d in exported if d["student"] == "student")
+    source = labs.GivenVariant(mine["variant"], noise_seed=mine["noise_seed"], student="student", specs=mine["specs"])
+    pi_code = reference.answer("speed_code", "student", source)["code"]
 
     context, page, errors = open_page(browser)
     try:
@@ -543,7 +572,7 @@ def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, l
         task, editor = "#task-speed_code", "#t-speed_code-code"
         assert "class Controller:" in page.input_value(editor)
         assert "sample_period_s" in page.input_value(editor)
-        page.fill(editor, PI_CODE.replace("def step(self, t, m):", "def step(self, t, m)"))
+        page.fill(editor, pi_code.replace("def step(self, t, m):", "def step(self, t, m)"))
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=error]", timeout=GRADE_MS)
         feedback = page.inner_text(f"{task} .feedback")
@@ -551,7 +580,7 @@ def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, l
         assert "SyntaxError (line 12)" in feedback
         assert page.inner_text(f"{task} .code-gutter .bad").strip() == "12"
         shots(page, "student-code-syntax-error")
-        page.fill(editor, PI_CODE + "print('settled, I hope')\n")
+        page.fill(editor, pi_code + "print('settled, I hope')\n")
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
         assert "10 of 10 points" in page.inner_text(f"{task} .sub-status")
