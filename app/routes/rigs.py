@@ -13,14 +13,24 @@ from ..schemas import RigPublic, RigsPublic, setup_component
 router = APIRouter(prefix="/rigs", tags=["rigs"])
 
 
+def short_name(title: str) -> str:
+    """The rig in a few words for a menu or a session's name: what sim's title says in its brackets.
+
+    "Fractional-horsepower dynamometer (DC motor + hysteresis brake)" → "DC motor + hysteresis brake"; a
+    title without brackets is its own short name.
+    """
+    inside = title.partition("(")[2].rpartition(")")[0].strip()
+    return inside[:1].upper() + inside[1:] if inside else title
+
+
 @router.get("", response_model=RigsPublic)
 async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
-    """Each rig: its columns and units, its settings (defaults, ranges, units, labels, when each applies)."""
+    """Each rig: its names, its columns and units, its settings (defaults, ranges, units, labels, when each applies)."""
     data = []
     for kind in live.kinds.values():
         defaults = kind.settings.defaults()
         loop = kind.settings.loop_unit_of(defaults)
-        data.append(RigPublic(rig=kind.name, title=kind.title, columns=list(kind.columns),
+        data.append(RigPublic(rig=kind.name, name=short_name(kind.title), title=kind.title, columns=list(kind.columns),
                               units=kind.column_units(defaults), column_units=dict(kind.units),
                               defaults=nest(defaults), settings=[s.describe(loop) for s in kind.settings],
                               loop_unit=kind.settings.loop_unit.describe(),

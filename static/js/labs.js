@@ -3,13 +3,14 @@
 
 import { describe, get } from "./api.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
-import { deadlineOf, RIG_NAMES } from "./sheetview.js";
+import { deadlineOf } from "./sheetview.js";
 
 async function start() {
   const user = await requireLogin($("labs"));
   renderNav(user);
   renderWho(user);
-  const labs = (await get("/labs")).data;
+  const [labs, rigs] = (await Promise.all([get("/labs"), get("/rigs")])).map((answer) => answer.data);
+  const rigName = Object.fromEntries(rigs.map((r) => [r.rig, r.name]));
   $("labs-title").textContent = user.course ? `Labs of ${user.course}` : "Labs";
   $("labs-hint").textContent = labs.length ? "Open a lab to work it on your own rig beside its sheet."
     : "No lab is published to your course yet.";
@@ -21,7 +22,7 @@ async function start() {
     const tasks = lab.tasks?.length;
     return el("li", { class: "card lab-item", "data-lab": lab.id },
       el("a", { href: `/labs/${encodeURIComponent(lab.id)}`, class: "lab-link", text: lab.title }),
-      el("span", { class: "meta", text: [RIG_NAMES[lab.rig] ?? lab.rig, tasks ? `${tasks} tasks` : null,
+      el("span", { class: "meta", text: [rigName[lab.rig] ?? lab.rig, tasks ? `${tasks} tasks` : null,
         deadline ? `due ${when(deadline)}` : "no deadline"].filter(Boolean).join(" · ") }));
   }));
   window.__labs = { labs, ready: true };

@@ -18,7 +18,6 @@ const MESSAGE_MS = { info: 5000, error: 15000 };
 // The sessions list (names, status, how much is recorded) is fetched this often while the tab is shown.
 const LIST_REFRESH_MS = 2000;
 const WINDOW_KEY = "dynolab.plotWindowS";
-const RIG_NAMES = { fractional: "Motor + brake", dynamic: "Two machines" };
 
 const state = {
   user: null,
@@ -67,8 +66,11 @@ export function clearMessages() {
   $("messages").replaceChildren();
 }
 
+/** A rig's short name as GET /rigs gives it ("DC motor + hysteresis brake"). */
+const rigName = (rig) => state.rigs[rig]?.name ?? rig;
+
 // An instructor's list holds the course's sessions too: those say whose they are.
-const sessionLabel = (s) => `${s.name || `${s.hardware?.name ?? RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
+const sessionLabel = (s) => `${s.name || `${s.hardware?.name ?? rigName(s.rig)} ${String(s.id).slice(0, 6)}`}${
   s.owner && state.user && s.owner.id !== state.user.id ? ` (${s.owner.username})` : ""}`;
 
 async function guarded(action) {
@@ -136,14 +138,20 @@ async function loadPlots() {
   }
 }
 
+/** The rigs the server runs, and the rig chooser from them: each by its short name, its title on hover. */
 async function loadRigs() {
   const rigs = (await get("/rigs")).data;
   state.rigs = Object.fromEntries(rigs.map((r) => [r.rig, r]));
-  for (const option of $("rig-kind").options) {
-    const rig = state.rigs[option.value];
-    option.disabled = !rig;
-    option.title = rig ? rig.title : "not available on this server";
-  }
+  const select = $("rig-kind");
+  const keep = select.value;
+  select.replaceChildren(...rigs.map((r) => {
+    const option = document.createElement("option");
+    option.value = r.rig;
+    option.textContent = r.name;
+    option.title = r.title;
+    return option;
+  }));
+  if (state.rigs[keep]) select.value = keep;
 }
 
 /** The chooser: the simulator, then each hardware rig of the course with the student's booking. */
@@ -244,7 +252,7 @@ async function newSession() {
     showMessage(`You have no slot of ${hardware.name} on now: book one in “Booking slots” first.`);
     return;
   }
-  const label = hardware ? hardware.name : RIG_NAMES[rig] ?? rig;
+  const label = hardware ? hardware.name : rigName(rig);
   const count = state.sessions.filter((s) => (hardware ? s.hardware?.id === hardware.id : !s.hardware && s.rig === rig))
     .length;
   const name = `${label} ${count + 1}`;

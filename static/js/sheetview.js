@@ -6,8 +6,6 @@
 import { renderMarkdown } from "./markdown.js";
 import { el, when } from "./page.js";
 
-export const RIG_NAMES = { fractional: "Motor + brake rig", dynamic: "Two-machine (LV) rig" };
-
 /** The lab's deadline for `course` (else its first publication's). */
 export function deadlineOf(lab, course) {
   const pubs = lab.publications ?? [];
@@ -39,7 +37,7 @@ export async function renderSheet(root, lab, course, variant = null, rig = null)
   }
   root.replaceChildren(
     el("header", { class: "sheet-head" }, el("h2", { class: "lab-title", text: lab.title }),
-      el("p", { class: "meta", text: [RIG_NAMES[lab.rig] ?? lab.rig, lab.version ? `version ${lab.version}` : null,
+      el("p", { class: "meta", text: [rig?.name ?? lab.rig, lab.version ? `version ${lab.version}` : null,
         deadline ? `deadline ${when(deadline)}` : "no deadline"].filter(Boolean).join(" · ") })),
     ...(rows.length ? [el("div", { class: "variant" }, ...rows)] : []),
     body);

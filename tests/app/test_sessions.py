@@ -150,6 +150,9 @@ def test_rigs_lists_schema_and_defaults(student):
     assert kp["minimum"] == 0 and kp["maximum"] == 1000 and kp["x-unit"] == "V/(rad/s)"
     dyn = rigs["dynamic"]
     assert "shaft_torque" in dyn["columns"]
+    # The pages' short name for each rig is a part of sim's title, not a second wording.
+    for rig in rigs.values():
+        assert rig["name"] and rig["name"].lower() in rig["title"].lower() and len(rig["name"]) < len(rig["title"])
     assert dyn["defaults"]["rig"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
     assert dyn["defaults"]["load"]["inertia"]["inertia_kg_m2"] == 0.08
 

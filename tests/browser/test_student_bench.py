@@ -86,7 +86,9 @@ def test_the_first_login_opens_one_session(browser, bench_server):
         bench_server.log_in(page, name, "first-login-pass")
         page.wait_for_timeout(500)
         assert page.evaluate("() => window.__bench.sessions.length") == 1
-        assert page.inner_text("#session-name").startswith("Motor + brake")
+        # Named after its rig as GET /rigs names it (the page types no rig name of its own).
+        rig_name = page.evaluate("() => window.__bench.rigs.fractional.name")
+        assert page.inner_text("#session-name") == f"{rig_name} 1"
         assert not errors, errors
     finally:
         context.close()
