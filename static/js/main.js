@@ -123,7 +123,7 @@ async function loadPlots() {
   if (state.plots) return;
   try {
     const { default: uPlot } = await import("/static/vendor/uplot/uPlot.esm.js");
-    state.plots = new LivePlots($("plot-area"), uPlot);
+    state.plots = new LivePlots($("plot-area"), uPlot, state.rigs);
     const saved = Number(localStorage.getItem(WINDOW_KEY));
     if ([5, 10, 30].includes(saved)) {
       $("plot-window").value = String(saved);
@@ -411,8 +411,8 @@ function renderLink(session) {
 }
 
 function renderReadout(data) {
-  const overlay = state.session && OVERLAYS[state.session.rig];
-  if (overlay) $("readout").textContent = overlay.readout(data, state.form.values);
+  const rig = state.session?.rig;
+  if (OVERLAYS[rig]) $("readout").textContent = OVERLAYS[rig].readout(data, state.form.values, state.rigs[rig].column_units);
 }
 
 function queueApply(keys) {

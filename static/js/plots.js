@@ -3,47 +3,62 @@
 // Each chart's legend names its colours and shows the values under the
 // cursor (the newest ones when the cursor is elsewhere).
 
-import { fmt, loadcellTorqueOzIn } from "./units.js";
+import { fmt, loadcellTorqueOzIn, OZ_IN } from "./units.js";
 
 const PLOT_STEP_S = 0.005;
 const COLOURS = { ref: "#9aa4b2", meas: "#1f6feb", true: "#e8590c", u: "#2f9e44", brake: "#ae3ec9", lc: "#c92a2a" };
 
-/** What each chart shows, per rig: series are [label, colour, column(s) read, value(sample row, loop)]. */
+/**
+ * What each chart shows, per rig: series are [label, colour, column(s) read, value(sample row, loop)]. A chart's
+ * unit is its columns' as GET /rigs serves them (chartUnit); `display` names the unit of a chart that converts
+ * its column for display (the load cell's force, drawn as the torque on its arm in oz-in: units.js).
+ */
 export const CHART_SETS = {
   fractional: [
-    { id: "angle", title: "Angle", unit: "rad", series: [
+    { id: "angle", title: "Angle", series: [
       ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "position" ? s.reference : null)],
       ["encoder (measured)", COLOURS.meas, ["position"], (s) => s.position],
       ["true θ (model)", COLOURS.true, ["theta"], (s) => s.theta]] },
-    { id: "speed", title: "Speed", unit: "rad/s", series: [
+    { id: "speed", title: "Speed", series: [
       ["reference", COLOURS.ref, ["reference"], (s, loop) => (loop === "velocity" ? s.reference : null)],
       ["measured", COLOURS.meas, ["velocity"], (s) => s.velocity],
       ["true ω (model)", COLOURS.true, ["omega"], (s) => s.omega]] },
-    { id: "control", title: "Control voltage", unit: "V", series: [["u", COLOURS.u, ["control"], (s) => s.control]] },
-    { id: "brake", title: "Brake torque", unit: "N·m", series: [
+    { id: "control", title: "Control voltage", series: [["u", COLOURS.u, ["control"], (s) => s.control]] },
+    { id: "brake", title: "Brake torque", series: [
       ["brake", COLOURS.brake, ["brake_torque"], (s) => s.brake_torque]] },
-    { id: "loadcell", title: "Load cell (as torque)", unit: "oz-in", series: [
+    { id: "loadcell", title: "Load cell (as torque)", display: OZ_IN, series: [
       ["load cell", COLOURS.lc, ["loadcell_force"],
         (s, _loop, plots) => (s.loadcell_force === undefined || plots.loadcellArmM === null ? null
           : loadcellTorqueOzIn(s.loadcell_force, plots.loadcellArmM))]] },
   ],
   dynamic: [
-    { id: "angle", title: "Angle", unit: "rad", series: [["shaft", COLOURS.meas, ["position"], (s) => s.position]] },
-    { id: "speed", title: "Speed", unit: "rad/s", series: [
+    { id: "angle", title: "Angle", series: [["shaft", COLOURS.meas, ["position"], (s) => s.position]] },
+    { id: "speed", title: "Speed", series: [
       ["trajectory", COLOURS.ref, ["trajectory_velocity"], (s) => s.trajectory_velocity],
       ["measured", COLOURS.meas, ["measured_velocity"], (s) => s.measured_velocity],
       ["true (model)", COLOURS.true, ["velocity"], (s) => s.velocity]] },
-    { id: "control", title: "Armature voltages", unit: "V", series: [
+    { id: "control", title: "Armature voltages", series: [
       ["drive", COLOURS.u, ["drive_voltage"], (s) => s.drive_voltage],
       ["load", COLOURS.brake, ["load_voltage"], (s) => s.load_voltage]] },
-    { id: "torque", title: "Machine torques", unit: "N·m", series: [
+    { id: "torque", title: "Machine torques", series: [
       ["drive", COLOURS.u, ["drive_torque"], (s) => s.drive_torque],
       ["load", COLOURS.brake, ["load_torque"], (s) => s.load_torque]] },
-    { id: "transducer", title: "Torque transducer", unit: "N·m", series: [
+    { id: "transducer", title: "Torque transducer", series: [
       ["transducer", COLOURS.lc, ["transducer_torque"], (s) => s.transducer_torque]] },
   ],
 };
 export const CHARTS = CHART_SETS.fractional;
+
+/**
+ * A chart's unit: the one GET /rigs gives its columns (RigPublic.column_units). A column whose unit is the
+ * loop's ("loop unit": the reference) is left out — it is drawn only on the chart whose unit the loop has.
+ */
+export function chartUnit(chart, columnUnits = {}) {
+  if (chart.display) return chart.display;
+  const units = new Set(chart.series.flatMap(([, , columns]) => columns.map((c) => columnUnits[c]))
+    .filter((unit) => unit && !unit.includes("loop unit")));
+  return [...units].join(", ");
+}
 
 /**
  * The y-range of a chart from its data's [lo, hi]. A constant reads as its value (0 to twice it, not
@@ -107,9 +122,11 @@ class Ring {
 }
 
 export class LivePlots {
-  constructor(container, uPlot) {
+  /** `rigs`: GET /rigs' entries by rig name, whose column units the charts show. */
+  constructor(container, uPlot, rigs = {}) {
     this.container = container;
     this.uPlot = uPlot;
+    this.rigs = rigs;
     this.windowS = 10;
     this.loop = "velocity";
     /** The session's rig.loadcell.arm_m: the load cell's force is drawn as the torque on this arm. */
@@ -156,6 +173,8 @@ export class LivePlots {
   build() {
     this.container.replaceChildren();
     this.charts.clear();
+    const columnUnits = this.rigs[this.rig]?.column_units ?? {};
+    const seconds = columnUnits.t;
     for (const chart of this.set) {
       const box = document.createElement("div");
       box.className = "plot";
@@ -165,19 +184,19 @@ export class LivePlots {
       head.className = "plot-head";
       const title = document.createElement("span");
       title.className = "title";
-      title.textContent = `${chart.title} [${chart.unit}]`;
+      const unit = chartUnit(chart, columnUnits);
+      title.textContent = `${chart.title} [${unit}]`;
       head.append(title);
       box.append(head);
       this.container.append(box);
-      const unit = chart.unit;
       const opts = {
         width: 400, height: 100,
         legend: { show: true, live: true },
         cursor: { sync: { key: "bench" }, drag: { x: false, y: false } },
         scales: { x: { time: false }, y: { range: (u, lo, hi) => yRange(lo, hi) } },
-        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: axisWidth, space: 16 }],  // 16 px a tick: a 90 px chart still gets 3–4 numbers
+        axes: [{ size: 24, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} ${seconds}`) }, { size: axisWidth, space: 16 }],  // 16 px a tick: a 90 px chart still gets 3–4 numbers
         series: [
-          { label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} s`) },
+          { label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} ${seconds}`) },
           ...chart.series.map(([label, stroke]) => ({
             label, stroke, width: 1.25, spanGaps: false,
             value: (u, v) => (v == null ? "—" : `${fmt(v, 3)} ${unit}`),

@@ -29,7 +29,7 @@ export class RigPanel {
     this.form.onInvalid = (msg) => showMessage(msg);
     this.form.load(flatten(session.setup));
     if (uPlot) {
-      this.plots = new LivePlots(parts.plots, uPlot);
+      this.plots = new LivePlots(parts.plots, uPlot, { [rigInfo.rig]: rigInfo });
       this.plots.configure(session.rig, session.unmeasured ?? []);
       this.plots.setWindow(10);
       this.plots.reset(session.sample_period_s);

@@ -1,9 +1,11 @@
 // What each rig's page says and how its form is laid out. Presentation only:
 // every default, range, unit and label comes from the server (GET /api/v1/rigs).
 
-import { fmt, loadcellNote, loadcellTorqueOzIn } from "./units.js";
+import { fmt, loadcellNote, loadcellTorqueOzIn, OZ_IN } from "./units.js";
 
 const last = (data, name) => (data[name] && data[name].length ? data[name][data[name].length - 1] : undefined);
+/** A column's newest value with its unit as GET /rigs serves it (`units`: RigPublic.column_units). */
+const newest = (data, units, name, digits) => `${fmt(last(data, name), digits)} ${units[name] ?? ""}`.trim();
 
 export const OVERLAYS = {
   fractional: {
@@ -25,12 +27,12 @@ export const OVERLAYS = {
       "rig.calibration.mass_kg": "Hang it with the shaft still (motor off, or the brake holding it): the load " +
         "cell then reads m·g·L on top of any brake torque.",
     },
-    readout: (data, setup) => {
+    readout: (data, setup, units) => {
       const force = last(data, "loadcell_force");
       const arm = setup["rig.loadcell.arm_m"];
-      return `t = ${fmt(last(data, "t"), 2)} s · ω = ${fmt(last(data, "velocity"), 2)} rad/s · ` +
-        `u = ${fmt(last(data, "control"), 2)} V · load cell ` +
-        `${fmt(force === undefined ? undefined : loadcellTorqueOzIn(force, arm), 2)} oz-in`;
+      return `t = ${newest(data, units, "t", 2)} · ω = ${newest(data, units, "velocity", 2)} · ` +
+        `u = ${newest(data, units, "control", 2)} · load cell ` +
+        `${fmt(force === undefined ? undefined : loadcellTorqueOzIn(force, arm), 2)} ${OZ_IN}`;
     },
     unitNote: (setup) => loadcellNote(setup["rig.loadcell.arm_m"]),
     viewHint: "Shaft and encoder disc turn with the measured angle; the brake housing glows with coil current; " +
@@ -50,8 +52,9 @@ export const OVERLAYS = {
     notes: {
       "load.kind": "The load machine, under LV control, makes the drive feel this mechanical system.",
     },
-    readout: (data) => `t = ${fmt(last(data, "t"), 2)} s · ω = ${fmt(last(data, "velocity"), 2)} rad/s · ` +
-      `drive ${fmt(last(data, "drive_torque"), 1)} N·m · transducer ${fmt(last(data, "transducer_torque"), 1)} N·m`,
+    readout: (data, _setup, units) => `t = ${newest(data, units, "t", 2)} · ` +
+      `ω = ${newest(data, units, "velocity", 2)} · drive ${newest(data, units, "drive_torque", 1)} · ` +
+      `transducer ${newest(data, units, "transducer_torque", 1)}`,
     unitNote: () => "Torques in N·m, currents in A, speed in rad/s: everything is SI. The gap is the backlash " +
       "shaft's twist beyond its free play (rad).",
     viewHint: "The drive and load machines turn with the measured angle; the load machine glows with its " +

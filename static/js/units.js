@@ -1,5 +1,8 @@
 // Display units. The samples arrive in SI; the page converts only here.
 
+/** The unit the rig's display shows the load cell in (the one signal the page does not show in SI). */
+export const OZ_IN = "oz-in";
+
 /** 1 oz-in = 7.0616 mN·m (ounce-force inch). */
 export const NM_PER_OZ_IN = 7.0616e-3;
 

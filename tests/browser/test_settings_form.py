@@ -7,6 +7,8 @@ overlay only groups them. A rig's page shows its own captions.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from sim.rigs import RIGS
@@ -16,8 +18,16 @@ pytestmark = pytest.mark.browser
 TIMEOUT_MS = 20_000
 #: The page shows these in another unit than SI (said next to the field).
 DISPLAY_UNITS = {"rig.sample_period_s": "ms"}
+#: Each rig's charts as the student reads their heads: the units are the columns' (GET /rigs), the load
+#: cell's the rig display's.
+CHARTS = {"fractional": ["Angle [rad]", "Speed [rad/s]", "Control voltage [V]", "Brake torque [N·m]",
+                         "Load cell (as torque) [oz-in]"],
+          "dynamic": ["Angle [rad]", "Speed [rad/s]", "Armature voltages [V]", "Machine torques [N·m]",
+                      "Torque transducer [N·m]"]}
 
 
+def chart_titles(page) -> list[str]:
+    return page.eval_on_selector_all(".plot-head .title", "els => els.map((e) => e.textContent)")
 
 
 def open_rig(page, rig: str) -> None:
@@ -52,6 +62,7 @@ def test_every_setting_is_a_control_with_its_unit_shown_only_when_it_applies(bro
         bench_server.log_in(page)
         open_rig(page, rig)
         kind = RIGS[rig]
+        assert chart_titles(page) == CHARTS[rig]
         values = kind.settings.defaults()
         found = controls(page)
         assert set(found) == set(kind.settings.paths)
@@ -106,6 +117,9 @@ def test_the_dynamic_rig_sets_its_load_with_units_and_shows_its_own_captions(bro
         page.click("#run")
         page.wait_for_function("() => window.__bench.samples > 2000", timeout=TIMEOUT_MS)
         assert "transducer" in page.inner_text("#readout") and "oz-in" not in page.inner_text("#readout")
+        # The readout's units are the columns' as GET /rigs serves them.
+        assert re.fullmatch(r"t = \S+ s · ω = \S+ rad/s · drive \S+ N·m · transducer \S+ N·m",
+                            page.inner_text("#readout")), page.inner_text("#readout")
         page.click("#stop")
         shots(page, "dynamic-backlash")
     finally:
