@@ -185,7 +185,7 @@ class SessionsPublic(BaseModel):
 
 class RigPublic(BaseModel):
     rig: str
-    name: str = Field(description="The rig in a few words, as the pages name it (the bracketed part of title).")
+    name: str = Field(description="The rig in a few words, as the pages name it (title says it in full).")
     title: str
     columns: list[str]
     units: dict[str, str] = Field(description="Each column's unit at the default setup.")

@@ -13,14 +13,11 @@ from ..schemas import RigPublic, RigsPublic, setup_component
 router = APIRouter(prefix="/rigs", tags=["rigs"])
 
 
-def short_name(title: str) -> str:
-    """The rig in a few words for a menu or a session's name: what sim's title says in its brackets.
-
-    "Fractional-horsepower dynamometer (DC motor + hysteresis brake)" → "DC motor + hysteresis brake"; a
-    title without brackets is its own short name.
-    """
-    inside = title.partition("(")[2].rpartition(")")[0].strip()
-    return inside[:1].upper() + inside[1:] if inside else title
+#: Each rig in a few words, for the pages' rig menu, a new session's name and a lab's head. sim's title
+#: is a sentence ("Fractional-horsepower dynamometer (DC motor + hysteresis brake)") that clips the menu
+#: and the session's name on a laptop; sim declares no short name yet, so it is declared here, once
+#: (tests/app/test_sessions.py holds every rig to one). Its place is beside the title in sim's RigKind.
+SHORT_NAMES = {"fractional": "Motor + brake", "dynamic": "Two machines (LV)"}
 
 
 @router.get("", response_model=RigsPublic)
@@ -30,7 +27,7 @@ async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
     for kind in live.kinds.values():
         defaults = kind.settings.defaults()
         loop = kind.settings.loop_unit_of(defaults)
-        data.append(RigPublic(rig=kind.name, name=short_name(kind.title), title=kind.title, columns=list(kind.columns),
+        data.append(RigPublic(rig=kind.name, name=SHORT_NAMES[kind.name], title=kind.title, columns=list(kind.columns),
                               units=kind.column_units(defaults), column_units=dict(kind.units),
                               defaults=nest(defaults), settings=[s.describe(loop) for s in kind.settings],
                               loop_unit=kind.settings.loop_unit.describe(),

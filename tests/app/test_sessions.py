@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from app.routes.rigs import SHORT_NAMES
+from sim.rigs import RIGS
+
 SERVER_SETTINGS = {"max_live_per_student": 2, "max_sessions_per_student": 6}
 # Every valid fractional setup stays bounded (the ranges see to it); a shaft this stiff on a load this light
 # rings at ω·dt ≈ 3.2 at 100 µs, past where the LV trajectory's RK4 step is stable, and the emulation diverges.
@@ -150,9 +153,10 @@ def test_rigs_lists_schema_and_defaults(student):
     assert kp["minimum"] == 0 and kp["maximum"] == 1000 and kp["x-unit"] == "V/(rad/s)"
     dyn = rigs["dynamic"]
     assert "shaft_torque" in dyn["columns"]
-    # The pages' short name for each rig is a part of sim's title, not a second wording.
+    # Every rig has the short name the pages show (the menu, a new session's name), shorter than its title.
+    assert set(SHORT_NAMES) == set(RIGS) == set(rigs)
     for rig in rigs.values():
-        assert rig["name"] and rig["name"].lower() in rig["title"].lower() and len(rig["name"]) < len(rig["title"])
+        assert rig["name"] == SHORT_NAMES[rig["rig"]] and len(rig["name"]) <= 20 < len(rig["title"])
     assert dyn["defaults"]["rig"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
     assert dyn["defaults"]["load"]["inertia"]["inertia_kg_m2"] == 0.08
 
