@@ -3,7 +3,7 @@
 
 import { describe, get } from "./api.js";
 import { initGradebook, refreshGradebook } from "./gradebook.js";
-import { $, el, renderNav, renderWho, requireLogin, showMessage } from "./page.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage, topBar } from "./page.js";
 import { initRigs, refreshRigs, setRigStudents } from "./rigadmin.js";
 import { initRoster, refreshRoster } from "./roster.js";
 import { initSheets, setStudents } from "./sheets.js";
@@ -49,6 +49,7 @@ async function refreshSessions() {
 }
 
 async function start() {
+  topBar();
   const main = $("instructor");
   state.user = await requireLogin(main);
   renderNav(state.user);

@@ -8,7 +8,7 @@ import { ApiError, describe, get, post } from "./api.js";
 import { answerForm } from "./answerform.js";
 import { linkLine, loadHardware, rigLabel } from "./booking.js";
 import { loadUPlot, renderSubmission } from "./feedback.js";
-import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage, topBar, when } from "./page.js";
 import { RigPanel } from "./rigpanel.js";
 import { deadlineOf, renderSheet, specBox } from "./sheetview.js";
 import { fmt } from "./units.js";
@@ -219,6 +219,7 @@ async function refreshLink(sessionId) {
 }
 
 async function start() {
+  topBar();
   state.user = await requireLogin($("lab"));
   renderNav(state.user);
   renderWho(state.user);

@@ -2,10 +2,11 @@
 // and tasks, linking to the sheet beside the student's rig.
 
 import { describe, get } from "./api.js";
-import { $, el, renderNav, renderWho, requireLogin, showMessage, when } from "./page.js";
+import { $, el, renderNav, renderWho, requireLogin, showMessage, topBar, when } from "./page.js";
 import { deadlineOf } from "./sheetview.js";
 
 async function start() {
+  topBar();
   const user = await requireLogin($("labs"));
   renderNav(user);
   renderWho(user);

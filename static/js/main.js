@@ -6,15 +6,13 @@ import { bookedNow, linkLine, loadHardware, renderSlots, rigLabel } from "./book
 import { SettingsForm } from "./controls.js";
 import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
-import { renderNav } from "./page.js";
+import { clearMessages, renderNav, showMessage, topBar } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { flatten, groupsFor, toPatch } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 const $ = (id) => document.getElementById(id);
 const APPLY_DELAY_MS = 250;
-// How long a message stays unless dismissed: news briefly, a problem long enough to read.
-const MESSAGE_MS = { info: 5000, error: 15000 };
 // The sessions list (names, status, how much is recorded) is fetched this often while the tab is shown.
 const LIST_REFRESH_MS = 2000;
 const WINDOW_KEY = "dynolab.plotWindowS";
@@ -43,28 +41,6 @@ const codePanel = new CodePanel($("my-code"), {
       "back to it (the loop still says what the reference is)." : null),
 });
 state.code = codePanel;
-
-/** One message at a time, in one place under the top bar: a new one replaces the old; each can be
- * dismissed and goes by itself after a while. */
-export function showMessage(text, kind = "error") {
-  const box = document.createElement("div");
-  box.className = `message ${kind === "info" ? "info" : ""}`;
-  box.setAttribute("role", kind === "info" ? "status" : "alert");
-  const words = document.createElement("span");
-  words.textContent = text;
-  const close = document.createElement("button");
-  close.type = "button";
-  close.textContent = "×";
-  close.setAttribute("aria-label", "Dismiss");
-  close.onclick = () => box.remove();
-  box.append(words, close);
-  $("messages").replaceChildren(box);
-  setTimeout(() => box.remove(), MESSAGE_MS[kind] ?? MESSAGE_MS.error);
-}
-
-export function clearMessages() {
-  $("messages").replaceChildren();
-}
 
 /** A rig's short name as GET /rigs gives it ("DC motor + hysteresis brake"). */
 const rigName = (rig) => state.rigs[rig]?.name ?? rig;
@@ -536,6 +512,7 @@ function wire() {
 }
 
 async function start() {
+  topBar();
   wire();
   try {
     await showBench(await get("/auth/me"));

@@ -1,6 +1,6 @@
-// What every page shares: the one message strip under the top bar, the
-// login card, the top bar's links (an instructor is offered the instructor
-// page, a student the lab list) and a tiny DOM helper.
+// What every page shares: the top bar with the one message strip under it,
+// the login card, the top bar's links (an instructor is offered the
+// instructor page, a student the lab list) and a tiny DOM helper.
 
 import { describe, get, logIn, post } from "./api.js";
 
@@ -21,6 +21,19 @@ export function el(tag, attrs = {}, ...children) {
   }
   node.append(...children.filter((c) => c !== null && c !== undefined));
   return node;
+}
+
+/**
+ * The top bar of every page, built here rather than typed in each: a page has an empty
+ * `<header class="topbar">` (the bench puts its session picker in it) and this fills it in around what the
+ * page put there — the name, the links (renderNav), then the user with a logout (renderWho) — with the
+ * one place for messages under it, in the page's flow, so that a message never covers a chart.
+ */
+export function topBar(header = document.querySelector("header.topbar")) {
+  header.prepend(el("h1", { text: "DynoLab" }), el("nav", { class: "nav", id: "nav", hidden: true }));
+  header.append(el("div", { class: "who", id: "who", hidden: true }, el("span", { id: "who-name" }),
+    el("button", { type: "button", id: "logout", class: "quiet", text: "Log out" })));
+  header.after(el("div", { id: "messages", class: "messages", role: "status", "aria-live": "polite" }));
 }
 
 /** One message at a time, in one place under the top bar; each can be dismissed and goes by itself. */

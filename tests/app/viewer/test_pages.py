@@ -22,6 +22,21 @@ def test_bench_page_is_served_at_the_root(client):
     assert client.get("/lab", follow_redirects=False).status_code == 307
 
 
+#: Each page and the module that builds it.
+PAGES = {"/": "main.js", "/labs": "labs.js", "/labs/system_id": "lab.js", "/instructor": "instructor.js",
+         "/docs/lab-sheets": "reference.js"}
+
+
+@pytest.mark.parametrize("path", PAGES)
+def test_every_page_leaves_its_top_bar_to_page_js(client, path):
+    """One top bar for every page: page.js's topBar() fills the page's empty header; no page types its own."""
+    html = client.get(path).text
+    assert html.count('<header class="topbar">') == 1
+    for piece in ("<h1>DynoLab</h1>", 'id="nav"', 'id="who"', 'id="logout"', 'id="messages"'):
+        assert piece not in html, (path, piece)
+    assert "topBar();" in (pages.STATIC_DIR / "js" / PAGES[path]).read_text()
+
+
 @pytest.mark.parametrize("path, kind", [("js/main.js", "text/javascript"), ("css/bench.css", "text/css"),
                                         ("js/units.js", "text/javascript")])
 def test_static_files_have_their_types(client, path, kind):
