@@ -30,8 +30,9 @@ def setup_component(rig: str) -> str:
 def _setup_ref(schema: dict[str, Any]) -> None:
     schema.clear()
     schema["anyOf"] = [{"$ref": f"#/components/schemas/{setup_component(r)}"} for r in RIGS]
-    schema["description"] = ("Settings by path, nested (e.g. {\"controller\": {\"pid\": {\"kp\": 2}}}), any part "
-                             "of the rig's setup; merged over the current setup (the defaults for a new session). "
+    schema["description"] = ("Settings by path, nested (e.g. {\"controller\": {\"pid\": {\"kp\": 2}}}) or by "
+                             "the whole path ({\"controller.pid.kp\": 2}), any part of the rig's setup; merged over "
+                             "the current setup (the defaults for a new session). "
                              "Each number's valid range, unit and default are in the schema of the rig's setup.")
 
 

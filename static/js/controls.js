@@ -161,6 +161,12 @@ export class SettingsForm {
     this.onChange([field.key], this.values);
   }
 
+  /** The settings at `keys` by their paths, as the API takes a setup: {"controller.pid.kp": 12}. */
+  byPath(keys) {
+    const set = keys.filter((key) => this.values[key] !== undefined);
+    return Object.fromEntries(set.map((key) => [key, this.values[key]]));
+  }
+
   /** Put values (a session's setup, by path, SI) into the form without reporting a change. */
   load(values) {
     Object.assign(this.values, values);

@@ -8,7 +8,7 @@ import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
 import { clearMessages, renderNav, showMessage, topBar } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
-import { flatten, groupsFor, toPatch } from "./schema.js";
+import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 const $ = (id) => document.getElementById(id);
@@ -388,7 +388,8 @@ function renderLink(session) {
 
 function renderReadout(data) {
   const rig = state.session?.rig;
-  if (OVERLAYS[rig]) $("readout").textContent = OVERLAYS[rig].readout(data, state.form.values, state.rigs[rig].column_units);
+  const overlay = OVERLAYS[rig];
+  if (overlay) $("readout").textContent = overlay.readout(data, state.form.values, state.rigs[rig].column_units);
 }
 
 function queueApply(keys) {
@@ -403,9 +404,9 @@ async function applyPending() {
   if (!state.session) return;
   const keys = [...state.pending];
   state.pending.clear();
-  const body = toPatch(state.form.values, keys);
   try {
-    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, body);
+    const setup = state.form.byPath(keys);  // {"controller.pid.kp": 12}: each setting by its path
+    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { setup });
     state.session = session ?? state.session;
     if (keys.includes("rig.sample_period_s")) state.plots?.reset(state.session.sample_period_s);
     if (state.plots) state.plots.loop = state.session.setup.controller?.loop ?? "velocity";

@@ -7,7 +7,7 @@ import { describe, get, patch } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { el, showMessage } from "./page.js";
 import { LivePlots } from "./plots.js";
-import { flatten, groupsFor, toPatch } from "./schema.js";
+import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 const APPLY_DELAY_MS = 250;
@@ -89,7 +89,7 @@ export class RigPanel {
     const keys = [...this.pending];
     this.pending.clear();
     try {
-      this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, toPatch(this.form.values, keys));
+      this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, { setup: this.form.byPath(keys) });
       if (keys.includes("rig.sample_period_s")) this.plots?.reset(this.session.sample_period_s);
       if (this.plots) this.plots.loop = this.session.setup.controller?.loop ?? "velocity";
       this.parts.apply.textContent = "Applied ✓";

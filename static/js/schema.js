@@ -94,7 +94,7 @@ function put(target, path, value) {
   node[parts[parts.length - 1]] = value;
 }
 
-/** The PATCH body that sends the settings at `keys` (SI values, by path). */
+/** A lab task's setup answer, nested, from the settings at `keys` (SI values, by path). */
 export function toPatch(values, keys) {
   const setup = {};
   for (const key of keys) if (values[key] !== undefined) put(setup, key, values[key]);

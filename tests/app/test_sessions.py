@@ -60,6 +60,18 @@ def test_patch_merges_sections_and_keeps_the_rest(student):
     assert student.get(f"/sessions/{sid}").json()["setup"]["controller"]["kind"] == "pid"
 
 
+def test_patch_takes_settings_by_their_dotted_paths_as_the_page_sends_them(student):
+    sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    r = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": 7.5, "reference.amplitude": 2.0}})
+    assert r.status_code == 200, r.text
+    s = r.json()["setup"]
+    assert s["controller"]["pid"]["kp"] == 7.5 and s["reference"]["amplitude"] == 2.0
+    defaults = {r["rig"]: r["defaults"] for r in student.get("/rigs").json()["data"]}["fractional"]
+    assert s["controller"]["pid"]["ki"] == defaults["controller"]["pid"]["ki"]  # the rest is kept
+    bad = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": -1.0}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.pid.kp"
+
+
 def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
     sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
     assert student.get(f"/sessions/{sid}").json()["status"] == "running"

@@ -124,3 +124,21 @@ def test_the_dynamic_rig_sets_its_load_with_units_and_shows_its_own_captions(bro
         shots(page, "dynamic-backlash")
     finally:
         context.close()
+
+
+def test_a_slider_sends_its_setting_by_its_path(browser, bench_server):
+    """A kp from the slider to the API: one PATCH whose setup names the setting by its declared path."""
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = context.new_page()
+    try:
+        bench_server.log_in(page)
+        slider = "label[for=f-controller-pid-kp] input[type=range]"
+        with page.expect_request(lambda r: r.method == "PATCH" and "/api/v1/sessions/" in r.url) as sent:
+            kp = page.eval_on_selector(slider, """(s) => { s.value = String((Number(s.min) + Number(s.max)) / 2);
+                s.dispatchEvent(new Event('input')); return Number(s.value); }""")
+        assert sent.value.post_data_json == {"setup": {"controller.pid.kp": kp}}
+        page.wait_for_function("(kp) => window.__bench.session.setup.controller.pid.kp === kp", arg=kp,
+                               timeout=TIMEOUT_MS)
+        assert float(page.input_value("#f-controller-pid-kp")) == kp
+    finally:
+        context.close()
