@@ -30,8 +30,9 @@ def setup_component(rig: str) -> str:
 def _setup_ref(schema: dict[str, Any]) -> None:
     schema.clear()
     schema["anyOf"] = [{"$ref": f"#/components/schemas/{setup_component(r)}"} for r in RIGS]
-    schema["description"] = ("Settings by path, nested (e.g. {\"controller\": {\"pid\": {\"kp\": 2}}}), any part "
-                             "of the rig's setup; merged over the current setup (the defaults for a new session). "
+    schema["description"] = ("Settings by path, nested (e.g. {\"controller\": {\"pid\": {\"kp\": 2}}}) or by "
+                             "the whole path ({\"controller.pid.kp\": 2}), any part of the rig's setup; merged over "
+                             "the current setup (the defaults for a new session). "
                              "Each number's valid range, unit and default are in the schema of the rig's setup.")
 
 
@@ -185,6 +186,7 @@ class SessionsPublic(BaseModel):
 
 class RigPublic(BaseModel):
     rig: str
+    name: str = Field(description="The rig in a few words, as the pages name it (title says it in full).")
     title: str
     columns: list[str]
     units: dict[str, str] = Field(description="Each column's unit at the default setup.")

@@ -6,19 +6,16 @@ import { bookedNow, linkLine, loadHardware, renderSlots, rigLabel } from "./book
 import { SettingsForm } from "./controls.js";
 import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
-import { renderNav } from "./page.js";
+import { clearMessages, renderNav, showMessage, topBar } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
-import { flatten, groupsFor, toPatch } from "./schema.js";
+import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 const $ = (id) => document.getElementById(id);
 const APPLY_DELAY_MS = 250;
-// How long a message stays unless dismissed: news briefly, a problem long enough to read.
-const MESSAGE_MS = { info: 5000, error: 15000 };
 // The sessions list (names, status, how much is recorded) is fetched this often while the tab is shown.
 const LIST_REFRESH_MS = 2000;
 const WINDOW_KEY = "dynolab.plotWindowS";
-const RIG_NAMES = { fractional: "Motor + brake", dynamic: "Two machines" };
 
 const state = {
   user: null,
@@ -45,30 +42,11 @@ const codePanel = new CodePanel($("my-code"), {
 });
 state.code = codePanel;
 
-/** One message at a time, in one place under the top bar: a new one replaces the old; each can be
- * dismissed and goes by itself after a while. */
-export function showMessage(text, kind = "error") {
-  const box = document.createElement("div");
-  box.className = `message ${kind === "info" ? "info" : ""}`;
-  box.setAttribute("role", kind === "info" ? "status" : "alert");
-  const words = document.createElement("span");
-  words.textContent = text;
-  const close = document.createElement("button");
-  close.type = "button";
-  close.textContent = "×";
-  close.setAttribute("aria-label", "Dismiss");
-  close.onclick = () => box.remove();
-  box.append(words, close);
-  $("messages").replaceChildren(box);
-  setTimeout(() => box.remove(), MESSAGE_MS[kind] ?? MESSAGE_MS.error);
-}
-
-export function clearMessages() {
-  $("messages").replaceChildren();
-}
+/** A rig's short name as GET /rigs gives it ("DC motor + hysteresis brake"). */
+const rigName = (rig) => state.rigs[rig]?.name ?? rig;
 
 // An instructor's list holds the course's sessions too: those say whose they are.
-const sessionLabel = (s) => `${s.name || `${s.hardware?.name ?? RIG_NAMES[s.rig] ?? s.rig} ${String(s.id).slice(0, 6)}`}${
+const sessionLabel = (s) => `${s.name || `${s.hardware?.name ?? rigName(s.rig)} ${String(s.id).slice(0, 6)}`}${
   s.owner && state.user && s.owner.id !== state.user.id ? ` (${s.owner.username})` : ""}`;
 
 async function guarded(action) {
@@ -121,7 +99,7 @@ async function loadPlots() {
   if (state.plots) return;
   try {
     const { default: uPlot } = await import("/static/vendor/uplot/uPlot.esm.js");
-    state.plots = new LivePlots($("plot-area"), uPlot);
+    state.plots = new LivePlots($("plot-area"), uPlot, state.rigs);
     const saved = Number(localStorage.getItem(WINDOW_KEY));
     if ([5, 10, 30].includes(saved)) {
       $("plot-window").value = String(saved);
@@ -136,14 +114,20 @@ async function loadPlots() {
   }
 }
 
+/** The rigs the server runs, and the rig chooser from them: each by its short name, its title on hover. */
 async function loadRigs() {
   const rigs = (await get("/rigs")).data;
   state.rigs = Object.fromEntries(rigs.map((r) => [r.rig, r]));
-  for (const option of $("rig-kind").options) {
-    const rig = state.rigs[option.value];
-    option.disabled = !rig;
-    option.title = rig ? rig.title : "not available on this server";
-  }
+  const select = $("rig-kind");
+  const keep = select.value;
+  select.replaceChildren(...rigs.map((r) => {
+    const option = document.createElement("option");
+    option.value = r.rig;
+    option.textContent = r.name;
+    option.title = r.title;
+    return option;
+  }));
+  if (state.rigs[keep]) select.value = keep;
 }
 
 /** The chooser: the simulator, then each hardware rig of the course with the student's booking. */
@@ -244,7 +228,7 @@ async function newSession() {
     showMessage(`You have no slot of ${hardware.name} on now: book one in “Booking slots” first.`);
     return;
   }
-  const label = hardware ? hardware.name : RIG_NAMES[rig] ?? rig;
+  const label = hardware ? hardware.name : rigName(rig);
   const count = state.sessions.filter((s) => (hardware ? s.hardware?.id === hardware.id : !s.hardware && s.rig === rig))
     .length;
   const name = `${label} ${count + 1}`;
@@ -403,8 +387,9 @@ function renderLink(session) {
 }
 
 function renderReadout(data) {
-  const overlay = state.session && OVERLAYS[state.session.rig];
-  if (overlay) $("readout").textContent = overlay.readout(data, state.form.values);
+  const rig = state.session?.rig;
+  const overlay = OVERLAYS[rig];
+  if (overlay) $("readout").textContent = overlay.readout(data, state.form.values, state.rigs[rig].column_units);
 }
 
 function queueApply(keys) {
@@ -419,9 +404,9 @@ async function applyPending() {
   if (!state.session) return;
   const keys = [...state.pending];
   state.pending.clear();
-  const body = toPatch(state.form.values, keys);
   try {
-    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, body);
+    const setup = state.form.byPath(keys);  // {"controller.pid.kp": 12}: each setting by its path
+    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { setup });
     state.session = session ?? state.session;
     if (keys.includes("rig.sample_period_s")) state.plots?.reset(state.session.sample_period_s);
     if (state.plots) state.plots.loop = state.session.setup.controller?.loop ?? "velocity";
@@ -528,6 +513,7 @@ function wire() {
 }
 
 async function start() {
+  topBar();
   wire();
   try {
     await showBench(await get("/auth/me"));

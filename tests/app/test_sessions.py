@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from app.routes.rigs import SHORT_NAMES
+from sim.rigs import RIGS
+
 SERVER_SETTINGS = {"max_live_per_student": 2, "max_sessions_per_student": 6}
 # Every valid fractional setup stays bounded (the ranges see to it); a shaft this stiff on a load this light
 # rings at ω·dt ≈ 3.2 at 100 µs, past where the LV trajectory's RK4 step is stable, and the emulation diverges.
@@ -55,6 +58,18 @@ def test_patch_merges_sections_and_keeps_the_rest(student):
     bad = student.patch(f"/sessions/{sid}", json={"setup": {"controller": {"kind": "fuzzy"}}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kind"
     assert student.get(f"/sessions/{sid}").json()["setup"]["controller"]["kind"] == "pid"
+
+
+def test_patch_takes_settings_by_their_dotted_paths_as_the_page_sends_them(student):
+    sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    r = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": 7.5, "reference.amplitude": 2.0}})
+    assert r.status_code == 200, r.text
+    s = r.json()["setup"]
+    assert s["controller"]["pid"]["kp"] == 7.5 and s["reference"]["amplitude"] == 2.0
+    defaults = {r["rig"]: r["defaults"] for r in student.get("/rigs").json()["data"]}["fractional"]
+    assert s["controller"]["pid"]["ki"] == defaults["controller"]["pid"]["ki"]  # the rest is kept
+    bad = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": -1.0}})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.pid.kp"
 
 
 def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
@@ -150,6 +165,10 @@ def test_rigs_lists_schema_and_defaults(student):
     assert kp["minimum"] == 0 and kp["maximum"] == 1000 and kp["x-unit"] == "V/(rad/s)"
     dyn = rigs["dynamic"]
     assert "shaft_torque" in dyn["columns"]
+    # Every rig has the short name the pages show (the menu, a new session's name), shorter than its title.
+    assert set(SHORT_NAMES) == set(RIGS) == set(rigs)
+    for rig in rigs.values():
+        assert rig["name"] == SHORT_NAMES[rig["rig"]] and len(rig["name"]) <= 20 < len(rig["title"])
     assert dyn["defaults"]["rig"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
     assert dyn["defaults"]["load"]["inertia"]["inertia_kg_m2"] == 0.08
 
