@@ -83,10 +83,12 @@ def test_tablet_width_and_readable_errors(browser, bench_server, shots):
         assert overflow <= 0, f"the page is {overflow} px wider than an 800 px tablet"
 
         # Out of range in the form: said on the page by the server's rule, nothing sent, the value in force kept.
+        # (The value in force is whatever an earlier test on this shared bench left: read, not assumed.)
+        in_force = page.input_value("#f-controller-pid-kp")
         page.fill("#f-controller-pid-kp", "2000")
         page.press("#f-controller-pid-kp", "Enter")
         page.wait_for_selector(".message:has-text('controller.pid.kp: must be in [0, 1000]')", timeout=TIMEOUT_MS)
-        assert page.input_value("#f-controller-pid-kp") == "12"
+        assert page.input_value("#f-controller-pid-kp") == in_force
         # A decimal comma is a decimal point.
         page.fill("#f-controller-pid-kp", "2,5")
         page.press("#f-controller-pid-kp", "Enter")

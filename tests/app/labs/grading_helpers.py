@@ -14,6 +14,9 @@ from labs.builtin.pid_tuning import reference as pid_reference
 
 #: A fast PI for the speed loop (not any student's spec): it settles and holds, so it earns those checks.
 PI_SPEED = {"setup": {"controller": {"pid": pid_reference.PI_SPEED}}}
+#: Its Kp and Ki only, for the derivative_filter task, which sets Kd from the student's spec (a setup naming
+#: Kd there is a 422).
+PI_KP_KI = {"setup": {"controller": {"pid": {k: pid_reference.PI_SPEED[k] for k in ("kp", "ki")}}}}
 # Too little gain: slow and with a steady-state error, so it loses the settling and error checks.
 PI_WEAK = {"setup": {"controller": {"pid": {"kp": 0.05, "ki": 0.0, "kd": 0.0}}}}
 

@@ -11,6 +11,7 @@ import pytest
 
 import labs
 import sandbox
+from labs.builtin.pid_tuning import reference
 from labs.builtin.pid_tuning.reference import PI_CODE
 from tests.conftest import require_sandbox
 
@@ -45,15 +46,19 @@ def test_code_is_graded_by_the_worker_in_the_sandbox_as_offline(course):
     lab = a.get(f"/labs/{course['lab']}").json()
     task = next(t for t in lab["tasks"] if t["id"] == "speed_code")
     assert task["kind"] == "code" and task["submission_schema"]["properties"]["code"]["x-class"] == "Controller"
-    code = PI_CODE + "print('hello from my controller')\n"
+    # Her own design: the reference's, for her motor and her spec as the server draws them (a fixed PI meets
+    # another student's spec, not hers, since pid_tuning v4).
+    sheet, source = labs.parse_sheet(course["source"]), H.server_source(course["live"], course["lab"], alice)
+    mine = reference.on_bench("speed_code", labs.variant_setup(sheet, alice, source),
+                              labs.task_specs(sheet, sheet.task("speed_code"), alice, source))
+    code = mine["code"] + "print('hello from my controller')\n"
     r = H.submit(a, course["lab"], "speed_code", {"code": code})
     assert r.status_code == 202, r.text
     graded = H.wait_graded(a, r.json()["id"])
     assert graded["status"] == "graded", graded
-    offline = labs.grade(labs.parse_sheet(course["source"]), "speed_code", alice, {"code": code},
-                         variant_source=H.server_source(course["live"], course["lab"], alice))
-    # The worker's grade is the offline one, check for check; the reference PI meets the spec on every variant
-    # (tests/labs/builtin/test_pid_spec.py), this freshly named student's too.
+    offline = labs.grade(sheet, "speed_code", alice, {"code": code}, variant_source=source)
+    # The worker's grade is the offline one, check for check; the reference meets its student's spec on every
+    # variant (tests/labs/builtin/test_pid_spec.py), this freshly named student's too.
     assert graded["score"] == offline.score == 1.0
     assert [c["value"] for c in graded["checks"]] == [c.value for c in offline.checks]
     assert graded["output"].strip() == "hello from my controller"

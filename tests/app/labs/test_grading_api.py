@@ -130,8 +130,8 @@ def test_a_malformed_answer_is_422_and_costs_no_attempt(course):
 def test_the_attempt_limit_is_409_with_a_message(course):
     _, b = course["bob"]
     for _i in range(3):
-        assert H.submit(b, course["lab"], "derivative_filter", H.PI_SPEED).status_code == 202
-    r = H.submit(b, course["lab"], "derivative_filter", H.PI_SPEED)
+        assert H.submit(b, course["lab"], "derivative_filter", H.PI_KP_KI).status_code == 202
+    r = H.submit(b, course["lab"], "derivative_filter", H.PI_KP_KI)
     assert r.status_code == 409 and r.json()["error"]["code"] == "attempts"
     assert "3 attempts" in r.json()["error"]["message"]
 

@@ -142,7 +142,7 @@ def test_two_dynolab_workers_share_a_surge_through_procrastinate(postgres_url, m
 
         with db.session() as s:
             user = s.scalar(select(User).where(User.username == names[0]))
-            orphan, _ = service.submit(s, user, lab_id, "derivative_filter", H.PI_SPEED, None,
+            orphan, _ = service.submit(s, user, lab_id, "derivative_filter", H.PI_KP_KI, None,
                                        key=live.settings.variants_key)
             orphan_id = orphan.id
         wait_for(lambda: _row(db, orphan_id).status == "graded", timeout=60, interval=0.25)
