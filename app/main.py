@@ -43,9 +43,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """A DynoLab app; ``Settings()`` (the ``DYNOLAB_*`` environment) unless given."""
     settings = (settings or Settings()).resolved()
     db = Database(settings.db_url)
-    live = LiveManager(settings, db)
-    live.lab_locks = lambda lab_id: lab_sheets.lab_locks(db, lab_id)
-    live.hardware_bind = lambda rig_id, user: bind_hardware(db, rig_id, user)
+    live = LiveManager(settings, db, lab_locks=lambda lab_id: lab_sheets.lab_locks(db, lab_id),
+                       hardware_bind=lambda rig_id, user: bind_hardware(db, rig_id, user))
     grading = Grading(settings, db)
 
     @asynccontextmanager

@@ -173,7 +173,7 @@ class SessionPublic(BaseModel):
                    updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(for_student=student),
                    samples=s.samples, t_s=s.t_s,
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
-                   lab=s.lab_id,
+                   lab=s.lab.lab_id if s.lab else None,
                    hardware=HardwareRef(id=s.hardware.rig_id, name=s.hardware.rig_name) if s.hardware else None,
                    link=s.link, unmeasured=list(unmeasured_columns()) if s.hardware else [])
 

@@ -38,7 +38,7 @@ def window_recording(session: LiveSession, lab_id: str, answer: dict[str, Any],
         raise _refuse(sorted(extra)[0], "not part of a recording-window answer (session_id, from_index, to_index)")
     if session.owner_id != user.id:
         raise _refuse("session_id", "submit a window of one of your own sessions")
-    if session.lab_id != lab_id:
+    if session.lab is None or session.lab.lab_id != lab_id:
         raise _refuse("session_id", f"not a session of lab {lab_id}: open one with POST /sessions "
                                     f"{{\"rig\": …, \"lab\": \"{lab_id}\"}} and record there")
     physical = sorted(p for p in session.hidden if p.startswith("rig."))

@@ -24,6 +24,7 @@ import labs
 from labs.feedback import session_locked_paths
 
 from ..errors import NotFound
+from ..live.session import LabBench
 from ..models import LabSheetRecord, Publication, User, VariantRecord, utcnow
 
 #: The publication part of the draw for a lab not published to the user's course (an instructor trying it).
@@ -129,10 +130,9 @@ def select_records(db: Session) -> list[LabSheetRecord]:
     return list(db.scalars(select(LabSheetRecord).order_by(LabSheetRecord.id)))
 
 
-def lab_bench(database: Any, lab_id: str, rig: str, user: User, key: bytes) -> Any:
+def lab_bench(database: Any, lab_id: str, rig: str, user: User, key: bytes) -> LabBench:
     """What a lab session of ``user`` starts from: their variant's setup, and the paths they may not change."""
     from ..errors import InvalidInput
-    from ..live.manager import LabBench
     from .service import visible_record
 
     with database.session() as db:

@@ -98,7 +98,7 @@ class BoardSessions:
             if cancelled is not None:
                 self._close_later(board, estop=cancelled[1])
                 session.message = cancelled[0]
-                session.recording.log(self._event(session, "stop", message=cancelled[0]))
+                session.log("stop", message=cancelled[0])
                 session.changed()
                 return
             if session.status == "running" or session.deleted or self._holder(rig_id) not in (None, session):
@@ -110,7 +110,7 @@ class BoardSessions:
             session.status, session.message = "running", ""
             session.link = link_of(board)
             # A board connected afresh starts its clock at 0: a new segment of the recording.
-            session.recording.log(self._event(session, "run", from_rest=True, hardware=binding.rig_name))
+            session.log("run", from_rest=True, hardware=binding.rig_name)
 
     def _holder(self, rig_id: int) -> LiveSession | None:
         """The session connected to the board of rig ``rig_id``, if any."""
@@ -131,8 +131,8 @@ class BoardSessions:
         session.link = link_of(board) or session.link
         if session.link and session.hardware is not None:
             self.rig_links[session.hardware.rig_id] = session.link
-        session.recording.log(self._event(session, "link", message=link_summary(session.link),
-                                          link=session.link))
+        session.log("link", message=link_summary(session.link),
+                                          link=session.link)
         self._close_later(board, estop=estop)
 
     def rig_session(self, rig_id: int) -> LiveSession | None:

@@ -247,7 +247,7 @@ class Controllers:
             else:
                 session.code = None
             m.scheduler.park(session, batch)
-            session.recording.log(m._event(session, "controller", code=session.code is not None))
+            session.log("controller", code=session.code is not None)
         if old is not None:
             await asyncio.to_thread(old.close)
 

@@ -10,7 +10,6 @@ import time
 import uuid
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
@@ -32,7 +31,7 @@ from .hardware import HardwareBinding, link_of
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
-from .session import LiveSession, Status
+from .session import LabBench, LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
@@ -44,26 +43,24 @@ def _now() -> datetime:
     return datetime.now(UTC)
 
 
-@dataclass(frozen=True)
-class LabBench:
-    """A session opened for a lab: its setup starts from the student's variant; ``locked`` paths stay as set."""
-
-    lab_id: str
-    base: Values
-    locked: frozenset[str]
-    #: The student's own (randomised) parameters, which the session shows them as null.
-    hidden: frozenset[str] = frozenset()
-
-
-def _check_locked(session_lab: str, locked: frozenset[str], before: Values, after: Values) -> None:
-    for path in sorted(locked):
+def _check_locked(lab: LabBench, before: Values, after: Values) -> None:
+    for path in sorted(lab.locked):
         if after.get(path) != before.get(path):
-            raise InvalidInput(f"{path}: set by the lab {session_lab}; a lab session cannot change it",
-                               field=path)
+            raise InvalidInput(f"{path}: set by the lab {lab.lab_id}; a lab session cannot change it", field=path)
+
+#: The locked and the hidden paths of a lab's sessions, by lab id (the app's: the sheets are in the database).
+LabLocks = Callable[[str], tuple[frozenset[str], frozenset[str]]]
+#: The rig and the caller's booking on now, or the 4xx that refuses them (the app's, from the database).
+HardwareBind = Callable[[int, User], HardwareBinding]
+
+
+def _no_labs(lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
+    return frozenset(), frozenset()
 
 
 class LiveManager(BoardSessions):
-    def __init__(self, settings: Settings, db: Database):
+    def __init__(self, settings: Settings, db: Database, *, lab_locks: LabLocks = _no_labs,
+                 hardware_bind: HardwareBind | None = None):
         self.settings = settings
         self.kinds: dict[str, RigKind] = dict(RIGS)
         self.sessions: dict[str, LiveSession] = {}
@@ -84,11 +81,8 @@ class LiveManager(BoardSessions):
         # Creates under way per owner: counted against the session limit from the first line of
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
-        #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
-        self.lab_locks: Callable[[str], tuple[frozenset[str], frozenset[str]]] = \
-            lambda lab_id: (frozenset(), frozenset())
-        #: The rig and the caller's booking on now (or the 4xx that refuses): set by the app, from the database.
-        self.hardware_bind: Callable[[int, User], HardwareBinding] = _no_hardware
+        self.lab_locks = lab_locks
+        self.hardware_bind = hardware_bind or _no_hardware
         #: Boards being closed: shutdown waits for them, so no rig is left driven.
         self._closing: set[asyncio.Future] = set()
         self.rig_links: dict[int, dict[str, Any]] = {}
@@ -121,7 +115,7 @@ class LiveManager(BoardSessions):
                     # Not kept across a restart: say so, or Run would quietly start the built-in law.
                     s.message += (" Your own controller was unloaded (the rig has its built-in one again): "
                                   "Run on my rig loads it again.")
-                s.recording.log(self._event(s, "stop", message=s.message))
+                s.log("stop", message=s.message)
                 s.changed()
             if s.hardware is not None:
                 self._let_go(s)  # the rig stopped, its port free, before the server goes
@@ -159,12 +153,12 @@ class LiveManager(BoardSessions):
         if rec.status == "running":
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
-            recording.log(self._event(session, "restart", message=session.message))
+            session.log("restart", message=session.message)
         if rig is not None:
             session.hardware = HardwareBinding(rig.id, rig.name, rig.address)
         if rec.lab_id:
-            session.lab_id = rec.lab_id
-            session.locked, session.hidden = self.lab_locks(rec.lab_id)
+            locked, hidden = self.lab_locks(rec.lab_id)
+            session.lab = LabBench(rec.lab_id, setup, locked, hidden)
         session.load_last_row()
         self.sessions[session.id] = session
 
@@ -243,7 +237,7 @@ class LiveManager(BoardSessions):
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
-            _check_locked(lab.lab_id, lab.locked, lab.base, setup)
+            _check_locked(lab, lab.base, setup)
         if run:
             self._check_can_run(user)
         config = await asyncio.to_thread(kind.config, setup)
@@ -262,12 +256,11 @@ class LiveManager(BoardSessions):
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording)
         session.config = config
         session.hardware = hardware
-        if lab is not None:
-            session.lab_id, session.locked, session.hidden = lab.lab_id, lab.locked, lab.hidden
+        session.lab = lab
         if batch is not None:
             async with self.scheduler.lock:
                 self.scheduler.park(session, batch)
-        recording.log(self._event(session, "setup", setup=session.setup_json()))
+        session.log("setup", setup=session.setup_json())
         self.sessions[session_id] = session
         release()  # counted in self.sessions now, not twice while it starts and saves
         if run:
@@ -336,7 +329,8 @@ class LiveManager(BoardSessions):
         the old draw would measure a rig the grader no longer knows. A running rig is stopped first and each
         is reset to rest on the new values; returns how many sessions were rebased."""
         count = 0
-        for session in [s for s in list(self.sessions.values()) if s.lab_id == lab_id and s.owner_id in variants]:
+        benches = [s for s in self.sessions.values() if s.lab and s.lab.lab_id == lab_id and s.owner_id in variants]
+        for session in benches:
             async with self._turn(session):
                 if session.deleted:
                     continue
@@ -386,8 +380,8 @@ class LiveManager(BoardSessions):
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
         setup = self._validated(session.kind, changes, session.setup)
-        if session.lab_id is not None:
-            _check_locked(session.lab_id, session.locked, session.setup, setup)
+        if session.lab is not None:
+            _check_locked(session.lab, session.setup, setup)
         return setup, await asyncio.to_thread(session.kind.config, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
@@ -398,7 +392,7 @@ class LiveManager(BoardSessions):
             session.config = config
             if self.scheduler.has(session):  # a board not connected takes the setup when it next runs
                 self.scheduler.configure(session, config)
-            session.recording.log(self._event(session, "setup", setup=session.setup_json()))
+            session.log("setup", setup=session.setup_json())
 
     async def _run(self, session: LiveSession, user: User) -> None:
         if session.hardware is not None:
@@ -416,7 +410,7 @@ class LiveManager(BoardSessions):
             self.scheduler.join(session)
             session.status, session.message = "running", ""
             # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
-            session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
+            session.log("run", **({"from_rest": True} if from_rest else {}))
 
     def _check_can_run(self, user: User) -> None:
         instructor = user.role == "instructor"
@@ -444,7 +438,7 @@ class LiveManager(BoardSessions):
             self.scheduler.leave(session)
         session.status, session.message = status, message
         session.updated_at = _now()
-        session.recording.log(self._event(session, event, message=message))
+        session.log(event, message=message)
         if session.hardware is not None:
             self._let_go(session, estop=estop)
         session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
@@ -460,10 +454,7 @@ class LiveManager(BoardSessions):
                 session.status = "stopped"
             # The page says "reset" for a moment; a message here would stay until the next run.
             session.message = ""
-            session.recording.log(self._event(session, "reset"))
-
-    def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:
-        return {"index": session.samples, "wall": _now().isoformat(), "event": event, **extra}
+            session.log("reset")
 
     async def _db(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._db_thread, fn, *args)

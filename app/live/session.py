@@ -13,7 +13,8 @@ import asyncio
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from datetime import datetime
+from dataclasses import dataclass
+from datetime import UTC, datetime
 from typing import Any, Literal
 
 import numpy as np
@@ -25,6 +26,19 @@ from .hardware import HardwareBinding
 from .recording import Recording
 
 Status = Literal["running", "stopped", "faulted"]
+
+
+@dataclass(frozen=True)
+class LabBench:
+    """A session opened for a lab: its setup starts from the student's variant; ``locked`` paths stay as set."""
+
+    lab_id: str
+    #: The setup the session started from (a session restored from the database: its stored setup).
+    base: Values
+    #: The paths (the lab's fixes and the student's variant) a PATCH may not change.
+    locked: frozenset[str]
+    #: The student's own (randomised) parameters, what they are asked to measure: shown to them as null.
+    hidden: frozenset[str] = frozenset()
 
 
 class LiveSession:
@@ -49,11 +63,8 @@ class LiveSession:
         self.updated_at = updated_at
         self.recording = recording
         self.deleted = False
-        #: A lab's session: the lab's id, and the paths (its fixes and the student's variant) PATCH may not change.
-        self.lab_id: str | None = None
-        self.locked: frozenset[str] = frozenset()
-        #: The student's own parameters in a lab session: what they are asked to measure, shown to them as null.
-        self.hidden: frozenset[str] = frozenset()
+        #: The lab this session was opened for (None: an open bench).
+        self.lab: LabBench | None = None
         #: The source of the student's own controller while it drives the rig (app/live/code.py), else None.
         self.code: str | None = None
         #: The registered hardware rig this session drives (None: the simulator).
@@ -75,6 +86,15 @@ class LiveSession:
         self.config: Any = None
         self._last_row: np.ndarray | None = None
         self._changed = asyncio.Event()
+
+    @property
+    def hidden(self) -> frozenset[str]:
+        """The lab's paths shown to the student as null (none on an open bench)."""
+        return self.lab.hidden if self.lab is not None else frozenset()
+
+    def log(self, event: str, **extra: Any) -> None:
+        """One line in the recording's event log, at the sample index reached."""
+        self.recording.log({"index": self.samples, "wall": datetime.now(UTC).isoformat(), "event": event, **extra})
 
     def set_setup(self, setup: Values) -> None:
         """``setup``: every setting of the rig by its path, validated (sim's :class:`SettingSet`)."""
@@ -158,5 +178,5 @@ class LiveSession:
         return {"id": self.id, "owner_id": self.owner_id, "course_id": self.course_id, "rig": self.rig,
                 "name": self.name, "status": self.status, "message": self.message,
                 "setup": self.setup_json(), "seed": self.seed, "created_at": self.created_at,
-                "updated_at": self.updated_at, "lab_id": self.lab_id,
+                "updated_at": self.updated_at, "lab_id": self.lab.lab_id if self.lab else None,
                 "hardware_id": self.hardware.rig_id if self.hardware and not self.hardware.removed else None}
