@@ -1,4 +1,4 @@
-"""The part of the live manager that drives hardware rigs (mixed into :class:`LiveManager`).
+"""The board backend: sessions that drive registered hardware rigs.
 
 A hardware session holds its board only while it runs: its run needs the
 booking of the slot on now and a rig no other session holds; it connects
@@ -17,64 +17,75 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
+import numpy as np
+
 from sim.rigs import RigKind
 
 from ..errors import Conflict
 from ..models import User
 from ..settings import Settings
+from .backend import Closer
 from .hardware import HardwareBinding, close_board, link_of, link_summary, open_board
 from .scheduler import Scheduler
-from .session import LiveSession, Status
+from .session import LiveSession, Opening, Status
+
+#: The rig and the caller's booking on now, or the 4xx that refuses them (the app's, from the database).
+HardwareBind = Callable[[int, User], HardwareBinding]
+#: A session to stop: (session, status, message, event).
+Halt = tuple[LiveSession, Status, str, str]
 
 
-def _now() -> datetime:
-    return datetime.now(UTC)
+def binding_of(session: LiveSession) -> HardwareBinding:
+    if session.hardware is None:
+        raise ValueError(f"session {session.id} is not bound to a hardware rig")
+    return session.hardware
 
 
-class BoardSessions:
-    """Hardware sessions' life cycle; the manager provides what is declared here."""
+class Boards:
+    """The board backend of every hardware session, and which session holds which rig's board."""
 
-    settings: Settings
-    scheduler: Scheduler
-    sessions: dict[str, LiveSession]
-    hardware_bind: Callable[[int, User], HardwareBinding]
-    kinds: dict[str, RigKind]
-    #: Each hardware rig's board link as its last session left it (state, fault, jitter), by rig id.
-    rig_links: dict[int, dict[str, Any]]
-    #: Rigs whose board a session is opening now (by rig id: the session's id), and what stopped them meanwhile.
-    _opening: dict[int, str]
-    _cancel_open: dict[int, tuple[str, bool]]
-    _closing: set[asyncio.Future]
+    group_tag: str | None = "hw"
+    #: A board's rows are measurements: the model's θ, ω are NaN by design, its faults come through faulted().
+    measured = True
 
-    # The manager's own, which these use (defined there; LiveManager's come first in its MRO).
-    def _check_can_run(self, user: User) -> None:
-        raise NotImplementedError
+    def __init__(self, settings: Settings, scheduler: Scheduler, sessions: dict[str, LiveSession],
+                 bind: HardwareBind, closer: Closer, estop_kind: RigKind):
+        self.settings = settings
+        self.scheduler = scheduler
+        self.sessions = sessions
+        self.bind = bind
+        self.closer = closer
+        #: The rig whose default setup an e-stop's own connection is opened with.
+        self.estop_kind = estop_kind
+        #: Each hardware rig's board link as its last session left it (state, fault, jitter), by rig id.
+        self.rig_links: dict[int, dict[str, Any]] = {}
+        #: The session connected to each rig's board, by rig id (its board parked or running in the scheduler).
+        self._held: dict[int, LiveSession] = {}
+        #: Rigs whose board a session is opening now (by rig id: the session's id), and what stopped them meanwhile.
+        self._opening: dict[int, str] = {}
+        self._cancel_open: dict[int, tuple[str, bool]] = {}
 
-    def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
-              estop: bool = False) -> None:
-        raise NotImplementedError
+    def holder(self, rig_id: int) -> LiveSession | None:
+        """The session connected to the board of rig ``rig_id``, if any."""
+        return self._held.get(rig_id)
 
-    def _persist_later(self, session: LiveSession) -> None:
-        raise NotImplementedError
+    # The backend.
 
-    def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:
-        raise NotImplementedError
+    async def ready(self, session: LiveSession) -> None:
+        """Nothing: a board is connected only while its session runs, so a stopped session leaves the rig free."""
 
-    async def _run_board(self, session: LiveSession, user: User) -> None:
-        """Run on the board: the caller's booking must be on now, and no other session may hold the rig."""
-        if session.status == "running" or session.deleted:
-            return
-        assert session.hardware is not None
-        if session.hardware.removed:
-            raise Conflict(f"The rig {session.hardware.rig_name} was removed by your instructor; this session keeps "
+    async def open(self, session: LiveSession, user: User) -> Opening:
+        """The caller's booking must be on now, and no other session may hold the rig."""
+        bound = binding_of(session)
+        if bound.removed:
+            raise Conflict(f"The rig {bound.rig_name} was removed by your instructor; this session keeps "
                            f"its recording but cannot run again.", field="action")
-        binding = await asyncio.to_thread(self.hardware_bind, session.hardware.rig_id, user)
-        holder = self._holder(binding.rig_id)
+        binding = await asyncio.to_thread(self.bind, bound.rig_id, user)
+        holder = self.holder(binding.rig_id)
         if holder is not None and holder is not session:
             which = f"your session {holder.name or holder.id}" if holder.owner_id == user.id else "another session"
             raise Conflict(f"The rig {binding.rig_name} is already driven by {which}; stop that one first.",
                            field="action")
-        self._check_can_run(user)
         rig_id = binding.rig_id
         # Opening a board takes a second or two: the rig is reserved from here (no await since the check),
         # so a second session cannot open the same port meanwhile, and a pre-emption or an e-stop that
@@ -93,105 +104,92 @@ class BoardSessions:
             raise
         finally:
             del self._opening[rig_id]
-        cancelled = self._cancel_open.pop(rig_id, None)
-        async with self.scheduler.lock:
-            if cancelled is not None:
-                self._close_later(board, estop=cancelled[1])
-                session.message = cancelled[0]
-                session.log("stop", message=cancelled[0])
-                session.changed()
-                return
-            if session.status == "running" or session.deleted or self._holder(rig_id) not in (None, session):
-                self._close_later(board)
-                return
-            self._check_can_run(user)
-            self.scheduler.park(session, board)
-            self.scheduler.join(session)
-            session.status, session.message = "running", ""
-            session.link = link_of(board)
-            # A board connected afresh starts its clock at 0: a new segment of the recording.
-            session.log("run", from_rest=True, hardware=binding.rig_name)
+        return Opening(board, from_rest=True, cancelled=self._cancel_open.pop(rig_id, None),
+                       discard=lambda estop: self.closer.later(close_board, board, estop=estop))
 
-    def _holder(self, rig_id: int) -> LiveSession | None:
-        """The session connected to the board of rig ``rig_id``, if any."""
-        return next((s for s in self.sessions.values() if s.hardware is not None and s.hardware.rig_id == rig_id
-                     and self.scheduler.has(s)), None)
+    def join(self, session: LiveSession, opening: Opening) -> dict[str, Any] | None:
+        binding = binding_of(session)
+        if self.holder(binding.rig_id) not in (None, session) or opening.batch is None:
+            opening.discard(False)
+            return None
+        self.scheduler.park(session, opening.batch)
+        self.scheduler.join(session)
+        self._held[binding.rig_id] = session
+        session.link = link_of(opening.batch)
+        # A board connected afresh starts its clock at 0: a new segment of the recording.
+        return {"from_rest": True, "hardware": binding.rig_name}
 
-    def _close_later(self, board: Any, *, estop: bool = False) -> None:
-        future = asyncio.ensure_future(asyncio.to_thread(close_board, board, estop=estop))
-        self._closing.add(future)
-        future.add_done_callback(self._closing.discard)
-
-    def _let_go(self, session: LiveSession, *, estop: bool = False) -> None:
-        """Take a hardware session's board out of the scheduler and close it (caller holds the lock); the
-        link's last figures go into the recording's log, so the run keeps its jitter."""
+    def park(self, session: LiveSession, *, estop: bool = False) -> None:
+        """Take the board out of the scheduler and close it; the link's last figures go into the recording's
+        log, so the run keeps its jitter."""
         board = self.scheduler.drop(session)
         if board is None:
             return
+        binding = binding_of(session)
+        if self._held.get(binding.rig_id) is session:
+            del self._held[binding.rig_id]
         session.link = link_of(board) or session.link
-        if session.link and session.hardware is not None:
-            self.rig_links[session.hardware.rig_id] = session.link
-        session.log("link", message=link_summary(session.link),
-                                          link=session.link)
-        self._close_later(board, estop=estop)
+        if session.link:
+            self.rig_links[binding.rig_id] = session.link
+        session.log("link", message=link_summary(session.link), link=session.link)
+        self.closer.later(close_board, board, estop=estop)
 
-    def rig_session(self, rig_id: int) -> LiveSession | None:
-        """The session driving hardware rig ``rig_id`` now."""
-        return self._holder(rig_id)
+    def close(self, session: LiveSession) -> None:
+        self.park(session)
 
-    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False, event: str = "preempt",
-                          removed: bool = False) -> LiveSession | None:
-        """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``), with ``message``."""
-        async with self.scheduler.lock:
-            session = self._holder(rig_id)
-            if session is None and rig_id in self._opening:  # stopped while its board is being opened
-                self._cancel_open[rig_id] = (message, estop)
-                session = self.sessions.get(self._opening[rig_id])
-            if removed:
-                self.rig_links.pop(rig_id, None)
-                for s in self.sessions.values():
-                    if s.hardware is not None and s.hardware.rig_id == rig_id:
-                        s.hardware = dataclasses.replace(s.hardware, removed=True)
-            if session is not None and session.status == "running":
-                self._halt(session, "stopped", message, event, estop=estop)
-                self._persist_later(session)
+    def fault(self, session: LiveSession, rows: np.ndarray) -> str:
+        t = session.t_s or 0.0
+        link = link_of(self.scheduler.batch_of(session))
+        fault = (link or {}).get("fault") or "the board reported a fault"
+        return (f"Stopped at t = {t:.3f} s: {fault}. The rig is safe (motor off, brake released) and the "
+                f"recording up to then is kept; press Start to reconnect.")
+
+    # The rigs.
+
+    def user_of(self, rig_id: int, message: str, estop: bool, booking: int | None = None) -> LiveSession | None:
+        """*lock*: the session driving rig ``rig_id`` (``booking``: only if it runs on that booking); one still
+        opening the board is told to stop (``message``, ``estop``) as soon as it answers."""
+        session = self.holder(rig_id)
+        if booking is not None:
+            return session if session is not None and binding_of(session).booking_id == booking else None
+        if session is None and rig_id in self._opening:
+            self._cancel_open[rig_id] = (message, estop)
+            session = self.sessions.get(self._opening[rig_id])
         return session
 
-    async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
-        """E-stop: the session's board if one drives the rig, else a connection of its own for the command."""
-        session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
-        if session is None:
-            config = self.kinds["fractional"].config(self.kinds["fractional"].settings.defaults())
-            board = await asyncio.to_thread(open_board, binding, config, self.settings.rig_link_timeout_s)
-            await asyncio.to_thread(close_board, board, estop=True)
-        return session
+    def removed(self, rig_id: int) -> None:
+        """The instructor removed the rig: its sessions keep their recordings but run no more."""
+        self.rig_links.pop(rig_id, None)
+        for s in self.sessions.values():
+            if s.backend is self and binding_of(s).rig_id == rig_id:
+                s.hardware = dataclasses.replace(binding_of(s), removed=True)
 
+    async def estop_unheld(self, binding: HardwareBinding) -> None:
+        """An e-stop of a rig no session drives: a connection of its own for the command."""
+        config = self.estop_kind.config(self.estop_kind.settings.defaults())
+        board = await asyncio.to_thread(open_board, binding, config, self.settings.rig_link_timeout_s)
+        await asyncio.to_thread(close_board, board, estop=True)
 
-    async def _watch_boards(self, now_mono: float) -> None:
-        """Each second: read every board's link figures; stop a rig whose booking has ended or whose
-        student's last page has been gone for ``rig_unwatched_stop_s``."""
-        boards = [s for s in self.sessions.values() if s.hardware is not None and s.status == "running"]
-        if not boards:
-            return
-        wall = _now()
+    def watch(self, now_mono: float) -> list[Halt]:
+        """*lock*, each second: read every board's link figures; the sessions to stop, whose booking has ended
+        or whose student's last page has been gone for ``rig_unwatched_stop_s``."""
+        wall = datetime.now(UTC)
         gone_s = self.settings.rig_unwatched_stop_s
-        async with self.scheduler.lock:
-            for s in boards:
-                if s.status != "running" or s.hardware is None:
-                    continue
-                s.link = link_of(self.scheduler.batch_of(s)) or s.link
-                if s.link:
-                    self.rig_links[s.hardware.rig_id] = s.link
-                ends = s.hardware.booking_ends_at
-                if ends is not None and wall >= ends:
-                    self._halt(s, "stopped", f"Your booked slot of {s.hardware.rig_name} ended at "
-                                             f"{ends:%H:%M} UTC: the rig is stopped (motor off, brake released) "
-                                             f"and your recording is kept.", "booking_end")
-                elif s.subscribers == 0 and now_mono - s.last_activity > gone_s:
-                    self._halt(s, "stopped", f"Stopped: no page of yours has shown this rig for {gone_s:g} s, so "
-                                             f"the rig is stopped (motor off, brake released); the recording is "
-                                             f"kept.", "unwatched")
-                else:
-                    continue
-                self._persist_later(s)
-
+        halts: list[Halt] = []
+        for rig_id, s in list(self._held.items()):
+            if s.status != "running":
+                continue
+            binding = binding_of(s)
+            s.link = link_of(self.scheduler.batch_of(s)) or s.link
+            if s.link:
+                self.rig_links[rig_id] = s.link
+            ends = binding.booking_ends_at
+            if ends is not None and wall >= ends:
+                halts.append((s, "stopped", f"Your booked slot of {binding.rig_name} ended at {ends:%H:%M} UTC: "
+                                            f"the rig is stopped (motor off, brake released) and your recording "
+                                            f"is kept.", "booking_end"))
+            elif s.subscribers == 0 and now_mono - s.last_activity > gone_s:
+                halts.append((s, "stopped", f"Stopped: no page of yours has shown this rig for {gone_s:g} s, so "
+                                            f"the rig is stopped (motor off, brake released); the recording is "
+                                            f"kept.", "unwatched"))
+        return halts

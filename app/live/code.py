@@ -24,8 +24,9 @@ import sandbox
 from sim.fractional import COLUMNS, SessionConfig
 from sim.stepwise import FractionalStepper
 
-from ..errors import InvalidInput, LimitReached, NotFound
-from ..models import User
+from ..errors import InvalidInput, LimitReached
+from .backend import Closer, Simulated
+from .scheduler import Scheduler
 from .session import LiveSession
 
 #: Rigs a student's controller can drive: those with a stepper that keeps the plant here.
@@ -170,26 +171,28 @@ class CodeBatch:
         return self._controller.close()
 
 
-class Controllers:
-    """The manager's sessions driven by students' code: load, unload and forget, on the manager's terms.
+class Controllers(Simulated):
+    """The student-code backend: the simulator's rig with the student's controller in place of its law.
 
     Loading a controller stops the rig, puts a :class:`CodeBatch` at rest in its place (t = 0) and runs
-    it if asked; unloading gives the rig back its built-in law, at rest too. A controller is not kept
-    across a server restart: the session comes back with its built-in law.
+    it if asked (the manager's :meth:`~app.live.manager.LiveManager.load_code`); unloading gives the rig
+    back its built-in law, at rest too. A controller is not kept across a server restart: the session
+    comes back with its built-in law.
     """
 
-    def __init__(self, manager: Any):
-        self.manager = manager
+    #: A rig driven by a student's code steps alone: its batch is one sandboxed controller.
+    group_tag: str | None = "code"
+
+    def __init__(self, scheduler: Scheduler, closer: Closer):
+        super().__init__(scheduler)
+        self.closer = closer
         self.batches: dict[str, CodeBatch] = {}
 
     def of(self, session: LiveSession) -> CodeBatch | None:
         return self.batches.get(session.id)
 
-    async def load(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
-        m = self.manager
-        if session.hardware is not None:
-            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
-                               "loop)", field="code")
+    def check(self, session: LiveSession, code: str) -> str:
+        """The code as it will run, or the 422 that refuses it (or a 409: the server holds as many as it can)."""
         if session.rig not in CODE_RIGS:
             raise InvalidInput(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
                                field="code")
@@ -197,67 +200,33 @@ class Controllers:
             code = sandbox.check_code(code)
         except sandbox.ControllerFault as fault:
             raise InvalidInput(f"code: {fault.message}", field="code") from None
-        async with m._turn(session):
-            if session.deleted:
-                raise NotFound(f"No session {session.id}.")
-            session.touch()
-            if run and session.status != "running":
-                m._check_can_run(user)
-            if session.id not in self.batches and len(self.batches) >= MAX_LOADED:
-                raise LimitReached(f"The server runs {MAX_LOADED} students' own controllers already, as many as "
-                                   f"it can; try again later or use the built-in controller.", field="code")
-            await asyncio.to_thread(sandbox.probe)
-            await m._ensure_parked(session)
-            rng = np.random.default_rng(session.seed)
-            try:
-                batch = await asyncio.to_thread(CodeBatch.start, session.config, rng, code)
-            except sandbox.ControllerFault as fault:
-                raise InvalidInput(f"code: {fault.report()}", field="code") from None
-            await self._swap(session, batch, "controller loaded")
-            if run:
-                await m._run(session, user)
-            session.changed()
-            await m._save(session)
+        return code
+
+    async def start(self, session: LiveSession, code: str) -> CodeBatch:
+        """The student's controller launched on a rig at rest (not yet in the scheduler): 422 if it fails to load."""
+        if session.id not in self.batches and len(self.batches) >= MAX_LOADED:
+            raise LimitReached(f"The server runs {MAX_LOADED} students' own controllers already, as many as "
+                               f"it can; try again later or use the built-in controller.", field="code")
+        await asyncio.to_thread(sandbox.probe)
+        if session.config is None:
+            session.config = await asyncio.to_thread(session.kind.config, session.setup)
+        rng = np.random.default_rng(session.seed)
+        try:
+            batch = await asyncio.to_thread(CodeBatch.start, session.config, rng, code)
+        except sandbox.ControllerFault as fault:
+            raise InvalidInput(f"code: {fault.report()}", field="code") from None
+        self.batches[session.id] = batch
         return batch
 
-    async def unload(self, session: LiveSession) -> None:
-        m = self.manager
-        async with m._turn(session):
-            if session.deleted:
-                raise NotFound(f"No session {session.id}.")
-            if self.of(session) is None:
-                return
-            rng = np.random.default_rng(session.seed)
-            batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
-            await self._swap(session, batch, "built-in controller")
-            session.changed()
-            await m._save(session)
+    def close(self, session: LiveSession) -> None:
+        """The rig taken out; its sandbox ends (off the loop)."""
+        batch = self.scheduler.drop(session)
+        if isinstance(batch, CodeBatch):
+            if self.batches.get(session.id) is batch:
+                del self.batches[session.id]
+            self.closer.later(batch.close)
 
-    async def _swap(self, session: LiveSession, batch: Any, event: str) -> None:
-        """Stop the rig and put ``batch`` in its place, at rest; the old code's sandbox ends."""
-        m = self.manager
-        async with m.scheduler.lock:
-            if session.status == "running":
-                m._halt(session, "stopped", f"Stopped: {event}.", "stop")
-            m.scheduler.drop(session)
-            old = self.batches.pop(session.id, None)
-            if isinstance(batch, CodeBatch):
-                self.batches[session.id] = batch
-                session.code = batch.code
-            else:
-                session.code = None
-            m.scheduler.park(session, batch)
-            session.log("controller", code=session.code is not None)
-        if old is not None:
-            await asyncio.to_thread(old.close)
-
-    async def forget(self, session: LiveSession) -> None:
-        """The session is gone: end its controller's sandbox."""
-        old = self.batches.pop(session.id, None)
-        if old is not None:
-            await asyncio.to_thread(old.close)
-
-    def close_all(self) -> None:
-        for batch in self.batches.values():
-            batch.close()
-        self.batches.clear()
+    def fault(self, session: LiveSession, rows: np.ndarray) -> str:
+        batch = self.of(session)
+        message = batch.fault_message if batch is not None else None
+        return message or super().fault(session, rows)

@@ -1,5 +1,10 @@
 """The live-session manager (``app.state.live``): every session of the server,
-the limits, and the only code that changes a session's status or setup."""
+the limits, and the only code that changes a session's status or setup.
+
+Each session's rig is driven by its backend (:class:`~app.live.session.Backend`):
+the simulator, a registered board or the student's own code, picked at create
+(the code one when the student loads their controller). The manager runs every
+session's life cycle through that one interface and never asks which it has."""
 
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.batch import RigBatch
 from sim.errors import SettingError
 from sim.rigs import RIGS, RigKind
 from sim.settings import Values
@@ -24,14 +30,16 @@ from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
-from .boards import BoardSessions
-from .code import Controllers
+from .backend import Closer, Simulated
+from .boards import Boards, HardwareBind
+from .code import CodeBatch, Controllers
 from .disk import DiskGuard, is_disk_full, megabytes
-from .hardware import HardwareBinding, link_of
+from .hardware import HardwareBinding
+from .limits import RunLimits
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
 from .scheduler import Scheduler, StepResult
-from .session import LabBench, LiveSession, Status
+from .session import Backend, LabBench, LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
@@ -48,17 +56,16 @@ def _check_locked(lab: LabBench, before: Values, after: Values) -> None:
         if after.get(path) != before.get(path):
             raise InvalidInput(f"{path}: set by the lab {lab.lab_id}; a lab session cannot change it", field=path)
 
+
 #: The locked and the hidden paths of a lab's sessions, by lab id (the app's: the sheets are in the database).
 LabLocks = Callable[[str], tuple[frozenset[str], frozenset[str]]]
-#: The rig and the caller's booking on now, or the 4xx that refuses them (the app's, from the database).
-HardwareBind = Callable[[int, User], HardwareBinding]
 
 
 def _no_labs(lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
     return frozenset(), frozenset()
 
 
-class LiveManager(BoardSessions):
+class LiveManager:
     def __init__(self, settings: Settings, db: Database, *, lab_locks: LabLocks = _no_labs,
                  hardware_bind: HardwareBind | None = None):
         self.settings = settings
@@ -69,8 +76,15 @@ class LiveManager(BoardSessions):
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
         self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
         self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
+        self.limits = RunLimits(settings, self.sessions, self.scheduler, self.quota, self.disk)
+        #: Boards and sandboxes being closed: shutdown waits for them, so no rig is left driven.
+        self.closer = Closer()
+        # The three backends a session's rig can have.
+        self.simulator = Simulated(self.scheduler)
+        self.boards = Boards(settings, self.scheduler, self.sessions, hardware_bind or _no_hardware, self.closer,
+                             self.kinds["fractional"])
         #: Sessions driven by a student's own controller (sandboxed).
-        self.controllers = Controllers(self)
+        self.controllers = Controllers(self.scheduler, self.closer)
         # One thread for database writes keeps them in the order they were made.
         self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
         self._pending: set[asyncio.Future] = set()
@@ -82,12 +96,6 @@ class LiveManager(BoardSessions):
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
         self.lab_locks = lab_locks
-        self.hardware_bind = hardware_bind or _no_hardware
-        #: Boards being closed: shutdown waits for them, so no rig is left driven.
-        self._closing: set[asyncio.Future] = set()
-        self.rig_links: dict[int, dict[str, Any]] = {}
-        self._opening: dict[int, str] = {}
-        self._cancel_open: dict[int, tuple[str, bool]] = {}
 
     # Life cycle.
 
@@ -107,7 +115,6 @@ class LiveManager(BoardSessions):
 
     async def stop(self) -> None:
         await self.scheduler.stop()
-        await asyncio.to_thread(self.controllers.close_all)
         for s in self.sessions.values():
             if s.status == "running":
                 s.status, s.message = "stopped", "The server shut down; the recording is kept."
@@ -117,11 +124,9 @@ class LiveManager(BoardSessions):
                                   "Run on my rig loads it again.")
                 s.log("stop", message=s.message)
                 s.changed()
-            if s.hardware is not None:
-                self._let_go(s)  # the rig stopped, its port free, before the server goes
+            s.backend.close(s)  # a board stopped, its port free, and a sandbox ended, before the server goes
             s.recording.close()
-        if self._closing:
-            await asyncio.gather(*self._closing, return_exceptions=True)
+        await self.closer.wait()
         if self._pending:
             await asyncio.gather(*self._pending, return_exceptions=True)
         await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
@@ -146,10 +151,11 @@ class LiveManager(BoardSessions):
             message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
         recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
         status: Status = "faulted" if rec.status == "faulted" else "stopped"
+        backend: Backend = self.boards if rig is not None else self.simulator
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
                               course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
-                              updated_at=rec.updated_at, recording=recording)
+                              updated_at=rec.updated_at, recording=recording, backend=backend)
         if rec.status == "running":
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
@@ -172,9 +178,6 @@ class LiveManager(BoardSessions):
         return [s for s in self.sessions.values()
                 if s.owner_id == user.id
                 or (user.role == "instructor" and user.course_id is not None and s.course_id == user.course_id)]
-
-    def running_of(self, owner_id: int) -> list[LiveSession]:
-        return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
 
     def storage(self, user: User) -> dict[str, Any]:
         """What ``user`` has recorded, their quota (``None``: none) and whether rigs may start."""
@@ -239,11 +242,9 @@ class LiveManager(BoardSessions):
         if lab is not None:
             _check_locked(lab, lab.base, setup)
         if run:
-            self._check_can_run(user)
+            self.limits.check(user)
         config = await asyncio.to_thread(kind.config, setup)
         seed = secrets.randbits(62)
-        # A board is connected only while its session runs (in _run): a stopped session leaves the rig free.
-        batch = None if hardware else await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
         session_id = uuid.uuid4().hex
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
                   "created_at": _now().isoformat(), "seed": seed,
@@ -253,13 +254,12 @@ class LiveManager(BoardSessions):
         now = _now()
         session = LiveSession(id=session_id, owner_id=user.id, owner_name=user.username, course_id=user.course_id,
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
-                              status="stopped", message="", created_at=now, updated_at=now, recording=recording)
+                              status="stopped", message="", created_at=now, updated_at=now, recording=recording,
+                              backend=self.boards if hardware else self.simulator)
         session.config = config
         session.hardware = hardware
         session.lab = lab
-        if batch is not None:
-            async with self.scheduler.lock:
-                self.scheduler.park(session, batch)
+        await session.backend.ready(session)
         session.log("setup", setup=session.setup_json())
         self.sessions[session_id] = session
         release()  # counted in self.sessions now, not twice while it starts and saves
@@ -286,7 +286,7 @@ class LiveManager(BoardSessions):
             # a 422 (bad setup) or a 409 (run limit) leaves the session as it was.
             prepared = await self._prepare(session, changes) if changes is not None else None
             if action == "run" and session.status != "running":
-                self._check_can_run(user)
+                self.limits.check(user)
             try:
                 if name is not None:
                     session.name = name
@@ -309,12 +309,9 @@ class LiveManager(BoardSessions):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
             async with self.scheduler.lock:
-                if session.hardware is not None and session.status == "running":
-                    self._halt(session, "stopped", "Deleted.", "stop")  # the board stopped and let go
-                self.scheduler.drop(session)
+                session.backend.close(session)  # a board stopped and let go, a sandbox ended
                 session.deleted = True
                 self.sessions.pop(session.id, None)
-            await self.controllers.forget(session)
             session.changed()
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
@@ -349,6 +346,77 @@ class LiveManager(BoardSessions):
                 count += 1
         return count
 
+    # The student's own controller.
+
+    async def load_code(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
+        """Stop the rig and put the student's controller in place of its law, at rest; run it if asked."""
+        if session.hardware is not None:
+            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
+                               "loop)", field="code")
+        code = self.controllers.check(session, code)
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            session.touch()
+            if run and session.status != "running":
+                self.limits.check(user)
+            batch = await self.controllers.start(session, code)
+            await self._swap(session, self.controllers, batch, batch.code, "controller loaded")
+            if run:
+                await self._run(session, user)
+            session.changed()
+            await self._save(session)
+        return batch
+
+    async def unload_code(self, session: LiveSession) -> None:
+        """Give the rig back its built-in law, at rest."""
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            if self.controllers.of(session) is None:
+                return
+            batch = await asyncio.to_thread(self.simulator.build, session)
+            await self._swap(session, self.simulator, batch, None, "built-in controller")
+            session.changed()
+            await self._save(session)
+
+    async def _swap(self, session: LiveSession, backend: Backend, batch: RigBatch, code: str | None,
+                    event: str) -> None:
+        """Stop the rig and put ``batch`` in its place, at rest, driven by ``backend``; the old one lets go."""
+        async with self.scheduler.lock:
+            if session.status == "running":
+                self._halt(session, "stopped", f"Stopped: {event}.", "stop")
+            session.backend.close(session)
+            session.backend, session.code = backend, code
+            self.scheduler.park(session, batch)
+            session.log("controller", code=code is not None)
+
+    # Hardware rigs.
+
+    def rig_session(self, rig_id: int) -> LiveSession | None:
+        """The session driving hardware rig ``rig_id`` now."""
+        return self.boards.holder(rig_id)
+
+    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False, event: str = "preempt",
+                          removed: bool = False, booking: int | None = None) -> LiveSession | None:
+        """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``; ``booking``: only if it
+        runs on that booking), with ``message``."""
+        async with self.scheduler.lock:
+            session = self.boards.user_of(rig_id, message, estop, booking)
+            if removed:
+                self.boards.removed(rig_id)
+            if session is not None and session.status == "running":
+                self._halt(session, "stopped", message, event, estop=estop)
+                self._persist_later(session)
+        return session
+
+    async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
+        """E-stop: the session's board if one drives the rig, else a connection of its own for the command."""
+        session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
+        if session is None:
+            await self.boards.estop_unheld(binding)
+        return session
+
     # The pieces.
 
     def _validated(self, kind: RigKind, changes: dict[str, Any], base: Values | None) -> Values:
@@ -366,17 +434,6 @@ class LiveManager(BoardSessions):
                                    field="controller.rc.period_s")
         return setup
 
-    async def _ensure_parked(self, session: LiveSession) -> None:
-        """A session restored from the database gets its rig (at rest) when first needed."""
-        if session.config is None:
-            session.config = await asyncio.to_thread(session.kind.config, session.setup)
-        if not self.scheduler.has(session):
-            rng = np.random.default_rng(session.seed)
-            batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
-            async with self.scheduler.lock:
-                if not self.scheduler.has(session):
-                    self.scheduler.park(session, batch)
-
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
         setup = self._validated(session.kind, changes, session.setup)
@@ -385,8 +442,7 @@ class LiveManager(BoardSessions):
         return setup, await asyncio.to_thread(session.kind.config, setup)
 
     async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
-        if session.hardware is None:
-            await self._ensure_parked(session)
+        await session.backend.ready(session)
         async with self.scheduler.lock:
             session.set_setup(setup)
             session.config = config
@@ -395,36 +451,30 @@ class LiveManager(BoardSessions):
             session.log("setup", setup=session.setup_json())
 
     async def _run(self, session: LiveSession, user: User) -> None:
-        if session.hardware is not None:
-            return await self._run_board(session, user)
-        # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
-        restored = not self.scheduler.has(session) and session.samples > 0
-        await self._ensure_parked(session)
+        if session.status == "running" or session.deleted:
+            return
+        opening = await session.backend.open(session, user)
         async with self.scheduler.lock:
-            if session.status == "running" or session.deleted:
+            if opening.cancelled is not None:  # stopped (pre-empted, e-stopped) while it opened
+                message, estop = opening.cancelled
+                opening.discard(estop)
+                session.message = message
+                session.log("stop", message=message)
+                session.changed()
                 return
-            self._check_can_run(user)
-            from_rest = restored or session.status == "faulted"
-            if session.status == "faulted":
-                self.scheduler.reset(session)
-            self.scheduler.join(session)
+            if session.status == "running" or session.deleted:
+                opening.discard(False)
+                return
+            try:
+                self.limits.check(user)
+            except BaseException:
+                opening.discard(False)
+                raise
+            run = session.backend.join(session, opening)
+            if run is None:
+                return
             session.status, session.message = "running", ""
-            # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
-            session.log("run", **({"from_rest": True} if from_rest else {}))
-
-    def _check_can_run(self, user: User) -> None:
-        instructor = user.role == "instructor"
-        limit = self.settings.max_live_per_instructor if instructor else self.settings.max_live_per_student
-        running = self.running_of(user.id)
-        if len(running) >= limit:
-            names = ", ".join(s.name or s.id for s in running[:5]) + (", …" if len(running) > 5 else "")
-            raise LimitReached(f"You already have {len(running)} rigs running ({names}); "
-                               f"{'an instructor' if instructor else 'a student'} may run {limit} at once. "
-                               f"Stop one first.", field="action")
-        if self.scheduler.running >= self.settings.max_live_total:
-            raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
-        self.quota.check_can_run(user, self.sessions.values())
-        self.disk.check_can_run()
+            session.log("run", **run)
 
     async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
         async with self.scheduler.lock:
@@ -433,20 +483,16 @@ class LiveManager(BoardSessions):
     def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
               estop: bool = False) -> None:
         """Stop stepping ``session`` (caller holds the lock); its state and recording stay.
-        A hardware rig is stopped and its port let go."""
-        if session.status == "running":
-            self.scheduler.leave(session)
+        A board is stopped and its port let go."""
         session.status, session.message = status, message
         session.updated_at = _now()
         session.log(event, message=message)
-        if session.hardware is not None:
-            self._let_go(session, estop=estop)
+        session.backend.park(session, estop=estop)
         session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
         session.changed()
 
     async def _reset(self, session: LiveSession) -> None:
-        if session.hardware is None:
-            await self._ensure_parked(session)
+        await session.backend.ready(session)
         async with self.scheduler.lock:
             if self.scheduler.has(session):  # a board not connected is at rest already
                 self.scheduler.reset(session)
@@ -492,22 +538,8 @@ class LiveManager(BoardSessions):
                                   f"is kept up to t = {t:.3f} s."))
                     continue
                 session.publish(session.samples, rows, res.last_due_s(len(rows)))
-                code = self.controllers.of(session)
-                if bad and code is not None and code.fault_message:
-                    halts.append((session, "faulted", "fault", code.fault_message))
-                elif bad and session.hardware is not None:
-                    t = session.t_s or 0.0
-                    link = link_of(group.batch) if group.batch is not None else None
-                    fault = (link or {}).get("fault") or "the board reported a fault"
-                    halts.append((session, "faulted", "fault",
-                                  f"Stopped at t = {t:.3f} s: {fault}. The rig is safe (motor off, brake "
-                                  f"released) and the recording up to then is kept; press Start to reconnect."))
-                elif bad:
-                    t = float(rows[-1, 0]) if len(rows) else float("nan")
-                    halts.append((session, "faulted", "fault",
-                                  f"Stopped at t = {t:.3f} s: the rig's state diverged (speed beyond 10⁶ rad/s or "
-                                  f"not a number). The recording up to then is kept; change the gains or the "
-                                  f"load, then reset or run again."))
+                if bad:
+                    halts.append((session, "faulted", "fault", session.backend.fault(session, rows)))
                 elif session.samples * group.dt >= limit_s:
                     halts.append((session, "stopped", "limit",
                                   f"Stopped: the recording reached {limit_s:g} s, the most one session keeps."))
@@ -539,7 +571,10 @@ class LiveManager(BoardSessions):
                         self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
                                                  f"it; the recording is kept.", "idle")
                         self._persist_later(s)
-        await self._watch_boards(now)
+        async with self.scheduler.lock:
+            for session, status, message, event in self.boards.watch(now):
+                self._halt(session, status, message, event)
+                self._persist_later(session)
         await self._enforce_quota()
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)

@@ -2,11 +2,11 @@
 
 Running sessions are grouped by (rig, sample period, memory class); each group is one
 batch of the engine, advanced by one compiled call per tick by as many
-periods as real time has moved on since the group began. A session on a
-hardware rig is a group of its own, never joined with another: its batch is
-the board, whose ``advance`` hands back the samples the board measured since
-the last call (as many as the board's clock made, not necessarily the
-periods asked for). The compiled
+periods as real time has moved on since the group began. A session whose
+backend asks for it (a board, the student's code) is a group of its own,
+never joined with another; a board's ``advance`` hands back the samples it
+measured since the last call (as many as the board's clock made, not
+necessarily the periods asked for). The compiled
 kernels release the GIL, so the stepping and the recording writes run on a
 worker thread while the event loop goes on sending frames.
 """
@@ -101,8 +101,8 @@ class SchedulerStats:
     max_step_s: float = 0.0
 
 
-#: (rig, sample period, long memory) for simulated rows; (rig, sample period, "hw:<session>") for a board;
-#: (rig, sample period, "code:<session>") for a rig driven by a student's code.
+#: (rig, sample period, long memory) for simulated rows; (rig, sample period, "<tag>:<session>") for a
+#: session whose backend steps alone ("hw": a board, "code": a rig driven by a student's code).
 GroupKey = tuple[str, float, bool | str]
 
 
@@ -144,10 +144,9 @@ class Scheduler:
         self._parked[session.id] = batch
 
     def key_of(self, session: LiveSession) -> GroupKey:
-        if session.hardware is not None:
-            return (session.rig, session.sample_period_s, f"hw:{session.id}")
-        if session.code is not None:  # its batch is the student's controller (app/live/code.py): alone
-            return (session.rig, session.sample_period_s, f"code:{session.id}")
+        tag = session.backend.group_tag
+        if tag is not None:
+            return (session.rig, session.sample_period_s, f"{tag}:{session.id}")
         long = session.kind.memory_samples(session.config) > self.long_memory_samples
         return (session.rig, session.sample_period_s, long)
 
@@ -157,7 +156,7 @@ class Scheduler:
         key = self.key_of(session)
         group = self.groups.get(key)
         if group is None:
-            group = self.groups[key] = Group(session.sample_period_s, measured=session.hardware is not None)
+            group = self.groups[key] = Group(session.sample_period_s, measured=session.backend.measured)
         group.join(session, row)
         self._running[session.id] = key
 

@@ -1,5 +1,6 @@
-"""One live session: who owns it, its setup, and the sample-index mechanics
-the streams use. Where its rig's state lives is the scheduler's business.
+"""One live session: who owns it, its setup, what drives its rig, and the
+sample-index mechanics the streams use. Where its rig's state lives is the
+scheduler's business.
 
 Samples are numbered from 0 in the order they were recorded; the index
 never restarts (a reset restarts the rig's time ``t``, not the index). A
@@ -11,17 +12,19 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from sim.batch import RigBatch
 from sim.rigs import RigKind
 from sim.settings import Values, nest
 
+from ..models import User
 from .hardware import HardwareBinding
 from .recording import Recording
 
@@ -41,12 +44,64 @@ class LabBench:
     hidden: frozenset[str] = frozenset()
 
 
+def _keep(estop: bool) -> None:
+    """Nothing to let go: the rig ready to run is the one the scheduler keeps."""
+
+
+@dataclass(frozen=True)
+class Opening:
+    """What :meth:`Backend.open` made ready for a run, for :meth:`Backend.join` to start under the lock."""
+
+    #: The rig to step, when the backend made a new one (a board just connected); None: the parked one.
+    batch: RigBatch | None = None
+    #: The run restarts the rig's time at 0 (a new segment of the recording).
+    from_rest: bool = False
+    #: A stop that came while it opened (its message, and whether it was an e-stop): the run must not start.
+    cancelled: tuple[str, bool] | None = None
+    #: Let go of what was opened when the run does not start (``True``: e-stop it first).
+    discard: Callable[[bool], None] = _keep
+
+
+class Backend(Protocol):
+    """What drives a session's rig: the simulator, a registered board or the student's code.
+
+    A session picks one at create (the code backend when the student loads their controller). The
+    scheduler steps the batch the backend put in its place (sim's :class:`~sim.batch.RigBatch`:
+    ``advance``, ``configure``, ``reset``); the manager drives the rest through these, never asking
+    which backend it has. Methods marked *lock* are called with the scheduler's lock held.
+    """
+
+    #: None: stepped in a batch with the others of its rig and period; else a group of its own, so tagged.
+    group_tag: str | None
+    #: Its rows are what a board measured: the columns it cannot measure are NaN by design.
+    measured: bool
+
+    async def ready(self, session: LiveSession) -> None:
+        """The rig at rest in the scheduler, if this backend keeps one while stopped (a board: not)."""
+
+    async def open(self, session: LiveSession, user: User) -> Opening:
+        """Everything slow a run needs, off the lock; a 4xx if it may not run."""
+
+    def join(self, session: LiveSession, opening: Opening) -> dict[str, Any] | None:
+        """*lock*: start stepping; the run event's details, or None if it cannot (what was opened let go)."""
+
+    def park(self, session: LiveSession, *, estop: bool = False) -> None:
+        """*lock*: stop stepping; the rig's state stays where it rests (a board is closed: motor off)."""
+
+    def close(self, session: LiveSession) -> None:
+        """*lock*: the session is deleted or the server stops: let go of the rig for good."""
+
+    def fault(self, session: LiveSession, rows: np.ndarray) -> str:
+        """What the student is told when a tick of theirs came back bad (``rows``: its good samples)."""
+
+
 class LiveSession:
     """A rig of one student's, running or not. Mutated only by the manager."""
 
     def __init__(self, *, id: str, owner_id: int, owner_name: str, course_id: int | None,
                  course_name: str | None, name: str, kind: RigKind, setup: Values, seed: int, status: Status,
-                 message: str, created_at: datetime, updated_at: datetime, recording: Recording):
+                 message: str, created_at: datetime, updated_at: datetime, recording: Recording,
+                 backend: Backend):
         self.id = id
         self.owner_id = owner_id
         self.owner_name = owner_name
@@ -65,6 +120,8 @@ class LiveSession:
         self.deleted = False
         #: The lab this session was opened for (None: an open bench).
         self.lab: LabBench | None = None
+        #: What drives the rig (the simulator, a board, the student's code).
+        self.backend = backend
         #: The source of the student's own controller while it drives the rig (app/live/code.py), else None.
         self.code: str | None = None
         #: The registered hardware rig this session drives (None: the simulator).

@@ -25,7 +25,7 @@ def _public(batch: CodeBatch | None) -> ControllerPublic:
 async def load_controller(session_id: str, body: ControllerLoad, user: CurrentUser, live: Live) -> ControllerPublic:
     """Drive the rig with your own code from rest (a syntax error or a failing reset is a 422 at its line)."""
     session = owned_session(live, session_id, user, write=True)
-    return _public(await live.controllers.load(session, user, body.code, body.run))
+    return _public(await live.load_code(session, user, body.code, body.run))
 
 
 @router.get("/{session_id}/controller", response_model=ControllerPublic)
@@ -38,4 +38,4 @@ async def read_controller(session_id: str, user: CurrentUser, live: Live) -> Con
 @router.delete("/{session_id}/controller", status_code=204)
 async def unload_controller(session_id: str, user: CurrentUser, live: Live) -> None:
     """Give the rig back its built-in controller (stopped, at rest)."""
-    await live.controllers.unload(owned_session(live, session_id, user, write=True))
+    await live.unload_code(owned_session(live, session_id, user, write=True))

@@ -53,7 +53,7 @@ def _public(db, rig: HardwareRig, user: User, live: LiveManager, settings: Setti
     holder = live.rig_session(rig.id)
     teacher = user.is_instructor
     # While a session drives it, its board's link now; otherwise as the last session left it.
-    link = holder.link if holder is not None and holder.link else live.rig_links.get(rig.id)
+    link = holder.link if holder is not None and holder.link else live.boards.rig_links.get(rig.id)
     return HardwareRigPublic(id=rig.id, name=rig.name, kind=rig.kind, address=rig.address if teacher else None,
                              in_use=holder is not None, session=holder.id if holder and teacher else None,
                              link=LinkPublic(**link) if link and teacher else None,
@@ -190,7 +190,5 @@ async def cancel_booking(rig_id: RigId, booking_id: BookingId, request: Request,
         service.cancel(db, user, rig, b)
         return b.id
     cancelled = await _in_db(request, write)
-    holder = live.rig_session(rig_id)
-    if holder is not None and holder.hardware is not None and holder.hardware.booking_id == cancelled:
-        await live.end_rig_use(rig_id, "Stopped: the booking that let this session drive the rig was cancelled; "
-                                       "the rig is stopped and your recording is kept.", event="booking_end")
+    await live.end_rig_use(rig_id, "Stopped: the booking that let this session drive the rig was cancelled; the "
+                                   "rig is stopped and your recording is kept.", event="booking_end", booking=cancelled)

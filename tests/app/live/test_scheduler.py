@@ -9,6 +9,7 @@ from datetime import UTC, datetime
 import numpy as np
 import pytest
 
+from app.live.backend import Simulated
 from app.live.recording import Recording
 from app.live.scheduler import Scheduler
 from app.live.session import LiveSession
@@ -34,7 +35,8 @@ def make(tmp_path, scheduler):
         now = datetime.now(UTC)
         session = LiveSession(id=name, owner_id=1, owner_name="ann", course_id=None, course_name=None, name=name,
                               kind=kind, setup=setup, seed=7, status="stopped", message="", created_at=now,
-                              updated_at=now, recording=Recording.create(tmp_path / name, kind.columns, {}))
+                              updated_at=now, recording=Recording.create(tmp_path / name, kind.columns, {}),
+                              backend=Simulated(scheduler))
         session.config = kind.config(setup)
         scheduler.park(session, kind.batch([session.config], np.random.default_rng(len(name))))
         return session
