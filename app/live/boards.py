@@ -27,12 +27,11 @@ from ..settings import Settings
 from .backend import Closer
 from .hardware import HardwareBinding, close_board, link_of, link_summary, open_board
 from .scheduler import Scheduler
-from .session import LiveSession, Opening, Status
+from .session import LiveSession, Opening
+from .stops import Halt
 
 #: The rig and the caller's booking on now, or the 4xx that refuses them (the app's, from the database).
 HardwareBind = Callable[[int, User], HardwareBinding]
-#: A session to stop: (session, status, message, event).
-Halt = tuple[LiveSession, Status, str, str]
 
 
 def binding_of(session: LiveSession) -> HardwareBinding:

@@ -14,7 +14,6 @@ import secrets
 import time
 import uuid
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from typing import Any
 
@@ -30,10 +29,11 @@ from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
+from . import stops
 from .backend import Closer, Simulated
 from .boards import Boards, HardwareBind
 from .code import CodeBatch, Controllers
-from .disk import DiskGuard, is_disk_full, megabytes
+from .disk import DiskGuard, megabytes
 from .hardware import HardwareBinding
 from .limits import RunLimits
 from .quota import StorageQuota, stored_bytes
@@ -85,9 +85,6 @@ class LiveManager:
                              self.kinds["fractional"])
         #: Sessions driven by a student's own controller (sandboxed).
         self.controllers = Controllers(self.scheduler, self.closer)
-        # One thread for database writes keeps them in the order they were made.
-        self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
-        self._pending: set[asyncio.Future] = set()
         # A PATCH and a DELETE of one session take turns: a delete waits for a change in
         # flight and a change that comes after it finds the session gone (404).
         self._turns: dict[str, asyncio.Lock] = {}
@@ -100,9 +97,9 @@ class LiveManager:
     # Life cycle.
 
     async def start(self) -> None:
-        for rec, owner_name, course_name, rig in await self._db(self.store.load_all):
+        for rec, owner_name, course_name, rig in await self.store.load_all():
             self._restore(rec, owner_name, course_name, rig)
-        await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
+        await self.store.save_all(self.sessions.values())
         # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
         server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
         began = time.monotonic()
@@ -127,10 +124,9 @@ class LiveManager:
             s.backend.close(s)  # a board stopped, its port free, and a sandbox ended, before the server goes
             s.recording.close()
         await self.closer.wait()
-        if self._pending:
-            await asyncio.gather(*self._pending, return_exceptions=True)
-        await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
-        self._db_thread.shutdown(wait=True)
+        await self.store.flush()
+        await self.store.save_all(self.sessions.values())
+        self.store.close()
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now, not on a student's first run."""
@@ -270,7 +266,7 @@ class LiveManager:
                 # A create that is refused (the run limit, reached meanwhile) leaves nothing behind.
                 await self.delete(session, saved=False)
                 raise
-        await self._save(session)
+        await self.store.save(session)
         return session
 
     def _turn(self, session: LiveSession) -> asyncio.Lock:
@@ -301,7 +297,7 @@ class LiveManager:
             finally:
                 session.updated_at = _now()
                 session.changed()
-                await self._save(session)
+                await self.store.save(session)
         return session
 
     async def delete(self, session: LiveSession, *, saved: bool = True) -> None:
@@ -317,7 +313,7 @@ class LiveManager:
             session.recording.close()
             await asyncio.to_thread(session.recording.delete)
             if saved:
-                await self._db(self.store.delete, session.id)
+                await self.store.delete(session.id)
         self._turns.pop(session.id, None)
 
     async def rebase_lab(self, lab_id: str, variants: dict[int, Values], paths: frozenset[str]) -> int:
@@ -342,7 +338,7 @@ class LiveManager:
                 session.message = said
                 session.updated_at = _now()
                 session.changed()
-                await self._save(session)
+                await self.store.save(session)
                 count += 1
         return count
 
@@ -365,7 +361,7 @@ class LiveManager:
             if run:
                 await self._run(session, user)
             session.changed()
-            await self._save(session)
+            await self.store.save(session)
         return batch
 
     async def unload_code(self, session: LiveSession) -> None:
@@ -378,7 +374,7 @@ class LiveManager:
             batch = await asyncio.to_thread(self.simulator.build, session)
             await self._swap(session, self.simulator, batch, None, "built-in controller")
             session.changed()
-            await self._save(session)
+            await self.store.save(session)
 
     async def _swap(self, session: LiveSession, backend: Backend, batch: RigBatch, code: str | None,
                     event: str) -> None:
@@ -407,7 +403,7 @@ class LiveManager:
                 self.boards.removed(rig_id)
             if session is not None and session.status == "running":
                 self._halt(session, "stopped", message, event, estop=estop)
-                self._persist_later(session)
+                self.store.save_later(session)
         return session
 
     async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
@@ -502,80 +498,28 @@ class LiveManager:
             session.message = ""
             session.log("reset")
 
-    async def _db(self, fn, *args):
-        return await asyncio.get_running_loop().run_in_executor(self._db_thread, fn, *args)
-
-    def _save_unless_deleted(self, session: LiveSession, snapshot: dict[str, Any]) -> None:
-        # Checked on the database thread, in order with the delete: a save queued
-        # before it runs before it; one that runs after it must not bring the row back.
-        if not session.deleted:
-            self.store.save(snapshot)
-
-    async def _save(self, session: LiveSession) -> None:
-        await self._db(self._save_unless_deleted, session, session.snapshot())
-
-    def _persist_later(self, session: LiveSession) -> None:
-        future = asyncio.ensure_future(self._save(session))
-        self._pending.add(future)
-        future.add_done_callback(self._pending.discard)
-
     # Called by the scheduler.
 
     async def _after_tick(self, results: list[StepResult]) -> None:
-        halts: list[tuple[LiveSession, Status, str, str]] = []
-        limit_s = self.settings.max_recording_s
-        disk_full = False
-        for res in results:
-            group = res.group
-            for session, rows, bad in zip(group.members, res.rows, res.bad):
-                error, session.recording.error = session.recording.error, None
-                if error is not None and is_disk_full(error):
-                    disk_full = True
-                elif error is not None:  # not the disk's room but the disk itself: this rig only
-                    t = session.t_s or 0.0
-                    halts.append((session, "stopped", "write_error",
-                                  f"Stopped: the server could not write your recording ({error.strerror}); it "
-                                  f"is kept up to t = {t:.3f} s."))
-                    continue
-                session.publish(session.samples, rows, res.last_due_s(len(rows)))
-                if bad:
-                    halts.append((session, "faulted", "fault", session.backend.fault(session, rows)))
-                elif session.samples * group.dt >= limit_s:
-                    halts.append((session, "stopped", "limit",
-                                  f"Stopped: the recording reached {limit_s:g} s, the most one session keeps."))
-        for session, status, event, message in halts:
-            self._halt(session, status, message, event)
-            self._persist_later(session)
+        halts, disk_full = stops.after_tick(results, self.settings.max_recording_s)
+        self._halt_all(halts)
         if disk_full:
-            self._stop_for_full_disk()
+            self.disk.release_reserve()
+            self._halt_all(stops.disk_full(list(self.scheduler.groups.values())))
 
-    def _stop_for_full_disk(self) -> None:
-        """A recording met a full disk: every running rig records on it, so all stop (caller holds the lock)."""
-        self.disk.release_reserve()
-        for group in list(self.scheduler.groups.values()):
-            for session in list(group.members):
-                t = session.t_s or 0.0
-                self._halt(session, "stopped", f"Stopped: the server's disk is full; your recording is kept up "
-                                               f"to t = {t:.3f} s.", "disk_full")
-                self._persist_later(session)
+    def _halt_all(self, halts: list[stops.Halt]) -> None:
+        """Stop each running session of ``halts`` (caller holds the lock) and save it."""
+        for session, status, message, event in halts:
+            if session.status == "running":
+                self._halt(session, status, message, event)
+                self.store.save_later(session)
 
     async def _every_second(self) -> None:
         now = time.monotonic()
-        idle_s = self.settings.idle_timeout_s
-        idle = [s for s in self.sessions.values()
-                if s.status == "running" and s.subscribers == 0 and now - s.last_activity > idle_s]
-        if idle:
-            async with self.scheduler.lock:
-                for s in idle:
-                    if s.status == "running":
-                        self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
-                                                 f"it; the recording is kept.", "idle")
-                        self._persist_later(s)
         async with self.scheduler.lock:
-            for session, status, message, event in self.boards.watch(now):
-                self._halt(session, status, message, event)
-                self._persist_later(session)
-        await self._enforce_quota()
+            self._halt_all(stops.idle(self.sessions.values(), now, self.settings.idle_timeout_s))
+            self._halt_all(self.boards.watch(now))
+            self._halt_all(stops.over_quota(self.quota, self.sessions.values()))
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)
         every = self.settings.recording_fsync_s
@@ -583,15 +527,6 @@ class LiveManager:
             self._last_sync = now
             running = [s.recording for s in self.sessions.values() if s.status == "running"]
             await self.scheduler.run_in_engine(_sync_all, running)
-
-    async def _enforce_quota(self) -> None:
-        over = self.quota.over(self.sessions.values())
-        if over:
-            async with self.scheduler.lock:
-                for s in over:
-                    if s.status == "running":
-                        self._halt(s, "stopped", self.quota.stop_message(), "quota")
-                        self._persist_later(s)
 
 
 def _no_hardware(rig_id: int, user: User) -> HardwareBinding:
