@@ -11,8 +11,7 @@ from fastapi import APIRouter, FastAPI
 
 from . import bootstrap, errors, logs, openapi, pages
 from .db import Database
-from .grading import Grading
-from .grading import sheets as lab_sheets
+from .grading import Grading, benches
 from .hardware_rigs.service import bind as bind_hardware
 from .headers import SecurityHeaders
 from .hosts import AllowedHosts
@@ -43,7 +42,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """A DynoLab app; ``Settings()`` (the ``DYNOLAB_*`` environment) unless given."""
     settings = (settings or Settings()).resolved()
     db = Database(settings.db_url)
-    live = LiveManager(settings, db, lab_locks=lambda lab_id: lab_sheets.lab_locks(db, lab_id),
+    live = LiveManager(settings, db, lab_locks=lambda lab_id: benches.lab_locks(db, lab_id),
                        hardware_bind=lambda rig_id, user: bind_hardware(db, rig_id, user))
     grading = Grading(settings, db)
 

@@ -185,3 +185,54 @@ def test_no_import_circle_within_a_layer(package):
     graph = import_graph(package)
     assert len(graph) >= LAYERS[package][1]
     assert circles(graph) == []
+
+
+#: What each of the app's inner packages may import of the others: the live sessions are the bottom (they
+#: know no grading, view, rig registry or route); grading reads a session and its recording, never the
+#: manager that runs it; the routes compose them all, and nothing below imports a route.
+APP_PACKAGES = ("app.grading", "app.live", "app.viewer", "app.hardware_rigs", "app.routes")
+APP_MAY_IMPORT: dict[str, frozenset[str]] = {
+    "app.live": frozenset(),
+    "app.viewer": frozenset({"app.live"}),
+    "app.hardware_rigs": frozenset({"app.live.hardware"}),
+    "app.grading": frozenset({"app.live.session", "app.live.export"}),
+    "app.routes": frozenset(APP_PACKAGES),
+}
+
+
+def _package_of(module: str) -> str | None:
+    return next((p for p in APP_PACKAGES if module == p or module.startswith(p + ".")), None)
+
+
+def app_offences(graph: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Module → the modules of another inner package it imports but may not."""
+    out: dict[str, list[str]] = {}
+    for module, deps in graph.items():
+        home = _package_of(module)
+        if home is None:
+            continue
+        allowed = APP_MAY_IMPORT[home]
+        bad = sorted(d for d in deps if _package_of(d) not in (None, home)
+                     and not any(d == a or d.startswith(a + ".") for a in allowed))
+        if bad:
+            out[module] = bad
+    return out
+
+
+def test_the_app_package_rule_sees_an_offender():
+    assert app_offences({"app.grading.sheets": {"app.live.manager"}}) == {"app.grading.sheets": ["app.live.manager"]}
+    assert app_offences({"app.live.manager": {"app.grading.benches"}}) == {"app.live.manager": ["app.grading.benches"]}
+    assert app_offences({"app.grading.recording": {"app.live.session", "app.db"}}) == {}
+    assert app_offences({"app.routes.sessions": {"app.live.export", "app.grading.benches"}}) == {}
+
+
+def test_the_apps_inner_packages_import_each_other_only_as_the_rule_says():
+    graph = import_graph("app")
+    assert {_package_of(m) for m in graph} >= set(APP_PACKAGES)
+    assert app_offences(graph) == {}
+
+
+def test_no_import_circle_within_the_app():
+    graph = import_graph("app")
+    assert len(graph) >= 40
+    assert circles(graph) == []

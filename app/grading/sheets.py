@@ -24,7 +24,6 @@ import labs
 from labs.feedback import session_locked_paths
 
 from ..errors import NotFound
-from ..live.session import LabBench
 from ..models import LabSheetRecord, Publication, User, VariantRecord, utcnow
 
 #: The publication part of the draw for a lab not published to the user's course (an instructor trying it).
@@ -128,27 +127,3 @@ def locked_paths(sheet: labs.LabSheet) -> frozenset[str]:
 
 def select_records(db: Session) -> list[LabSheetRecord]:
     return list(db.scalars(select(LabSheetRecord).order_by(LabSheetRecord.id)))
-
-
-def lab_bench(database: Any, lab_id: str, rig: str, user: User, key: bytes) -> LabBench:
-    """What a lab session of ``user`` starts from: their variant's setup, and the paths they may not change."""
-    from ..errors import InvalidInput
-    from .service import visible_record
-
-    with database.session() as db:
-        sheet = sheet_of(visible_record(db, lab_id, user))
-        if sheet.rig != rig:
-            raise InvalidInput(f"rig: lab {lab_id} runs on the {sheet.rig} rig, not {rig}", field="rig")
-        variant_of(db, sheet, user, key)
-        base = labs.variant_setup(sheet, user.username, variant_source(db, key, sheet.id, user.course_id))
-    return LabBench(lab_id=sheet.id, base=base, locked=locked_paths(sheet), hidden=hidden_paths(sheet))
-
-
-def lab_locks(database: Any, lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
-    """The locked and the hidden paths of lab ``lab_id``'s sessions (none if the lab is gone)."""
-    with database.session() as db:
-        record = db.get(LabSheetRecord, lab_id)
-        if record is None:
-            return frozenset(), frozenset()
-        sheet = sheet_of(record)
-        return locked_paths(sheet), hidden_paths(sheet)

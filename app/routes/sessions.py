@@ -11,7 +11,7 @@ from fastapi.responses import StreamingResponse
 
 from ..deps import CurrentUser, Live, SettingsDep, WebSocketLogin, owned_session
 from ..errors import InvalidInput
-from ..grading.sheets import lab_bench
+from ..grading.benches import lab_bench
 from ..hardware_rigs.service import HARDWARE_KINDS
 from ..hardware_rigs.service import bind as bind_hardware
 from ..live.export import csv_preamble, header_units, rig_parameters, segments
