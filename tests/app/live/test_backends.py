@@ -1,8 +1,10 @@
-"""One session, two backends: the same assertions on the simulator and on the emulated board.
+"""One session, three backends: the same assertions on the simulator, on the emulated board and on the
+simulator driven by the student's own code.
 
 As TCLab tests its model and its hardware with one fixture, ``backend`` is
-parametrised over both: a student's session is made the same way except for
-the one switch (``hardware``: a registered rig in the student's booked slot),
+parametrised over all three: a student's session is made the same way except
+for the one switch (``hardware``: a registered rig in the student's booked
+slot; ``code``: their PI loaded in the sandbox in place of the built-in law),
 and streams, recordings, stop and the physics are checked the same way. The
 board is the firmware emulator behind the real protocol on a loopback port,
 driven through pyserial by the hardware layer.
@@ -24,6 +26,7 @@ import numpy as np
 import pytest
 
 from hardware.emulator import EmulatorProcess
+from labs.builtin.pid_tuning.reference import PI_CODE
 
 #: Quick to stop a board whose page went (the settings' default is 30 s).
 SERVER_SETTINGS = {"rig_unwatched_stop_s": 2.0}
@@ -39,6 +42,20 @@ class Backend:
     rig_id: int | None = None
     teacher: httpx.Client | None = None
     emulator: EmulatorProcess | None = None
+    #: The student's own controller, loaded once the session is made (the code backend).
+    code: str | None = None
+
+    def open(self, body: dict[str, Any]) -> httpx.Response:
+        """POST the session (its run, for the code backend, once the controller is loaded): the session."""
+        if self.code is None:
+            return self.student.post("/sessions", json={**body, **self.extra})
+        run = body.get("run", False)
+        r = self.student.post("/sessions", json={**body, "run": False})
+        if r.status_code != 201:
+            return r
+        loaded = self.student.put(f"/sessions/{r.json()['id']}/controller", json={"code": self.code, "run": run})
+        assert loaded.status_code == 200, loaded.text
+        return self.student.get(f"/sessions/{r.json()['id']}")
 
 
 def _slot_now(slot_s: float) -> str:
@@ -54,6 +71,9 @@ def _backend(kind: str, request, live, emulator: EmulatorProcess | None = None) 
     try:
         if kind == "simulator":
             yield Backend("simulator", student, token)
+        elif kind == "code":
+            request.getfixturevalue("sandbox_host")
+            yield Backend("code", student, token, code=PI_CODE)
         else:
             emulator = emulator or request.getfixturevalue("rig_emulator")
             _, teacher = live.user_client("instructor", course, "bt")
@@ -72,9 +92,10 @@ def _backend(kind: str, request, live, emulator: EmulatorProcess | None = None) 
         student.close()
 
 
-@pytest.fixture(params=["simulator", "board"])
+@pytest.fixture(params=["simulator", "board", "code"])
 def backend(request, sqlite_server) -> Iterator[Backend]:
-    """A student ready to open a session on the simulator, or on the emulated board in their booked slot."""
+    """A student ready to open a session on the simulator, on the emulated board in their booked slot, or on the
+    simulator with their own controller."""
     with _backend(request.param, request, sqlite_server) as b:
         yield b
 
@@ -92,9 +113,8 @@ def _columns(frames: list[dict[str, Any]], names: tuple[str, ...]) -> dict[str, 
 
 
 def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_server, collect_frames, wait_for):
-    r = backend.student.post("/sessions", json={"rig": "fractional", "name": "step", "run": True,
-                                                **backend.extra})
-    assert r.status_code == 201, r.text
+    r = backend.open({"rig": "fractional", "name": "step", "run": True})
+    assert r.status_code in (200, 201), r.text
     s = r.json()
     assert s["status"] == "running"
     assert (s["hardware"] is not None) == (backend.name == "board")
@@ -109,8 +129,9 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
     assert len(t) >= 3000
     dt = s["sample_period_s"]
     assert np.all(np.diff(t) > 0) and np.median(np.diff(t)) == pytest.approx(dt, rel=1e-6)
-    # Physics: at rest before the step, then within 3 % of the 10 rad/s step by t = 2.5 s (the PID's
-    # closed loop settles in ≈ 2 s on the 1.52/(1.01 s + 1) plant), whatever the backend.
+    # Physics: at rest before the step, then within 3 % of the 10 rad/s step by t = 2.5 s (the built-in PID's
+    # closed loop settles in ≈ 2 s on the 1.52/(1.01 s + 1) plant, the student's PI, Kp 4 and Ki 9, with
+    # ζ ≈ 0.95 and ωn ≈ 3.7 rad/s, in ≈ 1.2 s), whatever the backend.
     assert np.all(np.abs(v[t < 0.45]) < 0.3)
     assert np.all(ref[t > 0.55] == pytest.approx(STEP_RAD_S))
     late = (t > 2.5) & (t < 3.0)
@@ -131,6 +152,8 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
         _assert_safe(backend)
     else:
         assert stopped["link"] is None
+    # The code backend's controller drove the run and is still loaded after the stop.
+    assert backend.student.get(f"/sessions/{s['id']}/controller").json()["active"] == (backend.name == "code")
 
 
 def _assert_safe(backend: Backend, timeout_s: float = 3.0) -> None:
