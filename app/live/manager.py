@@ -1,10 +1,12 @@
-"""The live-session manager (``app.state.live``): every session of the server,
-the limits, and the only code that changes a session's status or setup.
+"""The live-session manager (``app.state.live``): every session of the server —
+created, restored, listed, changed, deleted and kept in the database — and the
+limits on how many a student keeps.
 
-Each session's rig is driven by its backend (:class:`~app.live.session.Backend`):
-the simulator, a registered board or the student's own code, picked at create
-(the code one when the student loads their controller). The manager runs every
-session's life cycle through that one interface and never asks which it has."""
+What a session's rig does (run, stop, setups, resets, the student's code, the
+stops after a tick) is the runner's (:mod:`.runner`), through the session's
+backend (:class:`~app.live.session.Backend`: the simulator, a registered board
+or the student's own code, picked at create); the manager holds the session's
+turn while it asks, and never asks which backend a session has."""
 
 from __future__ import annotations
 
@@ -19,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from sim.batch import RigBatch
 from sim.errors import SettingError
 from sim.rigs import RIGS, RigKind
 from sim.settings import Values
@@ -29,17 +30,14 @@ from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
-from . import stops
-from .backend import Closer, Simulated
-from .boards import Boards, HardwareBind
-from .code import CodeBatch, Controllers
+from .boards import HardwareBind
+from .code import CodeBatch
 from .disk import DiskGuard, megabytes
 from .hardware import HardwareBinding
-from .limits import RunLimits
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
-from .scheduler import Scheduler, StepResult
-from .session import Backend, LabBench, LiveSession, Status
+from .runner import Runner
+from .session import LabBench, LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
@@ -75,20 +73,12 @@ class LiveManager:
         self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
         self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
-        self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
-        self.limits = RunLimits(settings, self.sessions, self.scheduler, self.quota, self.disk)
-        #: Boards and sandboxes being closed: shutdown waits for them, so no rig is left driven.
-        self.closer = Closer()
-        # The three backends a session's rig can have.
-        self.simulator = Simulated(self.scheduler)
-        self.boards = Boards(settings, self.scheduler, self.sessions, hardware_bind or _no_hardware, self.closer,
-                             self.kinds["fractional"])
-        #: Sessions driven by a student's own controller (sandboxed).
-        self.controllers = Controllers(self.scheduler, self.closer)
+        #: Drives every session's rig through its backend (it holds the scheduler and the backends).
+        self.runner = Runner(settings, self.sessions, self.store, self.quota, self.disk,
+                             hardware_bind or _no_hardware, self.kinds["fractional"])
         # A PATCH and a DELETE of one session take turns: a delete waits for a change in
         # flight and a change that comes after it finds the session gone (404).
         self._turns: dict[str, asyncio.Lock] = {}
-        self._last_sync = time.monotonic()
         # Creates under way per owner: counted against the session limit from the first line of
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
@@ -103,27 +93,15 @@ class LiveManager:
         # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
         server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
         began = time.monotonic()
-        await self.scheduler.run_in_engine(self._warm_up)
+        await self.runner.scheduler.run_in_engine(self._warm_up)
         if not await asyncio.to_thread(self.disk.take_reserve):
             log.warning("no room for the %s disk reserve in %s", megabytes(self.disk.reserve_bytes),
                         self.settings.data_dir)
         server_log.info("Rig kernels ready in %.1f s.", time.monotonic() - began)
-        self.scheduler.start()
+        self.runner.scheduler.start()
 
     async def stop(self) -> None:
-        await self.scheduler.stop()
-        for s in self.sessions.values():
-            if s.status == "running":
-                s.status, s.message = "stopped", "The server shut down; the recording is kept."
-                if s.code is not None:
-                    # Not kept across a restart: say so, or Run would quietly start the built-in law.
-                    s.message += (" Your own controller was unloaded (the rig has its built-in one again): "
-                                  "Run on my rig loads it again.")
-                s.log("stop", message=s.message)
-                s.changed()
-            s.backend.close(s)  # a board stopped, its port free, and a sandbox ended, before the server goes
-            s.recording.close()
-        await self.closer.wait()
+        await self.runner.shut_down()
         await self.store.flush()
         await self.store.save_all(self.sessions.values())
         self.store.close()
@@ -147,17 +125,17 @@ class LiveManager:
             message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
         recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
         status: Status = "faulted" if rec.status == "faulted" else "stopped"
-        backend: Backend = self.boards if rig is not None else self.simulator
+        binding = HardwareBinding(rig.id, rig.name, rig.address) if rig is not None else None
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
                               course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
-                              updated_at=rec.updated_at, recording=recording, backend=backend)
+                              updated_at=rec.updated_at, recording=recording,
+                              backend=self.runner.backend_for(binding))
         if rec.status == "running":
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
             session.log("restart", message=session.message)
-        if rig is not None:
-            session.hardware = HardwareBinding(rig.id, rig.name, rig.address)
+        session.hardware = binding
         if rec.lab_id:
             locked, hidden = self.lab_locks(rec.lab_id)
             session.lab = LabBench(rec.lab_id, setup, locked, hidden)
@@ -192,16 +170,17 @@ class LiveManager:
         return kind
 
     def stats(self) -> dict[str, Any]:
-        st = self.scheduler.stats
-        return {"now_s": time.time(), "sessions": len(self.sessions), "running": self.scheduler.running,
-                "groups": len(self.scheduler.groups), "ticks": st.ticks, "late_ticks": st.late_ticks,
+        scheduler = self.runner.scheduler
+        st = scheduler.stats
+        return {"now_s": time.time(), "sessions": len(self.sessions), "running": scheduler.running,
+                "groups": len(scheduler.groups), "ticks": st.ticks, "late_ticks": st.late_ticks,
                 "mean_step_ms": 1e3 * st.step_s / st.ticks if st.ticks else 0.0, "step_s_total": st.step_s,
                 "max_step_ms": 1e3 * st.max_step_s,
-                "dropped_s": sum(g.dropped_s for g in self.scheduler.groups.values()),
+                "dropped_s": sum(g.dropped_s for g in scheduler.groups.values()),
                 "streams": sum(s.subscribers for s in self.sessions.values()),
                 "groups_detail": [{"rig": rig, "sample_period_s": dt, "members": len(g.members),
                                    "steps": g.steps, "dropped_s": g.dropped_s}
-                                  for (rig, dt, _), g in self.scheduler.groups.items()]}
+                                  for (rig, dt, _), g in scheduler.groups.items()]}
 
     # Commands.
 
@@ -238,7 +217,7 @@ class LiveManager:
         if lab is not None:
             _check_locked(lab, lab.base, setup)
         if run:
-            self.limits.check(user)
+            self.runner.limits.check(user)
         config = await asyncio.to_thread(kind.config, setup)
         seed = secrets.randbits(62)
         session_id = uuid.uuid4().hex
@@ -251,7 +230,7 @@ class LiveManager:
         session = LiveSession(id=session_id, owner_id=user.id, owner_name=user.username, course_id=user.course_id,
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording,
-                              backend=self.boards if hardware else self.simulator)
+                              backend=self.runner.backend_for(hardware))
         session.config = config
         session.hardware = hardware
         session.lab = lab
@@ -261,7 +240,7 @@ class LiveManager:
         release()  # counted in self.sessions now, not twice while it starts and saves
         if run:
             try:
-                await self._run(session, user)
+                await self.runner.run(session, user)
             except BaseException:
                 # A create that is refused (the run limit, reached meanwhile) leaves nothing behind.
                 await self.delete(session, saved=False)
@@ -282,18 +261,18 @@ class LiveManager:
             # a 422 (bad setup) or a 409 (run limit) leaves the session as it was.
             prepared = await self._prepare(session, changes) if changes is not None else None
             if action == "run" and session.status != "running":
-                self.limits.check(user)
+                self.runner.limits.check(user)
             try:
                 if name is not None:
                     session.name = name
                 if prepared is not None:
-                    await self._configure(session, *prepared)
+                    await self.runner.configure(session, *prepared)
                 if action == "run":
-                    await self._run(session, user)
+                    await self.runner.run(session, user)
                 elif action == "stop" and session.status == "running":
-                    await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
+                    await self.runner.stop(session, "stopped", "Stopped; the recording is kept.", "stop")
                 elif action == "reset":
-                    await self._reset(session)
+                    await self.runner.reset(session)
             finally:
                 session.updated_at = _now()
                 session.changed()
@@ -304,10 +283,7 @@ class LiveManager:
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
-            async with self.scheduler.lock:
-                session.backend.close(session)  # a board stopped and let go, a sandbox ended
-                session.deleted = True
-                self.sessions.pop(session.id, None)
+            await self.runner.remove(session)  # a board stopped and let go, a sandbox ended
             session.changed()
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
@@ -332,9 +308,9 @@ class LiveManager:
                 config = await asyncio.to_thread(session.kind.config, setup)
                 said = "Your instructor drew the lab's variants anew: the rig was reset onto your new one."
                 if session.status == "running":
-                    await self._stop(session, "stopped", said, "stop")
-                await self._configure(session, setup, config)
-                await self._reset(session)
+                    await self.runner.stop(session, "stopped", said, "stop")
+                await self.runner.configure(session, setup, config)
+                await self.runner.reset(session)
                 session.message = said
                 session.updated_at = _now()
                 session.changed()
@@ -349,17 +325,17 @@ class LiveManager:
         if session.hardware is not None:
             raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
                                "loop)", field="code")
-        code = self.controllers.check(session, code)
+        code = self.runner.controllers.check(session, code)
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
             session.touch()
             if run and session.status != "running":
-                self.limits.check(user)
-            batch = await self.controllers.start(session, code)
-            await self._swap(session, self.controllers, batch, batch.code, "controller loaded")
+                self.runner.limits.check(user)
+            batch = await self.runner.controllers.start(session, code)
+            await self.runner.swap(session, self.runner.controllers, batch, batch.code, "controller loaded")
             if run:
-                await self._run(session, user)
+                await self.runner.run(session, user)
             session.changed()
             await self.store.save(session)
         return batch
@@ -369,49 +345,12 @@ class LiveManager:
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
-            if self.controllers.of(session) is None:
+            if self.runner.controllers.of(session) is None:
                 return
-            batch = await asyncio.to_thread(self.simulator.build, session)
-            await self._swap(session, self.simulator, batch, None, "built-in controller")
+            batch = await asyncio.to_thread(self.runner.simulator.build, session)
+            await self.runner.swap(session, self.runner.simulator, batch, None, "built-in controller")
             session.changed()
             await self.store.save(session)
-
-    async def _swap(self, session: LiveSession, backend: Backend, batch: RigBatch, code: str | None,
-                    event: str) -> None:
-        """Stop the rig and put ``batch`` in its place, at rest, driven by ``backend``; the old one lets go."""
-        async with self.scheduler.lock:
-            if session.status == "running":
-                self._halt(session, "stopped", f"Stopped: {event}.", "stop")
-            session.backend.close(session)
-            session.backend, session.code = backend, code
-            self.scheduler.park(session, batch)
-            session.log("controller", code=code is not None)
-
-    # Hardware rigs.
-
-    def rig_session(self, rig_id: int) -> LiveSession | None:
-        """The session driving hardware rig ``rig_id`` now."""
-        return self.boards.holder(rig_id)
-
-    async def end_rig_use(self, rig_id: int, message: str, *, estop: bool = False, event: str = "preempt",
-                          removed: bool = False, booking: int | None = None) -> LiveSession | None:
-        """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``; ``booking``: only if it
-        runs on that booking), with ``message``."""
-        async with self.scheduler.lock:
-            session = self.boards.user_of(rig_id, message, estop, booking)
-            if removed:
-                self.boards.removed(rig_id)
-            if session is not None and session.status == "running":
-                self._halt(session, "stopped", message, event, estop=estop)
-                self.store.save_later(session)
-        return session
-
-    async def estop_rig(self, rig_id: int, binding: HardwareBinding, message: str) -> LiveSession | None:
-        """E-stop: the session's board if one drives the rig, else a connection of its own for the command."""
-        session = await self.end_rig_use(rig_id, message, estop=True, event="estop")
-        if session is None:
-            await self.boards.estop_unheld(binding)
-        return session
 
     # The pieces.
 
@@ -437,102 +376,10 @@ class LiveManager:
             _check_locked(session.lab, session.setup, setup)
         return setup, await asyncio.to_thread(session.kind.config, setup)
 
-    async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
-        await session.backend.ready(session)
-        async with self.scheduler.lock:
-            session.set_setup(setup)
-            session.config = config
-            if self.scheduler.has(session):  # a board not connected takes the setup when it next runs
-                self.scheduler.configure(session, config)
-            session.log("setup", setup=session.setup_json())
-
-    async def _run(self, session: LiveSession, user: User) -> None:
-        if session.status == "running" or session.deleted:
-            return
-        opening = await session.backend.open(session, user)
-        async with self.scheduler.lock:
-            if opening.cancelled is not None:  # stopped (pre-empted, e-stopped) while it opened
-                message, estop = opening.cancelled
-                opening.discard(estop)
-                session.message = message
-                session.log("stop", message=message)
-                session.changed()
-                return
-            if session.status == "running" or session.deleted:
-                opening.discard(False)
-                return
-            try:
-                self.limits.check(user)
-            except BaseException:
-                opening.discard(False)
-                raise
-            run = session.backend.join(session, opening)
-            if run is None:
-                return
-            session.status, session.message = "running", ""
-            session.log("run", **run)
-
-    async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
-        async with self.scheduler.lock:
-            self._halt(session, status, message, event)
-
-    def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
-              estop: bool = False) -> None:
-        """Stop stepping ``session`` (caller holds the lock); its state and recording stay.
-        A board is stopped and its port let go."""
-        session.status, session.message = status, message
-        session.updated_at = _now()
-        session.log(event, message=message)
-        session.backend.park(session, estop=estop)
-        session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
-        session.changed()
-
-    async def _reset(self, session: LiveSession) -> None:
-        await session.backend.ready(session)
-        async with self.scheduler.lock:
-            if self.scheduler.has(session):  # a board not connected is at rest already
-                self.scheduler.reset(session)
-            if session.status == "faulted":
-                session.status = "stopped"
-            # The page says "reset" for a moment; a message here would stay until the next run.
-            session.message = ""
-            session.log("reset")
-
     # Called by the scheduler.
-
-    async def _after_tick(self, results: list[StepResult]) -> None:
-        halts, disk_full = stops.after_tick(results, self.settings.max_recording_s)
-        self._halt_all(halts)
-        if disk_full:
-            self.disk.release_reserve()
-            self._halt_all(stops.disk_full(list(self.scheduler.groups.values())))
-
-    def _halt_all(self, halts: list[stops.Halt]) -> None:
-        """Stop each running session of ``halts`` (caller holds the lock) and save it."""
-        for session, status, message, event in halts:
-            if session.status == "running":
-                self._halt(session, status, message, event)
-                self.store.save_later(session)
-
-    async def _every_second(self) -> None:
-        now = time.monotonic()
-        async with self.scheduler.lock:
-            self._halt_all(stops.idle(self.sessions.values(), now, self.settings.idle_timeout_s))
-            self._halt_all(self.boards.watch(now))
-            self._halt_all(stops.over_quota(self.quota, self.sessions.values()))
-        if self.disk.spent:
-            await asyncio.to_thread(self.disk.take_reserve)
-        every = self.settings.recording_fsync_s
-        if every and now - self._last_sync >= every:
-            self._last_sync = now
-            running = [s.recording for s in self.sessions.values() if s.status == "running"]
-            await self.scheduler.run_in_engine(_sync_all, running)
 
 
 def _no_hardware(rig_id: int, user: User) -> HardwareBinding:
     raise NotFound(f"No hardware rig {rig_id}.")
 
 
-def _sync_all(recordings: list[Recording]) -> None:
-    for r in recordings:
-        r.sync()

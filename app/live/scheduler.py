@@ -107,7 +107,7 @@ GroupKey = tuple[str, float, bool | str]
 
 
 class Scheduler:
-    """Ticks every ``tick_s``; ``on_tick`` hands the results back to the manager.
+    """Ticks every ``tick_s``; ``on_tick`` hands the results back to the runner.
 
     The scheduler owns where each session's rig is: a one-row batch of its
     own while stopped (*parked*), a row of its group's batch while running.

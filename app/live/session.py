@@ -67,7 +67,7 @@ class Backend(Protocol):
 
     A session picks one at create (the code backend when the student loads their controller). The
     scheduler steps the batch the backend put in its place (sim's :class:`~sim.batch.RigBatch`:
-    ``advance``, ``configure``, ``reset``); the manager drives the rest through these, never asking
+    ``advance``, ``configure``, ``reset``); the runner drives the rest through these, never asking
     which backend it has. Methods marked *lock* are called with the scheduler's lock held.
     """
 
@@ -96,7 +96,7 @@ class Backend(Protocol):
 
 
 class LiveSession:
-    """A rig of one student's, running or not. Mutated only by the manager."""
+    """A rig of one student's, running or not. Mutated only by the manager and its runner."""
 
     def __init__(self, *, id: str, owner_id: int, owner_name: str, course_id: int | None,
                  course_name: str | None, name: str, kind: RigKind, setup: Values, seed: int, status: Status,

@@ -1,5 +1,5 @@
 """Why a running rig stops on its own: each rule reads a tick's results or the clock and names the
-sessions to stop, with the sentence the student reads; the manager stops them."""
+sessions to stop, with the sentence the student reads; the runner stops them."""
 
 from __future__ import annotations
 

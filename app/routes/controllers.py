@@ -32,7 +32,7 @@ async def load_controller(session_id: str, body: ControllerLoad, user: CurrentUs
 async def read_controller(session_id: str, user: CurrentUser, live: Live) -> ControllerPublic:
     """Your code driving the rig, if any: what it printed, and why it stopped the rig if it did."""
     session = owned_session(live, session_id, user)
-    return _public(live.controllers.of(session))
+    return _public(live.runner.controllers.of(session))
 
 
 @router.delete("/{session_id}/controller", status_code=204)

@@ -50,10 +50,10 @@ def _public(db, rig: HardwareRig, user: User, live: LiveManager, settings: Setti
     current = service.current(db, rig.id, now)
     mine = [b for b in service.upcoming_of(db, user.id, now) if b.rig_id == rig.id]
     names = service.usernames(db, {b.user_id for b in [*mine, *([current] if current else [])]})
-    holder = live.rig_session(rig.id)
+    holder = live.runner.rig_session(rig.id)
     teacher = user.is_instructor
     # While a session drives it, its board's link now; otherwise as the last session left it.
-    link = holder.link if holder is not None and holder.link else live.boards.rig_links.get(rig.id)
+    link = holder.link if holder is not None and holder.link else live.runner.boards.rig_links.get(rig.id)
     return HardwareRigPublic(id=rig.id, name=rig.name, kind=rig.kind, address=rig.address if teacher else None,
                              in_use=holder is not None, session=holder.id if holder and teacher else None,
                              link=LinkPublic(**link) if link and teacher else None,
@@ -108,7 +108,7 @@ async def read_hardware(rig_id: RigId, request: Request, user: CurrentUser, live
 async def delete_hardware(rig_id: RigId, request: Request, user: CurrentUser, live: Live) -> None:
     """Unregister a rig (instructors): a session driving it stops first; its bookings go."""
     await _binding(request, rig_id, user)  # who asks, before anything stops
-    await live.end_rig_use(rig_id, "Stopped: your instructor removed this rig; the recording is kept.",
+    await live.runner.end_rig_use(rig_id, "Stopped: your instructor removed this rig; the recording is kept.",
                            event="removed", removed=True)
 
     def remove(db):
@@ -130,7 +130,7 @@ async def estop_hardware(rig_id: RigId, request: Request, user: CurrentUser, liv
                          settings: SettingsDep) -> HardwareRigPublic:
     """Emergency stop (instructors): motor off, brake released, the session driving it stopped."""
     binding = await _binding(request, rig_id, user)
-    await live.estop_rig(rig_id, binding, f"Emergency stop by your instructor ({user.username}): the motor is "
+    await live.runner.estop_rig(rig_id, binding, f"Emergency stop by your instructor ({user.username}): the motor is "
                                           f"off and the brake released. The recording is kept.")
     return await read_hardware(rig_id, request, user, live, settings)
 
@@ -141,7 +141,7 @@ async def preempt_hardware(rig_id: RigId, request: Request, user: CurrentUser, l
     """End the booking that is on now (instructors): its session stops safely with a message to the student."""
     await _binding(request, rig_id, user)
     await _in_db(request, lambda db: service.preempt(db, user, service.get_rig(db, rig_id, user)))
-    await live.end_rig_use(rig_id, f"Your instructor ({user.username}) ended your booking of this rig early: "
+    await live.runner.end_rig_use(rig_id, f"Your instructor ({user.username}) ended your booking of this rig early: "
                                    f"the rig is stopped (motor off, brake released) and your recording is kept.")
     return await read_hardware(rig_id, request, user, live, settings)
 
@@ -190,5 +190,5 @@ async def cancel_booking(rig_id: RigId, booking_id: BookingId, request: Request,
         service.cancel(db, user, rig, b)
         return b.id
     cancelled = await _in_db(request, write)
-    await live.end_rig_use(rig_id, "Stopped: the booking that let this session drive the rig was cancelled; the "
+    await live.runner.end_rig_use(rig_id, "Stopped: the booking that let this session drive the rig was cancelled; the "
                                    "rig is stopped and your recording is kept.", event="booking_end", booking=cancelled)

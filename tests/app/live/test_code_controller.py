@@ -109,7 +109,7 @@ def test_deleting_the_session_ends_its_sandbox(sqlite_server, wait_for):
     _, c = sqlite_server.user_client()
     sid = _session(c)
     assert c.put(f"/sessions/{sid}/controller", json={"code": PI_CODE}).status_code == 200
-    uid = sqlite_server.app.state.live.controllers.batches[sid]._controller.uid
+    uid = sqlite_server.app.state.live.runner.controllers.batches[sid]._controller.uid
     assert launcher.processes_of(uid)
     assert c.delete(f"/sessions/{sid}").status_code == 204
     wait_for(lambda: not launcher.processes_of(uid), timeout=5)
