@@ -236,3 +236,22 @@ def test_no_import_circle_within_the_app():
     graph = import_graph("app")
     assert len(graph) >= 40
     assert circles(graph) == []
+
+
+def private_reach_ins(source: str) -> list[str]:
+    """``x._name`` where ``x`` is not ``self`` or ``cls``: another object's private attribute."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+            found.append(f"{ast.unparse(node)} (line {node.lineno})")
+    return found
+
+
+def test_the_live_runner_reaches_into_no_other_objects_private_parts():
+    """The backends, the runner and the manager talk through public methods given at construction (the code
+    backend once called the manager's _turn, _halt, _run, _save and _event)."""
+    assert private_reach_ins("m._turn(session)\nself._halt(s)\n") == ["m._turn (line 1)"]
+    offenders = {str(p.relative_to(ROOT)): bad for p in sorted((ROOT / "app" / "live").glob("*.py"))
+                 if (bad := private_reach_ins(p.read_text(encoding="utf-8")))}
+    assert offenders == {}
