@@ -145,7 +145,7 @@ class Boards:
 
     # The rigs.
 
-    def user_of(self, rig_id: int, message: str, estop: bool, booking: int | None = None) -> LiveSession | None:
+    def driving(self, rig_id: int, message: str, estop: bool, booking: int | None = None) -> LiveSession | None:
         """*lock*: the session driving rig ``rig_id`` (``booking``: only if it runs on that booking); one still
         opening the board is told to stop (``message``, ``estop``) as soon as it answers."""
         session = self.holder(rig_id)

@@ -167,7 +167,7 @@ class Runner:
         """Stop whatever session drives the rig (pre-empted, e-stopped, ``removed``; ``booking``: only if it
         runs on that booking), with ``message``."""
         async with self.scheduler.lock:
-            session = self.boards.user_of(rig_id, message, estop, booking)
+            session = self.boards.driving(rig_id, message, estop, booking)
             if removed:
                 self.boards.removed(rig_id)
             if session is not None and session.status == "running":
