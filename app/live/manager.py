@@ -1,5 +1,12 @@
-"""The live-session manager (``app.state.live``): every session of the server,
-the limits, and the only code that changes a session's status or setup."""
+"""The live-session manager (``app.state.live``): every session of the server —
+created, restored, listed, changed, deleted and kept in the database — and the
+limits on how many a student keeps.
+
+What a session's rig does (run, stop, setups, resets, the student's code, the
+stops after a tick) is the runner's (:mod:`.runner`), through the session's
+backend (:class:`~app.live.session.Backend`: the simulator, a registered board
+or the student's own code, picked at create); the manager holds the session's
+turn while it asks, and never asks which backend a session has."""
 
 from __future__ import annotations
 
@@ -9,8 +16,6 @@ import secrets
 import time
 import uuid
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
@@ -25,14 +30,14 @@ from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
-from .boards import BoardSessions
-from .code import Controllers
-from .disk import DiskGuard, is_disk_full, megabytes
-from .hardware import HardwareBinding, link_of
+from .boards import HardwareBind
+from .code import CodeBatch
+from .disk import DiskGuard, megabytes
+from .hardware import HardwareBinding
 from .quota import StorageQuota, stored_bytes
 from .recording import Recording
-from .scheduler import Scheduler, StepResult
-from .session import LiveSession, Status
+from .runner import Runner
+from .session import LabBench, LiveSession, Status
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
@@ -44,26 +49,23 @@ def _now() -> datetime:
     return datetime.now(UTC)
 
 
-@dataclass(frozen=True)
-class LabBench:
-    """A session opened for a lab: its setup starts from the student's variant; ``locked`` paths stay as set."""
-
-    lab_id: str
-    base: Values
-    locked: frozenset[str]
-    #: The student's own (randomised) parameters, which the session shows them as null.
-    hidden: frozenset[str] = frozenset()
-
-
-def _check_locked(session_lab: str, locked: frozenset[str], before: Values, after: Values) -> None:
-    for path in sorted(locked):
+def _check_locked(lab: LabBench, before: Values, after: Values) -> None:
+    for path in sorted(lab.locked):
         if after.get(path) != before.get(path):
-            raise InvalidInput(f"{path}: set by the lab {session_lab}; a lab session cannot change it",
-                               field=path)
+            raise InvalidInput(f"{path}: set by the lab {lab.lab_id}; a lab session cannot change it", field=path)
 
 
-class LiveManager(BoardSessions):
-    def __init__(self, settings: Settings, db: Database):
+#: The locked and the hidden paths of a lab's sessions, by lab id (the app's: the sheets are in the database).
+LabLocks = Callable[[str], tuple[frozenset[str], frozenset[str]]]
+
+
+def _no_labs(lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
+    return frozenset(), frozenset()
+
+
+class LiveManager:
+    def __init__(self, settings: Settings, db: Database, *, lab_locks: LabLocks = _no_labs,
+                 hardware_bind: HardwareBind | None = None):
         self.settings = settings
         self.kinds: dict[str, RigKind] = dict(RIGS)
         self.sessions: dict[str, LiveSession] = {}
@@ -71,67 +73,38 @@ class LiveManager(BoardSessions):
         self.sockets = SocketLimits(settings.max_streams_per_user, settings.max_streams_per_session)
         self.disk = DiskGuard(settings.data_dir, settings.disk_free_floor_bytes, settings.disk_reserve_bytes)
         self.quota = StorageQuota(settings.storage_quota_per_student_bytes)
-        self.scheduler = Scheduler(settings.tick_s, self._after_tick, self._every_second)
-        #: Sessions driven by a student's own controller (sandboxed).
-        self.controllers = Controllers(self)
-        # One thread for database writes keeps them in the order they were made.
-        self._db_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dynolab-db")
-        self._pending: set[asyncio.Future] = set()
+        #: Drives every session's rig through its backend (it holds the scheduler and the backends).
+        self.runner = Runner(settings, self.sessions, self.store, self.quota, self.disk,
+                             hardware_bind or _no_hardware, self.kinds["fractional"])
         # A PATCH and a DELETE of one session take turns: a delete waits for a change in
         # flight and a change that comes after it finds the session gone (404).
         self._turns: dict[str, asyncio.Lock] = {}
-        self._last_sync = time.monotonic()
         # Creates under way per owner: counted against the session limit from the first line of
         # create(), before its first await, so concurrent creates cannot all pass the check.
         self._creating: dict[int, int] = {}
-        #: The locked paths of a lab's sessions, by lab id (set by the app: the sheets are in the database).
-        self.lab_locks: Callable[[str], tuple[frozenset[str], frozenset[str]]] = \
-            lambda lab_id: (frozenset(), frozenset())
-        #: The rig and the caller's booking on now (or the 4xx that refuses): set by the app, from the database.
-        self.hardware_bind: Callable[[int, User], HardwareBinding] = _no_hardware
-        #: Boards being closed: shutdown waits for them, so no rig is left driven.
-        self._closing: set[asyncio.Future] = set()
-        self.rig_links: dict[int, dict[str, Any]] = {}
-        self._opening: dict[int, str] = {}
-        self._cancel_open: dict[int, tuple[str, bool]] = {}
+        self.lab_locks = lab_locks
 
     # Life cycle.
 
     async def start(self) -> None:
-        for rec, owner_name, course_name, rig in await self._db(self.store.load_all):
+        for rec, owner_name, course_name, rig in await self.store.load_all():
             self._restore(rec, owner_name, course_name, rig)
-        await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
+        await self.store.save_all(self.sessions.values())
         # Said before the pause: the first start on a machine compiles the kernels, silently otherwise.
         server_log.info("Compiling the rig kernels, once, ~15 s (later starts load them from the cache)…")
         began = time.monotonic()
-        await self.scheduler.run_in_engine(self._warm_up)
+        await self.runner.scheduler.run_in_engine(self._warm_up)
         if not await asyncio.to_thread(self.disk.take_reserve):
             log.warning("no room for the %s disk reserve in %s", megabytes(self.disk.reserve_bytes),
                         self.settings.data_dir)
         server_log.info("Rig kernels ready in %.1f s.", time.monotonic() - began)
-        self.scheduler.start()
+        self.runner.scheduler.start()
 
     async def stop(self) -> None:
-        await self.scheduler.stop()
-        await asyncio.to_thread(self.controllers.close_all)
-        for s in self.sessions.values():
-            if s.status == "running":
-                s.status, s.message = "stopped", "The server shut down; the recording is kept."
-                if s.code is not None:
-                    # Not kept across a restart: say so, or Run would quietly start the built-in law.
-                    s.message += (" Your own controller was unloaded (the rig has its built-in one again): "
-                                  "Run on my rig loads it again.")
-                s.recording.log(self._event(s, "stop", message=s.message))
-                s.changed()
-            if s.hardware is not None:
-                self._let_go(s)  # the rig stopped, its port free, before the server goes
-            s.recording.close()
-        if self._closing:
-            await asyncio.gather(*self._closing, return_exceptions=True)
-        if self._pending:
-            await asyncio.gather(*self._pending, return_exceptions=True)
-        await self._db(self.store.save_many, [s.snapshot() for s in self.sessions.values()])
-        self._db_thread.shutdown(wait=True)
+        await self.runner.shut_down()
+        await self.store.flush()
+        await self.store.save_all(self.sessions.values())
+        self.store.close()
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now, not on a student's first run."""
@@ -152,19 +125,20 @@ class LiveManager(BoardSessions):
             message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
         recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
         status: Status = "faulted" if rec.status == "faulted" else "stopped"
+        binding = HardwareBinding(rig.id, rig.name, rig.address) if rig is not None else None
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
                               course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
-                              updated_at=rec.updated_at, recording=recording)
+                              updated_at=rec.updated_at, recording=recording,
+                              backend=self.runner.backend_for(binding))
         if rec.status == "running":
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
-            recording.log(self._event(session, "restart", message=session.message))
-        if rig is not None:
-            session.hardware = HardwareBinding(rig.id, rig.name, rig.address)
+            session.log("restart", message=session.message)
+        session.hardware = binding
         if rec.lab_id:
-            session.lab_id = rec.lab_id
-            session.locked, session.hidden = self.lab_locks(rec.lab_id)
+            locked, hidden = self.lab_locks(rec.lab_id)
+            session.lab = LabBench(rec.lab_id, setup, locked, hidden)
         session.load_last_row()
         self.sessions[session.id] = session
 
@@ -178,9 +152,6 @@ class LiveManager(BoardSessions):
         return [s for s in self.sessions.values()
                 if s.owner_id == user.id
                 or (user.role == "instructor" and user.course_id is not None and s.course_id == user.course_id)]
-
-    def running_of(self, owner_id: int) -> list[LiveSession]:
-        return [s for s in self.sessions.values() if s.owner_id == owner_id and s.status == "running"]
 
     def storage(self, user: User) -> dict[str, Any]:
         """What ``user`` has recorded, their quota (``None``: none) and whether rigs may start."""
@@ -199,16 +170,17 @@ class LiveManager(BoardSessions):
         return kind
 
     def stats(self) -> dict[str, Any]:
-        st = self.scheduler.stats
-        return {"now_s": time.time(), "sessions": len(self.sessions), "running": self.scheduler.running,
-                "groups": len(self.scheduler.groups), "ticks": st.ticks, "late_ticks": st.late_ticks,
+        scheduler = self.runner.scheduler
+        st = scheduler.stats
+        return {"now_s": time.time(), "sessions": len(self.sessions), "running": scheduler.running,
+                "groups": len(scheduler.groups), "ticks": st.ticks, "late_ticks": st.late_ticks,
                 "mean_step_ms": 1e3 * st.step_s / st.ticks if st.ticks else 0.0, "step_s_total": st.step_s,
                 "max_step_ms": 1e3 * st.max_step_s,
-                "dropped_s": sum(g.dropped_s for g in self.scheduler.groups.values()),
+                "dropped_s": sum(g.dropped_s for g in scheduler.groups.values()),
                 "streams": sum(s.subscribers for s in self.sessions.values()),
                 "groups_detail": [{"rig": rig, "sample_period_s": dt, "members": len(g.members),
                                    "steps": g.steps, "dropped_s": g.dropped_s}
-                                  for (rig, dt, _), g in self.scheduler.groups.items()]}
+                                  for (rig, dt, _), g in scheduler.groups.items()]}
 
     # Commands.
 
@@ -243,13 +215,11 @@ class LiveManager(BoardSessions):
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
-            _check_locked(lab.lab_id, lab.locked, lab.base, setup)
+            _check_locked(lab, lab.base, setup)
         if run:
-            self._check_can_run(user)
+            self.runner.limits.check(user)
         config = await asyncio.to_thread(kind.config, setup)
         seed = secrets.randbits(62)
-        # A board is connected only while its session runs (in _run): a stopped session leaves the rig free.
-        batch = None if hardware else await asyncio.to_thread(kind.batch, [config], np.random.default_rng(seed))
         session_id = uuid.uuid4().hex
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
                   "created_at": _now().isoformat(), "seed": seed,
@@ -259,25 +229,23 @@ class LiveManager(BoardSessions):
         now = _now()
         session = LiveSession(id=session_id, owner_id=user.id, owner_name=user.username, course_id=user.course_id,
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
-                              status="stopped", message="", created_at=now, updated_at=now, recording=recording)
+                              status="stopped", message="", created_at=now, updated_at=now, recording=recording,
+                              backend=self.runner.backend_for(hardware))
         session.config = config
         session.hardware = hardware
-        if lab is not None:
-            session.lab_id, session.locked, session.hidden = lab.lab_id, lab.locked, lab.hidden
-        if batch is not None:
-            async with self.scheduler.lock:
-                self.scheduler.park(session, batch)
-        recording.log(self._event(session, "setup", setup=session.setup_json()))
+        session.lab = lab
+        await session.backend.ready(session)
+        session.log("setup", setup=session.setup_json())
         self.sessions[session_id] = session
         release()  # counted in self.sessions now, not twice while it starts and saves
         if run:
             try:
-                await self._run(session, user)
+                await self.runner.run(session, user)
             except BaseException:
                 # A create that is refused (the run limit, reached meanwhile) leaves nothing behind.
                 await self.delete(session, saved=False)
                 raise
-        await self._save(session)
+        await self.store.save(session)
         return session
 
     def _turn(self, session: LiveSession) -> asyncio.Lock:
@@ -293,41 +261,35 @@ class LiveManager(BoardSessions):
             # a 422 (bad setup) or a 409 (run limit) leaves the session as it was.
             prepared = await self._prepare(session, changes) if changes is not None else None
             if action == "run" and session.status != "running":
-                self._check_can_run(user)
+                self.runner.limits.check(user)
             try:
                 if name is not None:
                     session.name = name
                 if prepared is not None:
-                    await self._configure(session, *prepared)
+                    await self.runner.configure(session, *prepared)
                 if action == "run":
-                    await self._run(session, user)
+                    await self.runner.run(session, user)
                 elif action == "stop" and session.status == "running":
-                    await self._stop(session, "stopped", "Stopped; the recording is kept.", "stop")
+                    await self.runner.stop(session, "stopped", "Stopped; the recording is kept.", "stop")
                 elif action == "reset":
-                    await self._reset(session)
+                    await self.runner.reset(session)
             finally:
                 session.updated_at = _now()
                 session.changed()
-                await self._save(session)
+                await self.store.save(session)
         return session
 
     async def delete(self, session: LiveSession, *, saved: bool = True) -> None:
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
-            async with self.scheduler.lock:
-                if session.hardware is not None and session.status == "running":
-                    self._halt(session, "stopped", "Deleted.", "stop")  # the board stopped and let go
-                self.scheduler.drop(session)
-                session.deleted = True
-                self.sessions.pop(session.id, None)
-            await self.controllers.forget(session)
+            await self.runner.remove(session)  # a board stopped and let go, a sandbox ended
             session.changed()
             # Closed here, on the loop that streams read on, so no read can meet a closed descriptor.
             session.recording.close()
             await asyncio.to_thread(session.recording.delete)
             if saved:
-                await self._db(self.store.delete, session.id)
+                await self.store.delete(session.id)
         self._turns.pop(session.id, None)
 
     async def rebase_lab(self, lab_id: str, variants: dict[int, Values], paths: frozenset[str]) -> int:
@@ -336,7 +298,8 @@ class LiveManager(BoardSessions):
         the old draw would measure a rig the grader no longer knows. A running rig is stopped first and each
         is reset to rest on the new values; returns how many sessions were rebased."""
         count = 0
-        for session in [s for s in list(self.sessions.values()) if s.lab_id == lab_id and s.owner_id in variants]:
+        benches = [s for s in self.sessions.values() if s.lab and s.lab.lab_id == lab_id and s.owner_id in variants]
+        for session in benches:
             async with self._turn(session):
                 if session.deleted:
                     continue
@@ -345,15 +308,49 @@ class LiveManager(BoardSessions):
                 config = await asyncio.to_thread(session.kind.config, setup)
                 said = "Your instructor drew the lab's variants anew: the rig was reset onto your new one."
                 if session.status == "running":
-                    await self._stop(session, "stopped", said, "stop")
-                await self._configure(session, setup, config)
-                await self._reset(session)
+                    await self.runner.stop(session, "stopped", said, "stop")
+                await self.runner.configure(session, setup, config)
+                await self.runner.reset(session)
                 session.message = said
                 session.updated_at = _now()
                 session.changed()
-                await self._save(session)
+                await self.store.save(session)
                 count += 1
         return count
+
+    # The student's own controller.
+
+    async def load_code(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
+        """Stop the rig and put the student's controller in place of its law, at rest; run it if asked."""
+        if session.hardware is not None:
+            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
+                               "loop)", field="code")
+        code = self.runner.controllers.check(session, code)
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            session.touch()
+            if run and session.status != "running":
+                self.runner.limits.check(user)
+            batch = await self.runner.controllers.start(session, code)
+            await self.runner.swap(session, self.runner.controllers, batch, batch.code, "controller loaded")
+            if run:
+                await self.runner.run(session, user)
+            session.changed()
+            await self.store.save(session)
+        return batch
+
+    async def unload_code(self, session: LiveSession) -> None:
+        """Give the rig back its built-in law, at rest."""
+        async with self._turn(session):
+            if session.deleted:
+                raise NotFound(f"No session {session.id}.")
+            if self.runner.controllers.of(session) is None:
+                return
+            batch = await asyncio.to_thread(self.runner.simulator.build, session)
+            await self.runner.swap(session, self.runner.simulator, batch, None, "built-in controller")
+            session.changed()
+            await self.store.save(session)
 
     # The pieces.
 
@@ -372,206 +369,17 @@ class LiveManager(BoardSessions):
                                    field="controller.rc.period_s")
         return setup
 
-    async def _ensure_parked(self, session: LiveSession) -> None:
-        """A session restored from the database gets its rig (at rest) when first needed."""
-        if session.config is None:
-            session.config = await asyncio.to_thread(session.kind.config, session.setup)
-        if not self.scheduler.has(session):
-            rng = np.random.default_rng(session.seed)
-            batch = await asyncio.to_thread(session.kind.batch, [session.config], rng)
-            async with self.scheduler.lock:
-                if not self.scheduler.has(session):
-                    self.scheduler.park(session, batch)
-
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
         setup = self._validated(session.kind, changes, session.setup)
-        if session.lab_id is not None:
-            _check_locked(session.lab_id, session.locked, session.setup, setup)
+        if session.lab is not None:
+            _check_locked(session.lab, session.setup, setup)
         return setup, await asyncio.to_thread(session.kind.config, setup)
 
-    async def _configure(self, session: LiveSession, setup: Values, config: Any) -> None:
-        if session.hardware is None:
-            await self._ensure_parked(session)
-        async with self.scheduler.lock:
-            session.set_setup(setup)
-            session.config = config
-            if self.scheduler.has(session):  # a board not connected takes the setup when it next runs
-                self.scheduler.configure(session, config)
-            session.recording.log(self._event(session, "setup", setup=session.setup_json()))
-
-    async def _run(self, session: LiveSession, user: User) -> None:
-        if session.hardware is not None:
-            return await self._run_board(session, user)
-        # A rig restored after a server restart has no state yet: it starts from rest, t at 0 again.
-        restored = not self.scheduler.has(session) and session.samples > 0
-        await self._ensure_parked(session)
-        async with self.scheduler.lock:
-            if session.status == "running" or session.deleted:
-                return
-            self._check_can_run(user)
-            from_rest = restored or session.status == "faulted"
-            if session.status == "faulted":
-                self.scheduler.reset(session)
-            self.scheduler.join(session)
-            session.status, session.message = "running", ""
-            # from_rest: t restarts at 0 here, which the CSV shows as a new segment.
-            session.recording.log(self._event(session, "run", **({"from_rest": True} if from_rest else {})))
-
-    def _check_can_run(self, user: User) -> None:
-        instructor = user.role == "instructor"
-        limit = self.settings.max_live_per_instructor if instructor else self.settings.max_live_per_student
-        running = self.running_of(user.id)
-        if len(running) >= limit:
-            names = ", ".join(s.name or s.id for s in running[:5]) + (", …" if len(running) > 5 else "")
-            raise LimitReached(f"You already have {len(running)} rigs running ({names}); "
-                               f"{'an instructor' if instructor else 'a student'} may run {limit} at once. "
-                               f"Stop one first.", field="action")
-        if self.scheduler.running >= self.settings.max_live_total:
-            raise LimitReached("The server is running as many rigs as it can; try again later.", field="action")
-        self.quota.check_can_run(user, self.sessions.values())
-        self.disk.check_can_run()
-
-    async def _stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
-        async with self.scheduler.lock:
-            self._halt(session, status, message, event)
-
-    def _halt(self, session: LiveSession, status: Status, message: str, event: str, *,
-              estop: bool = False) -> None:
-        """Stop stepping ``session`` (caller holds the lock); its state and recording stay.
-        A hardware rig is stopped and its port let go."""
-        if session.status == "running":
-            self.scheduler.leave(session)
-        session.status, session.message = status, message
-        session.updated_at = _now()
-        session.recording.log(self._event(session, event, message=message))
-        if session.hardware is not None:
-            self._let_go(session, estop=estop)
-        session.recording.close()  # reopened on the next read: a stopped session holds no descriptor
-        session.changed()
-
-    async def _reset(self, session: LiveSession) -> None:
-        if session.hardware is None:
-            await self._ensure_parked(session)
-        async with self.scheduler.lock:
-            if self.scheduler.has(session):  # a board not connected is at rest already
-                self.scheduler.reset(session)
-            if session.status == "faulted":
-                session.status = "stopped"
-            # The page says "reset" for a moment; a message here would stay until the next run.
-            session.message = ""
-            session.recording.log(self._event(session, "reset"))
-
-    def _event(self, session: LiveSession, event: str, **extra: Any) -> dict[str, Any]:
-        return {"index": session.samples, "wall": _now().isoformat(), "event": event, **extra}
-
-    async def _db(self, fn, *args):
-        return await asyncio.get_running_loop().run_in_executor(self._db_thread, fn, *args)
-
-    def _save_unless_deleted(self, session: LiveSession, snapshot: dict[str, Any]) -> None:
-        # Checked on the database thread, in order with the delete: a save queued
-        # before it runs before it; one that runs after it must not bring the row back.
-        if not session.deleted:
-            self.store.save(snapshot)
-
-    async def _save(self, session: LiveSession) -> None:
-        await self._db(self._save_unless_deleted, session, session.snapshot())
-
-    def _persist_later(self, session: LiveSession) -> None:
-        future = asyncio.ensure_future(self._save(session))
-        self._pending.add(future)
-        future.add_done_callback(self._pending.discard)
-
     # Called by the scheduler.
-
-    async def _after_tick(self, results: list[StepResult]) -> None:
-        halts: list[tuple[LiveSession, Status, str, str]] = []
-        limit_s = self.settings.max_recording_s
-        disk_full = False
-        for res in results:
-            group = res.group
-            for session, rows, bad in zip(group.members, res.rows, res.bad):
-                error, session.recording.error = session.recording.error, None
-                if error is not None and is_disk_full(error):
-                    disk_full = True
-                elif error is not None:  # not the disk's room but the disk itself: this rig only
-                    t = session.t_s or 0.0
-                    halts.append((session, "stopped", "write_error",
-                                  f"Stopped: the server could not write your recording ({error.strerror}); it "
-                                  f"is kept up to t = {t:.3f} s."))
-                    continue
-                session.publish(session.samples, rows, res.last_due_s(len(rows)))
-                code = self.controllers.of(session)
-                if bad and code is not None and code.fault_message:
-                    halts.append((session, "faulted", "fault", code.fault_message))
-                elif bad and session.hardware is not None:
-                    t = session.t_s or 0.0
-                    link = link_of(group.batch) if group.batch is not None else None
-                    fault = (link or {}).get("fault") or "the board reported a fault"
-                    halts.append((session, "faulted", "fault",
-                                  f"Stopped at t = {t:.3f} s: {fault}. The rig is safe (motor off, brake "
-                                  f"released) and the recording up to then is kept; press Start to reconnect."))
-                elif bad:
-                    t = float(rows[-1, 0]) if len(rows) else float("nan")
-                    halts.append((session, "faulted", "fault",
-                                  f"Stopped at t = {t:.3f} s: the rig's state diverged (speed beyond 10⁶ rad/s or "
-                                  f"not a number). The recording up to then is kept; change the gains or the "
-                                  f"load, then reset or run again."))
-                elif session.samples * group.dt >= limit_s:
-                    halts.append((session, "stopped", "limit",
-                                  f"Stopped: the recording reached {limit_s:g} s, the most one session keeps."))
-        for session, status, event, message in halts:
-            self._halt(session, status, message, event)
-            self._persist_later(session)
-        if disk_full:
-            self._stop_for_full_disk()
-
-    def _stop_for_full_disk(self) -> None:
-        """A recording met a full disk: every running rig records on it, so all stop (caller holds the lock)."""
-        self.disk.release_reserve()
-        for group in list(self.scheduler.groups.values()):
-            for session in list(group.members):
-                t = session.t_s or 0.0
-                self._halt(session, "stopped", f"Stopped: the server's disk is full; your recording is kept up "
-                                               f"to t = {t:.3f} s.", "disk_full")
-                self._persist_later(session)
-
-    async def _every_second(self) -> None:
-        now = time.monotonic()
-        idle_s = self.settings.idle_timeout_s
-        idle = [s for s in self.sessions.values()
-                if s.status == "running" and s.subscribers == 0 and now - s.last_activity > idle_s]
-        if idle:
-            async with self.scheduler.lock:
-                for s in idle:
-                    if s.status == "running":
-                        self._halt(s, "stopped", f"Stopped after {idle_s:g} s with nobody watching or changing "
-                                                 f"it; the recording is kept.", "idle")
-                        self._persist_later(s)
-        await self._watch_boards(now)
-        await self._enforce_quota()
-        if self.disk.spent:
-            await asyncio.to_thread(self.disk.take_reserve)
-        every = self.settings.recording_fsync_s
-        if every and now - self._last_sync >= every:
-            self._last_sync = now
-            running = [s.recording for s in self.sessions.values() if s.status == "running"]
-            await self.scheduler.run_in_engine(_sync_all, running)
-
-    async def _enforce_quota(self) -> None:
-        over = self.quota.over(self.sessions.values())
-        if over:
-            async with self.scheduler.lock:
-                for s in over:
-                    if s.status == "running":
-                        self._halt(s, "stopped", self.quota.stop_message(), "quota")
-                        self._persist_later(s)
 
 
 def _no_hardware(rig_id: int, user: User) -> HardwareBinding:
     raise NotFound(f"No hardware rig {rig_id}.")
 
 
-def _sync_all(recordings: list[Recording]) -> None:
-    for r in recordings:
-        r.sync()

@@ -25,17 +25,17 @@ def _public(batch: CodeBatch | None) -> ControllerPublic:
 async def load_controller(session_id: str, body: ControllerLoad, user: CurrentUser, live: Live) -> ControllerPublic:
     """Drive the rig with your own code from rest (a syntax error or a failing reset is a 422 at its line)."""
     session = owned_session(live, session_id, user, write=True)
-    return _public(await live.controllers.load(session, user, body.code, body.run))
+    return _public(await live.load_code(session, user, body.code, body.run))
 
 
 @router.get("/{session_id}/controller", response_model=ControllerPublic)
 async def read_controller(session_id: str, user: CurrentUser, live: Live) -> ControllerPublic:
     """Your code driving the rig, if any: what it printed, and why it stopped the rig if it did."""
     session = owned_session(live, session_id, user)
-    return _public(live.controllers.of(session))
+    return _public(live.runner.controllers.of(session))
 
 
 @router.delete("/{session_id}/controller", status_code=204)
 async def unload_controller(session_id: str, user: CurrentUser, live: Live) -> None:
     """Give the rig back its built-in controller (stopped, at rest)."""
-    await live.controllers.unload(owned_session(live, session_id, user, write=True))
+    await live.unload_code(owned_session(live, session_id, user, write=True))
