@@ -50,7 +50,8 @@ def rig_table(kind: RigKind) -> list[str]:
 
 def markdown() -> str:
     lines = ["# Rig settings", "",
-             "Generated from sim's declarations (`sim/settings/`) by `dynolab settings --markdown`; do not edit.",
+             "Generated from sim's declarations (`sim/rigs/*/settings.py`) by `dynolab settings --markdown`; "
+             "do not edit.",
              "A setting's path is the same in the API (`setup`, nested), `dynolab experiment --set`, a CSV "
              "preamble and a lab sheet. SI units; `(a, b]` excludes `a`. The slider is the range the bench "
              "offers first.", ""]

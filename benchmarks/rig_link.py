@@ -37,7 +37,7 @@ from hardware import connect  # noqa: E402
 from hardware import protocol as P  # noqa: E402
 from hardware.emulator import EmulatorProcess  # noqa: E402
 from sim import ControllerSpec, SessionConfig, Waveform  # noqa: E402
-from sim.fractional import FractionalBatch  # noqa: E402
+from sim.rigs.fractional.batch import FractionalBatch  # noqa: E402
 
 TICK_S = 0.025  # app.settings' default scheduler tick
 REALTIME_S = 10.0

@@ -11,7 +11,7 @@
   pipe: what a machine other than x86 gets).
 - ``grade_60s``: one 60 s, 1 kHz code submission (the PI of
   pid_tuning/speed_code) driving K = 1, 8, 32 scenarios of the fractional
-  rig through :class:`sim.stepwise.FractionalStepper`, the plant in this
+  rig through :class:`sim.rigs.fractional.stepwise.FractionalStepper`, the plant in this
   process: sandboxed, and the same code called in-process
   (:class:`sandbox.TrustedController`) in the same run, alternating, best
   of three each; ``ratio`` is sandboxed / in-process (target ≤ 1.5), per
@@ -47,7 +47,7 @@ import sandbox  # noqa: E402
 from labs.builtin.pid_tuning.reference import PI_CODE  # noqa: E402
 from labs.code_runs import step_code  # noqa: E402
 from sim.rigs import RIGS  # noqa: E402
-from sim.stepwise import FractionalStepper  # noqa: E402
+from sim.rigs.fractional.stepwise import FractionalStepper  # noqa: E402
 
 TRIVIAL = ("class Controller:\n    def reset(self, params):\n        pass\n\n"
            "    def step(self, t, m):\n        return 0.0\n")

@@ -47,16 +47,16 @@ from scipy.integrate import solve_ivp  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sim import rig_params as R  # noqa: E402
 from sim.controllers import AFCParams, ControllerSpec, PIDParams  # noqa: E402
 from sim.daq import quantise  # noqa: E402
 from sim.encoder import measure_angle  # noqa: E402
 from sim.experiments import get  # noqa: E402
-from sim.experiments.rig_keys import build_rig  # noqa: E402
-from sim.fractional import COLUMNS, FractionalBatch, SessionConfig, simulate  # noqa: E402
-from sim.loads import LoadSpec  # noqa: E402
 from sim.motor import MotorParams  # noqa: E402
-from sim.rig_params import RIG_LEN  # noqa: E402
+from sim.rigs.fractional import params as R  # noqa: E402
+from sim.rigs.fractional.batch import COLUMNS, FractionalBatch, SessionConfig, simulate  # noqa: E402
+from sim.rigs.fractional.experiment_keys import build_rig  # noqa: E402
+from sim.rigs.fractional.loads import LoadSpec  # noqa: E402
+from sim.rigs.fractional.params import RIG_LEN  # noqa: E402
 from sim.waveforms import Waveform  # noqa: E402
 
 DURATION_S = 60.0

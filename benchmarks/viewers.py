@@ -147,7 +147,7 @@ def scenario_page_stream(n: int, seconds: float) -> dict[str, float]:
     """The sample stream in-page uPlot draws from: one JSON frame per tick, sent to every client."""
     from websockets.asyncio.server import broadcast, serve
 
-    from sim.fractional import COLUMNS, FractionalBatch, SessionConfig
+    from sim.rigs.fractional.batch import COLUMNS, FractionalBatch, SessionConfig
 
     batch = FractionalBatch([SessionConfig()], rng=np.random.default_rng(0))
     per_frame = int(SAMPLE_HZ / FRAME_HZ)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.fractional import COLUMNS, SessionConfig
+from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 
 from . import realtime
 from .limits import SafetyLimits

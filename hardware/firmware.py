@@ -2,7 +2,7 @@
 
 :class:`Firmware` is the board's logic and nothing else: messages in, messages
 out, time given by the caller (:mod:`hardware.emulator` serves it on a
-pseudo-terminal or TCP). The physics is :class:`sim.stepwise.FractionalStepper`
+pseudo-terminal or TCP). The physics is :class:`sim.rigs.fractional.stepwise.FractionalStepper`
 with the physical brake; the board digitises what its instruments read: the
 encoder as ×4 quadrature counts of its 1024 lines, the tachometer and the
 load-cell conditioner as 12-bit ADC codes, and it drives the motor and brake
@@ -28,9 +28,9 @@ import numpy as np
 
 from sim.controllers.spec import ControllerSpec
 from sim.daq import DaqParams
-from sim.fractional import SessionConfig
-from sim.rig_params import FractionalRigParams
-from sim.stepwise import SENSE_COLUMNS, FractionalStepper
+from sim.rigs.fractional.batch import SessionConfig
+from sim.rigs.fractional.params import FractionalRigParams
+from sim.rigs.fractional.stepwise import SENSE_COLUMNS, FractionalStepper
 
 from . import protocol as P
 

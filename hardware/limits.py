@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from sim.brake import BrakeParams
 from sim.motor import MotorParams
+from sim.rigs.fractional.brake import BrakeParams
 
 # Which limit clamped, as bits (a period may trip several).
 MOTOR_VOLTAGE = 1 << 0

@@ -5,7 +5,7 @@ web server's event loop. The board is the clock: each SENSOR frame is decoded
 into SI readings, the session's built-in law runs on them (the same
 :mod:`sim.controllers.law` code the simulator runs), its load is turned into a
 brake-coil voltage, both outputs pass the safety limits, and the COMMAND goes
-back for that sample. Each period's row (sim.fractional.COLUMNS) goes into
+back for that sample. Each period's row (sim.rigs.fractional.batch.COLUMNS) goes into
 shared memory (:mod:`hardware.shared_rows`) for ``BoardRig.advance``; faults,
 clamps and the board's capabilities go back over a pipe.
 
@@ -27,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from sim.brake import coil_voltage_for
 from sim.controllers.law import LawRunner
-from sim.fractional import COLUMNS, SessionConfig
-from sim.loads import friction, state_load
-from sim.rig_params import MAX_VELOCITY_WINDOW
+from sim.rigs.fractional.batch import COLUMNS, SessionConfig
+from sim.rigs.fractional.brake import coil_voltage_for
+from sim.rigs.fractional.loads import friction, state_load
+from sim.rigs.fractional.params import MAX_VELOCITY_WINDOW
 from sim.waveforms import evaluate
 
 from . import protocol as P
@@ -333,7 +333,7 @@ class RealtimeLoop:
             self._publish()
 
     def _velocity(self, k: int, theta_m: float, tach_v: float) -> float:
-        """The configured velocity estimate, as sim.fractional_kernel's (a board has no "ideal": the tach)."""
+        """The configured velocity estimate, as sim.rigs.fractional.kernel's (a board has no "ideal": the tach)."""
         s = self.session
         self.history[k % MAX_VELOCITY_WINDOW] = theta_m
         if s.velocity != "encoder":

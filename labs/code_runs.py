@@ -1,7 +1,7 @@
 """Grading a student's own controller: the plant stays here, the code runs in the sandbox.
 
 Every scenario of the task (visible and hidden) is a row of one
-:class:`~sim.stepwise.FractionalStepper`; each control period the grader
+:class:`~sim.rigs.fractional.stepwise.FractionalStepper`; each control period the grader
 senses every row, sends the K rows of measurements to the student's
 sandboxed ``Controller`` in one message, checks and applies the K volts it
 gets back, and records the rows exactly as the fused kernel would. The
@@ -23,8 +23,8 @@ import numpy as np
 
 import sandbox
 from sim.rigs import RIGS
+from sim.rigs.fractional.stepwise import FractionalStepper
 from sim.settings.spec import Value, Values
-from sim.stepwise import FractionalStepper
 from sim.trace import Trace
 
 from .errors import GraderError

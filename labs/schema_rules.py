@@ -18,7 +18,7 @@ from .schema_types import BAD, Reading, ok
 from .sheet import allows
 from .yamlmarks import join
 
-#: Rigs a code task can run on: those with a stepper that keeps the plant in the grader (sim.stepwise).
+#: Rigs a code task can run on: those with a stepper that keeps the plant in the grader (sim.rigs.fractional.stepwise).
 CODE_RIGS = ("fractional",)
 #: Settings never handed to a student's code: the loads are the disturbances a hidden scenario varies.
 SECRET_PREFIXES = ("load.",)

@@ -17,9 +17,9 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 # ruff: noqa: E402
 from .controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
-from .fractional import COLUMNS, FractionalBatch, SessionConfig, simulate
-from .loads import Friction, LoadSpec, Pendulum, StatePeriodic
-from .rig_params import FractionalRigParams
+from .rigs.fractional.batch import COLUMNS, FractionalBatch, SessionConfig, simulate
+from .rigs.fractional.loads import Friction, LoadSpec, Pendulum, StatePeriodic
+from .rigs.fractional.params import FractionalRigParams
 from .trace import Trace
 from .waveforms import Waveform
 

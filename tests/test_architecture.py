@@ -55,7 +55,7 @@ def test_the_checker_catches_what_it_should():
     assert forbidden_in(imported_modules("from viser import ViserServer", "sim.x", False))
     # Two dots from a module of sim/ climbs out to the top level: that is ``app``.
     assert forbidden_in(imported_modules("from ..app import settings", "sim.x", False)) == {"app", "app.settings"}
-    assert not forbidden_in(imported_modules("from ..loads import sign", "sim.controllers.pid", False))
+    assert not forbidden_in(imported_modules("from ..scalar import sign", "sim.controllers.pid", False))
     assert not forbidden_in(imported_modules("import numpy as np\nimport application_helpers", "sim.x", False))
 
 

@@ -1,6 +1,6 @@
 """A live rig driven by the student's own controller: the batch interface over the stepper and the sandbox.
 
-:class:`CodeBatch` is one session's row: :class:`sim.stepwise.FractionalStepper`
+:class:`CodeBatch` is one session's row: :class:`sim.rigs.fractional.stepwise.FractionalStepper`
 for the plant (here, in the server), the student's code in a
 :class:`sandbox.SandboxedController` for the law, the two in lock-step one
 period at a time. It implements :mod:`sim.batch`'s interface, so the
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 import sandbox
-from sim.fractional import COLUMNS, SessionConfig
-from sim.stepwise import FractionalStepper
+from sim.rigs.fractional.batch import COLUMNS, SessionConfig
+from sim.rigs.fractional.stepwise import FractionalStepper
 
 from ..errors import InvalidInput, LimitReached, NotFound
 from ..models import User

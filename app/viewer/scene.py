@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.brake import BrakeParams
 from sim.loadcell import STANDARD_GRAVITY_M_S2, LoadCellParams
+from sim.rigs.fractional.brake import BrakeParams
 
 SHAFT_HEIGHT_M = 0.12
 # The housing turns a few milliradians at full scale; drawn ×50 it is visible.

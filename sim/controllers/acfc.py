@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .._jit import kernel
 from ..errors import SettingError
-from ..loads import sign
+from ..scalar import sign
 from .layout import C_ACFC_K, C_ACFC_MU, C_PLANT_K, C_PLANT_M, S_AHAT, S_STARTED, S_Z
 
 

@@ -1,8 +1,8 @@
 """The built-in control laws, one period at a time: the one copy of the control code.
 
-The fused kernel (:mod:`sim.fractional_kernel`) inlines :func:`law_at` into its
+The fused kernel (:mod:`sim.rigs.fractional.kernel`) inlines :func:`law_at` into its
 loop; :func:`step` is the same code callable on its own, so an external
-stepper (:mod:`sim.stepwise`), the hardware loop (:mod:`hardware`) or a
+stepper (:mod:`sim.rigs.fractional.stepwise`), the hardware loop (:mod:`hardware`) or a
 sandbox runs exactly the controller the simulator runs.
 
 Arguments, one session's rows: ``c`` its packed :class:`ControllerSpec`
@@ -14,7 +14,7 @@ row (repetitive control's delay line, SPALC's ring), ``k`` the sample index,
 
 Returns ``(u, aux1, aux2, aux_col)``: the command (V, before the DAC) and
 the law's internal signals with the first column of
-:data:`sim.fractional.COLUMNS` they go in (``-1``: none; RC and SMC fill one
+:data:`sim.rigs.fractional.batch.COLUMNS` they go in (``-1``: none; RC and SMC fill one
 column, the others two).
 
 ACFC's observer advances with the voltage actually applied (after the
@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import kernel
-from ..loads import sign
+from ..scalar import sign
 from ..waveforms import Waveform, evaluate
 from . import layout as C
 from .acfc import acfc_estimate, acfc_observe
@@ -47,7 +47,7 @@ _inline = njit(inline="always", fastmath=False)
 _afc_step = _inline(afc_step.py_func)
 _pid_step = _inline(pid_step.py_func)
 
-#: First internal column of each law that has internal signals, in sim.fractional.COLUMNS.
+#: First internal column of each law that has internal signals, in sim.rigs.fractional.batch.COLUMNS.
 COL_AFC, COL_RC, COL_ACFC, COL_SPALC, COL_SMC = 13, 15, 16, 18, 20
 #: Half-width of the central differences SPALC takes of the reference (s).
 DIFF_H = 1.0e-3
@@ -127,7 +127,7 @@ class LawRunner:
 
     Holds the packed rows :func:`step` works on and counts the periods (the
     ``k`` repetitive control indexes its memory with). Used by
-    :mod:`sim.stepwise`'s callers and by the hardware loop.
+    :mod:`sim.rigs.fractional.stepwise`'s callers and by the hardware loop.
     """
 
     def __init__(self, controller: ControllerSpec, reference: Waveform, dt_s: float):
@@ -173,7 +173,7 @@ class LawRunner:
         observe(self.ctrl, self.state, v_m, u_applied, self.dt_s)
 
     def fill_internal(self, row: np.ndarray) -> None:
-        """Write the last period's internal signals into a row in sim.fractional.COLUMNS order."""
+        """Write the last period's internal signals into a row in sim.rigs.fractional.batch.COLUMNS order."""
         aux1, aux2, col = self.aux
         if col >= 0:
             row[col] = aux1

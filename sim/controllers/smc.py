@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from .._jit import kernel
 from ..errors import SettingError
-from ..loads import sign
+from ..scalar import sign
 from .layout import C_SMC_A1, C_SMC_K, C_SMC_KC, C_SMC_KS, C_SMC_KV, C_SMC_LAW, C_SMC_PHI, S_SURFACE
 
 LAWS = ("switching", "reduced", "boundary_layer")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from .._jit import kernel
 from ..errors import SettingError
-from ..loads import sign
+from ..scalar import sign
 from .layout import (
     C_SP_ALPHA,
     C_SP_GAIN,

@@ -12,12 +12,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers import ACFCParams, ControllerSpec, PIDParams
-from ..fractional import SessionConfig
-from ..loads import Friction, LoadSpec
+from ..rigs.fractional.batch import SessionConfig
+from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_variants
+from ..rigs.fractional.loads import Friction, LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, rig_parameters, run_variants
 
 PARAMETERS = common(80.0) + (
     Parameter("friction.a", 1.2, "V", "friction level a (motor-volt equivalent)", minimum=0.0),

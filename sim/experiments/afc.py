@@ -12,13 +12,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers import AFCParams, ControllerSpec, PIDParams
-from ..fractional import SessionConfig
-from ..loads import LoadSpec
 from ..metrics import lockin_amplitude
+from ..rigs.fractional.batch import SessionConfig
+from ..rigs.fractional.experiment_keys import build_rig, last_periods, rig_parameters, run_variants
+from ..rigs.fractional.loads import LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, last_periods, rig_parameters, run_variants
 
 PARAMETERS = common(60.0) + (
     Parameter("setpoint", 6.0, "rad/s", "velocity reference"),

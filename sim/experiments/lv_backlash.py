@@ -17,12 +17,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..controllers.lv import LVParams
-from ..lv_loads import BacklashShaftLoad
 from ..metrics import flat_intervals
+from ..rigs.dynamic.experiment_keys import rig_parameters, run_pair, tracking_summary
+from ..rigs.dynamic.loads import BacklashShaftLoad
+from ..rigs.dynamic.lv import LVParams
 from ..trace import Trace
 from .base import Experiment, Parameter, Value
-from .lv_keys import rig_parameters, run_pair, tracking_summary
 
 PARAMETERS = rig_parameters() + (
     Parameter("shaft.K", 50.0, "N·m/rad", "shaft stiffness K", minimum=1e-3),

@@ -18,11 +18,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..controllers.lv import LVParams
-from ..lv_loads import InertiaLoad
+from ..rigs.dynamic.experiment_keys import rig_parameters, run_pair, tracking_summary
+from ..rigs.dynamic.loads import InertiaLoad
+from ..rigs.dynamic.lv import LVParams
 from ..trace import Trace
 from .base import Experiment, Parameter, Value
-from .lv_keys import rig_parameters, run_pair, tracking_summary
 
 PARAMETERS = rig_parameters() + (
     Parameter("load.J", 0.08, "kg·m²", "desired load inertia, beside the drive's own", minimum=0.0),

@@ -14,13 +14,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers import ControllerSpec, PIDParams, RCParams
-from ..fractional import SessionConfig
-from ..loads import LoadSpec
 from ..metrics import peak, rms
+from ..rigs.fractional.batch import SessionConfig
+from ..rigs.fractional.experiment_keys import build_rig, last_periods, rig_parameters, run_variants
+from ..rigs.fractional.loads import LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, last_periods, rig_parameters, run_variants
 
 
 def _rms_or_nan(x: np.ndarray) -> float:

@@ -16,13 +16,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers import ControllerSpec, SMCParams
-from ..fractional import SessionConfig
-from ..loads import LoadSpec, Pendulum
 from ..metrics import chattering, step_info
+from ..rigs.fractional.batch import SessionConfig
+from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_variants
+from ..rigs.fractional.loads import LoadSpec, Pendulum
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, rig_parameters, run_variants
 
 PARAMETERS = common(10.0) + (
     Parameter("target", math.pi / 2, "rad", "pendulum angle to hold (δ₁)"),

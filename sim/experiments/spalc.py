@@ -16,12 +16,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers import ControllerSpec, SPALCParams
-from ..fractional import SessionConfig
-from ..loads import LoadSpec, StatePeriodic
+from ..rigs.fractional.batch import SessionConfig
+from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_variants
+from ..rigs.fractional.loads import LoadSpec, StatePeriodic
 from ..trace import Trace
 from ..waveforms import Waveform
 from .base import Experiment, Parameter, Value, common
-from .rig_keys import build_rig, rig_parameters, run_variants
 
 PARAMETERS = common(200.0) + (
     Parameter("load.offset", 3.0, "rad/s²", "constant part of a(x)"),

@@ -1,4 +1,5 @@
-"""Every setting of every rig, declared once: see :mod:`sim.settings.spec`."""
+"""How a setting is declared (:mod:`sim.settings.spec`) and a waveform's fields; each rig declares its own
+in its folder (``sim/rigs/<rig>/settings.py``)."""
 
 from .spec import LoopUnit, Setting, SettingSet, Value, Values, When, flatten, nest, number, text, whole
 

@@ -23,7 +23,7 @@ TIMEOUT_MS = 20_000
 BRUSH = Setting("rig.motor.brush_drop_v", "float", 0.3, "Brush drop", "Voltage lost across the brushes.", "V",
                 0.0, 2.0, slider=(0.0, 1.0))
 #: Registers the setting, then runs the CLI as a student would.
-CLI = ("import sys, dataclasses, sim.settings.fractional as FS; from sim.settings import Setting; "
+CLI = ("import sys, dataclasses, sim.rigs.fractional.settings as FS; from sim.settings import Setting; "
        "FS.SETTINGS = FS.SETTINGS.plus(Setting('rig.motor.brush_drop_v', 'float', 0.3, 'Brush drop', "
        "'Voltage lost across the brushes.', 'V', 0.0, 2.0, slider=(0.0, 1.0))); "
        "from app.cli import main; sys.exit(main(sys.argv[1:]))")

@@ -15,7 +15,7 @@ import pytest
 from hardware import BoardRig
 from hardware.emulator import EmulatorProcess
 from sim import ControllerSpec, SessionConfig, Waveform
-from sim.fractional import COLUMNS
+from sim.rigs.fractional.batch import COLUMNS
 
 #: This machine is shared by several test runs: a stall of the test host for tens of ms is not what these
 #: tests are about, so they declare a 1 s board watchdog and a 0.5 s silence limit (the defaults are 50 ms

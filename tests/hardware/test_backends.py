@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hardware import connect
-from sim.fractional import COLUMNS, FractionalBatch
+from sim.rigs.fractional.batch import COLUMNS, FractionalBatch
 
 from .conftest import TOLERANT, collect, speed_step
 

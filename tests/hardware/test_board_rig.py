@@ -15,7 +15,7 @@ from hardware import SafetyLimits, connect
 from hardware.emulator import EmulatorProcess
 from hardware.realtime import UNMEASURED
 from sim import PIDParams, simulate
-from sim.fractional import COLUMNS
+from sim.rigs.fractional.batch import COLUMNS
 
 from .conftest import TOLERANT, collect, speed_step, wait_for
 

@@ -9,7 +9,7 @@ import pytest
 
 from hardware import LinkError, connect
 from hardware.emulator import EmulatorProcess
-from sim.fractional import COLUMNS
+from sim.rigs.fractional.batch import COLUMNS
 
 from .conftest import TOLERANT, collect, speed_step, wait_for
 

@@ -17,8 +17,8 @@ from labs.checks import judge
 from labs.metrics import METRICS, Context
 from labs.runs import scenario_setups
 from sim import simulate
-from sim.fractional import COLUMNS, UNITS
 from sim.rigs import RIGS
+from sim.rigs.fractional.batch import COLUMNS, UNITS
 from sim.trace import Trace
 
 from .conftest import TOLERANT, collect

@@ -13,8 +13,8 @@ from hardware.limits import (
     LimitGuard,
     SafetyLimits,
 )
-from sim.brake import BrakeParams
 from sim.motor import MotorParams
+from sim.rigs.fractional.brake import BrakeParams
 
 MOTOR, BRAKE = MotorParams(), BrakeParams()
 

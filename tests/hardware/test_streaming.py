@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from hardware import connect
-from sim.fractional import COLUMNS
+from sim.rigs.fractional.batch import COLUMNS
 
 from .conftest import TOLERANT, collect, speed_step
 

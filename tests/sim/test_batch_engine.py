@@ -23,11 +23,11 @@ from sim import (
     Waveform,
     simulate,
 )
-from sim.brake import BrakeParams
 from sim.controllers import layout as L
 from sim.encoder import EncoderParams
 from sim.motor import MotorParams
 from sim.noise import seed_states
+from sim.rigs.fractional.brake import BrakeParams
 
 
 def classroom() -> list[SessionConfig]:

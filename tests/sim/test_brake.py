@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from sim import Waveform, simulate
-from sim import rig_params as R
-from sim.brake import N_PLAYS, BrakeParams, hysteresis
 from sim.motor import MotorParams
-from sim.rig_params import FractionalRigParams
+from sim.rigs.fractional import params as R
+from sim.rigs.fractional.brake import N_PLAYS, BrakeParams, hysteresis
+from sim.rigs.fractional.params import FractionalRigParams
 
 K = 1.52
 VOLT_TO_NM = MotorParams().volt_to_nm

@@ -18,7 +18,7 @@ import pytest
 from sim import FractionalBatch, FractionalRigParams, simulate
 from sim.errors import SettingError
 from sim.loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
-from sim.settings.fractional import SETTINGS, session_config
+from sim.rigs.fractional.settings import SETTINGS, session_config
 
 ARM_M = 0.15
 HOLD_S = 1.0

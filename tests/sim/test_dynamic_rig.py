@@ -13,11 +13,11 @@ import sys
 import numpy as np
 import pytest
 
-from sim.controllers.lv import LVParams
-from sim.dynamic import DynamicBatch, DynamicSessionConfig, simulate, simulate_ideal
-from sim.dynamic_params import DCMachineParams, DynamicRigParams, TorqueTransducerParams
 from sim.errors import SettingError
-from sim.lv_loads import BacklashShaftLoad, InertiaLoad, StictionLoad
+from sim.rigs.dynamic.batch import DynamicBatch, DynamicSessionConfig, simulate, simulate_ideal
+from sim.rigs.dynamic.loads import BacklashShaftLoad, InertiaLoad, StictionLoad
+from sim.rigs.dynamic.lv import LVParams
+from sim.rigs.dynamic.params import DCMachineParams, DynamicRigParams, TorqueTransducerParams
 from sim.waveforms import Waveform
 
 DT = 1.0e-4
@@ -207,7 +207,7 @@ def test_bad_parameters_raise_a_value_error_naming_them(build, name):
 
 
 def test_sim_does_not_import_the_app_or_labs():
-    code = ("import sys, sim.dynamic, sim.experiments.lv_inertia, sim.experiments.lv_backlash; "
+    code = ("import sys, sim.rigs.dynamic.batch, sim.experiments.lv_inertia, sim.experiments.lv_backlash; "
             "bad = [m for m in sys.modules if m.split('.')[0] in ('app', 'labs', 'fastapi', 'viser')]; "
             "print(bad); sys.exit(1 if bad else 0)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

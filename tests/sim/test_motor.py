@@ -15,7 +15,7 @@ import pytest
 from sim import FractionalRigParams, simulate
 from sim.daq import DaqParams
 from sim.motor import MotorParams, discretise
-from sim.rig_params import R_AD
+from sim.rigs.fractional.params import R_AD
 
 PAPER = (1.52, 1.01)
 OTHER = (2.0, 0.5)

@@ -1,5 +1,5 @@
 """The rig stepped one period at a time with the built-in law outside the kernel
-(sim.stepwise + sim.controllers.law) is the fused kernel, bit for bit."""
+(sim.rigs.fractional.stepwise + sim.controllers.law) is the fused kernel, bit for bit."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from sim.controllers.law import LawRunner
-from sim.fractional import COLUMNS, FractionalBatch
 from sim.rigs import RIGS
-from sim.stepwise import SENSE_COLUMNS, FractionalStepper
+from sim.rigs.fractional.batch import COLUMNS, FractionalBatch
+from sim.rigs.fractional.stepwise import SENSE_COLUMNS, FractionalStepper
 
 KIND = RIGS["fractional"]
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sim import ControllerSpec, Friction, LoadSpec, Pendulum, SessionConfig, StatePeriodic, Waveform, simulate
-from sim.loads import state_load
+from sim.rigs.fractional.loads import state_load
 from sim.waveforms import MAX_SINES
 
 T = np.linspace(-0.5, 7.5, 1601)

@@ -1,6 +1,6 @@
 """Dynamic load emulation: the emulated rig against the same drive on the real load.
 
-The oracle is :func:`sim.dynamic.simulate_ideal` on the scenario's own
+The oracle is :func:`sim.rigs.dynamic.batch.simulate_ideal` on the scenario's own
 setup — what the drive would do coupled to the load the sheet asks for; the
 LV gains play no part in it, so it is computed once per setup and shared by
 every check (and every submission) on that setup.
@@ -24,9 +24,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from sim.dynamic import simulate_ideal
 from sim.experiments.lv_inertia import apparent_load
 from sim.rigs import RIGS
+from sim.rigs.dynamic.batch import simulate_ideal
 from sim.settings import Value
 from sim.trace import Trace
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._jit import kernel
-from .errors import SettingError
+from ..._jit import kernel
+from ...errors import SettingError
 
 MODES = ("physical", "emulated")
 MODE_PHYSICAL, MODE_EMULATED = range(2)

@@ -27,10 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._jit import kernel
-from ..dynamic_params import DynamicRigParams
-from ..errors import SettingError
-from ..lv_loads import (
+from ..._jit import kernel
+from ...errors import SettingError
+from .loads import (
     K_BACKLASH,
     K_STICTION,
     P_ALPHA,
@@ -48,6 +47,7 @@ from ..lv_loads import (
     deadzone,
     direction,
 )
+from .params import DynamicRigParams
 
 V_SPEED_GAIN = 0
 V_ANGLE_GAIN = 1

@@ -12,15 +12,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import fractional_kernel as K
-from .batch import RowArrays
-from .controllers import layout as CL
-from .controllers.spec import ControllerSpec
+from ...batch import RowArrays
+from ...controllers import layout as CL
+from ...controllers.spec import ControllerSpec
+from ...noise import seed_states
+from ...trace import Trace
+from ...waveforms import WAVE_LEN, Waveform
+from . import kernel as K
 from .loads import LOAD_LEN, LoadSpec
-from .noise import seed_states
-from .rig_params import MAX_VELOCITY_WINDOW, RIG_LEN, FractionalRigParams
-from .trace import Trace
-from .waveforms import WAVE_LEN, Waveform
+from .params import MAX_VELOCITY_WINDOW, RIG_LEN, FractionalRigParams
 
 #: One row per control period. The sampled columns (``t``, ``reference``,
 #: ``position``, ``velocity``, ``loadcell_force``, ``error``) are what the

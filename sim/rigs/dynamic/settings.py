@@ -14,13 +14,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..controllers.lv import LVParams
-from ..dynamic import DynamicSessionConfig
-from ..dynamic_params import DCMachineParams, DynamicRigParams, TorqueTransducerParams
-from ..errors import under
-from ..lv_loads import BacklashShaftLoad, InertiaLoad, LoadModel, StictionLoad
-from .spec import Setting, SettingSet, Value, When
-from .waveform import SignalDefaults, check_signal, signal, signal_settings
+from ...errors import under
+from ...settings.spec import Setting, SettingSet, Value, When
+from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
+from .batch import DynamicSessionConfig
+from .loads import BacklashShaftLoad, InertiaLoad, LoadModel, StictionLoad
+from .lv import LVParams
+from .params import DCMachineParams, DynamicRigParams, TorqueTransducerParams
 
 _RIG, _LV, _TR = DynamicRigParams(), LVParams(), TorqueTransducerParams()
 _IN, _BL, _ST = InertiaLoad(), BacklashShaftLoad(), StictionLoad()

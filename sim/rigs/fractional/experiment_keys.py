@@ -1,6 +1,6 @@
 """The rig keys every fractional-rig experiment shares, and the rig they build.
 
-They are the rig's own settings (``rig.*`` of :mod:`sim.settings.fractional`),
+They are the rig's own settings (``rig.*`` of :mod:`sim.rigs.fractional.settings`),
 by the same paths as in the API, a CSV preamble and a lab sheet; an
 experiment only changes some defaults (SMC's rig has a slow amplifier).
 """
@@ -11,11 +11,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..fractional import FractionalBatch, SessionConfig
-from ..rig_params import FractionalRigParams
-from ..settings import fractional as FS
-from ..trace import Trace
-from .base import Parameter, Value
+from ...experiments.base import Parameter, Value
+from ...trace import Trace
+from . import settings as FS
+from .batch import FractionalBatch, SessionConfig
+from .params import FractionalRigParams
 
 #: The papers' rig for the nonlinear experiments: an emulated (signed) brake load.
 PAPER_RIG: dict[str, Value] = {"rig.brake.mode": "emulated"}

@@ -1,6 +1,6 @@
 """The keys the dynamic-dynamometer experiments share, and the runs they build.
 
-The rig's keys are its own settings (``rig.*`` of :mod:`sim.settings.dynamic`),
+The rig's keys are its own settings (``rig.*`` of :mod:`sim.rigs.dynamic.settings`),
 by the same paths as in the API; the drive's torque demand and the load to
 emulate are the paper's quantities, each experiment's own.
 """
@@ -11,14 +11,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..controllers.lv import LVParams
-from ..dynamic import DynamicSessionConfig, simulate, simulate_ideal
-from ..dynamic_params import DynamicRigParams
-from ..lv_loads import LoadModel
-from ..settings import dynamic as DS
-from ..trace import Trace
-from ..waveforms import Waveform
-from .base import Parameter, Value, common
+from ...experiments.base import Parameter, Value, common
+from ...trace import Trace
+from ...waveforms import Waveform
+from . import settings as DS
+from .batch import DynamicSessionConfig, simulate, simulate_ideal
+from .loads import LoadModel
+from .lv import LVParams
+from .params import DynamicRigParams
 
 
 def rig_parameters() -> tuple[Parameter, ...]:

@@ -12,19 +12,19 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..brake import BrakeParams
-from ..controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
-from ..daq import DaqParams
-from ..encoder import EncoderParams
-from ..errors import SettingError, under
-from ..fractional import SessionConfig
-from ..loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
-from ..loads import Friction, LoadSpec, Pendulum, StatePeriodic
-from ..motor import MotorParams
-from ..rig_params import MAX_VELOCITY_WINDOW, FractionalRigParams
-from ..tachometer import TachParams
-from .spec import LoopUnit, Setting, SettingSet, Value, When
-from .waveform import SignalDefaults, check_signal, signal, signal_settings
+from ...controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
+from ...daq import DaqParams
+from ...encoder import EncoderParams
+from ...errors import SettingError, under
+from ...loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
+from ...motor import MotorParams
+from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When
+from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
+from ...tachometer import TachParams
+from .batch import SessionConfig
+from .brake import BrakeParams
+from .loads import Friction, LoadSpec, Pendulum, StatePeriodic
+from .params import MAX_VELOCITY_WINDOW, FractionalRigParams
 
 _M, _B, _LC, _ENC, _T, _D = MotorParams(), BrakeParams(), LoadCellParams(), EncoderParams(), TachParams(), DaqParams()
 _CAL, _RIG, _SPEC = CalibrationArm(), FractionalRigParams(), ControllerSpec()

@@ -1,7 +1,7 @@
 """The fractional rig stepped one control period at a time, the controller outside.
 
-:class:`FractionalStepper` holds the same rows as :class:`sim.fractional.FractionalBatch`
-and runs the same compiled parts of its kernel (:mod:`sim.fractional_kernel`'s
+:class:`FractionalStepper` holds the same rows as :class:`sim.rigs.fractional.batch.FractionalBatch`
+and runs the same compiled parts of its kernel (:mod:`sim.rigs.fractional.kernel`'s
 ``sense``, ``dac_out``, ``plant_period``, ``record``), split where the
 controller sits: :meth:`~FractionalStepper.sense` gives what the instruments
 read at the start of the period, :meth:`~FractionalStepper.actuate` takes the
@@ -22,15 +22,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import fractional_kernel as K
-from . import rig_params as R
-from ._jit import kernel
+from ..._jit import kernel
+from ...controllers import layout as C
+from ...noise import normal_pair
+from ...waveforms import evaluate
+from . import kernel as K
+from . import params as R
+from .batch import COLUMNS, FractionalBatch, SessionConfig
 from .brake import MODE_PHYSICAL
-from .controllers import layout as C
-from .fractional import COLUMNS, FractionalBatch, SessionConfig
 from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET
-from .noise import normal_pair
-from .waveforms import evaluate
 
 #: What :meth:`FractionalStepper.sense` gives, one column each, SI: t (s), reference (loop unit:
 #: rad/s or rad), theta_m (rad, encoder), tach_v (rad/s, tachometer through the DAQ), omega_m (rad/s,
@@ -100,7 +100,7 @@ def _actuate_rows(rig, ctrl, waves, loads, x_all, u, coil_v, pending, sensed, ou
 class FractionalStepper:
     """Rows of the fractional rig, one control period at a time, the controller supplied from outside.
 
-    ``configs`` and ``rng`` as for :class:`~sim.fractional.FractionalBatch`: the
+    ``configs`` and ``rng`` as for :class:`~sim.rigs.fractional.batch.FractionalBatch`: the
     same seed gives the same sensor noise. Each row's ``controller`` is read for
     its loop (the ``error`` column) and its one-sample delay only; the law runs
     wherever the caller runs it.
@@ -141,7 +141,7 @@ class FractionalStepper:
     def actuate(self, u_v: np.ndarray, coil_v: np.ndarray | None = None) -> np.ndarray:
         """Apply controller outputs ``u_v`` (V, one per row; non-finite → the row faults) through the
         one-sample delay if configured, DAC clip/quantisation and amplifier limit, step the plant one
-        period; return (rows, len(COLUMNS)) rows in sim.fractional.COLUMNS order (the same row the
+        period; return (rows, len(COLUMNS)) rows in sim.rigs.fractional.batch.COLUMNS order (the same row the
         fused kernel would record, controller-internal columns 0; a faulted row is NaN).
 
         ``coil_v`` (V, ≥ 0 per row, or ``None``): drive the brake coil with this voltage through the

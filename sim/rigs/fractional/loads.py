@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import kernel
-from .errors import SettingError
-from .waveforms import Waveform
+from ..._jit import kernel
+from ...errors import SettingError
+from ...scalar import sign
+from ...waveforms import Waveform
 
 FRICTION_KINDS = ("none", "paper", "coulomb_viscous", "stribeck")
 F_NONE, F_PAPER, F_COULOMB_VISCOUS, F_STRIBECK = range(len(FRICTION_KINDS))
@@ -97,15 +98,6 @@ class LoadSpec:
         row[L_SP_FREQ], row[L_SP_PHASE] = sp.frequency_per_rad, sp.phase_rad
         row[L_PEND_GAIN], row[L_PEND_OFFSET] = p.gain_v, p.offset_rad
         return row
-
-
-@kernel
-def sign(v):
-    if v > 0.0:
-        return 1.0
-    if v < 0.0:
-        return -1.0
-    return 0.0
 
 
 @kernel

@@ -17,12 +17,14 @@ import math
 
 import numpy as np
 
-from . import dynamic_params as R
-from ._jit import kernel
-from .controllers.lv import V_G_HAT, behaviour, lv_update
-from .daq import quantise
-from .encoder import measure_angle
-from .lv_loads import (
+from ..._jit import kernel
+from ...daq import quantise
+from ...encoder import measure_angle
+from ...noise import normal
+from ...waveforms import evaluate
+from ...zoh import zoh_step4
+from . import params as R
+from .loads import (
     K_BACKLASH,
     K_NONE,
     K_STICTION,
@@ -40,9 +42,7 @@ from .lv_loads import (
     shaft_torque,
     trajectory_step,
 )
-from .noise import normal
-from .waveforms import evaluate
-from .zoh import zoh_step4
+from .lv import V_G_HAT, behaviour, lv_update
 
 X_ID = 0
 X_IL = 1

@@ -6,13 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...daq import DaqParams
+from ...encoder import EncoderParams
+from ...errors import SettingError
+from ...loadcell import CalibrationArm, LoadCellParams
+from ...motor import MotorParams, discretise, discretise_stuck
+from ...tachometer import TachParams
 from .brake import MODES, N_PLAYS, BrakeParams
-from .daq import DaqParams
-from .encoder import EncoderParams
-from .errors import SettingError
-from .loadcell import CalibrationArm, LoadCellParams
-from .motor import MotorParams, discretise, discretise_stuck
-from .tachometer import TachParams
 
 VELOCITY_SOURCES = ("tach", "encoder", "ideal")
 V_TACH, V_ENCODER, V_IDEAL = range(3)

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SettingError
-from .motor import discretise
+from ...errors import SettingError
+from ...motor import discretise
 
 SPEED_SOURCES = ("ideal", "encoder")
 S_IDEAL, S_ENCODER = range(len(SPEED_SOURCES))

@@ -15,15 +15,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import dynamic_kernel as K
-from .batch import RowArrays
-from .controllers.lv import LV_LEN, LVParams
-from .dynamic_params import RIG_LEN, DynamicRigParams
-from .errors import SettingError
-from .lv_loads import LOAD_LEN, Q_WD, Q_WL, LoadModel, pack_load
-from .noise import seed_states
-from .trace import Trace
-from .waveforms import WAVE_LEN, Waveform
+from ...batch import RowArrays
+from ...errors import SettingError
+from ...noise import seed_states
+from ...trace import Trace
+from ...waveforms import WAVE_LEN, Waveform
+from . import kernel as K
+from .loads import LOAD_LEN, Q_WD, Q_WL, LoadModel, pack_load
+from .lv import LV_LEN, LVParams
+from .params import RIG_LEN, DynamicRigParams
 
 COLUMNS = K.COLUMNS
 IDEAL_COLUMNS = K.IDEAL_COLUMNS

@@ -1,6 +1,7 @@
 """The kinds of rig, registered by plain imports: one entry per rig, everything about it.
 
-A :class:`RigKind` joins a rig's declared settings (:mod:`sim.settings`) to
+Each rig has its folder (:mod:`sim.rigs.fractional`, :mod:`sim.rigs.dynamic`). A
+:class:`RigKind` joins a rig's declared settings (its ``settings`` module) to
 what runs it: the config its settings build, the batch that steps it
 (:mod:`sim.batch`), and its columns with their units.
 """
@@ -13,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from . import dynamic as D
-from . import fractional as F
-from .settings import dynamic as DS
-from .settings import fractional as FS
-from .settings.spec import SettingSet, Value, Values
+from ..settings.spec import SettingSet, Value, Values
+from .dynamic import batch as D
+from .dynamic import settings as DS
+from .fractional import batch as F
+from .fractional import settings as FS
 
 
 @dataclass(frozen=True)

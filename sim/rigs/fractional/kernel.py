@@ -29,17 +29,18 @@ import math
 import numpy as np
 from numba import njit
 
-from . import rig_params as R
+from ...controllers import layout as C
+from ...controllers.law import COL_AFC, COL_RC, COL_SMC, law_at, observe_at
+from ...controllers.pid import clip
+from ...daq import quantise
+from ...encoder import measure_angle
+from ...noise import normal_pair
+from ...scalar import sign
+from ...waveforms import evaluate
+from ...zoh import zoh_step4
+from . import params as R
 from .brake import MODE_PHYSICAL, N_PLAYS, coil_voltage_for, hysteresis
-from .controllers import layout as C
-from .controllers.law import COL_AFC, COL_RC, COL_SMC, law_at, observe_at
-from .controllers.pid import clip
-from .daq import quantise
-from .encoder import measure_angle
-from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET, friction, sign, state_load
-from .noise import normal_pair
-from .waveforms import evaluate
-from .zoh import zoh_step4
+from .loads import L_PEND_GAIN, L_SP_AMP, L_SP_OFFSET, friction, state_load
 
 # Without NRT nothing the loop calls may allocate; numba refuses to compile
 # an allocation there, so the rule cannot be broken silently.
@@ -202,7 +203,7 @@ def plant_period(p, x, lrow, load_w, t, k, u_out, theta_m, v_m, state_terms, phy
     ``coil_cmd_v < 0``: the brake realises the session's load (as the rig's
     software computes it from the measured signals); ``>= 0``: the coil is
     driven with that voltage instead, through the physical brake (a board
-    whose brake amplifier the server commands: :mod:`sim.stepwise`).
+    whose brake amplifier the server commands: :mod:`sim.rigs.fractional.stepwise`).
     """
     u_amp = clip(u_out, -amp, amp)
     if coil_cmd_v >= 0.0 or physical:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import kernel
-from .dynamic_params import DynamicRigParams
-from .errors import SettingError
+from ..._jit import kernel
+from ...errors import SettingError
+from .params import DynamicRigParams
 
 LOAD_KINDS = ("none", "inertia", "backlash", "stiction")
 K_NONE, K_INERTIA, K_BACKLASH, K_STICTION = range(len(LOAD_KINDS))
