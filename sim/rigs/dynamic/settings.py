@@ -12,10 +12,9 @@ kind keeps its own defaults.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 from ...errors import under
-from ...settings.spec import Setting, SettingSet, Value, When
+from ...settings.spec import Setting, SettingSet, Value, When, build
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from .batch import DynamicSessionConfig
 from .loads import BacklashShaftLoad, InertiaLoad, LoadModel, StictionLoad
@@ -128,20 +127,14 @@ LOAD = (
 SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, checks=(lambda v: check_signal("reference", v),))
 
 
-def _sub(v: Mapping[str, Value], prefix: str) -> dict[str, Any]:
-    """Every setting directly under ``prefix``, by its last name."""
-    start = len(prefix) + 1
-    return {p[start:]: x for p, x in v.items() if p.startswith(prefix + ".") and "." not in p[start:]}
-
-
 def rig_params(v: Mapping[str, Value]) -> DynamicRigParams:
     with under("rig.drive"):
-        drive = DCMachineParams(**_sub(v, "rig.drive"))
+        drive = build(DCMachineParams, v, "rig.drive")
     with under("rig.load"):
-        load = DCMachineParams(**_sub(v, "rig.load"))
+        load = build(DCMachineParams, v, "rig.load")
     with under("rig"):
-        transducer = TorqueTransducerParams(**_sub(v, "rig.transducer"))  # names its errors transducer.…
-    rig = DynamicRigParams(drive=drive, load=load, transducer=transducer, **_sub(v, "rig"))  # names them rig.…
+        transducer = build(TorqueTransducerParams, v, "rig.transducer")  # names its errors transducer.…
+    rig = build(DynamicRigParams, v, "rig", drive=drive, load=load, transducer=transducer)  # names them rig.…
     rig.pack()
     return rig
 
@@ -151,14 +144,14 @@ def load_model(v: Mapping[str, Value]) -> LoadModel:
     if kind == "none":
         return None
     with under(f"load.{kind}"):
-        model: LoadModel = _MODELS[kind](**_sub(v, f"load.{kind}"))
+        model: LoadModel = build(_MODELS[kind], v, f"load.{kind}")
     return model
 
 
 def session_config(v: Mapping[str, Value]) -> DynamicSessionConfig:
     rig = rig_params(v)
     with under("controller"):
-        lv = LVParams(**_sub(v, "controller.lv"))  # names its errors lv.…
+        lv = build(LVParams, v, "controller.lv")  # names its errors lv.…
     with under("reference"):
         drive_torque = signal("reference", v)
     return DynamicSessionConfig(rig=rig, drive_torque=drive_torque, load=load_model(v), lv=lv)

@@ -18,7 +18,7 @@ from ...encoder import EncoderParams
 from ...errors import SettingError, under
 from ...loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
 from ...motor import MotorParams
-from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When
+from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When, build, parts_of
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from ...tachometer import TachParams
 from .batch import SessionConfig
@@ -296,10 +296,6 @@ LOOP_UNIT = LoopUnit(rules=(("controller.kind", (("spalc", "rad"), ("smc", "rad"
 SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, LOOP_UNIT, (_check_limits, _check_signals))
 
 
-def _sub(v: Mapping[str, Value], prefix: str, names: tuple[str, ...]) -> dict[str, Any]:
-    return {n: v[f"{prefix}.{n}"] for n in names}
-
-
 def _num(v: Mapping[str, Value], path: str) -> float:
     value = v[path]
     assert isinstance(value, int | float)
@@ -308,58 +304,22 @@ def _num(v: Mapping[str, Value], path: str) -> float:
 
 def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
     """The rig the ``rig.*`` settings describe (``v`` validated)."""
-    with under("rig"):
-        motor = MotorParams(**_sub(v, "rig.motor", ("gain_rad_s_per_v", "time_constant_s", "resistance_ohm",
-                                                    "inductance_h", "torque_const_nm_per_a", "amplifier_lag_s",
-                                                    "amplifier_limit_v")))
-    with under("rig"):
-        brake = BrakeParams(**_sub(v, "rig.brake", ("mode", "rated_torque_nm", "rated_current_a",
-                                                    "coil_resistance_ohm", "coil_time_constant_s", "coil_limit_v",
-                                                    "coil_temperature_c",
-                                                    "hysteresis_fraction", "hysteresis_current_fraction",
-                                                    "drag_nm_at_1000rpm",
-                                                    "rotor_inertia_kg_m2", "stick_band_rad_s")))
-    with under("rig"):
-        loadcell = LoadCellParams(**_sub(v, "rig.loadcell", ("arm_m", "housing_inertia_kg_m2",
-                                                             "natural_frequency_hz", "damper",
-                                                             "damping_ratio_with_damper",
-                                                             "damping_ratio_without_damper", "full_scale_n",
-                                                             "conditioner_v_per_n", "noise_n", "gain_error",
-                                                             "offset_v", "nonlinearity", "hysteresis")))
-    with under("rig"):
-        calibration = CalibrationArm(**_sub(v, "rig.calibration", ("arm_m", "mass_kg")))
-    with under("rig"):
-        encoder = EncoderParams(**_sub(v, "rig.encoder", ("lines", "quadrature", "enabled")))
-    with under("rig"):
-        tach = TachParams(**_sub(v, "rig.tach", ("time_constant_s", "noise_rad_per_s", "gain_v_per_rad_s")))
-    with under("rig"):
-        daq = DaqParams(**_sub(v, "rig.daq", ("bits", "dac_range_v", "tach_range_v", "loadcell_range_v",
-                                              "enabled")))
+    parts: dict[str, Any] = {}
+    for name, cls in parts_of(FractionalRigParams).items():
+        with under("rig"):
+            parts[name] = build(cls, v, f"rig.{name}")
     # Each part names its errors from its own name (``motor.…``); the rig names its own fields ``rig.…``.
-    rig = FractionalRigParams(motor=motor, brake=brake, loadcell=loadcell, encoder=encoder, tach=tach, daq=daq,
-                              calibration=calibration,
-                              sample_period_s=_num(v, "rig.sample_period_s"),
-                              computation_delay=bool(v["rig.computation_delay"]),
-                              velocity_source=str(v["rig.velocity_source"]),
-                              velocity_window=int(_num(v, "rig.velocity_window")))
+    rig = build(FractionalRigParams, v, "rig", **parts)
     with under("rig"):
         rig.pack()  # what depends on the period, and on brake and motor together, is checked here
     return rig
 
 
 def controller_spec(v: Mapping[str, Value]) -> ControllerSpec:
-    c = "controller"
-    with under(c):
-        parts: dict[str, Any] = dict(
-            pid=PIDParams(**_sub(v, f"{c}.pid", ("kp", "ki", "kd", "derivative_filter_rad_s", "u_min_v", "u_max_v",
-                                                 "derivative_on"))),
-            afc=AFCParams(**_sub(v, f"{c}.afc", ("omega_rad_s", "gain"))),
-            rc=RCParams(**_sub(v, f"{c}.rc", ("period_s", "cutoff_rad_s", "gain"))),
-            acfc=ACFCParams(**_sub(v, f"{c}.acfc", ("k", "mu"))),
-            spalc=SPALCParams(**_sub(v, f"{c}.spalc", ("alpha", "lam", "gain", "trajectory_period_rad"))),
-            smc=SMCParams(**_sub(v, f"{c}.smc", ("law", "a1", "k", "kv", "kc", "ks", "boundary_layer"))))
-    return ControllerSpec(kind=str(v[f"{c}.kind"]), loop=str(v[f"{c}.loop"]), plant_gain=_num(v, f"{c}.plant_gain"),
-                          plant_time_constant_s=_num(v, f"{c}.plant_time_constant_s"), **parts)
+    with under("controller"):
+        laws: dict[str, Any] = {name: build(cls, v, f"controller.{name}")
+                                for name, cls in parts_of(ControllerSpec).items()}
+    return build(ControllerSpec, v, "controller", **laws)
 
 
 def load_spec(v: Mapping[str, Value]) -> LoadSpec:
@@ -370,11 +330,10 @@ def load_spec(v: Mapping[str, Value]) -> LoadSpec:
     with under("load.friction"):
         friction = Friction(kind, _num(v, "load.friction.a"), b, c,
                             _num(v, "load.friction.stribeck_velocity_rad_s"))
-    sp = _sub(v, "load.state_periodic", ("offset", "amplitude", "frequency_per_rad", "phase_rad"))
     with under("load.profile"):
         profile = signal("load.profile", v)
-    return LoadSpec(profile=profile, friction=friction, state_periodic=StatePeriodic(**sp),
-                    pendulum=Pendulum(_num(v, "load.pendulum.gain_v"), _num(v, "load.pendulum.offset_rad")))
+    return LoadSpec(profile=profile, friction=friction, state_periodic=build(StatePeriodic, v, "load.state_periodic"),
+                    pendulum=build(Pendulum, v, "load.pendulum"))
 
 
 def session_config(v: Mapping[str, Value]) -> SessionConfig:
