@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ._jit import kernel
-from .errors import SettingError
+from .settings.declared import Declared
 
 #: Bipolar input ranges of the AT-MIO-16DE-10, in volts (± this value).
 INPUT_RANGES_V = (10.0, 5.0, 2.5, 1.0, 0.5, 0.25, 0.1, 0.05)
 
 
 @dataclass(frozen=True)
-class DaqParams:
+class DaqParams(Declared):
     """Converter resolution and ranges; ``enabled=False`` passes values exactly."""
 
     bits: int = 12
@@ -21,13 +22,8 @@ class DaqParams:
     tach_range_v: float = 10.0
     loadcell_range_v: float = 5.0
     enabled: bool = True
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.bits <= 24:
-            raise SettingError("daq.bits", f"must be 1..24, got {self.bits}")
-        for name in ("dac_range_v", "tach_range_v", "loadcell_range_v"):
-            if getattr(self, name) <= 0:
-                raise SettingError(f"daq.{name}", "must be positive")
+    # Limits a session's settings bound; an oracle runs the model without them.
+    open_above: ClassVar[tuple[str, ...]] = ("dac_range_v", "tach_range_v", "loadcell_range_v")
 
     def lsb_v(self, range_v: float) -> float:
         """One code step of a bipolar converter over ±range_v."""

@@ -7,18 +7,19 @@ from dataclasses import dataclass
 
 from ._jit import kernel
 from .errors import SettingError
+from .settings.declared import Declared
 
 
 @dataclass(frozen=True)
-class EncoderParams:
+class EncoderParams(Declared):
     lines: int = 1024
     quadrature: int = 4
     enabled: bool = True
 
     def __post_init__(self) -> None:
-        if self.lines < 1 or self.quadrature not in (1, 2, 4):
-            raise SettingError("encoder.quadrature" if self.lines >= 1 else "encoder.lines",
-                               "encoder.lines must be ≥ 1 and encoder.quadrature 1, 2 or 4")
+        super().__post_init__()
+        if self.quadrature not in (1, 2, 4):
+            raise SettingError(self.path_of("quadrature"), f"must be 1, 2 or 4 counts a line, got {self.quadrature!r}")
 
     @property
     def counts_per_rev(self) -> int:

@@ -24,15 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SettingError
 from .motor import discretise
+from .settings.declared import Declared
 
 #: Standard gravity (m/s², CGPM 1901): the g of every dead weight.
 STANDARD_GRAVITY_M_S2 = 9.80665
 
 
 @dataclass(frozen=True)
-class CalibrationArm:
+class CalibrationArm(Declared):
     """Dead weights on the brake housing: ``mass_kg`` hung ``arm_m`` from the shaft's axis.
 
     The weights pull the housing the way a brake resisting forward rotation
@@ -44,12 +44,6 @@ class CalibrationArm:
     arm_m: float = 0.15
     mass_kg: float = 0.0
 
-    def __post_init__(self) -> None:
-        if not self.arm_m > 0:
-            raise SettingError("calibration.arm_m", "must be positive")
-        if not self.mass_kg >= 0:
-            raise SettingError("calibration.mass_kg", "must be non-negative (a weight only pulls down)")
-
     @property
     def torque_nm(self) -> float:
         """m g L on the housing."""
@@ -57,7 +51,7 @@ class CalibrationArm:
 
 
 @dataclass(frozen=True)
-class LoadCellParams:
+class LoadCellParams(Declared):
     arm_m: float = 0.1
     housing_inertia_kg_m2: float = 2.0e-3
     natural_frequency_hz: float = 100.0
@@ -71,19 +65,6 @@ class LoadCellParams:
     offset_v: float = 0.0
     nonlinearity: float = 0.0
     hysteresis: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("arm_m", "housing_inertia_kg_m2", "natural_frequency_hz", "full_scale_n",
-                     "conditioner_v_per_n"):
-            if not getattr(self, name) > 0:
-                raise SettingError(f"loadcell.{name}", "must be positive")
-        if self.noise_n < 0:
-            raise SettingError("loadcell.noise_n", "must be non-negative")
-        if not self.gain_error > -1.0:
-            raise SettingError("loadcell.gain_error", "must be above −1 (the cell must still respond)")
-        for name in ("nonlinearity", "hysteresis"):
-            if not 0.0 <= getattr(self, name) < 1.0:
-                raise SettingError(f"loadcell.{name}", "must be in [0, 1) of full scale")
 
     def true_output_v(self, force_n: float, play_n: float | None = None) -> float:
         """The conditioner's noise-free volts for a force (its play state at ``play_n``, else at ``force_n``)."""

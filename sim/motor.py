@@ -12,15 +12,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import ClassVar
 
 import numpy as np
 from scipy.linalg import expm
 
 from .errors import SettingError
+from .settings.declared import Declared
 
 
 @dataclass(frozen=True)
-class MotorParams:
+class MotorParams(Declared):
     gain_rad_s_per_v: float = 1.52
     time_constant_s: float = 1.01
     resistance_ohm: float = 2.0
@@ -28,15 +30,14 @@ class MotorParams:
     torque_const_nm_per_a: float = 0.05
     amplifier_lag_s: float = 1.0 / (2.0 * math.pi * 2500.0)
     amplifier_limit_v: float = 12.0
+    # Limits a session's settings bound; an oracle runs the model without them.
+    open_above: ClassVar[tuple[str, ...]] = ("amplifier_limit_v",)
 
     def __post_init__(self) -> None:
-        for name in ("gain_rad_s_per_v", "time_constant_s", "resistance_ohm", "inductance_h",
-                     "torque_const_nm_per_a", "amplifier_lag_s", "amplifier_limit_v"):
-            if not getattr(self, name) > 0:
-                raise SettingError(f"motor.{name}", "must be positive")
+        super().__post_init__()
         if self.viscous_nm_s_per_rad < 0 or self.inertia_kg_m2 <= 0:
-            raise SettingError("motor.gain_rad_s_per_v", "motor gain and time constant cannot be met by this armature: "
-                             "lower the torque constant or raise the gain")
+            raise SettingError(self.path_of("gain_rad_s_per_v"), "motor gain and time constant cannot be met by "
+                               "this armature: lower the torque constant or raise the gain")
 
     @property
     def total_damping_nm_s_per_rad(self) -> float:

@@ -11,19 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .._jit import kernel
-from ..errors import SettingError
 from ..scalar import sign
+from ..settings.declared import Declared
 from .layout import C_ACFC_K, C_ACFC_MU, C_PLANT_K, C_PLANT_M, S_AHAT, S_STARTED, S_Z
 
 
 @dataclass(frozen=True)
-class ACFCParams:
+class ACFCParams(Declared):
     k: float = 10.0
     mu: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.k <= 0 or self.mu < 1:
-            raise SettingError("acfc.mu" if self.k > 0 else "acfc.k", "acfc.k must be positive and acfc.mu at least 1")
 
 
 @kernel

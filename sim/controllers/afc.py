@@ -11,19 +11,14 @@ import math
 from dataclasses import dataclass
 
 from .._jit import kernel
-from ..errors import SettingError
+from ..settings.declared import Declared
 from .layout import C_AFC_GAIN, C_AFC_OMEGA, S_TH1, S_TH2
 
 
 @dataclass(frozen=True)
-class AFCParams:
+class AFCParams(Declared):
     omega_rad_s: float = 2.0
     gain: float = 10.0
-
-    def __post_init__(self) -> None:
-        if self.omega_rad_s <= 0 or self.gain < 0:
-            raise SettingError("afc.omega_rad_s" if self.omega_rad_s <= 0 else "afc.gain",
-                               "afc.omega must be positive and afc.gain non-negative")
 
 
 @kernel

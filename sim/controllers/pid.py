@@ -11,14 +11,16 @@ adds phase lead on the reference path.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from .._jit import kernel
 from ..errors import SettingError
+from ..settings.declared import Declared
 from .layout import C_DERIV_ON_ERROR, C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
 
 
 @dataclass(frozen=True)
-class PIDParams:
+class PIDParams(Declared):
     kp: float = 12.0
     ki: float = 4.0
     kd: float = 4.0
@@ -27,13 +29,15 @@ class PIDParams:
     u_max_v: float = 10.0
     derivative_on: str = "measurement"
 
+    # The law takes any output limits and filter corner (the oracles run it unsaturated, and with a raw
+    # difference); a session's settings bound them by the amplifier's supply and a sane corner.
+    open_above: ClassVar[tuple[str, ...]] = ("u_max_v", "derivative_filter_rad_s")
+    open_below: ClassVar[tuple[str, ...]] = ("u_min_v",)
+
     def __post_init__(self) -> None:
-        if self.derivative_on not in ("measurement", "error"):
-            raise SettingError("pid.derivative_on", "must be 'measurement' or 'error'")
-        if self.derivative_filter_rad_s <= 0:
-            raise SettingError("pid.derivative_filter_rad_s", "must be positive")
+        super().__post_init__()
         if not self.u_min_v < self.u_max_v:
-            raise SettingError("pid.u_min_v", "must be below pid.u_max_v")
+            raise SettingError(self.path_of("u_min_v"), f"must be below {self.path_of('u_max_v')}")
 
 
 @kernel

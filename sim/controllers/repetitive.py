@@ -11,18 +11,15 @@ from dataclasses import dataclass
 
 from .._jit import kernel
 from ..errors import SettingError
+from ..settings.declared import Declared
 from .layout import C_RC_GAIN, C_RC_LEN, C_RC_POLE, S_RC_Q, S_RC_W
 
 
 @dataclass(frozen=True)
-class RCParams:
+class RCParams(Declared):
     period_s: float = 20.0
     cutoff_rad_s: float = 8.0
     gain: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.period_s <= 0 or self.cutoff_rad_s <= 0 or self.gain <= 0:
-            raise SettingError("rc.period_s", "rc.period, rc.cutoff and rc.gain must be positive")
 
     def memory_samples(self, dt_s: float) -> int:
         n = int(round(self.period_s / dt_s))

@@ -12,15 +12,15 @@ import math
 from dataclasses import dataclass
 
 from .._jit import kernel
-from ..errors import SettingError
 from ..scalar import sign
+from ..settings.declared import Declared
 from .layout import C_SMC_A1, C_SMC_K, C_SMC_KC, C_SMC_KS, C_SMC_KV, C_SMC_LAW, C_SMC_PHI, S_SURFACE
 
 LAWS = ("switching", "reduced", "boundary_layer")
 
 
 @dataclass(frozen=True)
-class SMCParams:
+class SMCParams(Declared):
     law: str = "switching"
     a1: float = 1.0
     k: float = 4.0
@@ -28,12 +28,6 @@ class SMCParams:
     kc: float = 2.0
     ks: float = 2.0
     boundary_layer: float = 0.5
-
-    def __post_init__(self) -> None:
-        if self.law not in LAWS:
-            raise SettingError("smc.law", f"must be one of {', '.join(LAWS)}, got {self.law!r}")
-        if self.a1 <= 0 or self.k < 0 or self.ks < 0 or self.boundary_layer <= 0:
-            raise SettingError("smc.a1", "smc.a1 and smc.boundary_layer must be positive, smc.k and smc.ks ≥ 0")
 
 
 @kernel

@@ -12,8 +12,8 @@ import math
 from dataclasses import dataclass
 
 from .._jit import kernel
-from ..errors import SettingError
 from ..scalar import sign
+from ..settings.declared import Declared
 from .layout import (
     C_SP_ALPHA,
     C_SP_GAIN,
@@ -29,16 +29,11 @@ from .layout import (
 
 
 @dataclass(frozen=True)
-class SPALCParams:
+class SPALCParams(Declared):
     alpha: float = 3.0
     lam: float = 3.0
     gain: float = 3.0
     trajectory_period_rad: float = 8.0 * math.pi
-
-    def __post_init__(self) -> None:
-        if self.alpha <= 0 or self.lam <= 0 or self.gain < 0 or self.trajectory_period_rad <= 0:
-            raise SettingError("spalc.alpha",
-                               "spalc.alpha, spalc.lambda and spalc.period must be positive, spalc.gain ≥ 0")
 
 
 @kernel

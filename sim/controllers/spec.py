@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SettingError
+from ..settings.declared import Declared
 from . import layout as L
 from .acfc import ACFCParams
 from .afc import AFCParams
@@ -18,7 +18,7 @@ from .spalc import SPALCParams
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
+class ControllerSpec(Declared):
     """``kind`` picks the law; the base PID/PD is used by pid, afc, rc, acfc.
 
     ``plant_gain`` and ``plant_time_constant_s`` are the controller's nominal
@@ -35,15 +35,6 @@ class ControllerSpec:
     smc: SMCParams = SMCParams()
     plant_gain: float = 1.52
     plant_time_constant_s: float = 1.01
-
-    def __post_init__(self) -> None:
-        if self.kind not in L.KINDS:
-            raise SettingError("controller.kind", f"must be one of {', '.join(L.KINDS)}, got {self.kind!r}")
-        if self.loop not in L.LOOPS:
-            raise SettingError("controller.loop", f"must be one of {', '.join(L.LOOPS)}, got {self.loop!r}")
-        if self.plant_gain <= 0 or self.plant_time_constant_s <= 0:
-            raise SettingError("controller.plant_gain",
-                               "controller plant_gain and plant_time_constant_s must be positive")
 
     def memory_len(self, dt_s: float) -> int:
         if self.kind == "rc":

@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any, Literal, TypeVar
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 from ..errors import SettingError
 
 Kind = Literal["float", "int", "bool", "choice", "points"]
 Value = float | int | bool | str | tuple[tuple[float, float], ...]
 Values = dict[str, Value]
-T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -328,20 +327,3 @@ def _get(values: Mapping[str, Value], path: str) -> Value:
         return values[path]
     except KeyError:
         raise SettingError(path, "has no value in this setup") from None
-
-
-def build(cls: type[T], values: Mapping[str, Value], prefix: str, **given: Any) -> T:
-    """A parameter dataclass from its settings: each field ``f`` is the setting ``prefix.f``.
-
-    ``given`` holds the fields that are not settings of their own (the nested
-    parts, a field two settings share). A field whose setting ``values``
-    leaves out keeps its default (a grader's ideal run drops the LV gains).
-    """
-    own = {f.name: values[f"{prefix}.{f.name}"] for f in fields(cls)  # type: ignore[arg-type]
-           if f.init and f.name not in given and f"{prefix}.{f.name}" in values}
-    return cls(**own, **given)
-
-
-def parts_of(cls: type) -> dict[str, type]:
-    """The fields of a parameter dataclass that are parameter dataclasses themselves, by name: its parts."""
-    return {f.name: type(f.default) for f in fields(cls) if is_dataclass(f.default)}

@@ -124,7 +124,7 @@ def test_the_run_applies_the_load_of_the_measured_state(open_loop, quiet_rig):
     (lambda: Waveform.sum_of_sines([(1.0, 1.0, 0.0)] * (MAX_SINES + 1)), "sine"),
     (lambda: Waveform.from_table([]), "table"),
     (lambda: Waveform.from_table([(0.0, 1.0), (0.0, 2.0)]), "table times"),
-    (lambda: Friction("viscous"), "friction kind"),
+    (lambda: Friction("viscous"), "friction.kind"),
     (lambda: Friction("stribeck", stribeck_velocity_rad_s=0.0), "stribeck_velocity_rad_s"),
 ], ids=["wave-kind", "square-period", "square-duty", "chirp-duration", "too-many-sines", "empty-table",
         "table-order", "friction-kind", "stribeck-velocity"])

@@ -10,13 +10,13 @@ load side equal to the drive side.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..._jit import kernel
 from ...errors import SettingError
+from ...settings.declared import Declared
 from .params import DynamicRigParams
 
 LOAD_KINDS = ("none", "inertia", "backlash", "stiction")
@@ -42,34 +42,20 @@ Q_STUCK = 4
 Q_LEN = 5
 
 
-def _check(owner: object, prefix: str, positive: tuple[str, ...], non_negative: tuple[str, ...]) -> None:
-    for name in positive:
-        value = getattr(owner, name)
-        if not (math.isfinite(value) and value > 0):
-            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be positive, got {value!r}")
-    for name in non_negative:
-        value = getattr(owner, name)
-        if not (math.isfinite(value) and value >= 0):
-            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be non-negative, got {value!r}")
-
-
 @dataclass(frozen=True)
-class InertiaLoad:
+class InertiaLoad(Declared):
     """A first-order load rigidly on the drive's shaft (paper 000, eq. 5):
     J_T ω' = T_e − f_T ω with J_T, f_T the drive's plus these."""
 
     inertia_kg_m2: float = 0.08
     friction_nm_s_per_rad: float = 0.01
 
-    def __post_init__(self) -> None:
-        _check(self, "", (), ("inertia_kg_m2", "friction_nm_s_per_rad"))
-
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         return _row(K_INERTIA, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)
 
 
 @dataclass(frozen=True)
-class BacklashShaftLoad:
+class BacklashShaftLoad(Declared):
     """A load on a compliant shaft through a 1:1 gearbox with backlash (eqs. 6–7):
     J_d θ_d'' + f_d θ_d' + K x = T_e, J_L θ_L'' + f_L θ_L' = K x,
     x = deadzone(θ_d − θ_L, α): no torque while the gap is open."""
@@ -79,9 +65,6 @@ class BacklashShaftLoad:
     inertia_kg_m2: float = 0.3
     friction_nm_s_per_rad: float = 0.0015
 
-    def __post_init__(self) -> None:
-        _check(self, "", ("stiffness_nm_per_rad", "inertia_kg_m2"), ("backlash_rad", "friction_nm_s_per_rad"))
-
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         row = _row(K_BACKLASH, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)
         row[P_K] = self.stiffness_nm_per_rad
@@ -90,7 +73,7 @@ class BacklashShaftLoad:
 
 
 @dataclass(frozen=True)
-class StictionLoad:
+class StictionLoad(Declared):
     """A rigid load with static and Coulomb friction: held while
     |T_e| ≤ the breakaway torque, then resisted by the Coulomb torque."""
 
@@ -102,10 +85,9 @@ class StictionLoad:
     stick_band_rad_s: float = 1.0e-3
 
     def __post_init__(self) -> None:
-        _check(self, "", ("stick_band_rad_s",), ("inertia_kg_m2", "friction_nm_s_per_rad",
-                                                     "breakaway_torque_nm", "coulomb_torque_nm"))
+        super().__post_init__()
         if self.coulomb_torque_nm > self.breakaway_torque_nm:
-            raise SettingError("coulomb_torque_nm", "must not exceed the breakaway torque")
+            raise SettingError(self.path_of("coulomb_torque_nm"), "must not exceed the breakaway torque")
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         row = _row(K_STICTION, rig, self.inertia_kg_m2, self.friction_nm_s_per_rad)

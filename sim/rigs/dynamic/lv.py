@@ -22,13 +22,12 @@ torque is K·deadzone(θ_S − θ_L^T, α), exactly zero while the gap is open.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..._jit import kernel
-from ...errors import SettingError
+from ...settings.declared import Declared
 from .loads import (
     K_BACKLASH,
     K_STICTION,
@@ -56,7 +55,7 @@ LV_LEN = 3
 
 
 @dataclass(frozen=True)
-class LVParams:
+class LVParams(Declared):
     """Gains of the LV controller.
 
     ``g_hat_factor`` sets ĝ = factor / J_rig. The update converges for
@@ -68,15 +67,6 @@ class LVParams:
     speed_gain_per_s: float = 50.0
     angle_gain_per_s2: float = 0.0
     g_hat_factor: float = 1.2
-
-    def __post_init__(self) -> None:
-        for name in ("speed_gain_per_s", "angle_gain_per_s2"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise SettingError(f"lv.{name}", f"must be non-negative, got {value!r}")
-        if not (math.isfinite(self.g_hat_factor) and self.g_hat_factor > 0.5):
-            raise SettingError("lv.g_hat_factor", f"must exceed 0.5 or the LV update diverges, got "
-                                                       f"{self.g_hat_factor!r}")
 
     def pack(self, rig: DynamicRigParams) -> np.ndarray:
         row = np.zeros(LV_LEN)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ...errors import SettingError
 from ...motor import discretise
+from ...settings.declared import Declared
 
 SPEED_SOURCES = ("ideal", "encoder")
 S_IDEAL, S_ENCODER = range(len(SPEED_SOURCES))
@@ -47,15 +48,8 @@ R_BD = R_AD + 16  # 4×2 input matrix of [v_d, v_l]
 RIG_LEN = R_BD + 8
 
 
-def _positive(owner: object, prefix: str, *names: str) -> None:
-    for name in names:
-        value = getattr(owner, name)
-        if not (math.isfinite(value) and value > 0):
-            raise SettingError(f"{prefix}.{name}" if prefix else name, f"must be positive, got {value!r}")
-
-
 @dataclass(frozen=True)
-class DCMachineParams:
+class DCMachineParams(Declared):
     """A separately excited DC machine under a current controller.
 
     The paper's machines: R_a 0.1 Ω, L_a 1 mH, flux 1.35 Wb with 2 pole
@@ -74,12 +68,6 @@ class DCMachineParams:
     inertia_kg_m2: float = 0.1
     friction_nm_s_per_rad: float = 0.001
 
-    def __post_init__(self) -> None:
-        _positive(self, "", "resistance_ohm", "inductance_h", "torque_const_nm_per_a", "current_limit_a",
-                  "bus_voltage_v", "inertia_kg_m2")
-        if not (math.isfinite(self.friction_nm_s_per_rad) and self.friction_nm_s_per_rad >= 0):
-            raise SettingError("friction_nm_s_per_rad", "must be non-negative")
-
     @property
     def torque_limit_nm(self) -> float:
         return self.torque_const_nm_per_a * self.current_limit_a
@@ -91,20 +79,13 @@ class DCMachineParams:
 
 
 @dataclass(frozen=True)
-class TorqueTransducerParams:
+class TorqueTransducerParams(Declared):
     """The shaft torque transducer (Vibrometer, 100 N·m) and its converter."""
 
     range_nm: float = 100.0
     noise_nm: float = 0.0
     quantised: bool = False
     bits: int = 12
-
-    def __post_init__(self) -> None:
-        _positive(self, "transducer", "range_nm")
-        if not (math.isfinite(self.noise_nm) and self.noise_nm >= 0):
-            raise SettingError("transducer.noise_nm", "must be non-negative")
-        if not 1 <= self.bits <= 24:
-            raise SettingError("transducer.bits", f"must be 1..24, got {self.bits}")
 
 
 def _drive() -> DCMachineParams:
@@ -116,7 +97,7 @@ def _load() -> DCMachineParams:
 
 
 @dataclass(frozen=True)
-class DynamicRigParams:
+class DynamicRigParams(Declared):
     """The whole dynamometer (Table I of paper 000). The shaft is rigid, so
     the two rotors' inertias and frictions simply add."""
 
@@ -133,17 +114,10 @@ class DynamicRigParams:
     observer_bandwidth_rad_s: float = 10.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.sample_period_s) and 1.0e-6 <= self.sample_period_s <= 1.0e-2):
-            raise SettingError("rig.sample_period_s", f"must be 1 µs..10 ms, got {self.sample_period_s!r}")
-        if self.encoder_counts_per_rev < 2:
-            raise SettingError("rig.encoder_counts_per_rev", "must be at least 2")
-        if self.speed_source not in SPEED_SOURCES:
-            raise SettingError("rig.speed_source", f"must be one of {', '.join(SPEED_SOURCES)}, "
-                                                        f"got {self.speed_source!r}")
-        _positive(self, "rig", "observer_bandwidth_rad_s")
+        super().__post_init__()
         if self.observer_bandwidth_rad_s * self.sample_period_s > 0.5:
-            raise SettingError("rig.observer_bandwidth_rad_s", "must be below 0.5/sample_period: the "
-                                                                    "observer's poles would leave the unit circle")
+            raise SettingError(self.path_of("observer_bandwidth_rad_s"),
+                               "must be below 0.5/sample_period: the observer's poles would leave the unit circle")
 
     @property
     def inertia_kg_m2(self) -> float:

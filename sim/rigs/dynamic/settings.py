@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from ...errors import under
-from ...settings.spec import Setting, SettingSet, Value, When, build
+from ...settings.declared import build, declare
+from ...settings.spec import Setting, SettingSet, Value, When
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from .batch import DynamicSessionConfig
 from .loads import BacklashShaftLoad, InertiaLoad, LoadModel, StictionLoad
@@ -125,16 +126,14 @@ LOAD = (
 )
 
 SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, checks=(lambda v: check_signal("reference", v),))
+declare(DynamicRigParams, SETTINGS, "rig")
+declare(LVParams, SETTINGS, "controller.lv")
+for _kind, _model in _MODELS.items():
+    declare(_model, SETTINGS, f"load.{_kind}")
 
 
 def rig_params(v: Mapping[str, Value]) -> DynamicRigParams:
-    with under("rig.drive"):
-        drive = build(DCMachineParams, v, "rig.drive")
-    with under("rig.load"):
-        load = build(DCMachineParams, v, "rig.load")
-    with under("rig"):
-        transducer = build(TorqueTransducerParams, v, "rig.transducer")  # names its errors transducer.…
-    rig = build(DynamicRigParams, v, "rig", drive=drive, load=load, transducer=transducer)  # names them rig.…
+    rig = build(DynamicRigParams, v, "rig")
     rig.pack()
     return rig
 
@@ -143,15 +142,13 @@ def load_model(v: Mapping[str, Value]) -> LoadModel:
     kind = str(v["load.kind"])
     if kind == "none":
         return None
-    with under(f"load.{kind}"):
-        model: LoadModel = build(_MODELS[kind], v, f"load.{kind}")
+    model: LoadModel = build(_MODELS[kind], v, f"load.{kind}")
     return model
 
 
 def session_config(v: Mapping[str, Value]) -> DynamicSessionConfig:
     rig = rig_params(v)
-    with under("controller"):
-        lv = build(LVParams, v, "controller.lv")  # names its errors lv.…
+    lv = build(LVParams, v, "controller.lv")
     with under("reference"):
         drive_torque = signal("reference", v)
     return DynamicSessionConfig(rig=rig, drive_torque=drive_torque, load=load_model(v), lv=lv)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 from ..._jit import kernel
 from ...errors import SettingError
+from ...settings.declared import Declared
 
 MODES = ("physical", "emulated")
 MODE_PHYSICAL, MODE_EMULATED = range(2)
@@ -36,7 +37,7 @@ RATED_AT_C = 25.0
 
 
 @dataclass(frozen=True)
-class BrakeParams:
+class BrakeParams(Declared):
     """Defaults: the HB-140 (1.00 N·m at 253 mA, 95 Ω, drag 4.94 mN·m at 1000 rpm).
 
     Not in the datasheet, so defaults to be measured on a real rig: the coil's
@@ -60,22 +61,10 @@ class BrakeParams:
     stick_band_rad_s: float = 1.0e-3
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise SettingError("brake.mode", f"must be one of {', '.join(MODES)}, got {self.mode!r}")
-        if not (self.rated_torque_nm > 0 and self.rated_current_a > 0 and self.coil_resistance_ohm > 0
-                and self.coil_time_constant_s > 0 and self.coil_limit_v > 0):
-            raise SettingError("brake.rated_torque_nm",
-                               "brake ratings, coil resistance, time constant and limit must be positive")
-        if not 0 <= self.hysteresis_fraction < 1 or self.drag_nm_at_1000rpm < 0:
-            raise SettingError("brake.hysteresis_fraction", "must be in [0, 1) and drag non-negative")
-        if not -50.0 <= self.coil_temperature_c <= 200.0:
-            raise SettingError("brake.coil_temperature_c", f"must be in [-50, 200] °C, got {self.coil_temperature_c}")
-        if not 0 < self.hysteresis_current_fraction < 1:
-            raise SettingError("brake.hysteresis_current_fraction",
-                               f"must be in (0, 1), got {self.hysteresis_current_fraction}")
+        super().__post_init__()
         if self.play_weights()[0] < 0:
             r = self.hysteresis_current_fraction
-            raise SettingError("brake.hysteresis_fraction",
+            raise SettingError(self.path_of("hysteresis_fraction"),
                                f"a loop {self.hysteresis_fraction:g} of rated torque wide needs plays reaching "
                                f"further than {r:g} of rated current (at most {r / (1 - r / 2):.3g} wide with them)")
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._jit import kernel
-from ...errors import SettingError
 from ...scalar import sign
+from ...settings.declared import Declared
 from ...waveforms import Waveform
 
 FRICTION_KINDS = ("none", "paper", "coulomb_viscous", "stribeck")
@@ -36,7 +36,7 @@ LOAD_LEN = 11
 
 
 @dataclass(frozen=True)
-class Friction:
+class Friction(Declared):
     """Velocity friction ``f(v)`` in volts.
 
     ``paper`` is eq. 11 of paper 001, ``a(2 + e^(−b|v|) + c|v|) sgn v``;
@@ -50,19 +50,13 @@ class Friction:
     c: float = 0.0
     stribeck_velocity_rad_s: float = 0.1
 
-    def __post_init__(self) -> None:
-        if self.kind not in FRICTION_KINDS:
-            raise SettingError("kind", f"friction kind must be one of {', '.join(FRICTION_KINDS)}, got {self.kind!r}")
-        if self.stribeck_velocity_rad_s <= 0:
-            raise SettingError("stribeck_velocity_rad_s", "must be positive")
-
     def __call__(self, v: np.ndarray | float) -> np.ndarray:
         row = LoadSpec(friction=self).pack()
         return np.array([friction(row, float(x)) for x in np.atleast_1d(v)])
 
 
 @dataclass(frozen=True)
-class StatePeriodic:
+class StatePeriodic(Declared):
     """``a(x) sgn v`` with ``a(x) = offset + amplitude sin(frequency·x + phase)``."""
 
     offset: float = 0.0
@@ -72,7 +66,7 @@ class StatePeriodic:
 
 
 @dataclass(frozen=True)
-class Pendulum:
+class Pendulum(Declared):
     """Gravity of an emulated pendulum, ``gain · sin(θ + offset)`` volts."""
 
     gain_v: float = 0.0

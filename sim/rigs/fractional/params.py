@@ -8,9 +8,9 @@ import numpy as np
 
 from ...daq import DaqParams
 from ...encoder import EncoderParams
-from ...errors import SettingError
 from ...loadcell import CalibrationArm, LoadCellParams
 from ...motor import MotorParams, discretise, discretise_stuck
+from ...settings.declared import Declared
 from ...tachometer import TachParams
 from .brake import MODES, N_PLAYS, BrakeParams
 
@@ -65,7 +65,7 @@ RIG_LEN = R_COIL_R_HOT + 1
 
 
 @dataclass(frozen=True)
-class FractionalRigParams:
+class FractionalRigParams(Declared):
     """Everything physical about one fractional-horsepower rig (SI units)."""
 
     motor: MotorParams = MotorParams()
@@ -79,15 +79,6 @@ class FractionalRigParams:
     computation_delay: bool = False
     velocity_source: str = "tach"
     velocity_window: int = 10
-
-    def __post_init__(self) -> None:
-        if not 1.0e-5 <= self.sample_period_s <= 0.5:
-            raise SettingError("rig.sample_period_s",
-                               f"sample_period must be between 10 µs and 0.5 s, got {self.sample_period_s}")
-        if self.velocity_source not in VELOCITY_SOURCES:
-            raise SettingError("rig.velocity_source", f"must be one of {', '.join(VELOCITY_SOURCES)}")
-        if not 1 <= self.velocity_window <= MAX_VELOCITY_WINDOW:
-            raise SettingError("rig.velocity_window", f"must be 1..{MAX_VELOCITY_WINDOW} samples")
 
     def pack(self) -> np.ndarray:
         dt = self.sample_period_s

@@ -10,20 +10,20 @@ those dataclasses, so each is written in one place.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 from ...controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
 from ...daq import DaqParams
 from ...encoder import EncoderParams
-from ...errors import SettingError, under
+from ...errors import under
 from ...loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
 from ...motor import MotorParams
-from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When, build, parts_of
+from ...settings.declared import build, declare
+from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from ...tachometer import TachParams
 from .batch import SessionConfig
 from .brake import BrakeParams
-from .loads import Friction, LoadSpec, Pendulum, StatePeriodic
+from .loads import Friction, LoadSpec
 from .params import MAX_VELOCITY_WINDOW, FractionalRigParams
 
 _M, _B, _LC, _ENC, _T, _D = MotorParams(), BrakeParams(), LoadCellParams(), EncoderParams(), TachParams(), DaqParams()
@@ -281,8 +281,7 @@ LOAD = signal_settings("load.profile", "V", "brake load (motor-volt equivalents:
 
 
 def _check_limits(v: Mapping[str, Value]) -> None:
-    if not _num(v, "controller.pid.u_min_v") < _num(v, "controller.pid.u_max_v"):
-        raise SettingError("controller.pid.u_min_v", "must be below controller.pid.u_max_v")
+    build(PIDParams, v, "controller.pid")  # u_min_v < u_max_v: the PID's own rule, checked where the values are
 
 
 def _check_signals(v: Mapping[str, Value]) -> None:
@@ -294,6 +293,9 @@ LOOP_UNIT = LoopUnit(rules=(("controller.kind", (("spalc", "rad"), ("smc", "rad"
                             ("controller.loop", (("velocity", "rad/s"), ("position", "rad")))), otherwise="rad/s")
 
 SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, LOOP_UNIT, (_check_limits, _check_signals))
+declare(FractionalRigParams, SETTINGS, "rig")
+declare(ControllerSpec, SETTINGS, "controller")
+declare(LoadSpec, SETTINGS, "load")
 
 
 def _num(v: Mapping[str, Value], path: str) -> float:
@@ -304,22 +306,14 @@ def _num(v: Mapping[str, Value], path: str) -> float:
 
 def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
     """The rig the ``rig.*`` settings describe (``v`` validated)."""
-    parts: dict[str, Any] = {}
-    for name, cls in parts_of(FractionalRigParams).items():
-        with under("rig"):
-            parts[name] = build(cls, v, f"rig.{name}")
-    # Each part names its errors from its own name (``motor.…``); the rig names its own fields ``rig.…``.
-    rig = build(FractionalRigParams, v, "rig", **parts)
+    rig = build(FractionalRigParams, v, "rig")
     with under("rig"):
         rig.pack()  # what depends on the period, and on brake and motor together, is checked here
     return rig
 
 
 def controller_spec(v: Mapping[str, Value]) -> ControllerSpec:
-    with under("controller"):
-        laws: dict[str, Any] = {name: build(cls, v, f"controller.{name}")
-                                for name, cls in parts_of(ControllerSpec).items()}
-    return build(ControllerSpec, v, "controller", **laws)
+    return build(ControllerSpec, v, "controller")
 
 
 def load_spec(v: Mapping[str, Value]) -> LoadSpec:
@@ -327,13 +321,12 @@ def load_spec(v: Mapping[str, Value]) -> LoadSpec:
     # Eq. 11's b and c are rates (s/rad); Stribeck's b is a level and c a viscous gain.
     b = _num(v, "load.friction.decay_s_per_rad" if kind == "paper" else "load.friction.static_v")
     c = _num(v, "load.friction.growth_s_per_rad" if kind == "paper" else "load.friction.viscous_v_s_per_rad")
-    with under("load.friction"):
+    with under("load"):
         friction = Friction(kind, _num(v, "load.friction.a"), b, c,
                             _num(v, "load.friction.stribeck_velocity_rad_s"))
     with under("load.profile"):
         profile = signal("load.profile", v)
-    return LoadSpec(profile=profile, friction=friction, state_periodic=build(StatePeriodic, v, "load.state_periodic"),
-                    pendulum=build(Pendulum, v, "load.pendulum"))
+    return build(LoadSpec, v, "load", profile=profile, friction=friction)
 
 
 def session_config(v: Mapping[str, Value]) -> SessionConfig:
