@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..motor import MotorParams
 from ..settings.declared import Declared
 from . import layout as L
 from .acfc import ACFCParams
@@ -16,13 +17,16 @@ from .repetitive import RCParams
 from .smc import LAWS, SMCParams
 from .spalc import SPALCParams
 
+_MOTOR = MotorParams()
+
 
 @dataclass(frozen=True)
 class ControllerSpec(Declared):
     """``kind`` picks the law; the base PID/PD is used by pid, afc, rc, acfc.
 
     ``plant_gain`` and ``plant_time_constant_s`` are the controller's nominal
-    model of the motor (ACFC and SPALC need one), not the rig's true values.
+    model of the motor (ACFC and SPALC need one), not the rig's true values;
+    by default the identified plant the default motor is built to.
     """
 
     kind: str = "pid"
@@ -33,8 +37,8 @@ class ControllerSpec(Declared):
     acfc: ACFCParams = ACFCParams()
     spalc: SPALCParams = SPALCParams()
     smc: SMCParams = SMCParams()
-    plant_gain: float = 1.52
-    plant_time_constant_s: float = 1.01
+    plant_gain: float = _MOTOR.gain_rad_s_per_v
+    plant_time_constant_s: float = _MOTOR.time_constant_s
 
     def memory_len(self, dt_s: float) -> int:
         if self.kind == "rc":

@@ -174,3 +174,9 @@ def test_bad_controller_parameters_name_the_field():
         ControllerSpec(kind="lqr")
     with pytest.raises(ValueError, match="smc.law"):
         SMCParams(law="super-twisting")
+
+
+def test_the_controllers_model_of_the_plant_defaults_to_the_default_motor():
+    # One number: a motor re-identified changes the model ACFC and SPALC assume with it.
+    motor, spec = MotorParams(), ControllerSpec()
+    assert (spec.plant_gain, spec.plant_time_constant_s) == (motor.gain_rad_s_per_v, motor.time_constant_s)
