@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib import import_module
 
 from ..errors import SettingError
-from .base import Experiment, ExperimentResult, Parameter
+from .base import Experiment, ExperimentResult
 
 NAMES = ("afc", "rc", "acfc", "spalc", "smc", "lv-inertia", "lv-backlash")
 _MODULES = {"afc": "afc", "rc": "rc", "acfc": "acfc", "spalc": "spalc", "smc": "smc",
@@ -31,5 +31,5 @@ def available() -> list[Experiment]:
     return [get(n) for n in NAMES]
 
 
-__all__ = ["Experiment", "ExperimentResult", "NAMES", "Parameter", "SettingError", "UnknownExperiment",
+__all__ = ["Experiment", "ExperimentResult", "NAMES", "SettingError", "UnknownExperiment",
            "available", "get"]

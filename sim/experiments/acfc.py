@@ -17,19 +17,19 @@ from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_var
 from ..rigs.fractional.loads import Friction, LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
+from .base import Experiment, Value, common, key
 
 PARAMETERS = common(80.0) + (
-    Parameter("friction.a", 1.2, "V", "friction level a (motor-volt equivalent)", minimum=0.0),
-    Parameter("friction.b", 1.0, "s/rad", "Stribeck decay b", minimum=0.0),
-    Parameter("friction.c", 0.1, "s/rad", "viscous part c", minimum=0.0),
-    Parameter("square.period", 20.0, "s", "period of the square-wave position reference", minimum=0.01),
-    Parameter("square.amplitude", 2.0, "rad", "high level of the square wave (low level 0)"),
-    Parameter("pd.kp", 5.0, "V/rad", "proportional gain"),
-    Parameter("pd.kd", 0.5, "V·s/rad", "derivative gain (filtered, on the measurement)"),
-    Parameter("pd.filter", 100.0, "rad/s", "derivative filter N", minimum=1e-3),
-    Parameter("acfc.k", 10.0, "V·s/rad", "observer gain k", minimum=1e-6),
-    Parameter("acfc.mu", 1.0, "", "observer exponent μ", minimum=1.0),
+    key("friction.a", 1.2, "V", "friction level a (motor-volt equivalent)", minimum=0.0),
+    key("friction.b", 1.0, "s/rad", "Stribeck decay b", minimum=0.0),
+    key("friction.c", 0.1, "s/rad", "viscous part c", minimum=0.0),
+    key("square.period", 20.0, "s", "period of the square-wave position reference", minimum=0.01),
+    key("square.amplitude", 2.0, "rad", "high level of the square wave (low level 0)"),
+    key("pd.kp", 5.0, "V/rad", "proportional gain"),
+    key("pd.kd", 0.5, "V·s/rad", "derivative gain (filtered, on the measurement)"),
+    key("pd.filter", 100.0, "rad/s", "derivative filter N", minimum=1e-3),
+    key("acfc.k", 10.0, "V·s/rad", "observer gain k", minimum=1e-6),
+    key("acfc.mu", 1.0, "", "observer exponent μ", minimum=1.0),
 ) + rig_parameters()
 
 

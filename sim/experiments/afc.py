@@ -18,19 +18,19 @@ from ..rigs.fractional.experiment_keys import build_rig, last_periods, rig_param
 from ..rigs.fractional.loads import LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
+from .base import Experiment, Value, common, key
 
 PARAMETERS = common(60.0) + (
-    Parameter("setpoint", 6.0, "rad/s", "velocity reference"),
-    Parameter("disturbance.offset", 2.5, "V", "constant part of the brake load (motor-volt equivalent)"),
-    Parameter("disturbance.amplitude", 2.0, "V", "amplitude of the sinusoidal load"),
-    Parameter("disturbance.omega", 2.0, "rad/s", "frequency ω₁ of the load, known to AFC", minimum=1e-3),
-    Parameter("disturbance.phase", 0.0, "rad", "phase of the sinusoidal load"),
-    Parameter("afc.gain", 10.0, "1/(V·s)", "adaptation gain g", minimum=0.0),
-    Parameter("pid.kp", 12.0, "V/(rad/s)", "proportional gain"),
-    Parameter("pid.ki", 4.0, "V/rad", "integral gain"),
-    Parameter("pid.kd", 4.0, "V·s²/rad", "derivative gain (filtered, on the measurement)"),
-    Parameter("pid.filter", 20.0, "rad/s", "derivative filter N", minimum=1e-3),
+    key("setpoint", 6.0, "rad/s", "velocity reference"),
+    key("disturbance.offset", 2.5, "V", "constant part of the brake load (motor-volt equivalent)"),
+    key("disturbance.amplitude", 2.0, "V", "amplitude of the sinusoidal load"),
+    key("disturbance.omega", 2.0, "rad/s", "frequency ω₁ of the load, known to AFC", minimum=1e-3),
+    key("disturbance.phase", 0.0, "rad", "phase of the sinusoidal load"),
+    key("afc.gain", 10.0, "1/(V·s)", "adaptation gain g", minimum=0.0),
+    key("pid.kp", 12.0, "V/(rad/s)", "proportional gain"),
+    key("pid.ki", 4.0, "V/rad", "integral gain"),
+    key("pid.kd", 4.0, "V·s²/rad", "derivative gain (filtered, on the measurement)"),
+    key("pid.filter", 20.0, "rad/s", "derivative filter N", minimum=1e-3),
 ) + rig_parameters()
 
 

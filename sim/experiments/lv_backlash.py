@@ -22,15 +22,15 @@ from ..rigs.dynamic.experiment_keys import rig_parameters, run_pair, tracking_su
 from ..rigs.dynamic.loads import BacklashShaftLoad
 from ..rigs.dynamic.lv import LVParams
 from ..trace import Trace
-from .base import Experiment, Parameter, Value
+from .base import Experiment, Value, common, key
 
-PARAMETERS = rig_parameters() + (
-    Parameter("shaft.K", 50.0, "N·m/rad", "shaft stiffness K", minimum=1e-3),
-    Parameter("backlash.alpha", 0.02, "rad", "backlash: no torque while |θ_d − θ_L| < α", minimum=0.0),
-    Parameter("load.J", 0.3, "kg·m²", "inertia J_L beyond the shaft", minimum=1e-4),
-    Parameter("load.f", 0.0015, "N·m·s/rad", "viscous friction f_L beyond the shaft", minimum=0.0),
-    Parameter("lv.gain", 200.0, "1/s", "speed gain pulling the behaviour reference onto T", minimum=0.0),
-    Parameter("lv.angle_gain", 2000.0, "1/s²", "angle gain pulling the behaviour reference onto T",
+PARAMETERS = common(4.0) + rig_parameters() + (
+    key("shaft.K", 50.0, "N·m/rad", "shaft stiffness K", minimum=1e-3),
+    key("backlash.alpha", 0.02, "rad", "backlash: no torque while |θ_d − θ_L| < α", minimum=0.0),
+    key("load.J", 0.3, "kg·m²", "inertia J_L beyond the shaft", minimum=1e-4),
+    key("load.f", 0.0015, "N·m·s/rad", "viscous friction f_L beyond the shaft", minimum=0.0),
+    key("lv.gain", 200.0, "1/s", "speed gain pulling the behaviour reference onto T", minimum=0.0),
+    key("lv.angle_gain", 2000.0, "1/s²", "angle gain pulling the behaviour reference onto T",
               minimum=0.0),
 )
 

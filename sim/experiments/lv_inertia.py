@@ -22,14 +22,14 @@ from ..rigs.dynamic.experiment_keys import rig_parameters, run_pair, tracking_su
 from ..rigs.dynamic.loads import InertiaLoad
 from ..rigs.dynamic.lv import LVParams
 from ..trace import Trace
-from .base import Experiment, Parameter, Value
+from .base import Experiment, Value, common, key
 
-PARAMETERS = rig_parameters() + (
-    Parameter("load.J", 0.08, "kg·m²", "desired load inertia, beside the drive's own", minimum=0.0),
-    Parameter("load.f", 0.01, "N·m·s/rad", "desired load viscous friction, beside the drive's own", minimum=0.0),
-    Parameter("lv.gain", 50.0, "1/s", "K_R: pulls the behaviour reference onto the trajectory's speed",
+PARAMETERS = common(4.0) + rig_parameters() + (
+    key("load.J", 0.08, "kg·m²", "desired load inertia, beside the drive's own", minimum=0.0),
+    key("load.f", 0.01, "N·m·s/rad", "desired load viscous friction, beside the drive's own", minimum=0.0),
+    key("lv.gain", 50.0, "1/s", "K_R: pulls the behaviour reference onto the trajectory's speed",
               minimum=0.0),
-    Parameter("lv.angle_gain", 0.0, "1/s²", "pulls it onto the trajectory's angle too (the position form)",
+    key("lv.angle_gain", 0.0, "1/s²", "pulls it onto the trajectory's angle too (the position form)",
               minimum=0.0),
 )
 

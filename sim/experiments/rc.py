@@ -20,7 +20,7 @@ from ..rigs.fractional.experiment_keys import build_rig, last_periods, rig_param
 from ..rigs.fractional.loads import LoadSpec
 from ..trace import Trace
 from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
+from .base import Experiment, Value, common, key
 
 
 def _rms_or_nan(x: np.ndarray) -> float:
@@ -31,20 +31,20 @@ def _rms_or_nan(x: np.ndarray) -> float:
 CUTOFFS = (4.0, 8.0, 16.0)
 
 PARAMETERS = common(200.0) + (
-    Parameter("reference.amplitude", 2 * math.pi, "rad", "amplitude of the sinusoidal position reference"),
-    Parameter("reference.period", 20.0, "s", "period of the reference", minimum=1e-2),
-    Parameter("disturbance.offset", 2.5, "V", "constant part of the brake load (motor-volt equivalent)"),
-    Parameter("disturbance.amplitude", 2.0, "V", "amplitude of the periodic load"),
-    Parameter("disturbance.period", 10.0, "s", "period of the load", minimum=1e-2),
-    Parameter("rc.period", 20.0, "s", "period P the repetitive controller learns over", minimum=1e-2),
-    Parameter("rc.gain", 1.0, "", "learning gain on the stored error", minimum=0.0),
-    Parameter("pid.kp", 12.0, "V/rad", "proportional gain"),
-    Parameter("pid.ki", 4.0, "V/(rad·s)", "integral gain"),
-    Parameter("pid.kd", 4.0, "V·s/rad", "derivative gain (filtered, on the measurement)"),
+    key("reference.amplitude", 2 * math.pi, "rad", "amplitude of the sinusoidal position reference"),
+    key("reference.period", 20.0, "s", "period of the reference", minimum=1e-2),
+    key("disturbance.offset", 2.5, "V", "constant part of the brake load (motor-volt equivalent)"),
+    key("disturbance.amplitude", 2.0, "V", "amplitude of the periodic load"),
+    key("disturbance.period", 10.0, "s", "period of the load", minimum=1e-2),
+    key("rc.period", 20.0, "s", "period P the repetitive controller learns over", minimum=1e-2),
+    key("rc.gain", 1.0, "", "learning gain on the stored error", minimum=0.0),
+    key("pid.kp", 12.0, "V/rad", "proportional gain"),
+    key("pid.ki", 4.0, "V/(rad·s)", "integral gain"),
+    key("pid.kd", 4.0, "V·s/rad", "derivative gain (filtered, on the measurement)"),
     # N = 100 rad/s: position from the encoder is clean enough, and at
     # N = 20 the filter's lag eats the margin ωc = 16 rad/s needs.
-    Parameter("pid.filter", 100.0, "rad/s", "derivative filter N", minimum=1e-3),
-    Parameter("pid.derivative_on", "error", "", "derivative on the tracking error (phase lead on the "
+    key("pid.filter", 100.0, "rad/s", "derivative filter N", minimum=1e-3),
+    key("pid.derivative_on", "error", "", "derivative on the tracking error (phase lead on the "
               "reference) or on the measurement", choices=("error", "measurement")),
 ) + rig_parameters()
 

@@ -22,16 +22,16 @@ from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_var
 from ..rigs.fractional.loads import LoadSpec, Pendulum
 from ..trace import Trace
 from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
+from .base import Experiment, Value, common, key
 
 PARAMETERS = common(10.0) + (
-    Parameter("target", math.pi / 2, "rad", "pendulum angle to hold (δ₁)"),
-    Parameter("pendulum.gravity", 2.0, "V", "emulated gravity g: load = g·sin θ (motor-volt equivalent)"),
-    Parameter("smc.a1", 1.0, "1/s", "sliding surface s = a₁x₁ + x₂", minimum=1e-6),
-    Parameter("smc.k", 4.0, "V", "switching gain of law 1, u = −k sgn s", minimum=0.0),
-    Parameter("smc.kv", 0.1, "V·s/rad", "law 2 velocity term", minimum=0.0),
-    Parameter("smc.kc", 2.0, "V", "law 2 gravity-cancelling term kc·cos x₁"),
-    Parameter("smc.ks", 2.0, "V", "law 2 switching gain", minimum=0.0),
+    key("target", math.pi / 2, "rad", "pendulum angle to hold (δ₁)"),
+    key("pendulum.gravity", 2.0, "V", "emulated gravity g: load = g·sin θ (motor-volt equivalent)"),
+    key("smc.a1", 1.0, "1/s", "sliding surface s = a₁x₁ + x₂", minimum=1e-6),
+    key("smc.k", 4.0, "V", "switching gain of law 1, u = −k sgn s", minimum=0.0),
+    key("smc.kv", 0.1, "V·s/rad", "law 2 velocity term", minimum=0.0),
+    key("smc.kc", 2.0, "V", "law 2 gravity-cancelling term kc·cos x₁"),
+    key("smc.ks", 2.0, "V", "law 2 switching gain", minimum=0.0),
 ) + rig_parameters(rig__velocity_source="encoder", rig__motor__amplifier_lag_s=5e-3,
                     rig__computation_delay=True, rig__velocity_window=1)
 

@@ -21,17 +21,17 @@ from ..rigs.fractional.experiment_keys import build_rig, rig_parameters, run_var
 from ..rigs.fractional.loads import LoadSpec, StatePeriodic
 from ..trace import Trace
 from ..waveforms import Waveform
-from .base import Experiment, Parameter, Value, common
+from .base import Experiment, Value, common, key
 
 PARAMETERS = common(200.0) + (
-    Parameter("load.offset", 3.0, "rad/s²", "constant part of a(x)"),
-    Parameter("load.amplitude", 1.5, "rad/s²", "amplitude of the position-periodic part of a(x)"),
-    Parameter("load.frequency", 1.0, "1/rad", "spatial frequency of a(x) = offset + amplitude·sin(frequency·x)"),
-    Parameter("reference.amplitude", 2 * math.pi, "rad", "amplitude of x_d"),
-    Parameter("reference.period", 20.0, "s", "period of x_d", minimum=0.1),
-    Parameter("spalc.alpha", 3.0, "1/s", "error-dynamics pole α", minimum=1e-6),
-    Parameter("spalc.lambda", 3.0, "1/s", "error-dynamics pole λ", minimum=1e-6),
-    Parameter("spalc.gain", 3.0, "1/s", "learning gain K", minimum=0.0),
+    key("load.offset", 3.0, "rad/s²", "constant part of a(x)"),
+    key("load.amplitude", 1.5, "rad/s²", "amplitude of the position-periodic part of a(x)"),
+    key("load.frequency", 1.0, "1/rad", "spatial frequency of a(x) = offset + amplitude·sin(frequency·x)"),
+    key("reference.amplitude", 2 * math.pi, "rad", "amplitude of x_d"),
+    key("reference.period", 20.0, "s", "period of x_d", minimum=0.1),
+    key("spalc.alpha", 3.0, "1/s", "error-dynamics pole α", minimum=1e-6),
+    key("spalc.lambda", 3.0, "1/s", "error-dynamics pole λ", minimum=1e-6),
+    key("spalc.gain", 3.0, "1/s", "learning gain K", minimum=0.0),
 ) + rig_parameters()
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from ..errors import SettingError
@@ -21,6 +21,7 @@ from ..errors import SettingError
 Kind = Literal["float", "int", "bool", "choice", "points"]
 Value = float | int | bool | str | tuple[tuple[float, float], ...]
 Values = dict[str, Value]
+_TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,8 @@ class Setting:
     """One setting of a rig. Numbers are SI; ``unit`` may hold ``{loop}``, the loop's unit.
 
     ``minimum``/``maximum`` bound the valid range (inclusive unless the
-    ``exclusive_*`` flag is set); ``slider`` is the range a student is
+    ``exclusive_*`` flag is set; a rig's numbers have both, an experiment's
+    own key may leave a side open with None); ``slider`` is the range a student is
     offered first, inside the valid one. ``when`` lists conditions that must
     all hold for the setting to apply (it is kept, and checked, either way).
     """
@@ -67,12 +69,12 @@ class Setting:
     def __post_init__(self) -> None:
         # A declaration that contradicts itself is our bug: fail at import, loudly.
         if self.kind in ("float", "int"):
-            if self.minimum is None or self.maximum is None:
-                raise AssertionError(f"{self.path}: a number needs a valid range")
             self.check(self.default)
             if self.slider is not None:
                 lo, hi = self.slider
-                if not (self.minimum <= lo < hi <= self.maximum):
+                low = -math.inf if self.minimum is None else self.minimum
+                high = math.inf if self.maximum is None else self.maximum
+                if not (low <= lo < hi <= high):
                     raise AssertionError(f"{self.path}: slider {self.slider} outside the valid range")
         elif self.kind == "choice":
             if self.default not in self.choice_values:
@@ -93,9 +95,27 @@ class Setting:
         return self.unit.replace("{loop}", loop_unit)
 
     def range_text(self) -> str:
-        lo = "(" if self.exclusive_minimum else "["
-        hi = ")" if self.exclusive_maximum else "]"
-        return f"{lo}{self.minimum:g}, {self.maximum:g}{hi}"
+        lo = "(−∞" if self.minimum is None else f"({self.minimum:g}" if self.exclusive_minimum else f"[{self.minimum:g}"
+        hi = "∞)" if self.maximum is None else f"{self.maximum:g})" if self.exclusive_maximum else f"{self.maximum:g}]"
+        return f"{lo}, {hi}"
+
+    def with_default(self, value: Any) -> Setting:
+        """This setting with another default (an experiment's own choice for a rig setting), checked."""
+        return replace(self, default=self.check(value))
+
+    def parse(self, raw: Any) -> Value:
+        """:meth:`check`, taking a number or a truth value also as text (a CLI's ``--set key=value``)."""
+        if isinstance(raw, str) and self.kind in ("float", "int", "bool"):
+            text = raw.strip().lower()
+            try:
+                if self.kind == "bool":
+                    if text not in _TRUE + _FALSE:
+                        raise ValueError(text)
+                    return text in _TRUE
+                raw = int(text) if self.kind == "int" else float(text)
+            except ValueError:
+                raise SettingError(self.path, f"expected a {self.kind}, got {raw!r}") from None
+        return self.check(raw)
 
     def check(self, raw: Any) -> Value:
         """The value, if this setting can take ``raw``; else :class:`SettingError` naming the path.
@@ -124,9 +144,9 @@ class Setting:
             value = float(raw)
         if not math.isfinite(value):
             raise SettingError(p, f"must be finite, got {raw!r}")
-        assert self.minimum is not None and self.maximum is not None
-        low_bad = value <= self.minimum if self.exclusive_minimum else value < self.minimum
-        high_bad = value >= self.maximum if self.exclusive_maximum else value > self.maximum
+        lo, hi = self.minimum, self.maximum
+        low_bad = lo is not None and (value <= lo if self.exclusive_minimum else value < lo)
+        high_bad = hi is not None and (value >= hi if self.exclusive_maximum else value > hi)
         if low_bad or high_bad:
             unit = f" {self.unit}" if self.unit and "{" not in self.unit else ""
             raise SettingError(p, f"must be in {self.range_text()}{unit}, got {raw!r}")
@@ -160,9 +180,12 @@ class Setting:
         if "{loop}" in self.unit:
             out["unit_template"] = self.unit
         if self.kind in ("float", "int"):
-            out.update(minimum=self.minimum, maximum=self.maximum, exclusive_minimum=self.exclusive_minimum,
-                       exclusive_maximum=self.exclusive_maximum)
-            out["slider"] = list(self.slider) if self.slider else [self.minimum, self.maximum]
+            if self.minimum is not None:
+                out.update(minimum=self.minimum, exclusive_minimum=self.exclusive_minimum)
+            if self.maximum is not None:
+                out.update(maximum=self.maximum, exclusive_maximum=self.exclusive_maximum)
+            if self.slider or (self.minimum is not None and self.maximum is not None):
+                out["slider"] = list(self.slider) if self.slider else [self.minimum, self.maximum]
             if self.step is not None:
                 out["step"] = self.step
         if self.choices:
@@ -215,6 +238,8 @@ class SettingSet:
         if dupes:
             raise AssertionError(f"settings declared twice: {sorted(dupes)}")
         for s in self.settings:
+            if s.kind in ("float", "int") and (s.minimum is None or s.maximum is None):
+                raise AssertionError(f"{s.path}: a rig's number needs a valid range")
             for w in s.when:
                 if w.path not in paths:
                     raise AssertionError(f"{s.path}: applies when {w.path}, which is not a setting")

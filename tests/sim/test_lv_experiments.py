@@ -190,7 +190,7 @@ def _fingerprint(result) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("experiment", [INERTIA, BACKLASH], ids=lambda e: e.name)
 def test_every_named_key_changes_the_run(experiment):
-    keys = {p.key for p in experiment.parameters}
+    keys = {p.path for p in experiment.parameters}
     assert keys <= set(ALTERNATIVES), f"no alternative value for {keys - set(ALTERNATIVES)}"
     assert {"load.J", "load.f", "duration", "rig.sample_period_s", "seed"} <= keys
     for key in sorted(keys):

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ...experiments.base import Parameter, Value, common
+from ...settings.spec import Setting, Value, number, whole
 from ...trace import Trace
 from ...waveforms import Waveform
 from . import settings as DS
@@ -20,13 +20,17 @@ from .loads import LoadModel
 from .lv import LVParams
 from .params import DynamicRigParams
 
+_AMPLITUDE = "the drive's torque demand: a square wave ±this"
+_PERIOD = "period of the drive's square wave (starts high)"
+_G_HAT = "ĝ as a multiple of the rig's true input gain 1/J_rig"
 
-def rig_parameters() -> tuple[Parameter, ...]:
-    return common(4.0) + tuple(Parameter.of(s) for s in DS.SETTINGS.under("rig")) + (
-        Parameter("drive.amplitude", 10.0, "N·m", "the drive's torque demand: a square wave ±this", minimum=0.0),
-        Parameter("drive.period", 2.0, "s", "period of the drive's square wave (starts high)", minimum=1e-3),
-        Parameter("lv.g_hat_factor", 1.2, "", "ĝ as a multiple of the rig's true input gain 1/J_rig",
-                  minimum=0.51, maximum=100.0),
+
+def rig_parameters() -> tuple[Setting, ...]:
+    """Every ``rig.*`` setting as an experiment key, and the drive's demand and the LV gain they share."""
+    return tuple(DS.SETTINGS.under("rig")) + (
+        Setting("drive.amplitude", "float", 10.0, _AMPLITUDE, _AMPLITUDE, "N·m", minimum=0.0),
+        Setting("drive.period", "float", 2.0, _PERIOD, _PERIOD, "s", minimum=1e-3),
+        Setting("lv.g_hat_factor", "float", 1.2, _G_HAT, _G_HAT, "", minimum=0.51, maximum=100.0),
     )
 
 
@@ -36,11 +40,11 @@ def build_rig(p: Mapping[str, Value]) -> DynamicRigParams:
 
 def run_pair(p: Mapping[str, Value], load: LoadModel, lv: LVParams) -> dict[str, Trace]:
     """The LV-emulated rig and the ideal (real load), with their differences."""
-    amplitude = float(p["drive.amplitude"])
+    amplitude = number(p, "drive.amplitude")
     config = DynamicSessionConfig(rig=build_rig(p), load=load, lv=lv,
-                                  drive_torque=Waveform.square(-amplitude, amplitude, float(p["drive.period"])))
-    duration = float(p["duration"])
-    emulated = simulate(config, duration, seed=int(p["seed"]))
+                                  drive_torque=Waveform.square(-amplitude, amplitude, number(p, "drive.period")))
+    duration = number(p, "duration")
+    emulated = simulate(config, duration, seed=whole(p, "seed"))
     ideal = simulate_ideal([config], duration)[0]
     emulated = emulated.with_columns(
         {"velocity_error": emulated["velocity"] - ideal["velocity"],

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ...experiments.base import Parameter, Value
+from ...settings.spec import Setting, Value, number, whole
 from ...trace import Trace
 from . import settings as FS
 from .batch import FractionalBatch, SessionConfig
@@ -21,13 +21,13 @@ from .params import FractionalRigParams
 PAPER_RIG: dict[str, Value] = {"rig.brake.mode": "emulated"}
 
 
-def rig_parameters(**defaults: Value) -> tuple[Parameter, ...]:
+def rig_parameters(**defaults: Value) -> tuple[Setting, ...]:
     """Every ``rig.*`` setting as an experiment key; ``defaults`` by path with ``.`` as ``__``."""
     chosen = {**PAPER_RIG, **{k.replace("__", "."): v for k, v in defaults.items()}}
     unknown = set(chosen) - set(FS.SETTINGS.paths)
     if unknown:
         raise AssertionError(f"not rig settings: {sorted(unknown)}")
-    return tuple(Parameter.of(s, chosen.get(s.path)) for s in FS.SETTINGS.under("rig"))
+    return tuple(s if s.path not in chosen else s.with_default(chosen[s.path]) for s in FS.SETTINGS.under("rig"))
 
 
 def build_rig(p: Mapping[str, Value]) -> FractionalRigParams:
@@ -40,8 +40,8 @@ def run_variants(configs: dict[str, SessionConfig], p: Mapping[str, Value]) -> d
     traces = []
     for name in names:
         # Same seed per variant: the variants differ by the controller only.
-        batch = FractionalBatch([configs[name]], np.random.default_rng(int(p["seed"])))
-        traces.append(batch.run(float(p["duration"]))[0])
+        batch = FractionalBatch([configs[name]], np.random.default_rng(whole(p, "seed")))
+        traces.append(batch.run(number(p, "duration"))[0])
     return dict(zip(names, traces))
 
 
