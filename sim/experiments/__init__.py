@@ -1,15 +1,15 @@
-"""The published experiments, by name."""
+"""The published experiments, registered by plain imports: one entry per experiment."""
 
 from __future__ import annotations
 
-from importlib import import_module
-
 from ..errors import SettingError
+from . import acfc, afc, lv_backlash, lv_inertia, rc, smc, spalc
 from .base import Experiment, ExperimentResult
 
-NAMES = ("afc", "rc", "acfc", "spalc", "smc", "lv-inertia", "lv-backlash")
-_MODULES = {"afc": "afc", "rc": "rc", "acfc": "acfc", "spalc": "spalc", "smc": "smc",
-            "lv-inertia": "lv_inertia", "lv-backlash": "lv_backlash"}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (afc.EXPERIMENT, rc.EXPERIMENT, acfc.EXPERIMENT,
+                                                          spalc.EXPERIMENT, smc.EXPERIMENT, lv_inertia.EXPERIMENT,
+                                                          lv_backlash.EXPERIMENT)}
+NAMES = tuple(EXPERIMENTS)
 
 
 class UnknownExperiment(KeyError):
@@ -22,14 +22,15 @@ class UnknownExperiment(KeyError):
 
 
 def get(name: str) -> Experiment:
-    if name not in _MODULES:
-        raise UnknownExperiment(name)
-    return import_module(f".{_MODULES[name]}", __name__).EXPERIMENT
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise UnknownExperiment(name) from None
 
 
 def available() -> list[Experiment]:
-    return [get(n) for n in NAMES]
+    return list(EXPERIMENTS.values())
 
 
-__all__ = ["Experiment", "ExperimentResult", "NAMES", "SettingError", "UnknownExperiment",
-           "available", "get"]
+__all__ = ["EXPERIMENTS", "Experiment", "ExperimentResult", "NAMES", "SettingError", "UnknownExperiment", "available",
+           "get"]
