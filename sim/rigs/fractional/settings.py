@@ -10,21 +10,21 @@ those dataclasses, so each is written in one place.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
-from ..brake import BrakeParams
-from ..controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
-from ..daq import DaqParams
-from ..encoder import EncoderParams
-from ..errors import SettingError, under
-from ..fractional import SessionConfig
-from ..loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
-from ..loads import Friction, LoadSpec, Pendulum, StatePeriodic
-from ..motor import MotorParams
-from ..rig_params import MAX_VELOCITY_WINDOW, FractionalRigParams
-from ..tachometer import TachParams
-from .spec import LoopUnit, Setting, SettingSet, Value, When
-from .waveform import SignalDefaults, check_signal, signal, signal_settings
+from ...controllers import ACFCParams, AFCParams, ControllerSpec, PIDParams, RCParams, SMCParams, SPALCParams
+from ...daq import DaqParams
+from ...encoder import EncoderParams
+from ...errors import under
+from ...loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
+from ...motor import MotorParams
+from ...settings.declared import build, declare
+from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When
+from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
+from ...tachometer import TachParams
+from .batch import SessionConfig
+from .brake import BrakeParams
+from .loads import Friction, LoadSpec
+from .params import MAX_VELOCITY_WINDOW, FractionalRigParams
 
 _M, _B, _LC, _ENC, _T, _D = MotorParams(), BrakeParams(), LoadCellParams(), EncoderParams(), TachParams(), DaqParams()
 _CAL, _RIG, _SPEC = CalibrationArm(), FractionalRigParams(), ControllerSpec()
@@ -281,8 +281,7 @@ LOAD = signal_settings("load.profile", "V", "brake load (motor-volt equivalents:
 
 
 def _check_limits(v: Mapping[str, Value]) -> None:
-    if not _num(v, "controller.pid.u_min_v") < _num(v, "controller.pid.u_max_v"):
-        raise SettingError("controller.pid.u_min_v", "must be below controller.pid.u_max_v")
+    build(PIDParams, v, "controller.pid")  # u_min_v < u_max_v: the PID's own rule, checked where the values are
 
 
 def _check_signals(v: Mapping[str, Value]) -> None:
@@ -294,10 +293,9 @@ LOOP_UNIT = LoopUnit(rules=(("controller.kind", (("spalc", "rad"), ("smc", "rad"
                             ("controller.loop", (("velocity", "rad/s"), ("position", "rad")))), otherwise="rad/s")
 
 SETTINGS = SettingSet(RIG + CONTROLLER + REFERENCE + LOAD, LOOP_UNIT, (_check_limits, _check_signals))
-
-
-def _sub(v: Mapping[str, Value], prefix: str, names: tuple[str, ...]) -> dict[str, Any]:
-    return {n: v[f"{prefix}.{n}"] for n in names}
+declare(FractionalRigParams, SETTINGS, "rig")
+declare(ControllerSpec, SETTINGS, "controller")
+declare(LoadSpec, SETTINGS, "load")
 
 
 def _num(v: Mapping[str, Value], path: str) -> float:
@@ -308,58 +306,14 @@ def _num(v: Mapping[str, Value], path: str) -> float:
 
 def rig_params(v: Mapping[str, Value]) -> FractionalRigParams:
     """The rig the ``rig.*`` settings describe (``v`` validated)."""
-    with under("rig"):
-        motor = MotorParams(**_sub(v, "rig.motor", ("gain_rad_s_per_v", "time_constant_s", "resistance_ohm",
-                                                    "inductance_h", "torque_const_nm_per_a", "amplifier_lag_s",
-                                                    "amplifier_limit_v")))
-    with under("rig"):
-        brake = BrakeParams(**_sub(v, "rig.brake", ("mode", "rated_torque_nm", "rated_current_a",
-                                                    "coil_resistance_ohm", "coil_time_constant_s", "coil_limit_v",
-                                                    "coil_temperature_c",
-                                                    "hysteresis_fraction", "hysteresis_current_fraction",
-                                                    "drag_nm_at_1000rpm",
-                                                    "rotor_inertia_kg_m2", "stick_band_rad_s")))
-    with under("rig"):
-        loadcell = LoadCellParams(**_sub(v, "rig.loadcell", ("arm_m", "housing_inertia_kg_m2",
-                                                             "natural_frequency_hz", "damper",
-                                                             "damping_ratio_with_damper",
-                                                             "damping_ratio_without_damper", "full_scale_n",
-                                                             "conditioner_v_per_n", "noise_n", "gain_error",
-                                                             "offset_v", "nonlinearity", "hysteresis")))
-    with under("rig"):
-        calibration = CalibrationArm(**_sub(v, "rig.calibration", ("arm_m", "mass_kg")))
-    with under("rig"):
-        encoder = EncoderParams(**_sub(v, "rig.encoder", ("lines", "quadrature", "enabled")))
-    with under("rig"):
-        tach = TachParams(**_sub(v, "rig.tach", ("time_constant_s", "noise_rad_per_s", "gain_v_per_rad_s")))
-    with under("rig"):
-        daq = DaqParams(**_sub(v, "rig.daq", ("bits", "dac_range_v", "tach_range_v", "loadcell_range_v",
-                                              "enabled")))
-    # Each part names its errors from its own name (``motor.…``); the rig names its own fields ``rig.…``.
-    rig = FractionalRigParams(motor=motor, brake=brake, loadcell=loadcell, encoder=encoder, tach=tach, daq=daq,
-                              calibration=calibration,
-                              sample_period_s=_num(v, "rig.sample_period_s"),
-                              computation_delay=bool(v["rig.computation_delay"]),
-                              velocity_source=str(v["rig.velocity_source"]),
-                              velocity_window=int(_num(v, "rig.velocity_window")))
+    rig = build(FractionalRigParams, v, "rig")
     with under("rig"):
         rig.pack()  # what depends on the period, and on brake and motor together, is checked here
     return rig
 
 
 def controller_spec(v: Mapping[str, Value]) -> ControllerSpec:
-    c = "controller"
-    with under(c):
-        parts: dict[str, Any] = dict(
-            pid=PIDParams(**_sub(v, f"{c}.pid", ("kp", "ki", "kd", "derivative_filter_rad_s", "u_min_v", "u_max_v",
-                                                 "derivative_on"))),
-            afc=AFCParams(**_sub(v, f"{c}.afc", ("omega_rad_s", "gain"))),
-            rc=RCParams(**_sub(v, f"{c}.rc", ("period_s", "cutoff_rad_s", "gain"))),
-            acfc=ACFCParams(**_sub(v, f"{c}.acfc", ("k", "mu"))),
-            spalc=SPALCParams(**_sub(v, f"{c}.spalc", ("alpha", "lam", "gain", "trajectory_period_rad"))),
-            smc=SMCParams(**_sub(v, f"{c}.smc", ("law", "a1", "k", "kv", "kc", "ks", "boundary_layer"))))
-    return ControllerSpec(kind=str(v[f"{c}.kind"]), loop=str(v[f"{c}.loop"]), plant_gain=_num(v, f"{c}.plant_gain"),
-                          plant_time_constant_s=_num(v, f"{c}.plant_time_constant_s"), **parts)
+    return build(ControllerSpec, v, "controller")
 
 
 def load_spec(v: Mapping[str, Value]) -> LoadSpec:
@@ -367,14 +321,12 @@ def load_spec(v: Mapping[str, Value]) -> LoadSpec:
     # Eq. 11's b and c are rates (s/rad); Stribeck's b is a level and c a viscous gain.
     b = _num(v, "load.friction.decay_s_per_rad" if kind == "paper" else "load.friction.static_v")
     c = _num(v, "load.friction.growth_s_per_rad" if kind == "paper" else "load.friction.viscous_v_s_per_rad")
-    with under("load.friction"):
+    with under("load"):
         friction = Friction(kind, _num(v, "load.friction.a"), b, c,
                             _num(v, "load.friction.stribeck_velocity_rad_s"))
-    sp = _sub(v, "load.state_periodic", ("offset", "amplitude", "frequency_per_rad", "phase_rad"))
     with under("load.profile"):
         profile = signal("load.profile", v)
-    return LoadSpec(profile=profile, friction=friction, state_periodic=StatePeriodic(**sp),
-                    pendulum=Pendulum(_num(v, "load.pendulum.gain_v"), _num(v, "load.pendulum.offset_rad")))
+    return build(LoadSpec, v, "load", profile=profile, friction=friction)
 
 
 def session_config(v: Mapping[str, Value]) -> SessionConfig:
