@@ -276,7 +276,8 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         # Version 3 calibrates with dead weights: the hung mass is the student's to set beside the sheet.
         assert page.is_enabled("#rig-rig-calibration-mass_kg")
         page.click("#run")
-        page.wait_for_function("() => window.__lab.panel.samples > 600", timeout=TIMEOUT_MS)
+        # The tap task asks for at least 0.15 s from 0.01 s on: 0.25 s of the sheet's 10 kHz.
+        page.wait_for_function("() => window.__lab.panel.samples > 2500", timeout=TIMEOUT_MS)
         page.click("#stop")
         page.wait_for_function("() => window.__lab.panel.session.status === 'stopped'", timeout=TIMEOUT_MS)
         page.evaluate("() => window.__lab.panel.refreshRecordings()")
