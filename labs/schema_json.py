@@ -28,9 +28,7 @@ def task_schema(sheet: LabSheet, task: Task) -> dict[str, Any]:
         return {"type": "object", "required": ["setup"], "additionalProperties": False,
                 "properties": {"setup": {"type": "object", "additionalProperties": False,
                                          "x-settings": settings,
-                                         "properties": {p: {"type": "number" if d["kind"] in ("float", "int")
-                                                            else "boolean" if d["kind"] == "bool" else "string"}
-                                                        for p, d in settings.items()}}}}
+                                         "properties": {p: rig.settings[p].json_schema() for p in settings}}}}
     if task.kind == "code":
         return {"type": "object", "required": ["code"], "additionalProperties": False,
                 "properties": {"code": {"type": "string", "minLength": 1, "maxLength": sandbox.MAX_CODE_BYTES,

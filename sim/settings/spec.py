@@ -196,6 +196,46 @@ class Setting:
             out["max_items"] = self.max_items
         return out
 
+    def json_schema(self, loop_unit: str = "") -> dict[str, Any]:
+        """This setting as a JSON Schema leaf, stating the rule :meth:`check` applies.
+
+        The one emitter: a rig's setup schema (the API) and a setup task's
+        submission schema (a lab) both call it. Beside the standard keys it
+        carries the unit (``x-unit``), slider range (``x-slider``) and when
+        it applies (``x-when``).
+        """
+        d = self.describe(loop_unit)
+        out: dict[str, Any] = {"title": self.label, "description": self.description, "default": d["default"]}
+        if self.kind in ("float", "int"):
+            out["type"] = "number" if self.kind == "float" else "integer"
+            if self.minimum is not None:
+                out["exclusiveMinimum" if self.exclusive_minimum else "minimum"] = self.minimum
+            if self.maximum is not None:
+                out["exclusiveMaximum" if self.exclusive_maximum else "maximum"] = self.maximum
+            if "slider" in d:
+                out["x-slider"] = d["slider"]
+        elif self.kind == "bool":
+            out["type"] = "boolean"
+        elif self.kind == "choice":
+            out["type"] = "string"
+            out["enum"] = list(self.choice_values)
+            out["x-labels"] = dict(self.choices)
+        else:
+            out["type"] = "array"
+            out["maxItems"] = self.max_items
+            out["items"] = {"type": "array", "minItems": 2, "maxItems": 2, "items": {"type": "number"}}
+        if d["unit"]:
+            out["x-unit"] = d["unit"]
+        if "unit_template" in d:
+            out["x-unit-template"] = d["unit_template"]
+        if self.when:
+            out["x-when"] = d["when"]
+            conditions = " and ".join(f"{w.path} is {' or '.join(map(str, w.values))}" for w in self.when)
+            out["description"] += f" Applies when {conditions}."
+        if self.kind in ("float", "int"):
+            out["description"] += f" Valid: {self.range_text()}{' ' + d['unit'] if d['unit'] else ''}."
+        return out
+
 
 def _json(value: Value) -> Any:
     return [list(p) for p in value] if isinstance(value, tuple) else value
