@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sim.errors import SettingError
+from sim.settings import masked
 
 from .session import LiveSession
 
@@ -28,16 +29,8 @@ def rig_parameters(session: LiveSession, for_student: bool = False) -> dict[str,
 
     For the student of a lab session, their own parameters are null: the sheet asks them to measure those.
     """
-    hidden = session.hidden if for_student else frozenset()
-    return {s.path: {"value": None if s.path in hidden else session.setup[s.path], "unit": s.unit}
-            for s in session.kind.settings.under("rig")}
-
-
-def _masked(setup: Any, hidden: frozenset[str], prefix: str = "") -> Any:
-    """A logged (nested) setup with the ``hidden`` paths null."""
-    if not isinstance(setup, dict):
-        return None if prefix in hidden else setup
-    return {k: _masked(v, hidden, f"{prefix}.{k}" if prefix else k) for k, v in setup.items()}
+    shown = masked(session.setup, session.hidden) if for_student else session.setup
+    return {s.path: {"value": shown[s.path], "unit": s.unit} for s in session.kind.settings.under("rig")}
 
 
 # What a spreadsheet reads as a formula at the start of a cell.
@@ -138,7 +131,7 @@ def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
             break
         detail = ""
         if "setup" in event:
-            shown = _masked(event["setup"], session.hidden) if for_student else event["setup"]
+            shown = masked(event["setup"], session.hidden) if for_student else event["setup"]
             detail = " " + json.dumps(shown, **compact)
         elif event.get("message"):
             detail = " — " + event["message"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from sim.batch import RigBatch
 from sim.rigs import RigKind
-from sim.settings import Values, nest
+from sim.settings import Values, masked, nest
 
 from ..models import User
 from .hardware import HardwareBinding
@@ -161,9 +161,7 @@ class LiveSession:
 
     def setup_json(self, for_student: bool = False) -> dict[str, Any]:
         """The setup, nested; for the student working a lab, their own parameters as null."""
-        if for_student and self.hidden:
-            return nest({p: (None if p in self.hidden else v) for p, v in self.setup.items()})  # type: ignore[misc]
-        return nest(self.setup)
+        return nest(masked(self.setup, self.hidden) if for_student else self.setup)
 
     @property
     def t_s(self) -> float | None:

@@ -12,7 +12,7 @@ them types a default, a range or a unit again.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -237,7 +237,7 @@ class Setting:
         return out
 
 
-def _json(value: Value) -> Any:
+def _json(value: Value | None) -> Any:
     return [list(p) for p in value] if isinstance(value, tuple) else value
 
 
@@ -351,7 +351,7 @@ def flatten(data: Mapping[str, Any], leaves: Mapping[str, Setting] | Sequence[st
     return out
 
 
-def nest(values: Mapping[str, Value]) -> dict[str, Any]:
+def nest(values: Mapping[str, Value | None]) -> dict[str, Any]:
     """The nested form of flat values, as the API shows a setup."""
     out: dict[str, Any] = {}
     for path, value in values.items():
@@ -360,6 +360,19 @@ def nest(values: Mapping[str, Value]) -> dict[str, Any]:
         for part in parents:
             node = node.setdefault(part, {})
         node[leaf] = _json(value)
+    return out
+
+
+def masked(setup: Mapping[str, Any], hidden: Collection[str], prefix: str = "") -> dict[str, Any]:
+    """``setup`` (flat or nested) with the values at the ``hidden`` paths null.
+
+    The one mask: a lab's student is shown their setup, its logged changes
+    and the rig's parameters with their own values (theirs to measure) as null.
+    """
+    out: dict[str, Any] = {}
+    for key, value in setup.items():
+        path = f"{prefix}.{key}" if prefix else key
+        out[key] = None if path in hidden else masked(value, hidden, path) if isinstance(value, Mapping) else value
     return out
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from sim.errors import SettingError
 from sim.rigs import RIGS
-from sim.settings import number, text, whole
+from sim.settings import masked, nest, number, text, whole
 
 
 def test_accessors_return_the_declared_types_of_a_real_setup():
@@ -29,3 +29,13 @@ def test_a_missing_path_is_a_setting_error_at_that_path():
     with pytest.raises(SettingError) as exc:
         number({}, "controller.pid.kp")
     assert exc.value.path == "controller.pid.kp"
+
+
+def test_masked_nulls_the_hidden_paths_of_a_flat_or_a_nested_setup_and_nothing_else():
+    values = RIGS["fractional"].settings.validate({})
+    hidden = frozenset({"rig.motor.gain_rad_s_per_v", "rig.daq.bits"})
+    flat = masked(values, hidden)
+    assert {p for p, v in flat.items() if v is None} == hidden
+    assert all(flat[p] == v for p, v in values.items() if p not in hidden)
+    assert masked(nest(values), hidden) == nest(flat)
+    assert masked(values, frozenset()) == values
