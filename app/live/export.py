@@ -15,12 +15,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
 from sim.errors import SettingError
 from sim.settings import masked
 
+from .recording import csv_lines
 from .session import LiveSession
 
 
@@ -110,9 +112,20 @@ def header_units(segs: list[Segment], columns: tuple[str, ...]) -> dict[str, str
     return out
 
 
-def csv_preamble(session: LiveSession, stop: int, rig: dict[str, Any],
-                 segs: list[Segment] | None = None, for_student: bool = False) -> list[str]:
-    segs = segments(session, stop) if segs is None else segs
+def recording_csv(session: LiveSession, for_student: bool = False) -> Iterator[bytes]:
+    """The recording so far as CSV: the ``#`` preamble, a header row with each column's unit, the samples.
+
+    Reads the event log, so call it on a worker thread; the rows are read as the lines are taken.
+    """
+    stop = session.samples
+    segs = segments(session, stop)
+    preamble = csv_preamble(session, stop, segs, for_student)
+    return csv_lines(session.recording, preamble, header_units(segs, session.columns), stop,
+                     [seg.start for seg in segs])
+
+
+def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_student: bool = False) -> list[str]:
+    rig = rig_parameters(session, for_student)
     header = session.recording.header()
     # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
     compact: dict[str, Any] = {"separators": (", ", ":")}

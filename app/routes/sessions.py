@@ -14,8 +14,7 @@ from ..errors import InvalidInput
 from ..grading.benches import lab_bench
 from ..hardware_rigs.service import HARDWARE_KINDS
 from ..hardware_rigs.service import bind as bind_hardware
-from ..live.export import csv_preamble, header_units, rig_parameters, segments
-from ..live.recording import csv_lines
+from ..live.export import recording_csv
 from ..live.stream import Stream, parse_columns
 from ..schemas import SessionCreate, SessionPublic, SessionsPublic, SessionUpdate
 
@@ -87,14 +86,8 @@ async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
 async def download_recording(session_id: str, user: CurrentUser, live: Live) -> StreamingResponse:
     """The recording so far as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples."""
     session = owned_session(live, session_id, user)
-    stop = session.samples
-    student = user.role == "student"
-    rig = await asyncio.to_thread(rig_parameters, session, student)
-    segs = await asyncio.to_thread(segments, session, stop)
-    preamble = csv_preamble(session, stop, rig, segs, for_student=student)
+    lines = await asyncio.to_thread(recording_csv, session, for_student=user.role == "student")
     headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
-    lines = csv_lines(session.recording, preamble, header_units(segs, session.columns), stop,
-                      [seg.start for seg in segs])
     return StreamingResponse(lines, media_type="text/csv", headers=headers)
 
 
