@@ -16,8 +16,8 @@ in the fused kernel on the same noise.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,13 +37,22 @@ CPU_PER_STEP_S = 50e-6
 CPU_FIXED_S = 5
 
 
+class Controller(Protocol):
+    """Either backend of :mod:`sandbox`: every row's measurements ``(K, len(FIELDS))`` in, its volts ``(K,)`` out."""
+
+    def step(self, measurements: np.ndarray) -> np.ndarray: ...
+
+
+def controller_params(sample_period_s: Value, dac_range_v: float,
+                      shown: Mapping[str, Value] | None = None) -> dict[str, Any]:
+    """What a controller's ``reset(params)`` receives: its period, the rig's output limits and the settings it
+    is shown (a task's; none on a live rig). Never a seed, a load or a true state."""
+    return {"sample_period_s": sample_period_s, "u_min_v": -dac_range_v, "u_max_v": dac_range_v, **(shown or {})}
+
+
 def reset_params(task: Task, setup: Mapping[str, Value], dac_range_v: float) -> dict[str, Any]:
     """What scenario ``setup``'s ``reset(params)`` receives: the period, the limits and the task's settings."""
-    out: dict[str, Any] = {"sample_period_s": setup["rig.sample_period_s"], "u_min_v": -dac_range_v,
-                           "u_max_v": dac_range_v}
-    for path in task.params:
-        out[path] = setup[path]
-    return out
+    return controller_params(setup["rig.sample_period_s"], dac_range_v, {path: setup[path] for path in task.params})
 
 
 def limits_for(n_steps: int, k: int) -> sandbox.Limits:
@@ -55,11 +64,25 @@ def _traces(out: np.ndarray, columns: tuple[str, ...], units: dict[str, str]) ->
     return [Trace({name: by_column[i, j] for j, name in enumerate(columns)}, units) for i in range(out.shape[0])]
 
 
-def step_code(controller: Any, stepper: FractionalStepper, n_steps: int) -> np.ndarray:
-    """``n_steps`` periods of every row, ``controller`` (either backend of :mod:`sandbox`) outside: the rows."""
-    out = np.empty((stepper.n_sessions, n_steps, len(RIGS["fractional"].columns)))
+def step_code(controller: Controller, stepper: FractionalStepper, n_steps: int, out: np.ndarray | None = None,
+              may_step: Callable[[int], bool] | None = None) -> np.ndarray:
+    """``n_steps`` periods of every row, ``controller`` outside: the rows (into ``out`` if given).
+
+    The one loop of the grader and of a live rig driven by code. ``may_step(k)``, asked before period ``k``,
+    may end the stepping there (a live rig's real-time budget). The periods not stepped, because it said no
+    or because the controller faulted, are NaN; the fault (:class:`sandbox.ControllerFault`) is raised on.
+    """
+    if out is None:
+        out = np.empty((stepper.n_sessions, n_steps, len(RIGS["fractional"].columns)))
     for k in range(n_steps):
-        out[:, k] = stepper.actuate(controller.step(stepper.sense()))
+        if may_step is not None and not may_step(k):
+            out[:, k:] = np.nan
+            break
+        try:
+            out[:, k] = stepper.actuate(controller.step(stepper.sense()))
+        except sandbox.ControllerFault:
+            out[:, k:] = np.nan
+            raise
     return out
 
 
@@ -85,7 +108,7 @@ def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario
     # The same generator as a setup task's run: a law that is the built-in's gets the built-in's grade.
     stepper = FractionalStepper(configs, np.random.default_rng(seeds))
     params = [reset_params(task, v, dac) for _, v in setups]
-    controller: Any
+    controller: sandbox.TrustedController | sandbox.SandboxedController
     if trusted:
         controller = sandbox.TrustedController(code, params, (-dac, dac))
     else:

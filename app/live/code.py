@@ -3,7 +3,8 @@
 :class:`CodeBatch` is one session's row: :class:`sim.rigs.fractional.stepwise.FractionalStepper`
 for the plant (here, in the server), the student's code in a
 :class:`sandbox.SandboxedController` for the law, the two in lock-step one
-period at a time. It implements :mod:`sim.batch`'s interface, so the
+period at a time by the grader's own loop (:func:`labs.code_runs.step_code`,
+handed the parameters the grader's controllers get). It implements :mod:`sim.batch`'s interface, so the
 scheduler steps it like any rig, as a group of its own (never joined with
 other rows). Its ``advance`` keeps to a budget: a controller that cannot
 keep real time (on average over a second, or at all within the per-step
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 import sandbox
+from labs.code_runs import controller_params, step_code
 from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 from sim.rigs.fractional.stepwise import FractionalStepper
 
@@ -51,11 +53,6 @@ def live_limits() -> sandbox.Limits:
     return sandbox.Limits(cpu_s=CPU_S, start_s=20.0, step_s=STEP_DEADLINE_S, wall_s=24 * 3600.0)
 
 
-def params_of(config: SessionConfig) -> dict[str, Any]:
-    dac = config.rig.daq.dac_range_v
-    return {"sample_period_s": config.rig.sample_period_s, "u_min_v": -dac, "u_max_v": dac}
-
-
 class CodeBatch:
     """One row: the student's controller on their rig. Build with :meth:`start` (off the event loop)."""
 
@@ -77,7 +74,8 @@ class CodeBatch:
         # The stepper's compiled parts loaded here, not in the first tick's budget (82 ms, measured).
         warm = FractionalStepper([config], np.random.default_rng(0))
         warm.actuate(np.zeros(1))
-        controller = sandbox.SandboxedController(code, [params_of(config)], (-dac, dac), live_limits())
+        params = controller_params(config.rig.sample_period_s, dac)
+        controller = sandbox.SandboxedController(code, [params], (-dac, dac), live_limits())
         controller.start()
         return cls(config, rng, controller)
 
@@ -115,7 +113,9 @@ class CodeBatch:
         started, queued, excused = time.perf_counter(), self._controller.queued_s(), 0.0
         dt = self.configs[0].rig.sample_period_s
         budget_s = REAL_TIME_SHARE * n_steps * dt + SLACK_S
-        for k in range(n_steps):
+
+        def within_budget(k: int) -> bool:
+            nonlocal excused
             if self.fault is None and time.perf_counter() - started - excused > budget_s and self._stepped_once:
                 # Over the budget; the code's own time is what is left once the time the runner and this
                 # thread waited for a CPU (a busy server, not the student) is taken out.
@@ -124,15 +124,12 @@ class CodeBatch:
                 if own > budget_s:
                     self._too_slow(f"{k} control periods took {1e3 * own:.0f} ms; {n_steps} of them at "
                                    f"{1e6 * dt:.0f} µs may take {1e3 * budget_s:.0f} ms in real time")
-            if self.fault is not None:
-                out[0, k:] = np.nan
-                break
-            try:
-                out[0, k] = self._stepper.actuate(self._controller.step(self._stepper.sense()))[0]
-            except sandbox.ControllerFault as fault:
-                self.fault = fault
-                out[0, k:] = np.nan
-                break
+            return self.fault is None
+
+        try:
+            step_code(self._controller, self._stepper, n_steps, out, within_budget)
+        except sandbox.ControllerFault as fault:
+            self.fault = fault
         waited = self._controller.queued_s() - queued if self._controller.running else 0.0
         self._keep_time(n_steps, max(0.0, time.perf_counter() - started - waited))
         self._stepped_once = True
