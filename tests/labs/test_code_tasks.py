@@ -15,10 +15,12 @@ import pytest
 import labs
 import sandbox
 from labs.builtin.pid_tuning import reference as pid_ref
-from labs.code_runs import reset_params, run_code
+from labs.code_runs import controller_params, reset_params, run_code, step_code
 from labs.runs import run_scenarios, scenario_setups
 from labs.submissions import parse_setup
 from labs.variants import variant_seed, variant_setup
+from sim.rigs import RIGS
+from sim.rigs.fractional.stepwise import FractionalStepper
 
 from .conftest import STUDENTS, grade
 
@@ -133,3 +135,40 @@ def test_a_sheet_may_not_hand_a_load_to_the_code():
     with pytest.raises(labs.SheetError) as err:
         labs.parse_sheet(source)
     assert "is a disturbance" in str(err.value)
+
+
+def _stepper(k: int) -> FractionalStepper:
+    rig = RIGS["fractional"]
+    base = {"rig.sample_period_s": 0.001, "controller.kind": "pid", "reference.kind": "step",
+            "reference.amplitude": 5.0}
+    return FractionalStepper([rig.config(rig.validate({**base, "reference.amplitude": 4.0 + i}))
+                              for i in range(k)], np.random.default_rng(3))
+
+
+class _FaultsAt:
+    """The in-process backend, faulting at period ``at`` as a sandboxed one reports a bad step()."""
+
+    def __init__(self, at: int):
+        self.inner = sandbox.TrustedController(pid_ref.PI_CODE, [controller_params(0.001, 10.0)] * 2, (-10.0, 10.0))
+        self.inner.start()
+        self.at, self.steps = at, 0
+
+    def step(self, measurements: np.ndarray) -> np.ndarray:
+        if self.steps == self.at:
+            raise sandbox.ControllerFault("non_finite", "step() returned nan")
+        self.steps += 1
+        return self.inner.step(measurements)
+
+
+def test_the_one_step_loop_stops_where_its_hook_or_a_fault_says_and_leaves_the_rest_nan():
+    """The grader's loop is the live rig's too: the hook is its real-time budget, a fault its controller's."""
+    full = step_code(_FaultsAt(-1), _stepper(2), 40)
+    assert np.isfinite(full).all()
+    stopped = step_code(_FaultsAt(-1), _stepper(2), 40, may_step=lambda k: k < 25)
+    np.testing.assert_array_equal(stopped[:, :25], full[:, :25])
+    assert np.isnan(stopped[:, 25:]).all()
+    out = np.zeros_like(full)
+    with pytest.raises(sandbox.ControllerFault):
+        step_code(_FaultsAt(10), _stepper(2), 40, out)
+    np.testing.assert_array_equal(out[:, :10], full[:, :10])
+    assert np.isnan(out[:, 10:]).all()
