@@ -13,14 +13,6 @@ from ..schemas import RigPublic, RigsPublic, setup_component
 router = APIRouter(prefix="/rigs", tags=["rigs"])
 
 
-#: Each rig in a few words, for the pages' rig menu, a new session's name and a lab's head. sim's title
-#: is a sentence ("Fractional-horsepower dynamometer (DC motor + hysteresis brake)") that clips the menu
-#: and the session's name on a laptop; sim declares no short name yet, so it is declared here, once
-#: (tests/app/test_sessions.py holds every rig to one; one without is named by its title rather than
-#: failing /rigs). Its place is beside the title in sim's RigKind.
-SHORT_NAMES = {"fractional": "Motor + brake", "dynamic": "Two machines (LV)"}
-
-
 @router.get("", response_model=RigsPublic)
 async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
     """Each rig: its names, its columns and units, its settings (defaults, ranges, units, labels, when each applies)."""
@@ -28,7 +20,7 @@ async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
     for kind in live.kinds.values():
         defaults = kind.settings.defaults()
         loop = kind.settings.loop_unit_of(defaults)
-        data.append(RigPublic(rig=kind.name, name=SHORT_NAMES.get(kind.name, kind.title), title=kind.title,
+        data.append(RigPublic(rig=kind.name, name=kind.short_name, title=kind.title,
                               columns=list(kind.columns), units=kind.column_units(defaults),
                               column_units=dict(kind.units),
                               defaults=nest(defaults), settings=[s.describe(loop) for s in kind.settings],

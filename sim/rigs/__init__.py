@@ -25,6 +25,9 @@ from .fractional import settings as FS
 class RigKind:
     name: str
     title: str
+    #: The rig in a few words (the pages' rig menu, a new session's name, a lab's head): the title is a
+    #: sentence that clips an 800 px menu.
+    short_name: str
     settings: SettingSet
     #: Validated values → the sim config of one session (raises SettingError naming the path).
     config: Callable[[Mapping[str, Value]], Any]
@@ -50,9 +53,9 @@ class RigKind:
 
 
 FRACTIONAL = RigKind("fractional", "Fractional-horsepower dynamometer (DC motor + hysteresis brake)",
-                     FS.SETTINGS, FS.session_config, F.FractionalBatch, F.COLUMNS, F.UNITS,
+                     "Motor + brake", FS.SETTINGS, FS.session_config, F.FractionalBatch, F.COLUMNS, F.UNITS,
                      lambda c: c.controller.memory_len(c.rig.sample_period_s))
-DYNAMIC = RigKind("dynamic", "Dynamic dynamometer (drive + LV-controlled load machine)",
+DYNAMIC = RigKind("dynamic", "Dynamic dynamometer (drive + LV-controlled load machine)", "Two machines (LV)",
                   DS.SETTINGS, DS.session_config, D.DynamicBatch, D.COLUMNS, D.UNITS)
 
 RIGS: dict[str, RigKind] = {r.name: r for r in (FRACTIONAL, DYNAMIC)}

@@ -42,7 +42,7 @@ const codePanel = new CodePanel($("my-code"), {
 });
 state.code = codePanel;
 
-/** A rig's short name as GET /rigs gives it ("DC motor + hysteresis brake"). */
+/** A rig's short name as GET /rigs gives it ("Motor + brake": sim's RigKind.short_name). */
 const rigName = (rig) => state.rigs[rig]?.name ?? rig;
 
 // An instructor's list holds the course's sessions too: those say whose they are.

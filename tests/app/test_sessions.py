@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from app.routes.rigs import SHORT_NAMES
 from sim.rigs import RIGS
 
 SERVER_SETTINGS = {"max_live_per_student": 2, "max_sessions_per_student": 6}
@@ -166,9 +165,9 @@ def test_rigs_lists_schema_and_defaults(student):
     dyn = rigs["dynamic"]
     assert "shaft_torque" in dyn["columns"]
     # Every rig has the short name the pages show (the menu, a new session's name), shorter than its title.
-    assert set(SHORT_NAMES) == set(RIGS) == set(rigs)
+    assert set(RIGS) == set(rigs)
     for rig in rigs.values():
-        assert rig["name"] == SHORT_NAMES[rig["rig"]] and len(rig["name"]) <= 20 < len(rig["title"])
+        assert rig["name"] == RIGS[rig["rig"]].short_name and len(rig["name"]) <= 20 < len(rig["title"])
     assert dyn["defaults"]["rig"]["sample_period_s"] == 1e-4 and dyn["defaults"]["controller"]["kind"] == "lv"
     assert dyn["defaults"]["load"]["inertia"]["inertia_kg_m2"] == 0.08
 
