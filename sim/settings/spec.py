@@ -342,12 +342,12 @@ def flatten(data: Mapping[str, Any], leaves: Mapping[str, Setting] | Sequence[st
         if not isinstance(key, str) or not key:
             raise SettingError(prefix or "setup", f"keys must be non-empty strings, got {key!r}")
         path = f"{prefix}.{key}" if prefix else key
-        if isinstance(value, Mapping) and path not in leaves:
-            if not value:
-                continue
-            out.update(flatten(value, leaves, path))
-        else:
-            out[path] = value
+        inner = flatten(value, leaves, path) if isinstance(value, Mapping) and path not in leaves else {path: value}
+        # A path given twice (dotted and nested, as `{"a.b": 1, "a": {"b": 2}}`) is ambiguous: neither wins.
+        twice = next((p for p in inner if p in out), None)
+        if twice is not None:
+            raise SettingError(twice, "given twice (once as a dotted path, once nested): give it once")
+        out.update(inner)
     return out
 
 

@@ -69,6 +69,13 @@ def test_patch_takes_settings_by_their_dotted_paths_as_the_page_sends_them(stude
     assert s["controller"]["pid"]["ki"] == defaults["controller"]["pid"]["ki"]  # the rest is kept
     bad = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": -1.0}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.pid.kp"
+    # A path no rig declares, and one given twice (dotted and nested): each a 422 naming it, nothing applied.
+    typo = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kpp": 1.0}})
+    assert typo.status_code == 422 and "controller.pid.kpp" in typo.text, typo.text
+    both = student.patch(f"/sessions/{sid}", json={"setup": {"controller.pid.kp": 1.0,
+                                                              "controller": {"pid": {"kp": 2.0}}}})
+    assert both.status_code == 422 and "controller.pid.kp" in both.text, both.text
+    assert student.get(f"/sessions/{sid}").json()["setup"]["controller"]["pid"]["kp"] == 7.5
 
 
 def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
