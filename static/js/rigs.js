@@ -22,8 +22,9 @@ export const OVERLAYS = {
     ],
     display: { "rig.sample_period_s": { unit: "ms", scale: 1e-3 } },
     notes: {
-      "rig.brake.mode": "With the physical brake a load level up to about 1 V gives no torque: that is the " +
-        "brake's hysteresis band, by design, not a fault.",
+      // Issue 17: the physical brake rises from zero (a Prandtl–Ishlinskii hysteresis, not a dead band).
+      "rig.brake.mode": "The physical brake only resists motion, lags its coil, and after a large load keeps a " +
+        "little torque (up to 2.5 % of rated: its hysteresis); a load that swings to and fro ever smaller clears it.",
       "rig.calibration.mass_kg": "Hang it with the shaft still (motor off, or the brake holding it): the load " +
         "cell then reads m·g·L on top of any brake torque.",
     },
