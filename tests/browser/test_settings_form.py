@@ -72,9 +72,9 @@ def test_every_setting_is_a_control_with_its_unit_shown_only_when_it_applies(bro
             assert s.label in c["label"], (s.path, c["label"])
             if s.kind in ("float", "int", "points"):
                 assert c["unit"] == expected_unit(s, values), (s.path, c["unit"])
-        if rig == "fractional":  # where the brake is chosen, the page says why a small load does nothing
+        if rig == "fractional":  # where the brake is chosen, the page says how the physical brake differs
             note = page.inner_text("#f-rig-brake-mode >> xpath=.. >> .note")
-            assert "1 V" in note and "hysteresis" in note
+            assert "only resists motion" in note and "hysteresis" in note and "clears it" in note
         # A condition flips: the fields that now apply appear, the others go.
         changes = {"fractional": ("#f-controller-kind", "afc", "controller.kind"),
                    "dynamic": ("#f-load-kind", "backlash", "load.kind")}[rig]
