@@ -2,9 +2,9 @@
 
 from .acfc import ACFCParams
 from .afc import AFCParams
-from .layout import KINDS, LOOPS
 from .pid import PIDParams
 from .repetitive import RCParams
+from .row import KINDS, LOOPS
 from .smc import SMCParams
 from .spalc import SPALCParams
 from .spec import ControllerSpec

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._jit import kernel
 from ..scalar import sign
 from ..settings.declared import Declared
-from .layout import C_ACFC_K, C_ACFC_MU, C_PLANT_K, C_PLANT_M, S_AHAT, S_STARTED, S_Z
+from .row import COMMON, PARAMETERS, STARTED, STATE, pack_fields
 
 
 @dataclass(frozen=True)
@@ -21,20 +23,27 @@ class ACFCParams(Declared):
     k: float = 10.0
     mu: float = 1.0
 
+    def pack(self, row: np.ndarray, dt_s: float) -> None:
+        pack_fields(row, ACFC, self)
+
+
+ACFC = PARAMETERS.claim("acfc", ACFCParams)
+ACFC_STATE = STATE.claim("acfc", ("z", "a_hat"))
+
 
 @kernel
 def acfc_estimate(c, s, v):
     """â from the observer state and the measured velocity."""
-    if s[S_STARTED] == 0.0:
-        s[S_Z] = c[C_ACFC_K] * abs(v) ** c[C_ACFC_MU]
-    s[S_AHAT] = s[S_Z] - c[C_ACFC_K] * abs(v) ** c[C_ACFC_MU]
-    return s[S_AHAT]
+    if s[STARTED] == 0.0:
+        s[ACFC_STATE.z] = c[ACFC.k] * abs(v) ** c[ACFC.mu]
+    s[ACFC_STATE.a_hat] = s[ACFC_STATE.z] - c[ACFC.k] * abs(v) ** c[ACFC.mu]
+    return s[ACFC_STATE.a_hat]
 
 
 @kernel
 def acfc_observe(c, s, v, u_applied, dt):
     """Advance z with the input actually applied over the coming sample."""
-    k, mu = c[C_ACFC_K], c[C_ACFC_MU]
-    w = u_applied - v / c[C_PLANT_K]
-    gain = k * mu * (abs(v) ** (mu - 1.0) if mu != 1.0 else 1.0) / c[C_PLANT_M]
-    s[S_Z] += dt * gain * (w - s[S_AHAT] * sign(v)) * sign(v)
+    k, mu = c[ACFC.k], c[ACFC.mu]
+    w = u_applied - v / c[COMMON.plant_k]
+    gain = k * mu * (abs(v) ** (mu - 1.0) if mu != 1.0 else 1.0) / c[COMMON.plant_m]
+    s[ACFC_STATE.z] += dt * gain * (w - s[ACFC_STATE.a_hat] * sign(v)) * sign(v)

@@ -6,7 +6,7 @@ stepper (:mod:`sim.rigs.fractional.stepwise`), the hardware loop (:mod:`hardware
 sandbox runs exactly the controller the simulator runs.
 
 Arguments, one session's rows: ``c`` its packed :class:`ControllerSpec`
-(:mod:`.layout`), ``s`` its controller state (mutated), ``mem`` its memory
+(:mod:`.row`; each law packs its own slots), ``s`` its controller state (mutated), ``mem`` its memory
 row (repetitive control's delay line, SPALC's ring), ``k`` the sample index,
 ``t`` the sample time (s), ``ref_wave`` the packed reference waveform,
 ``theta_m`` the encoder angle (rad), ``v_m`` the velocity estimate (rad/s),
@@ -31,13 +31,13 @@ from numba import njit
 from .._jit import kernel
 from ..scalar import sign
 from ..waveforms import Waveform, evaluate
-from . import layout as C
-from .acfc import acfc_estimate, acfc_observe
-from .afc import afc_step
-from .pid import clip, pid_step
+from . import row as C
+from .acfc import ACFC_STATE, acfc_estimate, acfc_observe
+from .afc import AFC_STATE, afc_step
+from .pid import PID, clip, pid_step
 from .repetitive import rc_step
-from .smc import smc_step
-from .spalc import spalc_step
+from .smc import SMC_STATE, smc_step
+from .spalc import SPALC_STATE, spalc_step
 from .spec import ControllerSpec
 
 # IR-level inlining, as the fused kernel does for its per-step helpers: law_at
@@ -56,7 +56,7 @@ DIFF_H = 1.0e-3
 @_inline
 def law_at(c, s, mem, k, t, ref_wave, r, theta_m, v_m, dt, kind, position_loop):
     """:func:`step` with what the fused kernel has at hand: the reference ``r = ref_wave(t)``, the law
-    ``kind = int(c[C_KIND])`` and ``position_loop``, read once per call rather than once per step."""
+    ``kind = int(c[COMMON.kind])`` and ``position_loop``, read once per call rather than once per step."""
     y = theta_m if position_loop else v_m
     e = r - y
     aux1 = 0.0
@@ -69,8 +69,8 @@ def law_at(c, s, mem, k, t, ref_wave, r, theta_m, v_m, dt, kind, position_loop):
     elif kind == C.K_AFC:
         ff = _afc_step(c, s, -e, t, dt)
         u = _pid_step(c, s, e, y, ff, dt)
-        aux1 = s[C.S_TH1]
-        aux2 = s[C.S_TH2]
+        aux1 = s[AFC_STATE.theta1]
+        aux2 = s[AFC_STATE.theta2]
         aux_col = COL_AFC
     elif kind == C.K_RC:
         w = rc_step(c, s, mem, k, e)
@@ -81,40 +81,40 @@ def law_at(c, s, mem, k, t, ref_wave, r, theta_m, v_m, dt, kind, position_loop):
         a_hat = acfc_estimate(c, s, v_m)
         u = _pid_step(c, s, e, y, a_hat * sign(v_m), dt)
         aux1 = a_hat
-        aux2 = s[C.S_Z]
+        aux2 = s[ACFC_STATE.z]
         aux_col = COL_ACFC
     elif kind == C.K_SPALC:
         r_plus = evaluate(ref_wave, t + DIFF_H)
         r_minus = evaluate(ref_wave, t - DIFF_H)
         r_dot = (r_plus - r_minus) / (2.0 * DIFF_H)
         r_ddot = (r_plus - 2.0 * r + r_minus) / (DIFF_H * DIFF_H)
-        if s[C.S_STARTED] == 0.0:
-            s[C.S_THPREV] = theta_m
-        distance = s[C.S_DIST] + abs(theta_m - s[C.S_THPREV])
-        s[C.S_THPREV] = theta_m
+        if s[C.STARTED] == 0.0:
+            s[SPALC_STATE.theta_prev] = theta_m
+        distance = s[SPALC_STATE.distance] + abs(theta_m - s[SPALC_STATE.theta_prev])
+        s[SPALC_STATE.theta_prev] = theta_m
         accel = spalc_step(c, s, mem, theta_m - r, v_m - r_dot, v_m, r_ddot, distance)
-        u = clip(c[C.C_PLANT_M] * accel + v_m / c[C.C_PLANT_K], c[C.C_UMIN], c[C.C_UMAX])
-        aux1 = s[C.S_AHAT]
+        u = clip(c[C.COMMON.plant_m] * accel + v_m / c[C.COMMON.plant_k], c[PID.u_min_v], c[PID.u_max_v])
+        aux1 = s[SPALC_STATE.a_hat]
         aux2 = distance
         aux_col = COL_SPALC
     else:
-        u = clip(smc_step(c, s, theta_m - r, v_m), c[C.C_UMIN], c[C.C_UMAX])
-        aux1 = s[C.S_SURFACE]
+        u = clip(smc_step(c, s, theta_m - r, v_m), c[PID.u_min_v], c[PID.u_max_v])
+        aux1 = s[SMC_STATE.surface]
         aux_col = COL_SMC
-    s[C.S_STARTED] = 1.0
+    s[C.STARTED] = 1.0
     return u, aux1, aux2, aux_col
 
 
 @kernel
 def step(c, s, mem, k, t, ref_wave, theta_m, v_m, dt):
     """One period of the session's built-in law: ``(u, aux1, aux2, aux_col)`` (see the module)."""
-    return law_at(c, s, mem, k, t, ref_wave, evaluate(ref_wave, t), theta_m, v_m, dt, int(c[C.C_KIND]),
-                  int(c[C.C_LOOP]) == C.LOOP_POSITION)
+    return law_at(c, s, mem, k, t, ref_wave, evaluate(ref_wave, t), theta_m, v_m, dt, int(c[C.COMMON.kind]),
+                  int(c[C.COMMON.loop]) == C.LOOP_POSITION)
 
 
 def _observe(c, s, v_m, u_applied, dt):
     """After the period's command is applied: ACFC's observer sees ``u_applied`` (V); others: nothing."""
-    if int(c[C.C_KIND]) == C.K_ACFC:
+    if int(c[C.COMMON.kind]) == C.K_ACFC:
         acfc_observe(c, s, v_m, u_applied, dt)
 
 
@@ -131,7 +131,7 @@ class LawRunner:
     """
 
     def __init__(self, controller: ControllerSpec, reference: Waveform, dt_s: float):
-        self.state = np.zeros(C.STATE_LEN)
+        self.state = C.STATE.zeros()
         self.memory = np.zeros(1)
         self.k = 0
         self.aux = (0.0, 0.0, -1)

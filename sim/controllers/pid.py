@@ -13,10 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
+
 from .._jit import kernel
 from ..errors import SettingError
 from ..settings.declared import Declared
-from .layout import C_DERIV_ON_ERROR, C_DFILT, C_KD, C_KI, C_KP, C_UMAX, C_UMIN, S_DTERM, S_INTEG, S_STARTED, S_YPREV
+from .row import PARAMETERS, STARTED, STATE, pack_fields
+
+DERIVATIVE_ON = ("measurement", "error")
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,13 @@ class PIDParams(Declared):
         if not self.u_min_v < self.u_max_v:
             raise SettingError(self.path_of("u_min_v"), f"must be below {self.path_of('u_max_v')}")
 
+    def pack(self, row: np.ndarray, dt_s: float) -> None:
+        pack_fields(row, PID, self, {"derivative_on": DERIVATIVE_ON.index(self.derivative_on)})
+
+
+PID = PARAMETERS.claim("pid", PIDParams)
+PID_STATE = STATE.claim("pid", ("integral", "derivative", "y_prev"))
+
 
 @kernel
 def clip(u, lo, hi):
@@ -52,15 +63,15 @@ def clip(u, lo, hi):
 @kernel
 def pid_step(c, s, e, y, feedforward, dt):
     """One PID update; ``feedforward`` is added before the limits."""
-    if c[C_DERIV_ON_ERROR] != 0.0:
+    if c[PID.derivative_on] != 0.0:
         y = -e
-    if s[S_STARTED] == 0.0:
-        s[S_YPREV] = y
-    n = c[C_DFILT]
-    s[S_DTERM] = (s[S_DTERM] - c[C_KD] * n * (y - s[S_YPREV])) / (1.0 + n * dt)
-    s[S_YPREV] = y
-    raw = c[C_KP] * e + s[S_INTEG] + s[S_DTERM] + feedforward
-    u = clip(raw, c[C_UMIN], c[C_UMAX])
+    if s[STARTED] == 0.0:
+        s[PID_STATE.y_prev] = y
+    n = c[PID.derivative_filter_rad_s]
+    s[PID_STATE.derivative] = (s[PID_STATE.derivative] - c[PID.kd] * n * (y - s[PID_STATE.y_prev])) / (1.0 + n * dt)
+    s[PID_STATE.y_prev] = y
+    raw = c[PID.kp] * e + s[PID_STATE.integral] + s[PID_STATE.derivative] + feedforward
+    u = clip(raw, c[PID.u_min_v], c[PID.u_max_v])
     if u == raw or (raw > u) != (e > 0.0):
-        s[S_INTEG] += c[C_KI] * e * dt
+        s[PID_STATE.integral] += c[PID.ki] * e * dt
     return u

@@ -7,12 +7,15 @@ base loop's sensitivity.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from .._jit import kernel
 from ..errors import SettingError
 from ..settings.declared import Declared
-from .layout import C_RC_GAIN, C_RC_LEN, C_RC_POLE, S_RC_Q, S_RC_W
+from .row import PARAMETERS, STATE
 
 
 @dataclass(frozen=True)
@@ -27,16 +30,29 @@ class RCParams(Declared):
             raise SettingError("rc.period_s", "rc.period must span at least two samples")
         return n
 
+    def memory_len(self, dt_s: float) -> int:
+        return self.memory_samples(dt_s)
+
+    def pack(self, row: np.ndarray, dt_s: float) -> None:
+        # The kernel wants the delay in samples and q(s)'s discrete pole, both of the period.
+        row[RC.memory_samples] = round(self.period_s / dt_s)  # checked by memory_len where RC runs
+        row[RC.pole] = math.exp(-self.cutoff_rad_s * dt_s)
+        row[RC.gain] = self.gain
+
+
+RC = PARAMETERS.claim("rc", ("memory_samples", "pole", "gain"))
+RC_STATE = STATE.claim("rc", ("q", "w"))
+
 
 @kernel
 def rc_step(c, s, mem, k, e):
     """Return w for this sample and store ``w + gain·e`` for one period on."""
-    n = int(c[C_RC_LEN])
+    n = int(c[RC.memory_samples])
     slot = k % n
     delayed = mem[slot] if k >= n else 0.0
-    a = c[C_RC_POLE]
-    s[S_RC_Q] = a * s[S_RC_Q] + (1.0 - a) * delayed
-    w = s[S_RC_Q]
-    mem[slot] = w + c[C_RC_GAIN] * e
-    s[S_RC_W] = w
+    a = c[RC.pole]
+    s[RC_STATE.q] = a * s[RC_STATE.q] + (1.0 - a) * delayed
+    w = s[RC_STATE.q]
+    mem[slot] = w + c[RC.gain] * e
+    s[RC_STATE.w] = w
     return w

@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._jit import kernel
 from ..scalar import sign
 from ..settings.declared import Declared
-from .layout import C_SMC_A1, C_SMC_K, C_SMC_KC, C_SMC_KS, C_SMC_KV, C_SMC_LAW, C_SMC_PHI, S_SURFACE
+from .row import PARAMETERS, STATE, pack_fields
 
 LAWS = ("switching", "reduced", "boundary_layer")
 
@@ -29,20 +31,27 @@ class SMCParams(Declared):
     ks: float = 2.0
     boundary_layer: float = 0.5
 
+    def pack(self, row: np.ndarray, dt_s: float) -> None:
+        pack_fields(row, SMC, self, {"law": LAWS.index(self.law)})
+
+
+SMC = PARAMETERS.claim("smc", SMCParams)
+SMC_STATE = STATE.claim("smc", ("surface",))
+
 
 @kernel
 def smc_step(c, s, x1, x2):
-    surface = c[C_SMC_A1] * x1 + x2
-    s[S_SURFACE] = surface
-    law = int(c[C_SMC_LAW])
+    surface = c[SMC.a1] * x1 + x2
+    s[SMC_STATE.surface] = surface
+    law = int(c[SMC.law])
     if law == 0:
-        return -c[C_SMC_K] * sign(surface)
-    continuous = -c[C_SMC_KV] * x2 + c[C_SMC_KC] * math.cos(x1)
+        return -c[SMC.k] * sign(surface)
+    continuous = -c[SMC.kv] * x2 + c[SMC.kc] * math.cos(x1)
     if law == 1:
-        return continuous - c[C_SMC_KS] * sign(surface)
-    sat = surface / c[C_SMC_PHI]
+        return continuous - c[SMC.ks] * sign(surface)
+    sat = surface / c[SMC.boundary_layer]
     if sat > 1.0:
         sat = 1.0
     elif sat < -1.0:
         sat = -1.0
-    return continuous - c[C_SMC_KS] * sat
+    return continuous - c[SMC.ks] * sat

@@ -11,21 +11,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._jit import kernel
 from ..scalar import sign
 from ..settings.declared import Declared
-from .layout import (
-    C_SP_ALPHA,
-    C_SP_GAIN,
-    C_SP_LAMBDA,
-    C_SP_PERIOD,
-    S_AHAT,
-    S_DIST,
-    S_SP_N,
-    S_SP_READ,
-    SPALC_PER_PERIOD,
-    SPALC_RING,
-)
+from .row import PARAMETERS, STATE, pack_fields
+
+#: Pairs (distance, â) SPALC keeps; it appends only when s has grown by
+#: s_p / SPALC_PER_PERIOD, so the ring spans a period whatever the speed.
+SPALC_PER_PERIOD = 4096
+SPALC_RING = 2 * SPALC_PER_PERIOD
 
 
 @dataclass(frozen=True)
@@ -35,20 +31,30 @@ class SPALCParams(Declared):
     gain: float = 3.0
     trajectory_period_rad: float = 8.0 * math.pi
 
+    def memory_len(self, dt_s: float) -> int:
+        return 2 * SPALC_RING
+
+    def pack(self, row: np.ndarray, dt_s: float) -> None:
+        pack_fields(row, SPALC, self)
+
+
+SPALC = PARAMETERS.claim("spalc", SPALCParams)
+SPALC_STATE = STATE.claim("spalc", ("a_hat", "distance", "theta_prev", "stored", "read"))
+
 
 @kernel
 def _recall(c, s, mem, target):
     """â stored at distance ``target`` (linear in s), 0 before the first cycle."""
-    n = int(s[S_SP_N])
+    n = int(s[SPALC_STATE.stored])
     lo = n - SPALC_RING if n > SPALC_RING else 0
     if n == 0 or target < mem[2 * (lo % SPALC_RING)]:
         return 0.0
-    r = int(s[S_SP_READ])
+    r = int(s[SPALC_STATE.read])
     if r < lo:
         r = lo
     while r + 1 < n and mem[2 * ((r + 1) % SPALC_RING)] <= target:
         r += 1
-    s[S_SP_READ] = r
+    s[SPALC_STATE.read] = r
     j = 2 * (r % SPALC_RING)
     if r + 1 >= n:
         return mem[j + 1]
@@ -62,17 +68,17 @@ def _recall(c, s, mem, target):
 @kernel
 def spalc_step(c, s, mem, e_x, e_v, v, ref_accel, distance):
     """Acceleration command; ``e = measured − desired``."""
-    lam, alpha = c[C_SP_LAMBDA], c[C_SP_ALPHA]
-    sp = c[C_SP_PERIOD]
+    lam, alpha = c[SPALC.lam], c[SPALC.alpha]
+    sp = c[SPALC.trajectory_period_rad]
     previous = _recall(c, s, mem, distance - sp) if distance >= sp else 0.0
-    a_hat = previous - c[C_SP_GAIN] * sign(v) * (e_v + lam * e_x)
-    s[S_AHAT] = a_hat
-    n = int(s[S_SP_N])
+    a_hat = previous - c[SPALC.gain] * sign(v) * (e_v + lam * e_x)
+    s[SPALC_STATE.a_hat] = a_hat
+    n = int(s[SPALC_STATE.stored])
     last = mem[2 * ((n - 1) % SPALC_RING)] if n > 0 else -1.0e300
     if distance - last >= sp / SPALC_PER_PERIOD:
         j = 2 * (n % SPALC_RING)
         mem[j] = distance
         mem[j + 1] = a_hat
-        s[S_SP_N] = n + 1
-    s[S_DIST] = distance
+        s[SPALC_STATE.stored] = n + 1
+    s[SPALC_STATE.distance] = distance
     return a_hat * sign(v) + ref_accel - (alpha + lam) * e_v - alpha * lam * e_x

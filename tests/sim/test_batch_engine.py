@@ -23,7 +23,7 @@ from sim import (
     Waveform,
     simulate,
 )
-from sim.controllers import layout as L
+from sim.controllers.pid import PID_STATE
 from sim.encoder import EncoderParams
 from sim.motor import MotorParams
 from sim.noise import seed_states
@@ -157,7 +157,7 @@ def test_configure_to_another_controller_kind_starts_it_afresh():
     configs = classroom()
     batch = FractionalBatch(configs[:1], np.random.default_rng(3))
     batch.run(1.0)
-    assert batch.ctrl_state[0, L.S_INTEG] != 0.0
+    assert batch.ctrl_state[0, PID_STATE.integral] != 0.0
     batch.configure(0, configs[3])  # to repetitive control, which needs a period of memory
     assert np.all(batch.ctrl_state[0] == 0.0)
     assert batch.memory.shape[1] >= 1000

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import control as ct
@@ -20,9 +21,9 @@ from sim import (
     Waveform,
     simulate,
 )
-from sim.controllers import layout as L
-from sim.controllers.pid import pid_step
-from sim.controllers.smc import smc_step
+from sim.controllers.pid import PID_STATE, pid_step
+from sim.controllers.row import PARAMETERS, STARTED, STATE
+from sim.controllers.smc import SMC_STATE, smc_step
 from sim.metrics import step_info
 from sim.motor import MotorParams
 
@@ -66,22 +67,22 @@ def test_integrator_is_frozen_while_the_output_is_saturated(quiet_rig):
     for _ in range(30):
         tr = batch.run(0.1)[0]
         assert np.all(tr["control"] == 10.0)
-        integral.append(batch.ctrl_state[0, L.S_INTEG])
+        integral.append(batch.ctrl_state[0, PID_STATE.integral])
     assert np.all(np.array(integral) == 0.0)
 
 
 def test_anti_windup_only_lets_the_integrator_unwind():
     c = ControllerSpec(pid=PIDParams(kp=12.0, ki=4.0, kd=0.0)).pack(DT)
-    s = np.zeros(L.STATE_LEN)
-    s[L.S_STARTED] = 1.0
-    s[L.S_INTEG] = 11.0  # already past the 10 V limit
+    s = STATE.zeros()
+    s[STARTED] = 1.0
+    s[PID_STATE.integral] = 11.0  # already past the 10 V limit
     assert pid_step(c, s, 0.5, 0.0, 0.0, DT) == 10.0
-    assert s[L.S_INTEG] == 11.0  # pushing further up: held
+    assert s[PID_STATE.integral] == 11.0  # pushing further up: held
     assert pid_step(c, s, -0.05, 0.0, 0.0, DT) == 10.0  # 11 − 0.6 still over the limit
-    assert s[L.S_INTEG] == pytest.approx(11.0 - 4.0 * 0.05 * DT)  # pulling back down: allowed
-    s[L.S_INTEG] = -11.0
+    assert s[PID_STATE.integral] == pytest.approx(11.0 - 4.0 * 0.05 * DT)  # pulling back down: allowed
+    s[PID_STATE.integral] = -11.0
     assert pid_step(c, s, -0.5, 0.0, 0.0, DT) == -10.0
-    assert s[L.S_INTEG] == -11.0
+    assert s[PID_STATE.integral] == -11.0
 
 
 def test_anti_windup_prevents_the_overshoot_of_a_wound_up_integrator(quiet_rig):
@@ -142,12 +143,13 @@ def test_afc_parameters_converge_to_the_loads_fourier_coefficients(quiet_rig, om
 def test_afc_adapts_along_the_regressor_with_y_equal_to_omega_minus_r():
     # θ' = −g·y·φ with y = ω − r (the other sign diverges); the kernel passes −e.
     # One step with the shaft slow (y < 0) must raise θ along φ.
-    from sim.controllers.afc import afc_step
+    from sim.controllers.afc import AFC_STATE, afc_step
     c = ControllerSpec(kind="afc", afc=AFCParams(2.0, 10.0)).pack(DT)
-    s = np.zeros(L.STATE_LEN)
+    s = STATE.zeros()
     t = 0.3
     afc_step(c, s, -1.0, t, DT)  # y = −1: the shaft is slow
-    np.testing.assert_allclose(s[[L.S_TH1, L.S_TH2]], 10.0 * DT * np.array([math.cos(2 * t), math.sin(2 * t)]))
+    np.testing.assert_allclose(s[[AFC_STATE.theta1, AFC_STATE.theta2]],
+                               10.0 * DT * np.array([math.cos(2 * t), math.sin(2 * t)]))
 
 
 # --- SMC laws -------------------------------------------------------------------
@@ -160,9 +162,9 @@ def test_afc_adapts_along_the_regressor_with_y_equal_to_omega_minus_r():
 ])
 def test_smc_laws(law, x1, x2, expected):
     c = ControllerSpec(kind="smc", loop="position", smc=SMCParams(law=law)).pack(DT)
-    s = np.zeros(L.STATE_LEN)
+    s = STATE.zeros()
     assert smc_step(c, s, x1, x2) == pytest.approx(expected, rel=1e-12)
-    assert s[L.S_SURFACE] == pytest.approx(x1 + x2)
+    assert s[SMC_STATE.surface] == pytest.approx(x1 + x2)
 
 
 def test_bad_controller_parameters_name_the_field():
@@ -180,3 +182,20 @@ def test_the_controllers_model_of_the_plant_defaults_to_the_default_motor():
     # One number: a motor re-identified changes the model ACFC and SPALC assume with it.
     motor, spec = MotorParams(), ControllerSpec()
     assert (spec.plant_gain, spec.plant_time_constant_s) == (motor.gain_rad_s_per_v, motor.time_constant_s)
+
+
+def test_each_law_packs_its_own_slots_and_each_of_its_numbers_reaches_them():
+    """A law's parameters land in the slots it claimed, under their own names, and nowhere else."""
+    spec = ControllerSpec(kind="rc")
+    base = spec.pack(DT)
+    claimed = list(PARAMETERS.owners.values())
+    assert sorted(i for r in claimed for i in r) == list(range(PARAMETERS.size))  # disjoint, and the whole row
+    for law in spec.law_params():
+        owner = next(f.name for f in dataclasses.fields(spec) if getattr(spec, f.name) is law)
+        for f in dataclasses.fields(law):
+            value = getattr(law, f.name)
+            if isinstance(value, str):
+                continue
+            changed = dataclasses.replace(spec, **{owner: dataclasses.replace(law, **{f.name: value * 1.05 if value > 0 else value * 0.95})})
+            moved = set(np.flatnonzero(changed.pack(DT) != base))
+            assert moved and moved <= set(PARAMETERS.owners[owner]), (owner, f.name, moved)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...batch import RowArrays
-from ...controllers import layout as CL
+from ...controllers import row as CL
 from ...controllers.spec import ControllerSpec
 from ...noise import seed_states
 from ...trace import Trace
@@ -64,11 +64,11 @@ class FractionalBatch(RowArrays):
             raise ValueError("a batch needs at least one session")
         self.configs: list[SessionConfig] = list(configs)
         self.rig = np.zeros((n, RIG_LEN))
-        self.ctrl = np.zeros((n, CL.CTRL_LEN))
+        self.ctrl = CL.PARAMETERS.zeros(n)
         self.waves = np.zeros((n, 2, WAVE_LEN))
         self.loads = np.zeros((n, LOAD_LEN))
         self.state = np.zeros((n, K.N_STATES))
-        self.ctrl_state = np.zeros((n, CL.STATE_LEN))
+        self.ctrl_state = CL.STATE.zeros(n)
         self.history = np.zeros((n, MAX_VELOCITY_WINDOW))
         self.memory = np.zeros((n, 1))
         self.rng_state = seed_states(rng, n)

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ...controllers import layout as C
+from ...controllers import row as C
 from ...controllers.law import COL_AFC, COL_RC, COL_SMC, law_at, observe_at
 from ...controllers.pid import clip
 from ...daq import quantise
@@ -279,8 +279,8 @@ def run(rig, ctrl, waves, loads, x_all, s_all, hist, mem, rng, n_steps, out):
         dt = p[R.R_DT]
         bits = p[R.R_DAQ_BITS]
         daq_on = p[R.R_DAQ_ON] != 0.0
-        kind = int(c[C.C_KIND])
-        position_loop = int(c[C.C_LOOP]) == C.LOOP_POSITION
+        kind = int(c[C.COMMON.kind])
+        position_loop = int(c[C.COMMON.loop]) == C.LOOP_POSITION
         tach_sigma = p[R.R_TACH_NOISE]
         lc_sigma = p[R.R_LC_NOISE]
         noisy = tach_sigma != 0.0 or lc_sigma != 0.0

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..._jit import kernel
-from ...controllers import layout as C
+from ...controllers import row as C
 from ...noise import normal_pair
 from ...waveforms import evaluate
 from . import kernel as K
@@ -93,7 +93,7 @@ def _actuate_rows(rig, ctrl, waves, loads, x_all, u, coil_v, pending, sensed, ou
         u_out = K.dac_out(x, u[i], p[R.R_DELAY] != 0.0, p[R.R_DAC_RANGE], p[R.R_DAQ_BITS], p[R.R_DAQ_ON] != 0.0)
         on_rotor = K.plant_period(p, x, lrow, waves[i, 1], t, k, u_out, theta_m, v_m, state_terms, physical,
                                   p[R.R_AMP_LIMIT], coil_v[i])
-        y = theta_m if int(ctrl[i, C.C_LOOP]) == C.LOOP_POSITION else v_m
+        y = theta_m if int(ctrl[i, C.COMMON.loop]) == C.LOOP_POSITION else v_m
         K.record(p, x, o, t, r, theta_m, v_m, u_out, r - y, on_rotor, row[_S_FORCE])
 
 
