@@ -26,7 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.controllers.spec import ControllerSpec
+from sim.controllers.law import ControllerSpec
 from sim.daq import DaqParams
 from sim.rigs.fractional.batch import SessionConfig
 from sim.rigs.fractional.params import FractionalRigParams

@@ -32,7 +32,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from sim.settings.spec import Values
+from sim.settings import Values
 
 from . import audit_cover as C
 from . import audit_runs as R

@@ -24,7 +24,7 @@ import numpy as np
 import sandbox
 from sim.rigs import RIGS
 from sim.rigs.fractional.stepwise import FractionalStepper
-from sim.settings.spec import Value, Values
+from sim.settings import Value, Values
 from sim.trace import Trace
 
 from .errors import GraderError

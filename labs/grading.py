@@ -22,7 +22,7 @@ import numpy as np
 
 import sandbox
 from sim.errors import SettingError
-from sim.settings.spec import nest
+from sim.settings import nest
 
 from . import metrics as MX
 from .checks import CheckResult, judge

@@ -22,7 +22,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sim import metrics as M
-from sim.settings.spec import Value, number, whole
+from sim.settings import Value, number, whole
 from sim.trace import Trace
 
 Needs = Literal["run", "answer", "recording", "any"]

@@ -16,7 +16,7 @@ import numpy as np
 
 from sim.batch import RigBatch
 from sim.rigs import RIGS
-from sim.settings.spec import Value, Values
+from sim.settings import Value, Values
 from sim.trace import Trace
 
 from .errors import GraderError

@@ -12,8 +12,7 @@ from typing import Any
 
 from sim.errors import SettingError
 from sim.rigs import RIGS
-from sim.settings import Setting
-from sim.settings.spec import Value, flatten, number
+from sim.settings import Setting, Value, flatten, number
 
 from .schema_types import BAD, Reading, Type, is_number
 from .sheet import Randomise

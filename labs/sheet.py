@@ -14,7 +14,7 @@ from datetime import datetime
 from typing import Any, Literal
 
 from sim.rigs import RIGS
-from sim.settings.spec import Value
+from sim.settings import Value
 
 TaskKind = Literal["answer", "setup", "recording", "code"]
 Feedback = Literal["immediately", "score_only", "after_deadline"]

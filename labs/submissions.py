@@ -17,7 +17,7 @@ import numpy as np
 import sandbox
 from sim.errors import SettingError
 from sim.rigs import RIGS
-from sim.settings.spec import Value, Values, flatten
+from sim.settings import Value, Values, flatten
 from sim.trace import Trace
 
 from .errors import SubmissionFormatError

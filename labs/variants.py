@@ -33,7 +33,7 @@ import numpy as np
 
 from sim.errors import SettingError
 from sim.rigs import RIGS
-from sim.settings.spec import Value, Values
+from sim.settings import Value, Values
 
 from .errors import GraderError, SubmissionFormatError
 from .sheet import LabSheet, Randomise, Spec, Task

@@ -2,12 +2,12 @@
 
 from .acfc import ACFCParams
 from .afc import AFCParams
+from .law import ControllerSpec
 from .pid import PIDParams
 from .repetitive import RCParams
 from .row import KINDS, LOOPS
 from .smc import SMCParams
 from .spalc import SPALCParams
-from .spec import ControllerSpec
 
 __all__ = ["ACFCParams", "AFCParams", "ControllerSpec", "KINDS", "LOOPS", "PIDParams", "RCParams",
            "SMCParams", "SPALCParams"]

@@ -1,4 +1,5 @@
-"""The built-in control laws, one period at a time: the one copy of the control code.
+"""The controller a session runs: its :class:`ControllerSpec`, packed into a row, and one period of
+the built-in laws (the one copy of the control code).
 
 The fused kernel (:mod:`sim.rigs.fractional.kernel`) inlines :func:`law_at` into its
 loop; :func:`step` is the same code callable on its own, so an external
@@ -25,20 +26,68 @@ does nothing.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from .._jit import kernel
+from ..motor import MotorParams
 from ..scalar import sign
+from ..settings.declared import Declared
 from ..waveforms import Waveform, evaluate
 from . import row as C
-from .acfc import ACFC_STATE, acfc_estimate, acfc_observe
-from .afc import AFC_STATE, afc_step
-from .pid import PID, clip, pid_step
-from .repetitive import rc_step
-from .smc import SMC_STATE, smc_step
-from .spalc import SPALC_STATE, spalc_step
-from .spec import ControllerSpec
+from .acfc import ACFC_STATE, ACFCParams, acfc_estimate, acfc_observe
+from .afc import AFC_STATE, AFCParams, afc_step
+from .pid import PID, PIDParams, clip, pid_step
+from .repetitive import RCParams, rc_step
+from .row import COMMON, KINDS, LOOPS, PARAMETERS
+from .smc import SMC_STATE, SMCParams, smc_step
+from .spalc import SPALC_STATE, SPALCParams, spalc_step
+
+_MOTOR = MotorParams()
+
+
+@dataclass(frozen=True)
+class ControllerSpec(Declared):
+    """``kind`` picks the law; the base PID/PD is used by pid, afc, rc, acfc.
+
+    ``plant_gain`` and ``plant_time_constant_s`` are the controller's nominal
+    model of the motor (ACFC and SPALC need one), not the rig's true values;
+    by default the identified plant the default motor is built to.
+    """
+
+    kind: str = "pid"
+    loop: str = "velocity"
+    pid: PIDParams = PIDParams()
+    afc: AFCParams = AFCParams()
+    rc: RCParams = RCParams()
+    acfc: ACFCParams = ACFCParams()
+    spalc: SPALCParams = SPALCParams()
+    smc: SMCParams = SMCParams()
+    plant_gain: float = _MOTOR.gain_rad_s_per_v
+    plant_time_constant_s: float = _MOTOR.time_constant_s
+
+    def law_params(self) -> tuple[Declared, ...]:
+        return (self.pid, self.afc, self.rc, self.acfc, self.spalc, self.smc)
+
+    def memory_len(self, dt_s: float) -> int:
+        """The memory row's length the law needs (repetitive control's delay line, SPALC's ring)."""
+        memory_len = getattr(getattr(self, self.kind, None), "memory_len", None)
+        return int(memory_len(dt_s)) if memory_len is not None else 0
+
+    def pack(self, dt_s: float) -> np.ndarray:
+        """The parameter row: what every law shares, then each law's own slots, packed by the law."""
+        self.memory_len(dt_s)  # the law's own checks of the period (RC's delay must span two samples)
+        row = PARAMETERS.zeros()
+        row[COMMON.kind] = KINDS.index(self.kind)
+        row[COMMON.loop] = LOOPS.index(self.loop)
+        row[COMMON.plant_m] = self.plant_time_constant_s / self.plant_gain
+        row[COMMON.plant_k] = self.plant_gain
+        for law in self.law_params():
+            law.pack(row, dt_s)  # type: ignore[attr-defined]
+        return row
+
 
 # IR-level inlining, as the fused kernel does for its per-step helpers: law_at
 # is lowered inside the kernel's loop (no NRT there), and with it the two

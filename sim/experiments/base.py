@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import SettingError
-from ..settings.spec import Kind, Setting
+from ..settings import Kind, Setting
 from ..trace import Trace
 
 Value = float | int | str | bool

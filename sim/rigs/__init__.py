@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..settings.spec import SettingSet, Value, Values
+from ..settings import SettingSet, Value, Values
 from .dynamic import batch as D
 from .dynamic import settings as DS
 from .fractional import batch as F

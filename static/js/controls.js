@@ -1,9 +1,14 @@
 // The settings form: built from schema.js's fields (the server's declarations),
 // each number a slider plus a number field with its unit; reports which
 // settings changed, by path. Values are held in SI; a field may display a
-// scaled unit (the period in ms).
+// scaled unit (the period in ms). Given a session (the `apply` option), it sends
+// each edit to that session's rig itself, by path, and says whether it took.
 
+import { describe, patch } from "./api.js";
 import { parseNumber, parsePoints, refusal } from "./schema.js";
+
+/** Edits within this time go to the rig as one change (a slider dragged sends a few, not hundreds). */
+const APPLY_DELAY_MS = 250;
 
 const el = (tag, attrs = {}, ...children) => {
   const node = document.createElement(tag);
@@ -23,9 +28,11 @@ const pointsText = (points) => (points ?? []).map(([t, v]) => `${t}, ${v}`).join
 export class SettingsForm {
   /**
    * `onChange(keys, values)` is called once per edit with the paths it changed. Options: `idPrefix` for
-   * the fields' ids (two forms on one page), `fixed` the paths a lab sheet fixes (shown, not editable).
+   * the fields' ids (two forms on one page), `fixed` the paths a lab sheet fixes (shown, not editable),
+   * `apply` to send each edit to a rig: `{ session: () => id, status: element, onApplied(session, keys),
+   * onError(message) }` (the status reads "…", "Applied ✓" or "Not applied: why").
    */
-  constructor(form, groups, rig, onChange, { idPrefix = "f", fixed = [], own = [] } = {}) {
+  constructor(form, groups, rig, onChange, { idPrefix = "f", fixed = [], own = [], apply = null } = {}) {
     this.form = form;
     this.idPrefix = idPrefix;
     this.fixed = new Set(fixed);
@@ -34,6 +41,8 @@ export class SettingsForm {
     this.groups = groups;
     this.rig = rig;
     this.onChange = onChange;
+    this.apply = apply;
+    this.pending = new Set();
     this.values = Object.fromEntries(groups.flatMap((g) => g.fields).map((f) => [f.key, f.value]));
     this.rows = new Map();
     this.build();
@@ -148,6 +157,7 @@ export class SettingsForm {
     row.classList.add("invalid");
     row.title = `${why}. The rig keeps ${kept}.`;
     this.onInvalid?.(row.title);
+    if (this.apply) this.status(`Not applied: ${field.label}: ${why}; the rig keeps ${kept}`, true);
   }
 
   accept(row) {
@@ -159,6 +169,36 @@ export class SettingsForm {
     this.values[field.key] = value;
     this.refresh();
     this.onChange([field.key], this.values);
+    if (this.apply) this.queue([field.key]);
+  }
+
+  status(text, bad = false) {
+    if (!this.apply?.status) return;
+    this.apply.status.textContent = text;
+    this.apply.status.className = bad ? "apply bad" : "apply";
+  }
+
+  queue(keys) {
+    for (const k of keys) this.pending.add(k);
+    clearTimeout(this.timer);
+    this.status("…");
+    this.timer = setTimeout(() => this.send(), APPLY_DELAY_MS);
+  }
+
+  /** The edits not yet sent, to the session's rig; the server's refusal is shown, the form kept. */
+  async send() {
+    const id = this.apply.session();
+    if (!id) return;
+    const keys = [...this.pending];
+    this.pending.clear();
+    try {
+      const session = await patch(`/sessions/${encodeURIComponent(id)}`, { setup: this.byPath(keys) });
+      this.status("Applied ✓");
+      this.apply.onApplied?.(session, keys);
+    } catch (error) {
+      this.status(`Not applied: ${describe(error)}`, true);
+      this.apply.onError?.(`Not applied: ${describe(error)}`);
+    }
   }
 
   /** The settings at `keys` by their paths, as the API takes a setup: {"controller.pid.kp": 12}. */

@@ -12,7 +12,6 @@ import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 const $ = (id) => document.getElementById(id);
-const APPLY_DELAY_MS = 250;
 // The sessions list (names, status, how much is recorded) is fetched this often while the tab is shown.
 const LIST_REFRESH_MS = 2000;
 const WINDOW_KEY = "dynolab.plotWindowS";
@@ -24,8 +23,6 @@ const state = {
   stream: null,
   plots: null,
   form: null,
-  pending: new Set(),
-  timer: null,
   samples: 0,
   rigs: {},
   hardware: [],
@@ -179,7 +176,9 @@ function onSlotError(error) {
 /** The settings form for a rig, from the server's declarations of its settings. */
 function formFor(rig) {
   if (state.form && state.form.rig === rig) return state.form;
-  state.form = new SettingsForm($("settings"), groupsFor(state.rigs[rig]), rig, (keys) => queueApply(keys));
+  state.form = new SettingsForm($("settings"), groupsFor(state.rigs[rig]), rig, () => {}, {
+    apply: { session: () => state.session?.id, status: $("apply-state"), onApplied: applied,
+      onError: (message) => showMessage(message) } });
   state.form.onInvalid = (msg) => showMessage(msg);
   return state.form;
 }
@@ -392,32 +391,12 @@ function renderReadout(data) {
   if (overlay) $("readout").textContent = overlay.readout(data, state.form.values, state.rigs[rig].column_units);
 }
 
-function queueApply(keys) {
-  for (const k of keys) state.pending.add(k);
-  clearTimeout(state.timer);
-  $("apply-state").textContent = "…";
-  $("apply-state").className = "apply";
-  state.timer = setTimeout(applyPending, APPLY_DELAY_MS);
-}
-
-async function applyPending() {
-  if (!state.session) return;
-  const keys = [...state.pending];
-  state.pending.clear();
-  try {
-    const setup = state.form.byPath(keys);  // {"controller.pid.kp": 12}: each setting by its path
-    const session = await patch(`/sessions/${encodeURIComponent(state.session.id)}`, { setup });
-    state.session = session ?? state.session;
-    if (keys.includes("rig.sample_period_s")) state.plots?.reset(state.session.sample_period_s);
-    if (state.plots) state.plots.loop = state.session.setup.controller?.loop ?? "velocity";
-    captionsFor(state.session);
-    $("apply-state").textContent = "Applied ✓";
-    renderStatus(state.session);
-  } catch (error) {
-    $("apply-state").textContent = `Not applied: ${describe(error)}`;
-    $("apply-state").className = "apply bad";
-    showMessage(`Not applied: ${describe(error)}`);
-  }
+function applied(session, keys) {
+  state.session = session ?? state.session;
+  if (keys.includes("rig.sample_period_s")) state.plots?.reset(state.session.sample_period_s);
+  if (state.plots) state.plots.loop = state.session.setup.controller?.loop ?? "velocity";
+  captionsFor(state.session);
+  renderStatus(state.session);
 }
 
 async function act(action) {

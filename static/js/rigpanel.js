@@ -10,7 +10,6 @@ import { LivePlots } from "./plots.js";
 import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
-const APPLY_DELAY_MS = 250;
 
 export class RigPanel {
   /** `parts`: {status, run, stop, reset, apply, form, plots, recordings}; `fixed`: the sheet's paths; `own`: its randomised ones. */
@@ -18,14 +17,14 @@ export class RigPanel {
     this.parts = parts;
     this.rigInfo = rigInfo;
     this.session = session;
-    this.pending = new Set();
     this.samples = session.samples;
     this.sessions = [];
     this.onRecordings = () => {};
     /** Set by the lab page when a task grades a recording window: `(sessionId) => …`. */
     this.onSubmitWindow = null;
-    this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, (keys) => this.queue(keys),
-      { idPrefix: "rig", fixed, own });
+    this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, () => {}, {
+      idPrefix: "rig", fixed, own, apply: { session: () => this.session.id, status: parts.apply,
+        onApplied: (s, keys) => this.applied(s, keys), onError: (message) => showMessage(message) } });
     this.form.onInvalid = (msg) => showMessage(msg);
     this.form.load(flatten(session.setup));
     if (uPlot) {
@@ -77,28 +76,11 @@ export class RigPanel {
     this.parts.stop.disabled = !running;
   }
 
-  queue(keys) {
-    for (const k of keys) this.pending.add(k);
-    clearTimeout(this.timer);
-    this.parts.apply.textContent = "…";
-    this.parts.apply.className = "apply";
-    this.timer = setTimeout(() => this.apply(), APPLY_DELAY_MS);
-  }
-
-  async apply() {
-    const keys = [...this.pending];
-    this.pending.clear();
-    try {
-      this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, { setup: this.form.byPath(keys) });
-      if (keys.includes("rig.sample_period_s")) this.plots?.reset(this.session.sample_period_s);
-      if (this.plots) this.plots.loop = this.session.setup.controller?.loop ?? "velocity";
-      this.parts.apply.textContent = "Applied ✓";
-      this.renderStatus(this.session);
-    } catch (error) {
-      this.parts.apply.textContent = `Not applied: ${describe(error)}`;
-      this.parts.apply.className = "apply bad";
-      showMessage(`Not applied: ${describe(error)}`);
-    }
+  applied(session, keys) {
+    this.session = session;
+    if (keys.includes("rig.sample_period_s")) this.plots?.reset(this.session.sample_period_s);
+    if (this.plots) this.plots.loop = this.session.setup.controller?.loop ?? "velocity";
+    this.renderStatus(this.session);
   }
 
   async act(action) {

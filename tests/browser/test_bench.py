@@ -89,6 +89,9 @@ def test_tablet_width_and_readable_errors(browser, bench_server, shots):
         page.press("#f-controller-pid-kp", "Enter")
         page.wait_for_selector(".message:has-text('controller.pid.kp: must be in [0, 1000]')", timeout=TIMEOUT_MS)
         assert page.input_value("#f-controller-pid-kp") == in_force
+        # The run card does not go on saying "Applied ✓": it names the field and the value the rig keeps.
+        state = page.inner_text("#apply-state")
+        assert state.startswith("Not applied: Kp") and f"keeps {in_force}" in state, state
         # A decimal comma is a decimal point.
         page.fill("#f-controller-pid-kp", "2,5")
         page.press("#f-controller-pid-kp", "Enter")

@@ -196,6 +196,7 @@ def test_each_law_packs_its_own_slots_and_each_of_its_numbers_reaches_them():
             value = getattr(law, f.name)
             if isinstance(value, str):
                 continue
-            changed = dataclasses.replace(spec, **{owner: dataclasses.replace(law, **{f.name: value * 1.05 if value > 0 else value * 0.95})})
+            bumped = value * 1.05 if value > 0 else value * 0.95  # inside every range
+            changed = dataclasses.replace(spec, **{owner: dataclasses.replace(law, **{f.name: bumped})})
             moved = set(np.flatnonzero(changed.pack(DT) != base))
             assert moved and moved <= set(PARAMETERS.owners[owner]), (owner, f.name, moved)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.settings.spec import Values
+from sim.settings import Values
 
 from ... import builtin_sheet
 from ...metrics import Context

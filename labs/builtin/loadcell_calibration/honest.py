@@ -17,7 +17,7 @@ import numpy as np
 
 from sim import metrics as M
 from sim.rigs import RIGS
-from sim.settings.spec import Values
+from sim.settings import Values
 
 from ...submissions import Recording
 from . import reference as R

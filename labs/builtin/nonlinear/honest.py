@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings.spec import Values
+from sim.settings import Values
 
 from ...submissions import Recording
 from . import reference as R

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sim.settings.spec import number
+from sim.settings import number
 
 from ... import builtin_sheet
 from ...variants import VariantSource, task_specs, variant_setup

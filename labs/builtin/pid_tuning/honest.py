@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings.spec import Values, number
+from sim.settings import Values, number
 from sim.trace import Trace
 
 from ...submissions import Recording

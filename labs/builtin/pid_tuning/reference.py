@@ -19,7 +19,7 @@ import numpy as np
 
 import labs
 from labs.variants import VariantSource
-from sim.settings.spec import Values, number
+from sim.settings import Values, number
 
 from . import design as D
 from . import work as W

@@ -19,7 +19,7 @@ from scipy.signal import lfilter
 import labs
 from labs import metrics as MX
 from sim.rigs import RIGS
-from sim.settings.spec import Value, Values
+from sim.settings import Value, Values
 from sim.trace import Trace
 
 from . import design as D

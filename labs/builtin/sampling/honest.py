@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from sim.rigs import RIGS
-from sim.settings.spec import Values, number, whole
+from sim.settings import Values, number, whole
 
 from ...submissions import Recording
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from ...errors import under
+from ...settings import Setting, SettingSet, Value, When
 from ...settings.declared import build, declare
-from ...settings.spec import Setting, SettingSet, Value, When
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from .batch import DynamicSessionConfig
 from .loads import BacklashShaftLoad, InertiaLoad, LoadModel, StictionLoad

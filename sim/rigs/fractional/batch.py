@@ -14,7 +14,7 @@ import numpy as np
 
 from ...batch import RowArrays
 from ...controllers import row as CL
-from ...controllers.spec import ControllerSpec
+from ...controllers.law import ControllerSpec
 from ...noise import seed_states
 from ...trace import Trace
 from ...waveforms import WAVE_LEN, Waveform

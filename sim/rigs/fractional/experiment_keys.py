@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ...settings.spec import Setting, Value, number, whole
+from ...settings import Setting, Value, number, whole
 from ...trace import Trace
 from . import settings as FS
 from .batch import FractionalBatch, SessionConfig

@@ -17,8 +17,8 @@ from ...encoder import EncoderParams
 from ...errors import under
 from ...loadcell import STANDARD_GRAVITY_M_S2, CalibrationArm, LoadCellParams
 from ...motor import MotorParams
+from ...settings import LoopUnit, Setting, SettingSet, Value, When
 from ...settings.declared import build, declare
-from ...settings.spec import LoopUnit, Setting, SettingSet, Value, When
 from ...settings.waveform import SignalDefaults, check_signal, signal, signal_settings
 from ...tachometer import TachParams
 from .batch import SessionConfig

@@ -21,7 +21,7 @@ import pytest
 
 from sim import metrics as M
 from sim.rigs import RIGS
-from sim.settings.spec import flatten
+from sim.settings import flatten
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("grading_helpers", HERE / "grading_helpers.py")

@@ -111,7 +111,7 @@ def test_an_instructor_redraws_before_the_first_submission_and_not_after(course)
     ids = [H.submit(a, lab, "brake", {"k_brake": 0.01}).json()["id"] for _ in range(2)]
     graded = [course["teacher"].get(f"/submissions/{H.wait_graded(a, i)['id']}").json() for i in ids]
     assert graded[0]["provenance"]["variant"] == graded[1]["provenance"]["variant"]
-    from sim.settings.spec import nest
+    from sim.settings import nest
     assert graded[0]["provenance"]["variant"] == nest(after)
     r = teacher.post(f"/labs/{lab}/variants/redraw", json={"course": course["name"]})
     assert r.status_code == 409, r.text
