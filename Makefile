@@ -19,8 +19,9 @@ $(NODE_STAMP): package.json package-lock.json
 	npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
+# `make run PORT=8080` (or DYNOLAB_PORT) when 8000 is taken; HOST= likewise (127.0.0.1 unless told).
 run: $(STAMP) $(NODE_STAMP)
-	$(BIN)/dynolab serve
+	$(BIN)/dynolab serve $(if $(PORT),--port $(PORT)) $(if $(HOST),--host $(HOST))
 
 # Two workers, a file each at a time (a module's server starts once); the 20 slowest tests are printed
 # at the end (pyproject's addopts). scripts/test-setup.sh installs Chromium / starts PostgreSQL where it

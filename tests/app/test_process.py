@@ -146,6 +146,25 @@ def test_serve_binds_loopback_by_default():
     assert str(defaults["data_dir"].default) == "var"
 
 
+def test_make_run_takes_the_port_it_is_given(tmp_path):
+    """A student whose port 8000 is taken types `make run PORT=…` and finds the lab there."""
+    port = _free_port()
+    proc = subprocess.Popen(["make", "--no-print-directory", "run", f"PORT={port}"], cwd=ROOT,
+                            env=_env(tmp_path / "var"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        deadline, status = time.monotonic() + 90, None
+        while status is None and proc.poll() is None and time.monotonic() < deadline:
+            try:
+                status = httpx.get(f"http://127.0.0.1:{port}/api/v1/auth/me", timeout=1).status_code
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        assert status == 401  # the lab's API, asking who is there
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)
+
+
 @pytest.fixture
 def served_with_student(tmp_path):
     data = tmp_path / "var"
