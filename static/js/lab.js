@@ -104,7 +104,8 @@ async function submitTask(entry) {
         ? `${label}:${error.message.slice(error.field.length + 1)}` : error.message;
       entry.note.textContent = `Not graded — no attempt spent. ${text}`;
     } else if (error instanceof ApiError && (error.status === 409 || error.status === 429)) {
-      const wait = error.retryAfterS ? ` Try again in ${error.retryAfterS} s.` : "";
+      // The server's message may already say when ("… try again in 27 s."): say it once.
+      const wait = error.retryAfterS && !/try again/i.test(error.message) ? ` Try again in ${error.retryAfterS} s.` : "";
       entry.note.textContent = `${error.message}${wait}`;
     } else {
       entry.note.textContent = describe(error);

@@ -6,7 +6,7 @@ import { bookedNow, linkLine, loadHardware, renderSlots, rigLabel } from "./book
 import { SettingsForm } from "./controls.js";
 import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
-import { clearMessages, renderNav, showMessage, topBar } from "./page.js";
+import { clearMessages, connectionBanner, renderNav, showMessage, topBar } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
@@ -82,7 +82,7 @@ async function showBench(user) {
   await refreshSessions();
   // The first login opens a rig session on its own (README's Quick start says so).
   if (state.sessions.length === 0) await newSession();
-  else await selectSession(state.sessions[0].id);
+  else await selectSession(lastSession());
   clearInterval(state.listTimer);
   state.listTimer = setInterval(() => {
     if (document.visibilityState === "visible" && state.user) {
@@ -207,17 +207,45 @@ async function refreshSessions() {
   const key = state.sessions.map((s) => `${s.id}|${sessionLabel(s)}|${s.status}`).join(";");
   if (key !== state.listKey) {
     state.listKey = key;
-    list.replaceChildren(...state.sessions.map((s) => {
-      const option = document.createElement("option");
-      option.value = s.id;
-      option.textContent = `${sessionLabel(s)} · ${s.status}`;
-      return option;
-    }));
+    // A lab's rigs (one per lab the student opened) go under their own heading, not among the bench's.
+    const bench = state.sessions.filter((s) => !s.lab);
+    const labRigs = state.sessions.filter((s) => s.lab);
+    const group = document.createElement("optgroup");
+    group.label = "Lab rigs";
+    group.append(...labRigs.map(sessionOption));
+    list.replaceChildren(...bench.map(sessionOption), ...(labRigs.length ? [group] : []));
   }
   if (state.session) list.value = state.session.id;
   renderSessionName();
   renderRecordings();
   renderStorage(await get("/storage"));
+}
+
+// A reload (or a link) opens the session the student was using: the address names it (?session=…),
+// else the last one this browser opened for this user; a lab's rig only when nothing else is there.
+const lastKey = () => `dynolab.session.${state.user?.username ?? ""}`;
+
+function lastSession() {
+  const ids = new Set(state.sessions.map((s) => s.id));
+  const named = new URLSearchParams(location.search).get("session");
+  let kept = null;
+  try { kept = localStorage.getItem(lastKey()); } catch { /* storage off: the address alone */ }
+  for (const id of [named, kept]) if (id && ids.has(id)) return id;
+  return (state.sessions.find((s) => !s.lab) ?? state.sessions[0]).id;
+}
+
+function rememberSession(id) {
+  const url = new URL(location.href);
+  url.searchParams.set("session", id);
+  history.replaceState(null, "", url);
+  try { localStorage.setItem(lastKey(), id); } catch { /* storage off: the address keeps it */ }
+}
+
+function sessionOption(s) {
+  const option = document.createElement("option");
+  option.value = s.id;
+  option.textContent = `${sessionLabel(s)} · ${s.status}`;
+  return option;
 }
 
 async function newSession() {
@@ -297,6 +325,7 @@ async function deleteSession() {
 async function selectSession(id) {
   const session = await get(`/sessions/${encodeURIComponent(id)}`);
   state.session = session;
+  rememberSession(session.id);
   $("session-list").value = session.id;
   $("rig-kind").value = session.rig;
   if (session.hardware && $("backend").value !== String(session.hardware.id)) {
@@ -362,6 +391,15 @@ function openStream(session, samples = session.samples) {
       codePanel.status(frame);
     },
     error: (message) => showMessage(message),
+    connection: (up) => {
+      connectionBanner(up);
+      if (!up) return renderStatus({ ...state.session, status: "unknown", message: "no connection to the server" });
+      // Back: the session as the server now has it (after a restart: stopped, "the recording is kept").
+      return guarded(async () => {
+        state.session = await get(`/sessions/${encodeURIComponent(session.id)}`);
+        renderStatus(state.session);
+      });
+    },
   }, from);
 }
 

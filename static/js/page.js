@@ -44,6 +44,25 @@ export function showMessage(text, kind = "error") {
   setTimeout(() => box.remove(), MESSAGE_MS[kind] ?? MESSAGE_MS.error);
 }
 
+/**
+ * The server lost (`up` false): a banner that stays until it answers again, over everything, saying
+ * what is paused; back (`up` true): the banner goes, and `back` says what resumed.
+ */
+export function connectionBanner(up, back = "Connected to the server again: the plots and the rig's status resume.") {
+  let banner = document.getElementById("outage");
+  if (!up) {
+    if (banner) return;
+    banner = el("div", { id: "outage", class: "outage", role: "alert" },
+      el("span", { text: `No connection to the server since ${new Date().toLocaleTimeString()}: the plots ` +
+        "and the rig's status shown are not live. Trying again…" }));
+    document.body.prepend(banner);
+    return;
+  }
+  if (!banner) return;
+  banner.remove();
+  showMessage(back, "info");
+}
+
 export function clearMessages() {
   $("messages").replaceChildren();
 }
@@ -121,13 +140,16 @@ export async function guarded(action) {
   }
 }
 
-/** A date and time as the reader's clock shows it, with how far off it is. */
+/**
+ * A date and time as the reader's clock shows it; a time to come also says how far off it is. A past
+ * time says no "(1 s ago)": the text is not redrawn, and a count of seconds left on screen goes stale.
+ */
 export function when(iso) {
   if (!iso) return "—";
   const date = new Date(iso);
   const s = (date.getTime() - Date.now()) / 1000;
-  const a = Math.abs(s);
-  const span = a < 90 ? `${Math.round(a)} s` : a < 5400 ? `${Math.round(a / 60)} min`
-    : a < 172800 ? `${Math.round(a / 3600)} h` : `${Math.round(a / 86400)} days`;
-  return `${date.toLocaleString()} (${s >= 0 ? `in ${span}` : `${span} ago`})`;
+  if (s < 60) return date.toLocaleString();
+  const span = s < 5400 ? `${Math.round(s / 60)} min` : s < 172800 ? `${Math.round(s / 3600)} h`
+    : `${Math.round(s / 86400)} days`;
+  return `${date.toLocaleString()} (in ${span})`;
 }

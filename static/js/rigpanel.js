@@ -5,7 +5,7 @@
 
 import { describe, get, patch } from "./api.js";
 import { SettingsForm } from "./controls.js";
-import { el, showMessage } from "./page.js";
+import { connectionBanner, el, showMessage } from "./page.js";
 import { LivePlots } from "./plots.js";
 import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
@@ -65,6 +65,17 @@ export class RigPanel {
         this.renderStatus({ ...this.session, ...frame });
       },
       error: (message) => showMessage(message),
+      connection: async (up) => {
+        connectionBanner(up);
+        if (!up) return this.renderStatus({ ...this.session, status: "unknown", message: "no connection to the server" });
+        try {
+          this.session = await get(`/sessions/${encodeURIComponent(this.session.id)}`);
+          this.renderStatus(this.session);
+        } catch (error) {
+          showMessage(describe(error));
+        }
+        return undefined;
+      },
     }, from);
   }
 

@@ -50,11 +50,13 @@ class Bench:
 
 
 @contextmanager
-def serve(data: Path) -> Iterator[Bench]:
-    """The app with the demo accounts on a real uvicorn on a free loopback port, for as long as the block runs."""
+def serve(data: Path, port: int = 0) -> Iterator[Bench]:
+    """The app with the demo accounts on a real uvicorn on loopback (a free port unless given; a given one
+    lets a test start it again where the page is), for as long as the block runs."""
     app = create_app(Settings(data_dir=data, demo=True, tick_s=0.02))
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    sock.bind(("127.0.0.1", 0))
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind(("127.0.0.1", port))
     port = sock.getsockname()[1]
     server = uvicorn.Server(uvicorn.Config(app, ws="websockets-sansio", log_level="warning", lifespan="on",
                                            timeout_graceful_shutdown=2))
