@@ -140,8 +140,11 @@ export class LivePlots {
     this.latest = null;
     this.points = 0;
     this.dirty = false;
+    // The container, and each chart's head: a legend that wraps to more lines (a phone) leaves the chart
+    // less height, and a chart sized before it wrapped would lose its time axis under the box's edge.
+    this.resizer = new ResizeObserver(() => this.resize());
     this.build();
-    new ResizeObserver(() => this.resize()).observe(container);
+    this.resizer.observe(container);
     const frame = () => {
       if (this.dirty) this.draw();
       requestAnimationFrame(frame);
@@ -206,6 +209,7 @@ export class LivePlots {
       const plot = new this.uPlot(opts, [[], ...chart.series.map(() => [])], box);
       head.append(plot.root.querySelector(".u-legend"));
       this.charts.set(chart.id, { chart, box, head, plot });
+      this.resizer.observe(head);
     }
     this.reset();
     this.resize();

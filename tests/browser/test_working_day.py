@@ -67,3 +67,33 @@ def test_a_lost_server_is_said_within_two_seconds_and_its_return_too(browser, se
         assert said_after_s < 2.0
     finally:
         context.close()
+
+
+def test_on_a_phone_the_plots_come_before_the_settings_and_the_pickers_keep_their_labels(
+        browser, bench_server, shots):
+    context = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=2, is_mobile=True,
+                                  has_touch=True)
+    page = context.new_page()
+    try:
+        bench_server.log_in(page)
+        top = {sel: page.eval_on_selector(sel, "e => e.getBoundingClientRect().top + window.scrollY")
+               for sel in ("#run", "#plot-area", "#settings", ".side")}
+        assert top["#run"] < top["#plot-area"] < top["#settings"] < top[".side"], top
+        # The plots start within the first screen, under the run buttons.
+        assert top["#plot-area"] < 844, top
+        overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
+        assert overflow <= 0, f"the page is {overflow} px wider than the phone"
+        for label in ("On", "Rig", "Session"):
+            assert page.locator(f".session-pick .lbl:text-is('{label}')").is_visible(), label
+        # The session's whole name shows in its picker (not clipped at a fixed width).
+        fits = page.eval_on_selector("#session-list", "e => e.scrollWidth <= e.clientWidth + 1")
+        assert fits
+        # Each chart keeps its time axis inside its box, under a legend that wraps to three lines.
+        clipped = page.evaluate("""() => [...document.querySelectorAll('.plot')].filter((box) => {
+            const axis = box.querySelector('.u-axis');
+            return axis && axis.getBoundingClientRect().bottom > box.getBoundingClientRect().bottom + 1;
+        }).length""")
+        assert clipped == 0
+        shots(page, "bench-phone-390")
+    finally:
+        context.close()
