@@ -17,19 +17,22 @@ const show = (v) => (typeof v === "number" ? String(+v.toPrecision(6)) : JSON.st
 
 /** Fill `root` (any element) with the sheet: head, variant box, body. `rig` (GET /rigs' entry) names the settings. */
 export async function renderSheet(root, lab, course, variant = null, rig = null) {
-  const labels = Object.fromEntries((rig?.settings ?? []).map((s) => [s.path, s.unit ? `${s.label} [${s.unit}]` : s.label]));
-  const named = (k) => (labels[k] ? [`${labels[k]} `, el("code", { text: k })] : [el("code", { text: k })]);
+  // A setting by the label and unit the bench's form shows it with ("Control period = 0.001 s"); its path
+  // (what the API and the sheet call it) in the tooltip. A path no rig declares shows as itself.
+  const declared = Object.fromEntries((rig?.settings ?? []).map((s) => [s.path, s]));
+  const named = (k) => (declared[k] ? [el("span", { title: k, text: declared[k].label })] : [el("code", { text: k })]);
+  const valued = (k, v) => [...named(k), ` = ${show(v)}${declared[k]?.unit && typeof v === "number" ? ` ${declared[k].unit}` : ""}`];
   const deadline = deadlineOf(lab, course);
   const body = el("div", { class: "sheet-body" });
   const rows = [];
   const fixed = Object.entries(lab.fixed ?? {});
   if (fixed.length) {
     rows.push(el("h3", { text: "Fixed by the sheet (greyed out on your rig)" }), el("ul", {}, ...fixed.map(([k, v]) =>
-      el("li", {}, ...named(k), ` = ${show(v)}`))));
+      el("li", {}, ...valued(k, v)))));
   }
   if (variant && Object.keys(variant).length) {
     rows.push(el("h3", { text: "This student's variant" }), el("ul", {}, ...Object.entries(variant).map(([k, v]) =>
-      el("li", {}, ...named(k), ` = ${show(v)}`))));
+      el("li", {}, ...valued(k, v)))));
   } else if (lab.randomised?.length) {
     rows.push(el("h3", { text: "Your own rig" }), el("p", { class: "hint", text: "These parameters of your rig are " +
       "your own (drawn for you, the grader uses the same): measure them on your bench." }),

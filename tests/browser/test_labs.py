@@ -186,6 +186,8 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         fixed = page.locator("#settings .field.fixed")
         assert fixed.count() >= 1
         assert page.is_disabled("#rig-rig-sample_period_s")
+        # The sheet names what it fixes as the bench's form does, with its unit (the path in the tooltip).
+        assert "Control period = 0.001 s" in page.inner_text("#sheet .variant")
         # The student's own (randomised) parameters are locked too, and not given away by the form.
         assert page.is_disabled("#rig-rig-motor-gain_rad_s_per_v")
         assert page.input_value("#rig-rig-motor-gain_rad_s_per_v") == ""
