@@ -60,6 +60,9 @@ class User(Base):
     role: Mapped[str] = mapped_column(String(16))
     course_id: Mapped[int | None] = mapped_column(ForeignKey("courses.id"), nullable=True, index=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    #: When an instructor took the student off the course: they cannot log in and leave the gradebook, and
+    #: their submissions and grades stay (a removal is not a deletion).
+    removed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True, default=None)
 
     # Joined: every request needs the course name, and users outlive their DB session.
     course: Mapped[Course | None] = relationship(lazy="joined")

@@ -70,8 +70,21 @@ class UserPublic(BaseModel):
         return cls(id=user.id, username=user.username, role=user.role, course=user.course_name)
 
 
+class MemberPublic(UserPublic):
+    """A course member as the roster shows them."""
+
+    removed_at: datetime | None = Field(None, description="When the student was taken off the course (they "
+                                        "cannot log in; their grades are kept); null while a member.")
+
+    @classmethod
+    def of(cls, user: Any) -> MemberPublic:
+        removed = user.removed_at
+        return cls(id=user.id, username=user.username, role=user.role, course=user.course_name,
+                   removed_at=removed if removed is None or removed.tzinfo else removed.replace(tzinfo=UTC))
+
+
 class UsersPublic(BaseModel):
-    data: list[UserPublic]
+    data: list[MemberPublic]
     count: int
 
 
@@ -79,6 +92,11 @@ class UserCreate(StrictModel):
     username: str = Field(pattern=USERNAME_PATTERN)
     password: str = Field(min_length=8, max_length=256)
     role: Literal["student", "instructor"] = "student"
+
+
+class PasswordReset(StrictModel):
+    password: str = Field(min_length=8, max_length=256, description="The student's new password (give it to "
+                          "them); their open logins end.")
 
 
 class LoginRequest(StrictModel):

@@ -54,7 +54,8 @@ def verify_password(password: str, password_hash: str | None) -> bool:
 
 
 def find_user(db: Session, username: str) -> User | None:
-    return db.scalar(select(User).where(User.username == username))
+    """The user who may log in by this name: a removed student is nobody (their logins are refused)."""
+    return db.scalar(select(User).where(User.username == username, User.removed_at.is_(None)))
 
 
 def digest(secret: str, token: str) -> str:

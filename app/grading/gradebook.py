@@ -35,8 +35,8 @@ def gradebook(db: Session, course_id: int, course: str) -> GradebookPublic:
         record = db.get(LabSheetRecord, lab_id)
         if record is not None:
             tasks += [GradebookTask(lab=lab_id, task=t.id, max_points=t.points) for t in sheets.sheet_of(record).tasks]
-    students = list(db.scalars(select(User).where(User.course_id == course_id, User.role == "student")
-                               .order_by(User.username)))
+    members = (User.course_id == course_id, User.role == "student", User.removed_at.is_(None))
+    students = list(db.scalars(select(User).where(*members).order_by(User.username)))
     graded = list(db.scalars(select(Submission).where(Submission.course_id == course_id,
                                                       Submission.status == "graded")))
     points = _effective_points(db, graded)

@@ -333,7 +333,8 @@ def course_variants(db: Session, lab_id: str, course: str, key: bytes) -> tuple[
     sheet = sheets.sheet_of(sheets.get_record(db, lab_id))
     course_id = course_row(db, course).id
     source = sheets.variant_source(db, key, lab_id, course_id)
-    students = db.execute(select(User.id, User.username).where(User.course_id == course_id, User.role == "student"))
+    students = db.execute(select(User.id, User.username).where(User.course_id == course_id, User.role == "student",
+                                                              User.removed_at.is_(None)))
     return ({uid: labs.draw_variant(sheet, name, source) for uid, name in students},
             frozenset(r.path for r in sheet.randomise))
 

@@ -57,7 +57,8 @@ def export_variants(course: str, lab_id: str, user: CurrentUser, db: DbSession, 
     if sheets.publication_of(db, lab_id, course_id) is None:
         raise NotFound(f"{lab_id} is not published to {course}.")
     source = sheets.variant_source(db, key, lab_id, course_id)
-    students = db.scalars(select(User.username).where(User.course_id == course_id, User.role == "student")
+    students = db.scalars(select(User.username).where(User.course_id == course_id, User.role == "student",
+                                                         User.removed_at.is_(None))
                           .order_by(User.username))
     data = [VariantExport(student=name, variant=labs.draw_variant(sheet, name, source),
                           noise_seed=source.seed(sheet, name, ""), specs=labs.draw_specs(sheet, name, source))

@@ -11,15 +11,18 @@ from pathlib import Path
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
 from sqlalchemy import create_engine, inspect, text
 
 from app import bootstrap
-from app.db import Database
+from app.db import Database, alembic_config
 from app.models import Base
 
 PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 TABLES = {"courses", "users", "auth_tokens", "live_sessions", "login_failures", "lab_sheets", "lab_publications",
           "lab_variants", "submissions", "grade_overrides", "hardware_rigs", "rig_bookings"}
+#: The newest revision, as the migrations themselves say (one line of history, no branches).
+HEAD = ScriptDirectory.from_config(alembic_config()).get_current_head()
 
 
 @pytest.fixture(params=["sqlite", "postgres"])
@@ -51,7 +54,7 @@ def _tables(db: Database) -> set[str]:
 def test_empty_to_head_to_base(database: Database):
     assert _tables(database) == set()
     database.migrate()
-    assert database.revision() == "0005"
+    assert database.revision() == HEAD
     assert _tables(database) == TABLES
     with database.engine.connect() as conn:
         # What the models declare is what the migrations made: no column, index or type apart.
@@ -85,7 +88,7 @@ def test_a_database_from_before_migrations_is_adopted(database: Database):
         conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
                           "VALUES (1, 'veteran', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
     database.migrate()
-    assert database.revision() == "0005"
+    assert database.revision() == HEAD
     with database.engine.connect() as conn:
         assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
@@ -115,3 +118,9 @@ def test_keyed_variants_give_each_existing_publication_its_own_salt(database: Da
     database.downgrade("0004")
     assert "variant_salt" not in {c["name"] for c in inspect(database.engine).get_columns("lab_publications")}
     assert "publication_id" not in {c["name"] for c in inspect(database.engine).get_columns("lab_variants")}
+
+
+def test_the_migrations_are_one_line_of_history_numbered_in_order():
+    script = ScriptDirectory.from_config(alembic_config())
+    revisions = [r.revision for r in script.walk_revisions()][::-1]
+    assert revisions == [f"{i:04d}" for i in range(1, len(revisions) + 1)] and revisions[-1] == HEAD

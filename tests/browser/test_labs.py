@@ -328,7 +328,9 @@ def test_an_instructor_adds_students_and_imports_a_csv_roster(browser, lab_serve
         # A header line, a student with a password, one without (made up, shown once), a bad name, a taken name.
         page.fill("#roster-csv", "username,password\nbrian,brian-pass-22\ncleo\nnot a name,whatever1\nada,again-pass-3\n")
         page.click("#import")
-        page.wait_for_selector("#import-result tbody tr", timeout=TIMEOUT_MS)
+        # Each row says how it went as it goes, and the line under the button how far the import is.
+        page.wait_for_selector("#import-progress:has-text('done')", timeout=TIMEOUT_MS)
+        page.wait_for_selector("#import-progress:has-text('2 of 4 added.')", timeout=TIMEOUT_MS)
         results = page.eval_on_selector_all("#import-result tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))")
         by_name = {r[0]: r for r in results}
         assert by_name["brian"][2] == "added" and by_name["cleo"][2] == "added"
@@ -343,6 +345,28 @@ def test_an_instructor_adds_students_and_imports_a_csv_roster(browser, lab_serve
         r = httpx.post(f"{lab_server.base_url}/api/v1/auth/token", data={"username": "cleo", "password": made_up})
         assert r.status_code == 200, r.text
         shots(page, "instructor-roster-import")
+        # Leaving before the made-up passwords are downloaded: the page asks first (they are shown only here).
+        asked: list[str] = []
+        page.once("dialog", lambda d: (asked.append(d.type), d.dismiss()))
+        page.close(run_before_unload=True)
+        page.wait_for_timeout(500)
+        assert asked == ["beforeunload"] and not page.is_closed()
+        with page.expect_download():
+            page.click("#new-passwords")
+        # Brian forgot his password: a new one, shown once beside his name, and it is the one that works now.
+        page.click("#roster-table tr[data-user=brian] button[data-action=password]")
+        page.wait_for_selector("#roster-table tr[data-user=brian] .new-password code", timeout=TIMEOUT_MS)
+        fresh = page.inner_text("#roster-table tr[data-user=brian] .new-password code")
+        token = f"{lab_server.base_url}/api/v1/auth/token"
+        assert httpx.post(token, data={"username": "brian", "password": "brian-pass-22"}).status_code == 401
+        assert httpx.post(token, data={"username": "brian", "password": fresh}).status_code == 200
+        # Cleo left the course: marked, not deleted, and she cannot log in.
+        page.once("dialog", lambda d: d.accept())
+        page.click("#roster-table tr[data-user=cleo] button[data-action=remove]")
+        page.wait_for_selector("#roster-table tr.removed[data-user=cleo]", timeout=TIMEOUT_MS)
+        assert "removed" in page.inner_text("#roster-table tr[data-user=cleo]")
+        assert httpx.post(token, data={"username": "cleo", "password": made_up}).status_code == 401
+        shots(page, "instructor-roster-reset-remove")
         assert not errors, errors
     finally:
         context.close()
