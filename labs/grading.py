@@ -47,12 +47,15 @@ class Plot:
     t: list[float]
     series: dict[str, list[float]]
     envelope: dict[str, list[float]] = field(default_factory=dict)
+    #: The control voltage u (V) over the same times, when the rig records one: a run that missed its
+    #: envelope because the amplifier saturated shows it flat at the limit.
+    control: list[float] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         # Not dataclasses.asdict: it deep-copies every float of the series one by one, a third of a
         # queued grade's time; these lists are made for this document and shared with nothing.
         return {"scenario": self.scenario, "hidden": self.hidden, "t": self.t, "series": dict(self.series),
-                "envelope": dict(self.envelope)}
+                "envelope": dict(self.envelope), "control": self.control}
 
 
 @dataclass(frozen=True)
@@ -154,9 +157,10 @@ def _plots(task: Task, runs: list[ScenarioRun], specs: Mapping[str, float]) -> l
         if r.baseline is not None:
             series[f"{signal} (baseline)"] = r.baseline[signal][keep]
         env = _envelope(task, t, series["reference"], specs) if "reference" in series else {}
+        control = _downsample(r.trace["control"][keep], stride) if "control" in r.trace and signal != "control" else []
         plots.append(Plot(r.scenario.name, r.scenario.hidden, _downsample(t, stride),
                           {k: _downsample(v, stride) for k, v in series.items()},
-                          {k: _downsample(v, stride) for k, v in env.items()}))
+                          {k: _downsample(v, stride) for k, v in env.items()}, control))
     return plots
 
 

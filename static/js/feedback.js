@@ -105,14 +105,29 @@ export function drawRun(container, plot, uPlot, units = {}, width = 520) {
     box.append(el("p", { class: "plot-error", text: "The plot cannot be drawn: uPlot is not installed on the server." }));
     return null;
   }
+  // The two charts of one run share a cursor: the control voltage under the response shows saturation.
+  const sync = { key: `run-${plot.scenario}-${Math.random().toString(36).slice(2)}` };
   const chart = new uPlot({
     width, height: 200,
     legend: { show: true, live: true },
-    cursor: { drag: { x: false, y: false } },
+    cursor: { drag: { x: false, y: false }, sync },
     scales: { x: { time: false } },
     axes: [{ values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: 56 }],
     series,
   }, data, box);
+  if (plot.control?.length) {
+    const volts = el("div", { class: "run-control" });
+    box.append(volts);
+    new uPlot({
+      width, height: 110,
+      legend: { show: true, live: true },
+      cursor: { drag: { x: false, y: false }, sync },
+      scales: { x: { time: false } },
+      axes: [{ values: (u, ticks) => ticks.map((t) => `${+t.toFixed(2)} s`) }, { size: 56 }],
+      series: [{ label: "t", value: (u, v) => (v == null ? "—" : `${v.toFixed(3)} s`) },
+        { label: "control voltage u", stroke: "#2ca02c", width: 1.25, value: (u, v) => (v == null ? "—" : `${fmt(v, 3)} V`) }],
+    }, [plot.t, plot.control], volts);
+  }
   return chart;
 }
 

@@ -193,6 +193,9 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         assert page.input_value("#rig-rig-motor-gain_rad_s_per_v") == ""
         lab_session = page.evaluate("() => window.__lab.panel.session")
         assert lab_session["lab"] == "system_id"
+        # The rig's charts beside the sheet are tall enough to read a step from (they were ~70 px strips).
+        heights = page.eval_on_selector_all(".lab-plots .plot", "els => els.map(e => e.getBoundingClientRect().height)")
+        assert heights and min(heights) >= 110, heights
         page.click("#run")
         page.wait_for_function("() => window.__lab.panel.session.status === 'running'", timeout=TIMEOUT_MS)
 
@@ -257,6 +260,10 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         legend = page.eval_on_selector_all(f"{task} .run-plot:first-child .u-legend th",
                                            "els => els.map(e => e.textContent.trim())")
         assert "velocity" in legend and any(name.startswith("envelope") for name in legend), legend
+        # Under each run, the control voltage it took (a saturated amplifier shows flat at its limit).
+        volts = page.eval_on_selector_all(f"{task} .run-plot:first-child .run-control .u-legend th",
+                                          "els => els.map(e => e.textContent.trim())")
+        assert "control voltage u" in volts, volts
         assert page.locator(f"{task} table.checks tbody tr").count() >= 3
         page.locator(f"{task} .feedback").scroll_into_view_if_needed()
         shots(page, "student-setup-graded-with-envelope")

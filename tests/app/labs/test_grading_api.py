@@ -77,6 +77,10 @@ def test_the_served_grade_is_the_offline_grade_with_checks_and_plots(course):
     assert {"overshoot", "settling", "steady-state error"} <= names
     assert all({"value", "points", "passed", "feedback"} <= set(c) for c in graded["checks"])
     assert graded["plots"] and graded["plots"][0]["t"]
+    # Each run's control voltage beside its response, on the same times, inside the amplifier's ±10 V.
+    plot = graded["plots"][0]
+    assert len(plot["control"]) == len(plot["t"]) and max(abs(u) for u in plot["control"]) <= 10.0
+    assert max(abs(u) for u in plot["control"]) > 0.1  # a step asks the motor for something
     assert graded["provenance"]["sheet"] == course["lab"]
     # The student's own parameters stay theirs to measure; their instructor sees the whole provenance.
     assert "variant" not in graded["provenance"] and "seeds" not in graded["provenance"]
