@@ -45,6 +45,9 @@ export const CHART_SETS = {
       ["load", COLOURS.brake, ["load_torque"], (s) => s.load_torque]] },
     { id: "transducer", title: "Torque transducer", series: [
       ["transducer", COLOURS.lc, ["transducer_torque"], (s) => s.transducer_torque]] },
+    // Where the backlash is: the drive's angle ahead of the load's (zero for a load without backlash).
+    { id: "gap", title: "Backlash: drive − load angle", series: [
+      ["θd − θL", COLOURS.meas, ["gap"], (s) => s.gap]] },
   ],
 };
 export const CHARTS = CHART_SETS.fractional;

@@ -56,8 +56,8 @@ export const OVERLAYS = {
     readout: (data, _setup, units) => `t = ${newest(data, units, "t", 2)} · ` +
       `ω = ${newest(data, units, "velocity", 2)} · drive ${newest(data, units, "drive_torque", 1)} · ` +
       `transducer ${newest(data, units, "transducer_torque", 1)}`,
-    unitNote: () => "Torques in N·m, currents in A, speed in rad/s: everything is SI. The gap is the backlash " +
-      "shaft's twist beyond its free play (rad).",
+    unitNote: () => "Torques in N·m, currents in A, speed in rad/s: everything is SI. The backlash chart is the " +
+      "drive's angle ahead of the load's (rad): inside ± the half-gap the shaft is slack and passes no torque.",
     viewHint: "The drive and load machines turn with the measured angle; the load machine glows with its " +
       "current; the emulated flywheel and the backlash jaw show the load the drive feels.",
   },

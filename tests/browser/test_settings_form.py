@@ -23,7 +23,7 @@ DISPLAY_UNITS = {"rig.sample_period_s": "ms"}
 CHARTS = {"fractional": ["Angle [rad]", "Speed [rad/s]", "Control voltage [V]", "Brake torque [N·m]",
                          "Load cell (as torque) [oz-in]"],
           "dynamic": ["Angle [rad]", "Speed [rad/s]", "Armature voltages [V]", "Machine torques [N·m]",
-                      "Torque transducer [N·m]"]}
+                      "Torque transducer [N·m]", "Backlash: drive − load angle [rad]"]}
 
 
 def chart_titles(page) -> list[str]:
@@ -120,6 +120,9 @@ def test_the_dynamic_rig_sets_its_load_with_units_and_shows_its_own_captions(bro
         # The readout's units are the columns' as GET /rigs serves them.
         assert re.fullmatch(r"t = \S+ s · ω = \S+ rad/s · drive \S+ N·m · transducer \S+ N·m",
                             page.inner_text("#readout")), page.inner_text("#readout")
+        # The backlash chart shows where the drive is in the gap: its angle ahead of the load's, not zero.
+        gap = page.evaluate("() => window.__bench.plots.latest.gap")
+        assert gap is not None and gap != 0.0
         page.click("#stop")
         shots(page, "dynamic-backlash")
     finally:
