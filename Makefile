@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# uPlot for the lab bench's plots and Swagger UI for /docs, from the npm registry (not committed).
+# uPlot for the lab bench's plots, CodeMirror for the sheet editor and Swagger UI for /docs, from the npm registry
+# (not committed).
 # --ignore-scripts: neither needs one, and swagger-ui-dist's @scarf/scarf would phone home.
 $(NODE_STAMP): package.json package-lock.json
 	npm ci --ignore-scripts --no-audit --no-fund --loglevel=error

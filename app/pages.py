@@ -9,15 +9,22 @@ that says so rather than a page that silently draws no plots. Swagger UI
 for ``/docs`` comes the same way (``/static/vendor/swagger-ui/``), so the
 API's page works on a machine without internet, where FastAPI's default
 would fetch it from a CDN.
+
+CodeMirror 6, the instructor's sheet editor, is many small ES modules that
+import each other by bare name (``import … from "@codemirror/state"``): the
+instructor page carries an import map, written here from :data:`ESM`, that
+resolves each name to ``/static/vendor/esm/<name>.js`` (still no bundler);
+missing, they are a 503 too and the page edits in a plain textarea.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from fastapi import APIRouter
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import FileResponse, JSONResponse, RedirectResponse, Response
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
 
 ROOT = Path(__file__).resolve().parents[1]
 STATIC_DIR = ROOT / "static"
@@ -30,6 +37,21 @@ VENDOR = {
                    {"swagger-ui-bundle.js", "swagger-ui.css", "favicon-32x32.png"}, "Swagger UI"),
 }
 SWAGGER = "/static/vendor/swagger-ui"
+#: Every package of the sheet editor's module graph (package.json names the six the page imports; npm brings the
+#: rest), each with its entry file under node_modules/<name>/. A test walks the files' imports: none is left out.
+ESM = {
+    **{f"@codemirror/{name}": "dist/index.js" for name in (
+        "state", "view", "language", "commands", "lang-yaml", "lang-markdown",
+        # lang-markdown highlights HTML and the code blocks' CSS and JavaScript; those bring autocomplete
+        "lang-html", "lang-css", "lang-javascript", "autocomplete", "streamparser")},
+    **{f"@lezer/{name}": "dist/index.js" for name in (
+        "common", "highlight", "lr", "yaml", "markdown", "html", "css", "javascript")},
+    "@marijn/find-cluster-break": "src/index.js",
+    "crelt": "index.js",
+    "style-mod": "src/style-mod.js",
+    "w3c-keyname": "index.js",
+}
+ESM_URL = "/static/vendor/esm"
 
 _TYPES = {
     ".html": "text/html; charset=utf-8",
@@ -76,10 +98,21 @@ def lab_page(lab_id: str) -> Response:
     return _file(STATIC_DIR / "lab.html")
 
 
+def import_map() -> str:
+    """The ``<script type="importmap">`` that lets the page's modules import CodeMirror's packages by name."""
+    imports = {name: f"{ESM_URL}/{name}.js" for name in ESM}
+    return f'<script type="importmap">{json.dumps({"imports": imports}, indent=1)}</script>'
+
+
+#: Where instructor.html takes the import map (a page without it just edits in its textarea).
+IMPORT_MAP_SLOT = "<!-- import map: app/pages.py -->"
+
+
 @router.get("/instructor")
 def instructor_page() -> Response:
     """The instructor's page: roster, lab sheets, gradebook, sessions (the API refuses it to students)."""
-    return _file(STATIC_DIR / "instructor.html")
+    html = (STATIC_DIR / "instructor.html").read_text(encoding="utf-8").replace(IMPORT_MAP_SLOT, import_map())
+    return HTMLResponse(html, headers=_HEADERS)
 
 
 @router.get("/docs")
@@ -106,6 +139,20 @@ def reference_source(name: str) -> Response:
     if name not in REFERENCES:
         return _error(404, "not_found", f"No reference {name}.md.")
     return FileResponse(ROOT / "docs" / f"{name}.md", media_type="text/markdown; charset=utf-8", headers=_HEADERS)
+
+
+# Before the route below: a scoped name ("@codemirror/state.js") has a slash in it.
+@router.get(ESM_URL + "/{name:path}")
+def esm_module(name: str) -> Response:
+    """One package of the sheet editor's module graph; 503 with the fix if ``npm ci`` was not run."""
+    package = name.removesuffix(".js")
+    if not name.endswith(".js") or package not in ESM:
+        return _error(404, "not_found", f"No vendored module {name}.")
+    path = ROOT / "node_modules" / package / ESM[package]
+    if not path.is_file():
+        return _error(503, "vendor_missing", "CodeMirror (the sheet editor) is not installed: "
+                                             "run `npm ci` in the repository root (see README).")
+    return _file(path)
 
 
 @router.get("/static/vendor/{package}/{name}")

@@ -6,9 +6,10 @@ import { initGradebook, refreshGradebook } from "./gradebook.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage, topBar } from "./page.js";
 import { initRigs, refreshRigs, setRigStudents } from "./rigadmin.js";
 import { initRoster, refreshRoster } from "./roster.js";
-import { initSheets, setStudents } from "./sheets.js";
+import { initSheets, setStudents, sheetsState } from "./sheets.js";
 
-const state = { user: null, tab: "sheets", ready: false };
+// sheets: the sheet tab's state, its editor among it (the browser tests read the editor's text there).
+const state = { user: null, tab: "sheets", ready: false, sheets: sheetsState };
 window.__instructor = state;
 
 const LOADERS = {

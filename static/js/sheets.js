@@ -6,6 +6,7 @@
 import { ApiError, describe, get, post, put } from "./api.js";
 import { $, el, showMessage, when } from "./page.js";
 import { answerForm } from "./answerform.js";
+import { sheetEditor } from "./sheeteditor.js";
 import { runAudit } from "./audit.js";
 import { renderSheet, specBox } from "./sheetview.js";
 
@@ -38,7 +39,7 @@ tasks:
 Step the amplifier's voltage and find your motor's gain K.
 `;
 
-const state = { user: null, labs: [], current: null, issues: [], students: [] };
+const state = { user: null, labs: [], current: null, issues: [], students: [], editor: null };
 export const sheetsState = state;
 
 /**
@@ -55,52 +56,21 @@ export function issuesOf(error) {
   return found.length ? found : [{ line: null, field: error.field ?? "", message: text }];
 }
 
-function lineCount() {
-  return $("source").value.split("\n").length;
-}
-
-/** The gutter's numbers, error lines marked; the textarea is as tall as its text, so both scroll as one. */
-function renderGutter() {
-  const bad = new Map(state.issues.filter((i) => i.line).map((i) => [i.line, i]));
-  const n = lineCount();
-  const gutter = $("gutter");
-  gutter.replaceChildren(...Array.from({ length: n }, (_, k) => {
-    const issue = bad.get(k + 1);
-    const span = el("span", { class: issue ? "err" : undefined, title: issue ? `${issue.field}: ${issue.message}` : undefined,
-      "data-line": String(k + 1), text: String(k + 1) });
-    return el("div", {}, span);
-  }));
-  const area = $("source");
-  area.style.height = "auto";
-  area.style.height = `${area.scrollHeight}px`;
-}
-
-/** Put the cursor on line `n` and scroll it into view. */
-function goToLine(n) {
-  const area = $("source");
-  const lines = area.value.split("\n");
-  const start = lines.slice(0, n - 1).reduce((a, l) => a + l.length + 1, 0);
-  area.focus();
-  area.setSelectionRange(start, start + (lines[n - 1]?.length ?? 0));
-  const lineH = parseFloat(getComputedStyle(area).lineHeight) || 17;
-  $("editor").scrollTop = Math.max(0, (n - 4) * lineH);
-}
-
 function showIssues(issues) {
   state.issues = issues;
   $("issues").replaceChildren(...issues.map((i) => el("li", {},
-    i.line ? el("a", { href: "#", text: `line ${i.line}`, onclick: (e) => { e.preventDefault(); goToLine(i.line); } }) : "",
+    i.line ? el("a", { href: "#", text: `line ${i.line}`, onclick: (e) => { e.preventDefault(); state.editor.goTo(i.line); } }) : "",
     `${i.line ? ": " : ""}${i.field ? `${i.field}: ` : ""}${i.message}`)));
-  renderGutter();
+  state.editor.mark(issues);
 }
 
 function sourceId() {
-  const m = /^id:\s*([^\s#]+)/m.exec($("source").value);
+  const m = /^id:\s*([^\s#]+)/m.exec(state.editor.text());
   return m ? m[1].replace(/^["']|["']$/g, "") : null;
 }
 
 async function validate() {
-  const source = $("source").value;
+  const source = state.editor.text();
   try {
     const result = await post("/labs/validate", { source });
     showIssues([]);
@@ -119,13 +89,13 @@ async function validate() {
 }
 
 async function save() {
-  const source = $("source").value;
+  const source = state.editor.text();
   const id = sourceId();
   const stored = id && state.labs.find((l) => l.id === id);
   const exists = Boolean(stored);
   if (stored?.builtin) {
     $("save-state").textContent = `${id} is a built-in sheet: change its id (line ${
-      $("source").value.split("\n").findIndex((l) => l.startsWith("id:")) + 1}) to save your copy.`;
+      source.split("\n").findIndex((l) => l.startsWith("id:")) + 1}) to save your copy.`;
     return null;
   }
   try {
@@ -147,11 +117,11 @@ async function save() {
 
 async function loadSource(id) {
   if (!id) {
-    $("source").value = TEMPLATE;
+    state.editor.setText(TEMPLATE);
   } else {
     try {
       const got = await get(`/labs/${encodeURIComponent(id)}/source`);
-      $("source").value = typeof got === "string" ? got : got.source;
+      state.editor.setText(typeof got === "string" ? got : got.source);
     } catch (error) {
       showMessage(`The sheet's text cannot be loaded: ${describe(error)}`);
       return;
@@ -281,13 +251,12 @@ export function setStudents(students) {
 export async function initSheets(user) {
   state.user = user;
   $("pub-course").value = user.course ?? "";
-  $("source").value = TEMPLATE;
-  $("source").addEventListener("input", renderGutter);
+  state.editor = await sheetEditor(TEMPLATE);
   $("sheet-pick").addEventListener("change", (e) => loadSource(e.target.value));
   $("sheet-file").addEventListener("change", async (e) => {
     const file = e.target.files[0];
     if (!file) return;
-    $("source").value = await file.text();
+    state.editor.setText(await file.text());
     $("editing").textContent = `(from ${file.name})`;
     showIssues([]);
   });
@@ -299,6 +268,5 @@ export async function initSheets(user) {
     : showMessage("Pick a sheet in the table (or save one) first."));
   $("redraw").addEventListener("click", redraw);
   $("pub-course").addEventListener("input", exportLink);
-  renderGutter();
   await refresh();
 }

@@ -128,3 +128,41 @@ def shots(tmp_path):
         return path
 
     return save
+
+
+class SheetEditor:
+    """The instructor page's sheet editor as its user meets it, whichever backend it has (CodeMirror, or the
+    textarea when CodeMirror is not installed): type into it, read it, and read which lines carry a mark."""
+
+    def kind(self, page) -> str:
+        return page.evaluate("() => window.__instructor.sheets.editor.kind")
+
+    def text(self, page) -> str:
+        return page.evaluate("() => window.__instructor.sheets.editor.text()")
+
+    def type(self, page, text: str) -> None:
+        """Replace the sheet with ``text`` as a paste would put it (typing key by key, the editor would indent
+        each new line of the YAML itself)."""
+        target = "#editor .cm-content" if self.kind(page) == "codemirror" else "#source"
+        page.click(target)
+        page.keyboard.press("Control+A")
+        page.keyboard.insert_text(text)
+
+    def marked_lines(self, page) -> list[int]:
+        """The line numbers beside which a problem's mark is drawn (read from where each mark is on screen)."""
+        if self.kind(page) == "textarea":
+            return page.eval_on_selector_all("#gutter .err", "els => els.map(e => Number(e.dataset.line))")
+        return page.evaluate("""() => {
+            const top = (e) => Math.round(e.closest('.cm-gutterElement').getBoundingClientRect().top);
+            const numbers = [...document.querySelectorAll('#editor .cm-lineNumbers .cm-gutterElement')]
+              .filter((e) => e.textContent.trim() !== '');
+            return [...document.querySelectorAll('#editor .cm-issues .err')].map((mark) => {
+              const beside = numbers.find((n) => Math.abs(top(n) - top(mark)) <= 1);
+              return beside ? Number(beside.textContent) : null;
+            });
+        }""")
+
+
+@pytest.fixture
+def sheet_editor() -> SheetEditor:
+    return SheetEditor()

@@ -68,7 +68,7 @@ def line_of(text: str, needle: str) -> int:
     return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
-def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, lab_server, shots):
+def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, lab_server, sheet_editor, shots):
     context, page, errors = open_page(browser)
     try:
         log_in_at_bench(page, lab_server, "instructor")
@@ -83,25 +83,24 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         assert "demo" in page.inner_text("#sheet-table tr[data-lab=pid_tuning]")
 
         # The page's template with an unknown rig: the error is shown at that line, in the list and the gutter.
-        source = page.input_value("#source")
+        source = sheet_editor.text(page)
         bad = source.replace("rig: fractional", "rig: tractor")
-        page.fill("#source", bad)
+        sheet_editor.type(page, bad)
         page.click("#validate")
         page.wait_for_selector("#issues li", timeout=TIMEOUT_MS)
         rig_line = line_of(bad, "rig: tractor")
         issues = page.inner_text("#issues")
         assert f"line {rig_line}" in issues and "rig" in issues, issues
-        marked = page.eval_on_selector_all("#gutter .err", "els => els.map(e => Number(e.dataset.line))")
-        assert marked == [rig_line], marked
+        assert sheet_editor.marked_lines(page) == [rig_line]
         shots(page, "instructor-sheet-error-at-its-line")
 
         # Fixed: valid, saved, listed. (Its body has raw HTML and a script link: shown as text, not run.)
         source += '\n<img src=x onerror="window.__xss = 1"> and [a link](javascript:window.__xss=2)\n'
-        page.fill("#source", source)
+        sheet_editor.type(page, source)
         page.click("#validate")
         page.wait_for_function("() => document.getElementById('save-state').textContent.startsWith('Valid')",
                                timeout=TIMEOUT_MS)
-        assert page.locator("#gutter .err").count() == 0 and page.locator("#issues li").count() == 0
+        assert sheet_editor.marked_lines(page) == [] and page.locator("#issues li").count() == 0
         page.click("#save")
         page.wait_for_selector("#sheet-table tr[data-lab=my_lab]", timeout=TIMEOUT_MS)
         assert "Saved my_lab" in page.inner_text("#save-state")
@@ -151,12 +150,13 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         from labs.builtin import sheet_path
 
         page.set_input_files("#sheet-file", str(sheet_path("sampling")))
-        page.wait_for_function("() => document.getElementById('source').value.includes('id: sampling')", timeout=TIMEOUT_MS)
+        page.wait_for_function("() => window.__instructor.sheets.editor.text().includes('id: sampling')",
+                               timeout=TIMEOUT_MS)
         assert "sheet.md" in page.inner_text("#editing")
         page.select_option("#sheet-pick", "pid_tuning")
-        page.wait_for_function("() => document.getElementById('source').value.includes('id: pid_tuning')",
+        page.wait_for_function("() => window.__instructor.sheets.editor.text().includes('id: pid_tuning')",
                                timeout=TIMEOUT_MS)
-        assert page.input_value("#source") == sheet_path("pid_tuning").read_text(encoding="utf-8")
+        assert sheet_editor.text(page) == sheet_path("pid_tuning").read_text(encoding="utf-8")
         page.click("#save")
         page.wait_for_function("() => document.getElementById('save-state').textContent.includes('built-in')",
                                timeout=TIMEOUT_MS)

@@ -1,6 +1,7 @@
 """The bench's page and static files (app/pages.py): served plainly, nothing outside static/,
 a 503 that says what to run when uPlot was never installed, and /docs with no CDN."""
 
+import json
 import re
 
 import httpx
@@ -88,3 +89,49 @@ def test_one_oz_in_conversion_on_the_page():
     defining = [name for name, text in js.items() if "7.0616" in text]
     assert defining == ["units.js"]
     assert sum(text.count("function loadcellTorqueOzIn") for text in js.values()) == 1
+
+
+#: A static import or re-export's module name: CodeMirror's files have one such statement a line.
+IMPORT = re.compile(r"""^\s*(?:import|export)\s+(?:[^'";()=]*?\bfrom\s*)?['"]([^'"]+)['"]""", re.M)
+
+
+def test_the_sheet_editor_imports_codemirror_by_the_import_map_on_the_instructor_page(client):
+    html = client.get("/instructor").text
+    found = re.search(r'<script type="importmap">(.*?)</script>', html, re.S)
+    assert found and pages.IMPORT_MAP_SLOT not in html
+    imports = json.loads(found.group(1))["imports"]
+    assert set(imports) == set(pages.ESM)
+    # Before the page's module: an import map after it would not be used.
+    assert html.index('type="importmap"') < html.index('src="/static/js/instructor.js"')
+    for name in ("@codemirror/view", "@lezer/yaml", "style-mod"):
+        r = client.get(imports[name])
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript"), name
+        assert "export" in r.text
+    assert client.get("/static/vendor/esm/left-pad.js").status_code == 404
+    assert client.get("/static/vendor/esm/@codemirror/view").status_code == 404
+
+
+def test_every_module_the_editor_reaches_is_in_the_import_map():
+    """Walk the imports from cmeditor.js through node_modules: a package an upgrade adds to the graph must be added
+    to pages.ESM, or the editor would fail to load in the browser (and fall back to the textarea)."""
+    if not all((pages.ROOT / "node_modules" / name / entry).is_file() for name, entry in pages.ESM.items()):
+        pytest.fail("CodeMirror is not installed: the set-up runs `npm ci` (make test does)")
+    seen: set[str] = set()
+    todo = IMPORT.findall((pages.STATIC_DIR / "js" / "cmeditor.js").read_text())
+    assert "@codemirror/lang-yaml" in todo  # the pattern does read the editor's imports
+    while todo:
+        name = todo.pop()
+        assert name in pages.ESM, f"{name} is imported but not served: add it to app/pages.py ESM"
+        if name in seen:
+            continue
+        seen.add(name)
+        todo += IMPORT.findall((pages.ROOT / "node_modules" / name / pages.ESM[name]).read_text())
+    assert seen == set(pages.ESM), set(pages.ESM) - seen  # nor is anything served that nothing imports
+
+
+def test_missing_codemirror_is_a_503_saying_what_to_run(client, monkeypatch):
+    monkeypatch.setitem(pages.ESM, "@codemirror/view", "not-installed.js")
+    r = client.get("/static/vendor/esm/@codemirror/view.js")
+    assert r.status_code == 503
+    body = r.json()["error"]
+    assert body["code"] == "vendor_missing" and "CodeMirror" in body["message"] and "npm ci" in body["message"]
