@@ -13,6 +13,8 @@ import textwrap
 from typing import Any
 
 from . import metrics as MX
+from .checks import judge
+from .reader import parse_sheet
 from .schema import FEEDBACK_MEANINGS, SHEET
 from .schema_types import Key, Model, OneKey, Type
 
@@ -40,8 +42,10 @@ EXAMPLE = textwrap.dedent("""\
         checks:
           - {name: K, metric: answer, args: {field: K}, target: {truth: motor_gain}, tolerance: 3%, points: 4}
       - id: speed_step
-        title: A speed step without much overshoot
+        title: A speed step with your own overshoot
         points: 6
+        specs:
+          overshoot: {range: [5, 15], unit: "%", label: Overshoot, digits: 2}
         submit:
           setup: {allowed: [controller.pid]}
         run:
@@ -52,7 +56,8 @@ EXAMPLE = textwrap.dedent("""\
             - {name: under a brake load, hidden: true, seed: 2, changes: {load.profile.offset: 1.0}}
           plot: {signal: velocity}
         checks:
-          - {name: overshoot, metric: overshoot_pct, args: {signal: velocity, start_s: 0.2}, at_most: 10, points: 3}
+          - {name: overshoot, metric: overshoot_pct, args: {signal: velocity, start_s: 0.2},
+             target: {spec: overshoot}, tolerance: 1.5, points: 3}
           - {name: settling, metric: settling_time_s, args: {signal: velocity, start_s: 0.2}, at_most: 0.8,
              points: 3}
     ---
@@ -60,6 +65,53 @@ EXAMPLE = textwrap.dedent("""\
 
     The Markdown below the front matter is what the student reads.
     """)
+
+
+#: The example, piece by piece: what each part of a sheet is for, in the order a sheet grades.
+WALKTHROUGH = [
+    ("The variant", "`fixes` are settings every student's rig has and cannot change (here a 1 ms control period "
+     "and a PID controller). `randomise` draws each student's own value of a setting, their variant, which "
+     "the server draws once per student and keeps (here their motor's gain, within ±10 % of the rig's): "
+     "that is what they measure. The sheet's `seed` draws the variants of offline grading and tests."),
+    ("Tasks and what is submitted", "A task is what the student submits once per attempt and what it is worth. "
+     "`submit` says what that is: `answer` fields (numbers they measured), a `setup` of the settings they may "
+     "change (`allowed`), a `recording` of their own rig, or `code`. `gain` asks for one number, K; "
+     "`speed_step` for the gains of the speed loop."),
+    ("Checks", "A check measures one number with a metric and compares it in exactly one way: `at_most`, "
+     "`at_least`, a `band`, or a `target` with a `tolerance` (a number, or a percentage like `3%`). Its "
+     "`points` are given if it passes; a task's checks add up to its `points`. The student reads a sentence "
+     "with the number in it, such as {overshoot_sentence} (a check's `feedback` may word it otherwise)."),
+    ("Metrics", "What a check measures, from the [table below](#metrics): `answer` reads an answer field "
+     "(`args: {field: K}`); `overshoot_pct` and `settling_time_s` read a run's trace (`args: {signal: velocity, "
+     "start_s: 0.2}`: the column and when the step starts). A check's `args` are its metric's keywords; Validate "
+     "names one that is missing or unknown."),
+    ("Truths", "A check's `target: {truth: NAME}` compares with the student's own variant, not a number on the "
+     "sheet: `motor_gain` is their randomised `rig.motor.gain_rad_s_per_v`, so K passes within 3 % of *their* "
+     "motor's gain. The [truths](#truths) are the values a check can compare with; the student never reads one "
+     "that they are meant to measure."),
+    ("Scenarios", "A setup or code task is graded by running the submission: `run` gives the length, the "
+     "`base` settings every run starts from (over the fixes and the student's setup), and one or more "
+     "`scenarios`, each a run with its own noise `seed` and `changes`. The student runs the visible one; a "
+     "`hidden` one (here a brake load) checks that the gains hold beyond what they tuned on. A check applies "
+     "to every scenario unless its `scenarios` names some."),
+    ("Specs", "A spec is a number of the task's specification drawn per student and shown on their task (here "
+     "`overshoot`, their own overshoot in 5–15 %, kept to 2 digits). A check compares with it by "
+     "`{spec: NAME}` in `at_most`, `at_least` or `target` (here `target: {spec: overshoot}`, ± 1.5 points), so "
+     "a classmate's gains, tuned for another overshoot, do not pass."),
+]
+
+
+def _overshoot_sentence() -> str:
+    """What the grader says of the example's overshoot check when a student whose spec is 9.5 % gets 12.1 %."""
+    check = parse_sheet(EXAMPLE).task("speed_step").checks[0]
+    return f'"{judge(check, 12.1, truth=9.5, scenario="the 5 rad/s step").feedback}"'
+
+
+def walkthrough() -> list[str]:
+    lines = ["## The example, piece by piece", ""]
+    for title, text in WALKTHROUGH:
+        lines += [f"**{title}.** {text.replace('{overshoot_sentence}', _overshoot_sentence())}", ""]
+    return lines
 
 
 def _anchor(model: Model) -> str:
@@ -162,6 +214,7 @@ def markdown() -> str:
              "problem of a sheet with its line and field. Setting paths, units and valid ranges are the rig's "
              "([settings.md](./settings.md)); a sheet never restates them.", "",
              "## A worked example", "", "```markdown", EXAMPLE.rstrip(), "```", "",
+             *walkthrough(),
              "## Keys", "",
              "A key left out, or null, takes its default. A key a mapping does not declare is an error.", ""]
     for m in _models(SHEET):

@@ -30,6 +30,21 @@ def test_it_names_every_key_metric_and_truth_and_its_example_is_a_good_sheet():
     assert [t.kind for t in sheet.tasks] == ["answer", "setup"]
 
 
+def test_its_example_is_explained_piece_by_piece_by_the_names_it_uses():
+    text = markdown()
+    section = text.split("## The example, piece by piece")[1].split("## Keys")[0]
+    for part in ("Checks", "Metrics", "Truths", "Scenarios", "Specs"):
+        assert f"**{part}.**" in section, part
+    sheet = labs.parse_sheet(EXAMPLE)
+    checks = [c for t in sheet.tasks for c in t.checks]
+    specs = {s.name for t in sheet.tasks for s in t.specs}
+    named = {c.metric for c in checks} | {c.truth for c in checks if c.truth} | specs
+    assert {"answer", "motor_gain", "overshoot"} <= named  # the example has a truth and a spec to explain
+    assert [n for n in sorted(named) if f"`{n}`" not in section] == []
+    # The feedback sentence quoted is the grader's own for the example's overshoot check.
+    assert '"Overshoot 12.1 % — 9.5 % ± 1.5 % asked (the 5 rad/s step)"' in section
+
+
 def test_the_api_docs_and_the_sheet_editor_link_to_it():
     assert "(lab-sheets.md)" in (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
     page = (ROOT / "static" / "instructor.html").read_text(encoding="utf-8")
