@@ -40,7 +40,8 @@ EXAMPLE = textwrap.dedent("""\
           answer:
             K: {type: number, unit: (rad/s)/V, label: Motor gain K}
         checks:
-          - {name: K, metric: answer, args: {field: K}, target: {truth: motor_gain}, tolerance: 3%, points: 4}
+          - {name: K, metric: answer, args: {field: K}, target: {truth: motor_gain}, tolerance: 3%,
+             points: 4}
       - id: speed_step
         title: A speed step with your own overshoot
         points: 6
@@ -50,16 +51,18 @@ EXAMPLE = textwrap.dedent("""\
           setup: {allowed: [controller.pid]}
         run:
           duration_s: 2.0
-          base: {controller.loop: velocity, reference.kind: step, reference.amplitude: 5.0, reference.start_s: 0.2}
+          base: {controller.loop: velocity, reference.kind: step, reference.amplitude: 5.0,
+                 reference.start_s: 0.2}
           scenarios:
             - {name: the 5 rad/s step, seed: 1}
-            - {name: under a brake load, hidden: true, seed: 2, changes: {load.profile.offset: 1.0}}
+            - {name: under a brake load, hidden: true, seed: 2,
+               changes: {load.profile.offset: 1.0}}
           plot: {signal: velocity}
         checks:
           - {name: overshoot, metric: overshoot_pct, args: {signal: velocity, start_s: 0.2},
              target: {spec: overshoot}, tolerance: 1.5, points: 3}
-          - {name: settling, metric: settling_time_s, args: {signal: velocity, start_s: 0.2}, at_most: 0.8,
-             points: 3}
+          - {name: settling, metric: settling_time_s, args: {signal: velocity, start_s: 0.2},
+             at_most: 0.8, points: 3}
     ---
     # Your motor, and a speed loop for it
 

@@ -134,6 +134,12 @@ def test_an_instructor_types_a_sheet_sees_its_error_at_its_line_and_opens_the_fo
         reference.wait_for_selector("#reference table", timeout=TIMEOUT_MS)
         names = reference.eval_on_selector_all("#reference table code", "els => els.map((e) => e.textContent)")
         assert {"metric", "motor_gain", "scenarios", "answer_relative_error_pct"} <= set(names), names
+        reference.locator("#reference h2", has_text="piece by piece").scroll_into_view_if_needed()
+        shots(reference, "lab-sheet-reference-piece-by-piece")
+        # Its links to its own tables lead there: "the table below" of metrics.
+        reference.click("#reference a[href='#metrics']")
+        reference.wait_for_function("() => Math.abs(document.getElementById('metrics').getBoundingClientRect().top) < 5",
+                                    timeout=TIMEOUT_MS)
         assert errors == []
     finally:
         context.close()
