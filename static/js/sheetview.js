@@ -21,7 +21,11 @@ export async function renderSheet(root, lab, course, variant = null, rig = null)
   // (what the API and the sheet call it) in the tooltip. A path no rig declares shows as itself.
   const declared = Object.fromEntries((rig?.settings ?? []).map((s) => [s.path, s]));
   const named = (k) => (declared[k] ? [el("span", { title: k, text: declared[k].label })] : [el("code", { text: k })]);
-  const valued = (k, v) => [...named(k), ` = ${show(v)}${declared[k]?.unit && typeof v === "number" ? ` ${declared[k].unit}` : ""}`];
+  const shown = (k, v) => (typeof v === "string" ? v
+    : `${show(v)}${declared[k]?.unit && typeof v === "number" ? ` ${declared[k].unit}` : ""}`);
+  const valued = (k, v) => [...named(k), ` = ${shown(k, v)}`];
+  // The instructor's preview of a variant: the path too, as the sheet they write names it.
+  const withPath = (k, v) => [...valued(k, v), " ", el("code", { class: "path", text: k })];
   const deadline = deadlineOf(lab, course);
   const body = el("div", { class: "sheet-body" });
   const rows = [];
@@ -32,7 +36,7 @@ export async function renderSheet(root, lab, course, variant = null, rig = null)
   }
   if (variant && Object.keys(variant).length) {
     rows.push(el("h3", { text: "This student's variant" }), el("ul", {}, ...Object.entries(variant).map(([k, v]) =>
-      el("li", {}, ...valued(k, v)))));
+      el("li", {}, ...withPath(k, v)))));
   } else if (lab.randomised?.length) {
     rows.push(el("h3", { text: "Your own rig" }), el("p", { class: "hint", text: "These parameters of your rig are " +
       "your own (drawn for you, the grader uses the same): measure them on your bench." }),

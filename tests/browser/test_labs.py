@@ -115,7 +115,10 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         assert '<img src=x onerror="window.__xss = 1">' in preview
         assert page.locator("#preview-box img, #preview-box a[href^=javascript]").count() == 0
         assert page.evaluate("() => window.__xss") is None
-        gain = float(preview.split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
+        # Named as the bench's form names it, with its unit, and by the path the sheet uses.
+        line = page.inner_text("#preview-box .variant li:has(code.path:text-is('rig.motor.gain_rad_s_per_v'))")
+        assert line.startswith("Motor gain K = ") and "(rad/s)/V" in line, line
+        gain = float(line.split(" = ")[1].split()[0])
         assert 1.52 * 0.9 <= gain <= 1.52 * 1.1 and gain != 1.52, gain
 
         # Published with a deadline: the table says so, and the student sees it in their lab list.
@@ -135,10 +138,11 @@ def test_an_instructor_writes_validates_previews_and_publishes_a_lab(browser, la
         assert "Redrew demo's variants of my_lab" in page.inner_text("#publish-state")
         page.click("#preview")
         page.wait_for_function("(old) => { const text = document.getElementById('preview-box').innerText;"
-                               " return text !== old && text.includes('rig.motor.gain_rad_s_per_v = ')"
+                               " return text !== old && text.includes('rig.motor.gain_rad_s_per_v')"
                                " && document.querySelector('#preview-box .task') !== null; }", arg=preview,
                                timeout=TIMEOUT_MS)
-        redrawn = float(page.inner_text("#preview-box").split("rig.motor.gain_rad_s_per_v = ")[1].split()[0])
+        line = page.inner_text("#preview-box .variant li:has(code.path:text-is('rig.motor.gain_rad_s_per_v'))")
+        redrawn = float(line.split(" = ")[1].split()[0])
         assert redrawn != gain and 1.52 * 0.9 <= redrawn <= 1.52 * 1.1, (gain, redrawn)
         shots(page, "instructor-variants-redrawn", full_page=True)
         # The export link: every student's variant as the server now draws it (what offline grading reads).
