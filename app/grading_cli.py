@@ -30,7 +30,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _print_grade(doc: dict) -> None:
-    print(f"{doc['lab']}/{doc['task']} attempt {doc['attempt']}: {doc['status']}"
+    spent = f"attempt {doc['attempt']}" if doc.get("attempt") else "no attempt spent"
+    print(f"{doc['lab']}/{doc['task']} {spent}: {doc['status']}"
           + (f", {doc['points']:g}/{doc['max_points']:g} points (score {doc['score']:.3f})"
              if doc.get("points") is not None else ""))
     for c in doc.get("checks") or []:

@@ -6,6 +6,7 @@ CLI call — is re-exported here; the modules behind it are private.
 
 from . import builtin as _builtin  # noqa: F401  (registers the built-in labs' metrics)
 from .builtin import builtin_sheet, builtin_sheets
+from .conditions import BenchConditions, bench_conditions
 from .errors import GraderError, SheetError, SheetIssue, SubmissionFormatError
 from .feedback import hidden_paths, student_view
 from .grading import Grade, grade, submission_schema, visible
@@ -23,8 +24,8 @@ from .variants import (
                        variant_setup,
 )
 
-__all__ = ["AuditThresholds", "GivenVariant", "Grade", "GraderError", "KeyedSource", "LabSheet", "Recording",
-           "SheetError", "SheetIssue", "SheetSeed", "SubmissionFormatError", "Task", "VariantSource",
-           "builtin_sheet", "builtin_sheets", "draw_specs", "draw_variant", "grade", "hidden_paths", "load_sheet",
-           "parse_sheet", "student_view", "submission_schema", "task_specs", "validate_sheet", "variant_setup",
-           "visible"]
+__all__ = ["AuditThresholds", "BenchConditions", "GivenVariant", "Grade", "GraderError", "KeyedSource", "LabSheet",
+           "Recording", "SheetError", "SheetIssue", "SheetSeed", "SubmissionFormatError", "Task", "VariantSource",
+           "bench_conditions", "builtin_sheet", "builtin_sheets", "draw_specs", "draw_variant", "grade",
+           "hidden_paths", "load_sheet", "parse_sheet", "student_view", "submission_schema", "task_specs",
+           "validate_sheet", "variant_setup", "visible"]

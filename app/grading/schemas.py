@@ -72,6 +72,15 @@ class SpecPublic(BaseModel):
                                                   "to run what the grader runs).")
 
 
+class BenchRunPublic(BaseModel):
+    """The task's visible run, for your lab bench: set these and it runs what the grader runs (your settings
+    apart)."""
+
+    scenario: str = Field(description="The scenario's name, as the grade's plot is captioned.")
+    duration_s: float = Field(description="How long the grader runs it, from rest.")
+    setup: dict[str, Any] = Field(description="Flat paths → values the run sets (its reference, load, …).")
+
+
 class TaskPublic(BaseModel):
     id: str
     title: str
@@ -87,6 +96,8 @@ class TaskPublic(BaseModel):
     feedback: Literal["immediately", "score_only", "after_deadline"]
     specs: list[SpecPublic] = Field(default_factory=list, description="Your specification for this task: numbers "
                                     "drawn for you, to meet (they differ between students).")
+    bench: BenchRunPublic | None = Field(None, description="The run the task shows you, to put on your lab bench; "
+                                         "null: it has no run (an answer or a recording task).")
 
 
 class LabSummary(BaseModel):
@@ -114,7 +125,8 @@ class LabPublic(LabSummary):
 class SubmissionAccepted(BaseModel):
     id: str
     status: SubmissionStatus
-    attempt: int
+    attempt: int | None = Field(description="Which of your attempts at the task this one spends (1, 2, …); null: "
+                                "a replay of one that spent none.")
     replayed: bool = Field(False, description="True when an Idempotency-Key found an earlier submission.")
 
     model_config = ConfigDict(json_schema_extra={"examples": [{"id": "5f0c…", "status": "queued", "attempt": 1,
@@ -150,7 +162,8 @@ class SubmissionPublic(BaseModel):
     lab: str
     task: str
     student: str
-    attempt: int
+    attempt: int | None = Field(description="Which of the student's attempts at the task it spent (1, 2, …); "
+                                "null: it spent none (a format error, or the grader's own failure).")
     status: SubmissionStatus
     created_at: Utc
     graded_at: Utc | None

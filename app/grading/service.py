@@ -28,6 +28,7 @@ from ..models import (
 from . import sheets
 from .formats import check_format
 from .schemas import (
+    BenchRunPublic,
     CheckPublic,
     LabPublic,
     LabSummary,
@@ -88,9 +89,22 @@ def deadline_of(task: labs.Task, publication: Publication | None) -> datetime | 
 
 
 def _counted(user_id: int, lab_id: str, task_id: str) -> Any:
-    # A format error found by a worker spends no attempt, like one found at the POST.
+    # A format error found by a worker spends no attempt, like one found at the POST; nor does our own failure
+    # (the grader error's message tells the student so). Queued, running and graded ones are spent.
     return (Submission.user_id == user_id, Submission.lab_id == lab_id, Submission.task_id == task_id,
-            func.coalesce(Submission.error_kind, "") != "format")
+            Submission.error_kind.is_(None))
+
+
+def attempt_number(db: Session, row: Submission) -> int | None:
+    """Which of the student's spent attempts at the task ``row`` is (1, 2, …); None if it spent none.
+
+    The row's own ``attempt`` is its place among everything filed (what keeps two concurrent POSTs from
+    taking the same one); a format error filed before it is not an attempt, so it is not counted here.
+    """
+    if row.error_kind is not None:
+        return None
+    return int(db.scalar(select(func.count()).where(*_counted(row.user_id, row.lab_id, row.task_id),
+                                                    Submission.attempt <= row.attempt)) or 0)
 
 
 def attempts_used(db: Session, user_id: int, lab_id: str, task_id: str) -> tuple[int, datetime | None]:
@@ -115,12 +129,20 @@ def lab_detail(db: Session, record: LabSheetRecord, user: User, key: bytes) -> L
             submission_schema=api_schema(sheet, task), attempts=task.attempts, attempts_used=used,
             attempts_left=None if task.attempts is None else max(0, task.attempts - used),
             cooldown_s=task.cooldown_s, next_submission_at=next_at if next_at and next_at > utcnow() else None,
-            deadline=deadline_of(task, pub), feedback=task.feedback, specs=_specs(task, drawn.get(task.id))))
+            deadline=deadline_of(task, pub), feedback=task.feedback, specs=_specs(task, drawn.get(task.id)),
+            bench=_bench(sheet, task, drawn.get(task.id))))
     base = summary(db, record, user)
     # The student's own values to measure: a drawn value every sample shows (the control period) is not one.
     hidden = sheets.hidden_paths(sheet)
     return LabPublic(**base.model_dump(), markdown=sheet.body, fixed=dict(sheet.fixed),
                      randomised=[r.path for r in sheet.randomise if r.path in hidden], tasks=tasks)
+
+
+def _bench(sheet: labs.LabSheet, task: labs.Task, drawn: dict[str, float] | None) -> BenchRunPublic | None:
+    found = labs.bench_conditions(sheet, task, drawn)
+    if found is None:
+        return None
+    return BenchRunPublic(scenario=found.scenario, duration_s=found.duration_s, setup=dict(found.setup))
 
 
 def _specs(task: labs.Task, drawn: dict[str, float] | None) -> list[SpecPublic]:
@@ -143,7 +165,8 @@ def api_schema(sheet: labs.LabSheet, task: labs.Task) -> dict[str, Any]:
     """What the API takes for ``task``: the sheet's schema, except a recording window is named by sample index
     in one of the student's own sessions (the server reads the samples; none are uploaded)."""
     if task.kind == "recording":
-        return WINDOW_SCHEMA
+        # The shortest window, as the parser refuses it: the page checks it before sending.
+        return {**WINDOW_SCHEMA, "x-min-duration-s": task.min_duration_s}
     return labs.submission_schema(sheet, task.id)
 
 
@@ -250,8 +273,8 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
     """The submission as ``viewer`` may see it now: instructors all of it, students per the sheet's rule."""
     student = db.scalar(select(User.username).where(User.id == row.user_id)) or "?"
     out: dict[str, Any] = {"id": row.id, "lab": row.lab_id, "task": row.task_id, "student": student,
-                           "attempt": row.attempt, "status": row.status, "created_at": aware(row.created_at),
-                           "graded_at": aware(row.graded_at)}
+                           "attempt": attempt_number(db, row), "status": row.status,
+                           "created_at": aware(row.created_at), "graded_at": aware(row.graded_at)}
     if row.status == "error":
         out["error"] = (row.result or {}).get("error")
     if row.status != "graded" or row.result is None:

@@ -43,7 +43,7 @@ async def submit(lab_id: str, task_id: str, request: Request, user: CurrentUser,
         with app.state.db.session() as db:
             row, replayed = service.submit(db, user, lab_id, task_id, answer, idempotency_key, recording,
                                            key=app.state.settings.variants_key)
-            return (row.id, row.status, row.attempt), replayed
+            return (row.id, row.status, service.attempt_number(db, row)), replayed
 
     async with app.state.grading.filing:
         (sid, status, attempt), replayed = await asyncio.to_thread(file)

@@ -31,7 +31,8 @@ def course(sqlite_server):
     alice, a = sqlite_server.user_client("student", course, "alice")
     lab_id, source = H.copy_of("pid_tuning", attempts=3, cooldown_s=0)
     H.upload_and_publish(teacher, source, course)
-    yield {"teacher": teacher, "alice": (alice, a), "lab": lab_id, "source": source, "live": sqlite_server}
+    yield {"teacher": teacher, "alice": (alice, a), "lab": lab_id, "source": source, "live": sqlite_server,
+           "course": course}
     teacher.close()
     a.close()
 
@@ -75,6 +76,23 @@ def test_a_syntax_error_is_reported_with_its_line_and_costs_no_attempt(course):
     assert done["status"] == "error" and done["error"]["code"] == "submission_format"
     assert done["error"]["field"] == "code" and "SyntaxError (line 12)" in done["error"]["message"]
     assert _attempts_used(a, course["lab"]) == before
+
+
+def test_a_syntax_error_is_not_numbered_as_an_attempt_and_the_next_one_is(course):
+    """Issue 19: a syntax error was listed as "Attempt 1 · error" and the next real one as "Attempt 2" while
+    the page said 9 of 10 attempts were left. The numbers count spent attempts only."""
+    alice, a = course["alice"]
+    before = _attempts_used(a, course["lab"])
+    typo = H.submit(a, course["lab"], "speed_code", {"code": PI_CODE.replace("return u", "return u +")})
+    assert typo.status_code == 202, typo.text
+    assert H.wait_graded(a, typo.json()["id"])["attempt"] is None
+    real = H.submit(a, course["lab"], "speed_code", {"code": PI_CODE})
+    assert real.status_code == 202 and real.json()["attempt"] == before + 1, real.text
+    H.wait_graded(a, real.json()["id"])
+    listed = course["teacher"].get(f"/courses/{course['course']}/students/{alice}/submissions").json()["data"]
+    mine = {s["id"]: s["attempt"] for s in listed if s["task"] == "speed_code"}
+    assert mine[typo.json()["id"]] is None and mine[real.json()["id"]] == before + 1
+    assert sorted(n for n in mine.values() if n is not None) == list(range(1, _attempts_used(a, course["lab"]) + 1))
 
 
 def test_a_runtime_fault_is_graded_with_the_students_own_traceback(course):

@@ -50,6 +50,34 @@ def test_a_student_sees_only_published_labs_with_schema_and_attempts(live_server
     assert "# " in lab["markdown"]
 
 
+def test_each_run_task_tells_the_bench_its_visible_run_and_nothing_hidden(course):
+    """Issue 19: the lab bench opened on the rig's 10 rad/s step at 0.5 s while speed_step grades a 2 rad/s
+    step at 0.2 s. Each task with a run says what its visible scenario sets, for the page to put on the bench."""
+    alice, a = course["alice"]
+    tasks = {t["id"]: t for t in a.get(f"/labs/{course['lab']}").json()["tasks"]}
+    speed = tasks["speed_step"]["bench"]
+    assert speed["scenario"] == "the 2 rad/s step" and speed["duration_s"] == 4.0
+    assert speed["setup"] == {"controller.loop": "velocity", "reference.kind": "step", "reference.amplitude": 2.0,
+                              "reference.start_s": 0.2}
+    # Her own brake step (her spec, shown on the task) is in the load task's run; an instructor, who has none
+    # drawn, reads the sheet's base.
+    sheet = _sheet(course)
+    spec = {s["name"]: s["value"] for s in tasks["load_step"]["specs"]}
+    assert tasks["load_step"]["bench"]["setup"]["load.profile.amplitude"] == spec["load"]
+    seen = {t["id"]: t for t in course["teacher"].get(f"/labs/{course['lab']}").json()["tasks"]}
+    base = dict(sheet.task("load_step").run.base)
+    assert seen["load_step"]["bench"]["setup"]["load.profile.amplitude"] == base["load.profile.amplitude"]
+    for task in sheet.tasks:
+        bench = tasks[task.id]["bench"]
+        if task.run is None:
+            assert bench is None, task.id
+            continue
+        # Never a path the lab locks (her drawn motor) nor a hidden scenario's change (the slowest motor).
+        assert not set(bench["setup"]) & sheet.locked_paths(), task.id
+        hidden = {(p, v) for sc in task.run.scenarios if sc.hidden for p, v in sc.changes}
+        assert not hidden & set(bench["setup"].items()) - set(task.run.base), task.id
+
+
 def _sheet(course):
     return labs.parse_sheet(H.builtin_source("pid_tuning").replace("id: pid_tuning", f"id: {course['lab']}"))
 
