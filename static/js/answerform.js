@@ -2,13 +2,44 @@
 // each task's `schema`, which is also the rule the server's 422 applies):
 // answer fields with their units, a controller setup (the rig's own
 // declarations, x-settings, drawn by the bench's settings form), a window
-// of one of the student's own recordings, or a controller's code.
+// of one of the student's own recordings, or a controller's code. Each
+// kind's check() reads every field as the server's rule would, before
+// anything is sent: a malformed field is marked with its reason, and a
+// form never sends a value the student did not type.
 
 import { codeEditor, controllerTemplate } from "./codeeditor.js";
 import { SettingsForm } from "./controls.js";
 import { el } from "./page.js";
 import { OVERLAYS } from "./rigs.js";
 import { fieldOf, parseNumber, toPatch } from "./schema.js";
+
+/** Show `why` under `input` in its row (null: clear it), and mark the input. */
+function flag(input, why) {
+  input.classList.toggle("bad", Boolean(why));
+  const row = input.closest("label") ?? input.parentElement;
+  let note = row.querySelector(":scope > .why");
+  if (!why) {
+    note?.remove();
+    return;
+  }
+  note ??= row.appendChild(el("small", { class: "why" }));
+  note.textContent = why;
+}
+
+/** Why an answer field's text breaks its JSON Schema property (the server's parse_answer), or null. */
+function answerRefusal(prop, text, required) {
+  if (text.trim() === "") return required ? "missing" : null;
+  if (prop.enum) return prop.enum.includes(text) ? null : `must be one of ${prop.enum.join(", ")}`;
+  const n = parseNumber(text);
+  if (!Number.isFinite(n)) return "not a number";
+  if (prop.type === "integer" && !Number.isInteger(n)) return "must be a whole number";
+  if (prop.minimum !== undefined && n < prop.minimum) return `must be at least ${prop.minimum}`;
+  if (prop.maximum !== undefined && n > prop.maximum) return `must be at most ${prop.maximum}`;
+  return null;
+}
+
+const sameValue = (a, b) => (typeof a === "number" && typeof b === "number"
+  ? Math.abs(a - b) <= 1e-9 * Math.max(Math.abs(a), Math.abs(b)) : JSON.stringify(a) === JSON.stringify(b));
 
 /** Which kind of submission a schema asks for: "setup", "window", "code" or "answer". */
 export function kindOf(schema) {
@@ -40,7 +71,19 @@ class AnswerFields {
     }
   }
 
-  /** The answer as typed; an empty or unreadable number is sent as typed so the server names it (422). */
+  /** Every field by its property's rule, each marked with its reason: [{field, label, why}]. */
+  check() {
+    const required = new Set(this.schema.required ?? []);
+    const problems = [];
+    for (const [name, { prop, input }] of this.inputs) {
+      const why = answerRefusal(prop, input.value, required.has(name));
+      flag(input, why);
+      if (why) problems.push({ field: name, label: prop.title || name, why });
+    }
+    return problems;
+  }
+
+  /** The answer as typed (check() has read every field by the server's rule). */
   value() {
     const out = {};
     for (const [name, { prop, input }] of this.inputs) {
@@ -61,9 +104,15 @@ class AnswerFields {
   }
 }
 
+/**
+ * A setup task's settings. The form follows the student's rig (what they tune there is what they submit)
+ * except in the fields they edit here; what then differs from the rig is listed, with "copy from my rig".
+ */
 class SetupFields {
   constructor(box, schema, prefix, rigInfo, bench) {
     this.bench = bench;
+    /** The paths the student edited in this form: the rig's changes no longer overwrite them. */
+    this.edited = new Set();
     const settings = Object.values(schema.properties.setup["x-settings"]);
     const overlay = OVERLAYS[rigInfo?.rig] ?? {};
     // Every setting the task allows is shown: the task's own run decides the controller (say AFC), which the
@@ -73,19 +122,76 @@ class SetupFields {
     const form = el("div", { class: "settings setup-fields" });
     const copy = el("button", { type: "button", class: "quiet copy", text: "copy from my rig",
       title: "Put the values your lab rig uses now into this form", onclick: () => this.copyFromRig() });
-    box.append(el("p", { class: "hint" }, `The grader re-runs these settings on your own rig variant, also in runs you have not seen. `, copy), form);
-    this.form = new SettingsForm(form, [{ title: "Your settings", open: true, fields }], rigInfo?.rig, () => {},
-      { idPrefix: prefix });
+    this.diff = el("span", { class: "rig-diff" });
+    box.append(el("p", { class: "hint", text: "The grader re-runs these settings on your own rig variant, also in " +
+      "runs you have not seen. They follow your rig until you edit them here." }),
+    el("p", { class: "hint rig-diff-row" }, this.diff, " ", copy), form);
+    this.form = new SettingsForm(form, [{ title: "Your settings", open: true, fields }], rigInfo?.rig,
+      (keys) => this.edit(keys), { idPrefix: prefix });
+    // Typing marks a field edited at once (its change event comes only when it loses focus).
+    form.addEventListener("input", (event) => { if (event.target.name) this.edit([event.target.name]); });
     this.copyFromRig();
   }
 
-  copyFromRig() {
-    const values = this.bench?.values?.();
-    if (values) this.form.load(values);
+  edit(keys) {
+    for (const k of keys) if (this.keys.includes(k)) this.edited.add(k);
+    this.showDiff();
   }
 
+  rigValues() {
+    return this.bench?.values?.() ?? null;
+  }
+
+  /** Everything from the rig again: the form follows it in every field. */
+  copyFromRig() {
+    this.edited.clear();
+    this.follow();
+  }
+
+  /** The rig's values in the fields the student has not edited here. */
+  follow() {
+    const rig = this.rigValues();
+    if (rig) this.form.load(Object.fromEntries(this.keys.filter((k) => !this.edited.has(k) && k in rig)
+      .map((k) => [k, rig[k]])));
+    this.showDiff();
+  }
+
+  /** "Same as your rig", or each field that differs: "Kp 5 (your rig: 2)". */
+  showDiff() {
+    const rig = this.rigValues();
+    if (!rig) {
+      this.diff.textContent = "";
+      return;
+    }
+    const { values, refused } = this.form.typed();
+    const bad = new Set(refused.map((r) => r.key));
+    const differs = [];
+    for (const { field, row } of this.form.rows.values()) {
+      const k = field.key;
+      if (!(k in rig) || (!bad.has(k) && sameValue(values[k], rig[k]))) continue;
+      const input = row.querySelector("input:not([type=range]), select, textarea");
+      const unit = field.unit ? ` ${field.unit(rig)}` : "";
+      const shownRig = typeof rig[k] === "number" ? `${+(rig[k] / (field.scale ?? 1)).toPrecision(6)}${unit}`
+        : String(rig[k]);
+      differs.push(`${field.label} ${field.type === "check" ? values[k] : input?.value ?? values[k]} (your rig: ${shownRig.trim()})`);
+    }
+    this.diff.className = differs.length ? "rig-diff differs" : "rig-diff";
+    this.diff.textContent = differs.length ? `Differs from your rig: ${differs.join("; ")}.` : "Same as your rig.";
+  }
+
+  /** Each setting's text by its declaration (the rig's rule, the server's): [{field, label, why}]. */
+  check() {
+    const { refused } = this.form.typed();
+    const bad = new Map(refused.map((r) => [r.key, r.why]));
+    for (const key of this.keys) this.form.flag(key, bad.get(key) ?? null);
+    return refused.map((r) => ({ field: `setup.${r.key}`, label: r.label, why: r.why }));
+  }
+
+  /** The settings as the form shows them; a field that does not read is an error, never an earlier value. */
   value() {
-    return toPatch(this.form.values, this.keys);
+    const { values, refused } = this.form.typed();
+    if (refused.length) throw new Error(`${refused[0].label}: ${refused[0].why}`);
+    return toPatch(values, this.keys);
   }
 
   mark(field) {
@@ -146,16 +252,36 @@ class WindowFields {
     if (!this.end.value && d) this.end.value = String(+d.toPrecision(9));
   }
 
+  /** The window by the server's rules (window_recording, parse_window), each field marked with its reason. */
+  check() {
+    const s = this.chosen();
+    const seconds = (text) => (text.trim() === "" ? { why: "missing" }
+      : Number.isFinite(parseNumber(text)) ? { value: parseNumber(text) } : { why: "not a number" });
+    const start = seconds(this.start.value);
+    const end = seconds(this.end.value);
+    if (start.why === undefined && start.value < 0) start.why = "must be at least 0 s";
+    if (s && start.why === undefined && end.why === undefined) {
+      const [from, to] = [Math.round(start.value / s.sample_period_s), Math.round(end.value / s.sample_period_s)];
+      // The grader measures the window from its first sample's time to its last's, as the server does.
+      const span = (to - 1 - from) * s.sample_period_s;
+      const least = this.schema["x-min-duration-s"] ?? 0;
+      if (to > s.samples) end.why = `only ${(s.samples * s.sample_period_s).toFixed(3)} s are recorded`;
+      else if (to <= from) end.why = "must be after From";
+      else if (span < least) end.why = `the window must be at least ${least} s long`;
+    }
+    const recording = s ? null : "nothing recorded yet: run the rig first";
+    flag(this.recording, recording);
+    flag(this.start, start.why ?? null);
+    flag(this.end, end.why ?? null);
+    return [{ field: "session_id", label: "Recording", why: recording }, { field: "from_index", label: "From", why: start.why },
+      { field: "to_index", label: "To", why: end.why }].filter((p) => p.why);
+  }
+
   /** {session_id, from_index, to_index}: the seconds typed as sample indices of the recording (to: one past). */
   value() {
-    const s = this.chosen();
-    const dt = s?.sample_period_s ?? 1e-3;
-    const start = parseNumber(this.start.value);
-    const end = parseNumber(this.end.value);
-    const index = (x, text) => (Number.isFinite(x) ? Math.round(x / dt) : text);
-    let to = index(end, this.end.value);
-    if (typeof to === "number" && s) to = Math.min(to, s.samples);
-    return { session_id: this.recording.value, from_index: index(start, this.start.value), to_index: to };
+    const dt = this.chosen()?.sample_period_s ?? 1e-3;
+    return { session_id: this.recording.value, from_index: Math.round(parseNumber(this.start.value) / dt),
+      to_index: Math.round(parseNumber(this.end.value) / dt) };
   }
 
   mark(field) {
@@ -170,8 +296,20 @@ class WindowFields {
 class CodeFields {
   constructor(box, schema, prefix) {
     const prop = schema.properties.code;
+    this.prop = prop;
     this.editor = codeEditor(box, { id: `${prefix}-code`, value: controllerTemplate(prop["x-params"]),
       label: prop.title });
+  }
+
+  /** What the server's parse_code refuses; whether it compiles is the sandbox's to find. */
+  check() {
+    const code = this.editor.value();
+    const bytes = new TextEncoder().encode(code).length;
+    const why = code.trim() === "" ? "must be the text of your controller"
+      : this.prop.maxLength && bytes > this.prop.maxLength ? `longer than ${Math.floor(this.prop.maxLength / 1024)} KiB`
+        : null;
+    this.mark(why ? "code" : null, null);
+    return why ? [{ field: "code", label: this.prop.title || "code", why }] : [];
   }
 
   value() {
@@ -186,13 +324,14 @@ class CodeFields {
 
 /**
  * The fields of a task's form in `box`. `bench` lends the student's lab rig: `values()` its settings
- * by path, `recordings()` their sessions. Returns {kind, value(), mark(field), refresh()}.
+ * by path, `recordings()` their sessions. Returns {kind, check(), value(), mark(field), refresh(), follow()}:
+ * check() before value(), and send nothing while it lists a problem.
  */
 export function answerForm(box, schema, prefix, rigInfo, bench) {
   const kind = kindOf(schema);
   const fields = kind === "setup" ? new SetupFields(box, schema, prefix, rigInfo, bench)
     : kind === "window" ? new WindowFields(box, schema, prefix, bench)
       : kind === "code" ? new CodeFields(box, schema, prefix) : new AnswerFields(box, schema, prefix);
-  return { kind, value: () => fields.value(), mark: (f, line) => fields.mark(f, line), refresh: () => fields.refresh?.(),
-    fields };
+  return { kind, value: () => fields.value(), check: () => fields.check(), mark: (f, line) => fields.mark(f, line),
+    refresh: () => fields.refresh?.(), follow: () => fields.follow?.(), fields };
 }

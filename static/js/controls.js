@@ -5,7 +5,7 @@
 // each edit to that session's rig itself, by path, and says whether it took.
 
 import { describe, patch } from "./api.js";
-import { parseNumber, parsePoints, refusal } from "./schema.js";
+import { parseNumber, parsePoints, readTyped, refusal } from "./schema.js";
 
 /** Edits within this time go to the rig as one change (a slider dragged sends a few, not hundreds). */
 const APPLY_DELAY_MS = 250;
@@ -79,7 +79,8 @@ export class SettingsForm {
         const points = parsePoints(area.value);
         if (!points || points.length > field.maxItems) {
           this.refuse(row, field, `${field.key}: one "t, value" pair a line, at most ${field.maxItems}`);
-          area.value = pointsText(this.values[field.key]);
+          // A rig keeps its value, so the field shows it again; a draft (a task's form) keeps what was typed.
+          if (this.apply) area.value = pointsText(this.values[field.key]);
           return;
         }
         this.accept(row);
@@ -103,7 +104,7 @@ export class SettingsForm {
         const why = refusal(field, value, this.values);
         if (why) {
           this.refuse(row, field, why);
-          number.value = shown(field, this.values[field.key]);
+          if (this.apply) number.value = shown(field, this.values[field.key]);
           return;
         }
         this.accept(row);
@@ -149,8 +150,15 @@ export class SettingsForm {
     }
   }
 
-  /** A value the rig cannot take: say why, and show the value it keeps using. */
+  /** A value the rig cannot take: say why, and show the value it keeps using. A draft (no rig) is marked only:
+   * its reason is written under it when it is checked, since a line added as the field loses focus would move
+   * the Submit button from under the pointer that is pressing it. */
   refuse(row, field, why) {
+    if (!this.apply) {
+      row.classList.add("invalid");
+      row.title = `${field.label}: ${why.replace(`${field.key}: `, "")}`;
+      return;
+    }
     const inForce = this.values[field.key];
     const kept = field.type === "points" ? `${(inForce ?? []).length} points`
       : `${shown(field, inForce)} ${field.unit(this.values)}`.trim();
@@ -163,6 +171,44 @@ export class SettingsForm {
   accept(row) {
     row.classList.remove("invalid");
     row.title = "";
+    row.querySelector(".why")?.remove();
+  }
+
+  /** Mark the field at `key` refused, `why` shown under it (null: clear the mark). */
+  flag(key, why) {
+    const found = this.rows.get(key);
+    if (!found) return;
+    this.accept(found.row);
+    if (!why) return;
+    found.row.classList.add("invalid");
+    found.row.title = `${found.field.label}: ${why}`;
+    found.row.append(el("small", { class: "note why", text: why }));
+  }
+
+  /**
+   * The form as it reads now, every editable field's text parsed by its declaration's rule (never the last
+   * value it took): `{values, refused: [{key, label, why}]}`. What a task's form submits.
+   */
+  typed() {
+    const values = { ...this.values };
+    const refused = [];
+    for (const { field, row } of this.rows.values()) {
+      if (row.hidden || this.fixed.has(field.key) || this.own.has(field.key)) continue;
+      const input = row.querySelector(`#${CSS.escape(idOf(field.key, this.idPrefix))}`);
+      if (field.type === "number") {
+        const read = readTyped(field, input.value, values);
+        if (read.why) refused.push({ key: field.key, label: field.label, why: read.why });
+        else values[field.key] = read.value;
+      } else if (field.type === "points") {
+        const points = parsePoints(input.value);
+        if (!points || points.length > field.maxItems) {
+          refused.push({ key: field.key, label: field.label,
+            why: `one "t, value" pair a line, at most ${field.maxItems}` });
+        } else values[field.key] = points;
+      } else if (field.type === "check") values[field.key] = input.checked;
+      else values[field.key] = input.value;
+    }
+    return { values, refused };
   }
 
   set(field, value) {
@@ -207,11 +253,12 @@ export class SettingsForm {
     return Object.fromEntries(set.map((key) => [key, this.values[key]]));
   }
 
-  /** Put values (a session's setup, by path, SI) into the form without reporting a change. */
+  /** Put values (a session's setup, by path, SI) into the form without reporting a change; other fields keep
+   * what they show (a task's form keeps the student's edits while it follows the rig). */
   load(values) {
     Object.assign(this.values, values);
     for (const { field, row } of this.rows.values()) {
-      const value = this.values[field.key];
+      const value = values[field.key];
       if (value === undefined || this.own.has(field.key)) continue;
       const input = row.querySelector(`#${CSS.escape(idOf(field.key, this.idPrefix))}`);
       if (field.type === "check") input.checked = Boolean(value);

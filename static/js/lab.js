@@ -2,7 +2,8 @@
 // the left with each task (attempts left, cooldown, deadline, a submit form
 // built from the task's schema, the feedback the sheet lets them see), and
 // on the right their own rig session for this lab (the sheet's fixed
-// settings greyed out).
+// settings greyed out), which a task's run can be put on. A form is checked
+// by the server's rules before it is sent: a typo costs no attempt.
 
 import { ApiError, describe, get, post } from "./api.js";
 import { answerForm } from "./answerform.js";
@@ -11,6 +12,7 @@ import { loadUPlot, renderSubmission } from "./feedback.js";
 import { $, el, renderNav, renderWho, requireLogin, showMessage, topBar, when } from "./page.js";
 import { RigPanel } from "./rigpanel.js";
 import { deadlineOf, renderSheet, specBox } from "./sheetview.js";
+import { diffText, runDiff, runName, runTarget } from "./taskrun.js";
 import { fmt } from "./units.js";
 
 const POLL_MS = 400;
@@ -53,10 +55,11 @@ function renderTask(task) {
   const feedback = el("div", { class: "feedback", "aria-live": "polite" });
   const history = el("select", { class: "history", "aria-label": "Earlier attempts", hidden: true });
   const meta = el("p", { class: "meta" });
+  const run = task.bench ? el("p", { class: "task-run" }) : null;
   const article = el("article", { class: "card task", id: `task-${task.id}`, "data-task": task.id },
-    el("h3", { text: task.title }), meta, ...[specBox(task)].filter(Boolean), form,
+    el("h3", { text: task.title }), meta, ...[specBox(task), run].filter(Boolean), form,
     el("div", { class: "feedback-head" }, el("h4", { text: "Feedback" }), history), feedback);
-  const entry = { task, article, form, submit, note, feedback, history, meta, key: null, submissions: [] };
+  const entry = { task, article, form, submit, note, feedback, history, meta, run, key: null, submissions: [] };
   entry.answer = answerForm(fieldsBox, task.submission_schema, prefix, state.rig,
     { values: () => state.panel?.values(),
       recordings: () => (state.panel?.sessions ?? []).filter((s) => s.lab === labId || s.id === state.panel.session.id) });
@@ -75,6 +78,14 @@ function renderTask(task) {
 }
 
 async function submitTask(entry) {
+  // Checked here by the server's own rules (the task's schema, the rig's declarations): a malformed field is
+  // marked and nothing is sent, so it spends no attempt and no earlier value is graded in its place.
+  const problems = entry.answer.check();
+  if (problems.length) {
+    entry.note.className = "submit-note bad";
+    entry.note.textContent = `Not sent — no attempt spent. ${problems.map((p) => `${p.label}: ${p.why}`).join("; ")}.`;
+    return;
+  }
   const answer = entry.answer.value();
   entry.key ??= newKey();
   entry.submit.disabled = true;
@@ -137,12 +148,48 @@ async function follow(entry, id) {
   }
 }
 
+/** "Attempt 2 · 80 %", "Attempt 3 · queued"; one that spent no attempt (a format error, our failure) is no number. */
+function historyLabel(s) {
+  if (s.attempt === null && s.status === "error") {
+    return s.error?.code === "submission_format" ? "Not graded · format error, no attempt spent"
+      : "Not graded · our error, no attempt spent";
+  }
+  const how = s.score !== undefined && s.score !== null ? `${(100 * s.score).toFixed(0)} %` : s.status;
+  return `Attempt ${s.attempt ?? "?"} · ${how}`;
+}
+
 function renderHistory(entry, selected) {
   const subs = entry.submissions;
   entry.history.hidden = subs.length < 2;
-  entry.history.replaceChildren(...subs.map((s) => el("option", { value: s.id,
-    text: `Attempt ${s.attempt ?? "?"}${s.score !== undefined && s.score !== null ? ` · ${(100 * s.score).toFixed(0)} %` : ` · ${s.status}`}` })));
+  entry.history.replaceChildren(...subs.map((s) => el("option", { value: s.id, text: historyLabel(s) })));
   if (selected) entry.history.value = selected;
+}
+
+/** The task's run beside its form: what it runs, whether the rig runs it, and a button to put it there. */
+function renderRun(entry) {
+  if (!entry.run || !state.panel) return;
+  const target = runTarget(entry.task, state.rig, state.lab);
+  const diff = runDiff(target, state.panel.values(), state.rig);
+  const said = diff.length === 0 ? "your rig runs it ✓"
+    : `your rig differs: ${diff.slice(0, 3).map(diffText).join(", ")}${diff.length > 3 ? ` and ${diff.length - 3} more` : ""}`;
+  const button = el("button", { type: "button", class: "quiet put-run", text: "put my rig at this run",
+    onclick: () => putRun(entry) });
+  button.hidden = diff.length === 0;
+  entry.run.className = diff.length ? "task-run differs" : "task-run at";
+  entry.run.replaceChildren(`The grader runs ${runName(entry.task)}: ${said}. `, button);
+}
+
+/** Choosing a task's run: the rig gets the task's reference and load, from rest (the form keeps the student's). */
+async function putRun(entry) {
+  const target = runTarget(entry.task, state.rig, state.lab);
+  const changes = Object.fromEntries(runDiff(target, state.panel.values(), state.rig).map((d) => [d.path, d.run]));
+  try {
+    await state.panel.applySetup(changes, Math.min(entry.task.bench.duration_s, 60));
+    state.runTask = entry.task.id;
+    $("rig-task").textContent = `Set for “${entry.task.title}”: ${runName(entry.task)}.`;
+  } catch (error) {
+    showMessage(`Your rig cannot run this task's run: ${describe(error)}`);
+  }
 }
 
 async function showSubmission(entry, id) {
@@ -161,8 +208,9 @@ async function loadSubmissions() {
     return;
   }
   for (const entry of state.tasks.values()) {
+    // Newest first, by when they were filed: one that spent no attempt has no number to sort by.
     entry.submissions = subs.filter((s) => (s.lab ?? s.lab_id) === labId && (s.task ?? s.task_id) === entry.task.id)
-      .sort((a, b) => (b.attempt ?? 0) - (a.attempt ?? 0));
+      .sort((a, b) => new Date(b.created_at) - new Date(a.created_at));
     if (entry.submissions.length) {
       renderHistory(entry, entry.submissions[0].id);
       await showSubmission(entry, entry.submissions[0].id);
@@ -191,6 +239,7 @@ async function labSession(lab) {
   const mine = sessions.find((s) => s.lab === lab.id && s.owner?.id === state.user.id &&
     (s.hardware?.id ?? null) === hardware);
   if (mine) return get(`/sessions/${encodeURIComponent(mine.id)}`);
+  state.newSession = true;
   return post("/sessions", { rig: lab.rig, lab: lab.id, name: lab.title.slice(0, 100),
     ...(hardware ? { hardware } : {}) });
 }
@@ -247,6 +296,13 @@ async function start() {
       apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
     state.rig, session, Object.keys(fixedOf(state.lab)), uPlot, state.lab.randomised ?? []);
     state.panel.onRecordings = () => { for (const e of state.tasks.values()) e.answer.refresh(); };
+    // The setup forms follow the rig (but for the student's own edits there); each run line says if it runs it.
+    state.panel.onSetup = () => {
+      for (const e of state.tasks.values()) {
+        e.answer.follow();
+        renderRun(e);
+      }
+    };
     const windowTask = [...state.tasks.values()].find((e) => e.answer.kind === "window");
     if (windowTask) {
       // "Submit this recording window", from the rig's recordings: that recording, chosen in the task's form.
@@ -262,6 +318,10 @@ async function start() {
     setInterval(() => { if (document.visibilityState === "visible") state.panel.refreshRecordings().catch(() => {}); }, 3000);
     // The setup forms start from the rig's values (the student tunes there, then submits).
     for (const e of state.tasks.values()) if (e.answer.kind === "setup") e.answer.fields.copyFromRig();
+    for (const e of state.tasks.values()) renderRun(e);
+    // A new lab rig opens on the first task's run, not on the rig's defaults.
+    const first = [...state.tasks.values()].find((e) => e.task.bench);
+    if (state.newSession && first) await putRun(first);
   } catch (error) {
     $("status").textContent = `Your rig for this lab cannot be opened: ${describe(error)}`;
     showMessage(describe(error));

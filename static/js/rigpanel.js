@@ -22,6 +22,8 @@ export class RigPanel {
     this.onRecordings = () => {};
     /** Set by the lab page when a task grades a recording window: `(sessionId) => …`. */
     this.onSubmitWindow = null;
+    /** Called with the session after each change of its setup (an edit in the form, a task's run put on it). */
+    this.onSetup = () => {};
     this.form = new SettingsForm(parts.form, groupsFor(rigInfo), rigInfo.rig, () => {}, {
       idPrefix: "rig", fixed, own, apply: { session: () => this.session.id, status: parts.apply,
         onApplied: (s, keys) => this.applied(s, keys), onError: (message) => showMessage(message) } });
@@ -81,6 +83,20 @@ export class RigPanel {
     if (keys.includes("rig.sample_period_s")) this.plots?.reset(this.session.sample_period_s);
     if (this.plots) this.plots.loop = this.session.setup.controller?.loop ?? "velocity";
     this.renderStatus(this.session);
+    this.onSetup(session);
+  }
+
+  /**
+   * Put `changes` (by path, SI) on the rig and start it again from rest, as the grader runs a task: the form
+   * and the plots show it, over `windowS` seconds (the task's run). The server refuses what the lab locks.
+   */
+  async applySetup(changes, windowS) {
+    this.session = await patch(`/sessions/${encodeURIComponent(this.session.id)}`, { setup: changes, action: "reset" });
+    this.form.load(flatten(this.session.setup));
+    if (this.plots && windowS) this.plots.setWindow(windowS);
+    this.plots?.reset(this.session.sample_period_s);
+    this.applied(this.session, Object.keys(changes));
+    return this.session;
   }
 
   async act(action) {

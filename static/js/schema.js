@@ -119,6 +119,19 @@ export function refusal(field, value, values) {
   return `${field.key}: must be in ${range} ${field.siUnit(values)}`.trim();
 }
 
+/**
+ * What the student typed in a number field, read by the declaration's rule: `{value}` (SI), or `{why}` —
+ * "missing", "not a number", "must be in [0, 1000]" — without the path (the form shows the field's label).
+ */
+export function readTyped(field, text, values) {
+  if (String(text).trim() === "") return { why: "missing" };
+  const n = parseNumber(text);
+  if (!Number.isFinite(n)) return { why: "not a number" };
+  const value = n * (field.scale ?? 1);
+  const why = refusal(field, value, values);
+  return why ? { why: why.replace(`${field.key}: `, "") } : { value };
+}
+
 /** Table points typed one per line as "t, value" (or "t value"). */
 export function parsePoints(text) {
   const points = [];
