@@ -129,6 +129,19 @@ def test_a_typo_in_any_form_is_marked_with_its_reason_and_nothing_is_sent(studen
 
     # Nothing reached the server: no POST, no attempt spent on any task, no submission filed.
     assert page.filed == [], page.filed
+
+    # The server holds the same line for what is sent without the page: a 422 naming the field, nothing spent.
+    tap_session = page.evaluate("() => window.__lab.panel.session.id")
+    for lab, task, answer, field in [
+            ("pid_tuning", "speed_step", {"setup": {"controller": {"pid": {"kp": "abc"}}}}, "setup.controller.pid.kp"),
+            ("pid_tuning", "speed_step", {"setup": {"controller": {"pid": {"ki": -5}}}}, "setup.controller.pid.ki"),
+            ("pid_tuning", "speed_code", {"code": "  "}, "code"),
+            ("system_id", "motor", {"K": "1.2.3", "tau": 1.0}, "K"),
+            ("loadcell_calibration", "tap", {"session_id": tap_session, "from_index": "abc", "to_index": 5},
+             "from_index")]:
+        r = api.post(f"/labs/{lab}/tasks/{task}/submissions", json=answer)
+        assert r.status_code == 422, r.text
+        assert r.json()["error"]["code"] == "submission_format" and r.json()["error"]["field"] == field, r.json()
     assert {lab: attempts(api, lab) for lab in before} == before
     assert filed(api) == listed
     assert not page.errors, page.errors

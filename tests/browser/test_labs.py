@@ -585,6 +585,11 @@ def test_a_student_writes_a_controller_submits_it_and_reads_its_grade(browser, l
         page.click(f"{task} button[type=submit]")
         page.wait_for_selector(f"{task} .feedback[data-status=graded] .run-plot canvas", timeout=GRADE_MS)
         assert "10 of 10 points" in page.inner_text(f"{task} .sub-status")
+        # Issue 19: the syntax error is no attempt in the list either; the graded one is attempt 1, not 2.
+        page.wait_for_function("(t) => document.querySelector(t + ' .meta').textContent.includes('9 of 10 attempts left')",
+                               arg=task, timeout=TIMEOUT_MS)
+        options = page.eval_on_selector_all(f"{task} select.history option", "els => els.map(e => e.textContent)")
+        assert options == ["Attempt 1 · 100 %", "Not graded · format error, no attempt spent"], options
         assert "settled, I hope" in page.inner_text(f"{task} .code-output")
         assert page.locator(f"{task} .code-gutter .bad").count() == 0
         page.locator(f"{task} .feedback").scroll_into_view_if_needed()
