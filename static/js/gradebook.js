@@ -52,13 +52,16 @@ function renderBook() {
 }
 
 /** The newest graded submission of each student for the task, for its checks (fetched per student). */
+/** By when they were filed: a submission that spent no attempt (a format error, our failure) has no number. */
+const newestFirst = (a, b) => new Date(b.created_at) - new Date(a.created_at);
+
 async function latestGraded(task) {
   const out = [];
   for (const r of state.book.rows) {
     if (r.points[keyOf(task)] === null || r.points[keyOf(task)] === undefined) continue;
     const subs = await studentSubs(r.student);
     const mine = subs.filter((s) => s.lab === task.lab && s.task === task.task && s.status === "graded");
-    mine.sort((a, b) => b.attempt - a.attempt);
+    mine.sort(newestFirst);
     if (mine.length) out.push(mine[0]);
   }
   return out;
@@ -117,11 +120,11 @@ async function renderTask() {
 async function openSubmissions(student, task, chosen = null) {
   state.subs.delete(student);
   const subs = (await studentSubs(student)).filter((s) => s.lab === task.lab && s.task === task.task);
-  subs.sort((a, b) => b.attempt - a.attempt);
+  subs.sort(newestFirst);
   $("sub-who").textContent = `${student} · ${task.lab} / ${task.task}`;
   const list = $("sub-list");
   list.replaceChildren(...subs.map((s) => el("option", { value: s.id,
-    text: `Attempt ${s.attempt} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${pts(s.points)} points` : ""}` })));
+    text: `${s.attempt ? `Attempt ${s.attempt}` : "No attempt spent"} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${pts(s.points)} points` : ""}` })));
   list.hidden = subs.length === 0;
   if (subs.length) await showSubmission(chosen ?? subs[0].id);
 }
