@@ -185,7 +185,6 @@ async function putRun(entry) {
   const changes = Object.fromEntries(runDiff(target, state.panel.values(), state.rig).map((d) => [d.path, d.run]));
   try {
     await state.panel.applySetup(changes, Math.min(entry.task.bench.duration_s, 60));
-    state.runTask = entry.task.id;
     $("rig-task").textContent = `Set for “${entry.task.title}”: ${runName(entry.task)}.`;
   } catch (error) {
     showMessage(`Your rig cannot run this task's run: ${describe(error)}`);

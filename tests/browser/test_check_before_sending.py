@@ -193,3 +193,23 @@ def test_choosing_a_task_puts_the_rig_at_its_run_and_the_form_follows_the_rig(st
     assert page.evaluate("() => window.__lab.tasks.get('speed_step').answer.value()")["setup"]["controller"]["pid"][
         "kp"] == 5
     assert not page.errors, page.errors
+
+
+def test_every_built_in_tasks_run_is_taken_by_a_lab_session_of_its_lab(api):
+    """What the page puts on the rig for a task is the server's to refuse (a locked path, a value out of range):
+    every built-in task's run must be one a lab session of its lab takes."""
+    tried = []
+    for lab in (entry["id"] for entry in api.get("/labs").json()["data"]):
+        detail = api.get(f"/labs/{lab}").json()
+        runs = [t for t in detail["tasks"] if t["bench"]]
+        if not runs:
+            continue
+        session = api.post("/sessions", json={"rig": detail["rig"], "lab": lab, "name": "runs"}).json()
+        try:
+            for task in runs:
+                r = api.patch(f"/sessions/{session['id']}", json={"setup": task["bench"]["setup"], "action": "reset"})
+                assert r.status_code == 200, (lab, task["id"], r.text)
+                tried.append(f"{lab}/{task['id']}")
+        finally:
+            api.delete(f"/sessions/{session['id']}")
+    assert {"pid_tuning/speed_step", "nonlinear/afc", "load_emulation/inertia"} <= set(tried), tried
