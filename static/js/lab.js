@@ -299,6 +299,8 @@ async function start() {
     state.panel.onSetup = () => {
       for (const e of state.tasks.values()) {
         e.answer.follow();
+        // A form that followed the rig holds another answer: not a retry of the one sent with its key.
+        if (e.answer.kind === "setup") e.key = null;
         renderRun(e);
       }
     };
