@@ -228,16 +228,28 @@ class Submission(Base):
     generation: Mapped[int] = mapped_column(Integer, default=0)
 
 
+GRADE_CHANGES = ("override", "regrade")
+
+
 class GradeOverride(Base):
-    """An instructor's change of a grade, with the reason: the audit log, never edited."""
+    """An instructor's change of a grade, with the reason: the audit trail (app.grading.trail).
+
+    ``kind`` "override": the instructor set the points. "regrade": the instructor had it graded again; the
+    entry keeps the grade it had (``old_points``), and the new one is posted in ``new_points`` by the run of
+    ``generation`` that writes it (null until then). Nothing else edits a row.
+    """
 
     __tablename__ = "grade_overrides"
+    __table_args__ = (CheckConstraint("kind IN ('override', 'regrade')", name="ck_grade_overrides_kind"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     submission_id: Mapped[str] = mapped_column(ForeignKey("submissions.id", ondelete="CASCADE"), index=True)
     instructor_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    kind: Mapped[str] = mapped_column(String(16), default="override", server_default="override")
     old_points: Mapped[float | None] = mapped_column(Float, nullable=True)
-    new_points: Mapped[float] = mapped_column(Float)
+    new_points: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: A regrade: the submission's generation it queued (the run of that generation posts new_points).
+    generation: Mapped[int | None] = mapped_column(Integer, nullable=True)
     reason: Mapped[str] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 

@@ -24,6 +24,7 @@ import labs
 
 from ..db import Database
 from ..models import LabSheetRecord, Submission, User, utcnow
+from . import trail
 from .sheets import parse, variant_source
 
 log = logging.getLogger(__name__)
@@ -108,7 +109,11 @@ def _finish(db: Database, submission_id: str, generation: int, key: bytes) -> bo
                             .where(Submission.id == submission_id, Submission.status != "graded",
                                    Submission.generation == generation)
                             .values(**values, graded_at=utcnow(), lease_until=None))
-        return bool(written.rowcount)  # type: ignore[attr-defined]
+        if not written.rowcount:  # type: ignore[attr-defined]
+            return False
+        # In the grade's own transaction: the trail's new points are posted with it, by this one run.
+        trail.post_regrade(s, submission_id, generation, values.get("points"))
+        return True
 
 
 def grade_submission(db: Database, submission_id: str, worker: str = "inline",

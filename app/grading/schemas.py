@@ -143,6 +143,48 @@ class OverridePublic(BaseModel):
     at: Utc
 
 
+class SentValue(BaseModel):
+    """One number (or choice, or setting) of what was sent, with its unit from the task's schema."""
+
+    name: str = Field(description="The answer field's name, or the setting's dotted path.")
+    label: str = ""
+    value: Any
+    unit: str = ""
+
+
+class SentWindow(BaseModel):
+    """A recording window as it was filed: the samples named, and the times the server read at them."""
+
+    session_id: str
+    from_index: int
+    to_index: int
+    start_s: float | None = None
+    end_s: float | None = None
+
+
+class SentPublic(BaseModel):
+    """What the submission sent, as it was stored: shown to its student and the course's instructors only."""
+
+    kind: Literal["answer", "setup", "recording", "code"] | None = Field(
+        None, description="The task's kind; null when the task is no longer in its sheet (then only ``raw``).")
+    values: list[SentValue] = Field(default_factory=list, description="Answer fields, or the setup's settings "
+                                    "(flat paths), each with its unit.")
+    code: str | None = Field(None, description="Code tasks: the controller's source.")
+    window: SentWindow | None = Field(None, description="Recording tasks: the window of the session's recording.")
+    raw: Any = Field(None, description="The answer exactly as stored.")
+
+
+class GradeChangePublic(BaseModel):
+    """One entry of a submission's grade trail: an override, or a regrade with the grade it replaced."""
+
+    kind: Literal["override", "regrade"]
+    old_points: float | None = Field(description="The points before (after any earlier override).")
+    new_points: float | None = Field(description="The points after; a regrade's is null until it is graded.")
+    reason: str
+    by: str | None
+    at: Utc
+
+
 class SubmissionPublic(BaseModel):
     """A submission and its grade, as far as the sheet's feedback rule shows it now."""
 
@@ -163,6 +205,10 @@ class SubmissionPublic(BaseModel):
     error: dict[str, Any] | None = Field(None, description="Why it was not graded: code submission_format "
                                          "(the answer's fault, no attempt spent) or grader (ours).")
     override: OverridePublic | None = None
+    answer: SentPublic | None = Field(None, description="What was sent (its student and the course's "
+                                      "instructors only).")
+    trail: list[GradeChangePublic] | None = Field(None, description="Instructors: every override and regrade of "
+                                                  "it, oldest first (the audit trail, never edited).")
     provenance: dict[str, Any] | None = None
     output: str | None = Field(None, description="Code tasks: what your controller printed (capped).")
     fault: dict[str, Any] | None = Field(None, description="Code tasks: why your controller stopped (kind, "
@@ -179,6 +225,11 @@ class OverrideRequest(StrictModel):
     reason: str = Field(min_length=3, max_length=2000, examples=["Misread units; the method was right."])
 
 
+class RegradeRequest(StrictModel):
+    reason: str = Field("", max_length=2000, description="Kept in the grade trail (empty: the sheet's version).",
+                        examples=["The settling limit was too strict; fixed in version 2."])
+
+
 class RegradePublic(BaseModel):
     queued: int
 
@@ -193,6 +244,8 @@ class GradebookRow(BaseModel):
     student: str
     points: dict[str, float | None] = Field(description="'lab/task' → best points (after overrides), null: none.")
     total: float
+    overridden: list[str] = Field(default_factory=list, description="The 'lab/task' keys whose points are an "
+                                  "instructor's override.")
 
 
 class VariantExport(BaseModel):

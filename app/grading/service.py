@@ -16,7 +16,6 @@ import labs
 from ..errors import Conflict, Forbidden, InvalidInput, NotFound, TooManyRequests
 from ..models import (
     Course,
-    GradeOverride,
     LabSheetRecord,
     Publication,
     Submission,
@@ -25,18 +24,18 @@ from ..models import (
     new_salt,
     utcnow,
 )
-from . import sheets
+from . import sheets, trail
 from .formats import check_format
 from .schemas import (
     CheckPublic,
     LabPublic,
     LabSummary,
-    OverridePublic,
     PublicationPublic,
     SpecPublic,
     SubmissionPublic,
     TaskPublic,
 )
+from .sent import sent
 
 
 def aware(value: datetime | None) -> datetime | None:
@@ -225,25 +224,15 @@ def get_submission(db: Session, submission_id: str, user: User) -> Submission:
     raise NotFound(f"No submission {submission_id}.")
 
 
-def latest_override(db: Session, submission_id: str) -> OverridePublic | None:
-    found = db.execute(select(GradeOverride, User.username).outerjoin(User, User.id == GradeOverride.instructor_id)
-                       .where(GradeOverride.submission_id == submission_id)
-                       .order_by(GradeOverride.id.desc()).limit(1)).first()
-    if found is None:
-        return None
-    o, by = found
-    return OverridePublic(points=o.new_points, old_points=o.old_points, reason=o.reason, by=by,
-                          at=aware(o.created_at))
-
-
-def _task_of(db: Session, row: Submission) -> labs.Task | None:
+def _task_of(db: Session, row: Submission) -> tuple[labs.LabSheet | None, labs.Task | None]:
     record = db.get(LabSheetRecord, row.lab_id)
     if record is None:
-        return None
+        return None, None
+    sheet = sheets.sheet_of(record)
     try:
-        return sheets.sheet_of(record).task(row.task_id)
+        return sheet, sheet.task(row.task_id)
     except KeyError:
-        return None
+        return sheet, None
 
 
 def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
@@ -252,17 +241,21 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
     out: dict[str, Any] = {"id": row.id, "lab": row.lab_id, "task": row.task_id, "student": student,
                            "attempt": row.attempt, "status": row.status, "created_at": aware(row.created_at),
                            "graded_at": aware(row.graded_at)}
+    # What was sent is its student's own (no variant value in it): shown whatever the feedback rule.
+    sheet, task = _task_of(db, row)
+    out["answer"] = sent(sheet, task, row.answer)
+    if viewer.is_instructor:
+        out["trail"] = trail.history(db, row.id)
     if row.status == "error":
         out["error"] = (row.result or {}).get("error")
     if row.status != "graded" or row.result is None:
         return SubmissionPublic(**out)
     doc = dict(row.result)
-    override = latest_override(db, row.id)
+    override = trail.latest_override(db, row.id)
     if override is not None and doc.get("max_points"):
         doc["points"] = override.points
         doc["score"] = min(1.0, override.points / doc["max_points"])
     if not viewer.is_instructor:
-        task = _task_of(db, row)
         if task is not None:
             doc = labs.student_view(doc, task, deadline_of(task, publication_for(db, row.lab_id, viewer)), utcnow())
         else:  # the lab or the task is gone: nothing but the score (labs.feedback cannot judge the rest)
@@ -346,7 +339,5 @@ def override(db: Session, user: User, submission_id: str, points: float, reason:
         raise Conflict("Only a graded submission's grade can be overridden.", code="not_graded")
     if points > row.max_points:
         raise InvalidInput(f"points: at most {row.max_points:g}, the task's", field="points")
-    previous = latest_override(db, row.id)
-    db.add(GradeOverride(submission_id=row.id, instructor_id=user.id, new_points=points, reason=reason,
-                         old_points=previous.points if previous is not None else row.points, created_at=utcnow()))
+    trail.record_override(db, user, row, points, reason)
     return row

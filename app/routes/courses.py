@@ -1,20 +1,29 @@
-"""A course's gradebook (JSON or CSV), its students' variants of a lab, and one student's submissions."""
+"""A course's gradebook (JSON or CSV), its students' variants of a lab, one student's submissions, and a task's
+regrade."""
 
 from __future__ import annotations
 
+import asyncio
 from typing import Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 from sqlalchemy import select
 
 import labs
 
-from ..deps import CurrentUser, DbSession, VariantKey
+from ..deps import CurrentUser, DbSession, Instructor, VariantKey
 from ..errors import NotFound
 from ..grading import gradebook as book
-from ..grading import service, sheets
-from ..grading.schemas import GradebookPublic, SubmissionsPublic, VariantExport, VariantsPublic
+from ..grading import regrades, service, sheets
+from ..grading.schemas import (
+    GradebookPublic,
+    RegradePublic,
+    RegradeRequest,
+    SubmissionsPublic,
+    VariantExport,
+    VariantsPublic,
+)
 from ..models import Submission, User
 
 router = APIRouter(prefix="/courses", tags=["courses"])
@@ -63,3 +72,20 @@ def export_variants(course: str, lab_id: str, user: CurrentUser, db: DbSession, 
                           noise_seed=source.seed(sheet, name, ""), specs=labs.draw_specs(sheet, name, source))
             for name in students]
     return VariantsPublic(course=course, lab=lab_id, data=data)
+
+
+@router.post("/{course}/labs/{lab_id}/tasks/{task_id}/regrade", response_model=RegradePublic, status_code=202)
+async def regrade_task(course: str, lab_id: str, task_id: str, user: Instructor, request: Request,
+                       body: RegradeRequest | None = None) -> RegradePublic:
+    """Grade every submission of the course to one task again (after fixing its sheet); the old grades stay in
+    each one's grade trail."""
+
+    def run() -> list[str]:
+        with request.app.state.db.session() as db:
+            service.instructor_of(user, course)
+            return regrades.of_task(db, user, service.course_row(db, course).id, lab_id, task_id,
+                                    request.app.state.settings.variants_key, body.reason if body else "")
+
+    ids = await asyncio.to_thread(run)
+    await request.app.state.grading.enqueue(ids)
+    return RegradePublic(queued=len(ids))

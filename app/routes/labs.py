@@ -11,7 +11,7 @@ import labs
 
 from ..deps import CurrentUser, DbSession, Instructor, VariantKey
 from ..errors import Conflict, Forbidden, InvalidInput
-from ..grading import gradebook, service, sheets
+from ..grading import regrades, service, sheets
 from ..grading.schemas import (
     LabPublic,
     LabsPublic,
@@ -21,6 +21,7 @@ from ..grading.schemas import (
     RedrawPublic,
     RedrawRequest,
     RegradePublic,
+    RegradeRequest,
 )
 from ..models import LabSheetRecord
 
@@ -102,13 +103,15 @@ async def redraw_variants(lab_id: str, body: RedrawRequest, user: Instructor, re
 
 
 @router.post("/{lab_id}/regrade", response_model=RegradePublic, status_code=202)
-async def regrade_lab(lab_id: str, user: Instructor, request: Request) -> RegradePublic:
-    """Grade your course's submissions of the lab again (after fixing its sheet); the new grades replace the old."""
+async def regrade_lab(lab_id: str, user: Instructor, request: Request,
+                      body: RegradeRequest | None = None) -> RegradePublic:
+    """Grade your course's submissions of the lab again (after fixing its sheet); the new grades replace the old,
+    which the grade trail keeps."""
 
     def run() -> list[str]:
         with request.app.state.db.session() as db:
-            sheets.get_record(db, lab_id)
-            return gradebook.regrade(db, lab_id, user.course_id, request.app.state.settings.variants_key)
+            return regrades.of_lab(db, user, lab_id, request.app.state.settings.variants_key,
+                                   body.reason if body else "")
 
     ids = await asyncio.to_thread(run)
     await request.app.state.grading.enqueue(ids)

@@ -1,4 +1,4 @@
-"""Submissions: file one (202, graded by a worker), read its grade, override it."""
+"""Submissions: file one (202, graded by a worker), read its grade and what it sent, override or regrade it."""
 
 from __future__ import annotations
 
@@ -8,9 +8,15 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Header, Request
 
 from ..deps import CurrentUser, DbSession, Instructor, owned_session
-from ..grading import service
+from ..grading import regrades, service
 from ..grading.recording import window_recording
-from ..grading.schemas import OverrideRequest, SubmissionAccepted, SubmissionPublic
+from ..grading.schemas import (
+    OverrideRequest,
+    RegradePublic,
+    RegradeRequest,
+    SubmissionAccepted,
+    SubmissionPublic,
+)
 
 router = APIRouter(tags=["submissions"])
 
@@ -64,3 +70,20 @@ def override_grade(submission_id: str, body: OverrideRequest, user: Instructor, 
     row = service.override(db, user, submission_id, body.points, body.reason)
     db.flush()
     return service.public(db, row, user)
+
+
+@router.post("/submissions/{submission_id}/regrade", response_model=RegradePublic, status_code=202,
+             responses={409: {"description": "Not graded yet, or a format error (which spent no attempt)."}})
+async def regrade_submission(submission_id: str, user: Instructor, request: Request,
+                             body: RegradeRequest | None = None) -> RegradePublic:
+    """Grade one submission of your course again with its sheet as it is now; its old grade stays in the trail."""
+
+    def run() -> list[str]:
+        with request.app.state.db.session() as db:
+            row = service.get_submission(db, submission_id, user)
+            return regrades.of_submission(db, user, row, request.app.state.settings.variants_key,
+                                          body.reason if body else "")
+
+    ids = await asyncio.to_thread(run)
+    await request.app.state.grading.enqueue(ids)
+    return RegradePublic(queued=len(ids))

@@ -51,7 +51,7 @@ def _tables(db: Database) -> set[str]:
 def test_empty_to_head_to_base(database: Database):
     assert _tables(database) == set()
     database.migrate()
-    assert database.revision() == "0005"
+    assert database.revision() == "0006"
     assert _tables(database) == TABLES
     with database.engine.connect() as conn:
         # What the models declare is what the migrations made: no column, index or type apart.
@@ -85,7 +85,7 @@ def test_a_database_from_before_migrations_is_adopted(database: Database):
         conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
                           "VALUES (1, 'veteran', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
     database.migrate()
-    assert database.revision() == "0005"
+    assert database.revision() == "0006"
     with database.engine.connect() as conn:
         assert conn.execute(text("SELECT username FROM users")).scalars().all() == ["veteran"]
         assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
@@ -115,3 +115,30 @@ def test_keyed_variants_give_each_existing_publication_its_own_salt(database: Da
     database.downgrade("0004")
     assert "variant_salt" not in {c["name"] for c in inspect(database.engine).get_columns("lab_publications")}
     assert "publication_id" not in {c["name"] for c in inspect(database.engine).get_columns("lab_variants")}
+
+
+def test_the_grade_trail_keeps_every_earlier_override_as_one(database: Database):
+    """0006 on a database with an override: it is kind "override" after the upgrade (its points still count);
+    a regrade's entry, which has no override to become, goes on the way down."""
+    database.migrate("0005")
+    with database.engine.begin() as conn:
+        conn.execute(text("INSERT INTO courses (id, name, created_at) VALUES (1, 'c', CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
+                          "VALUES (1, 'ann', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO lab_sheets (id, version, title, rig, source, sha256, builtin, created_at, "
+                          "updated_at) VALUES ('a', '1', 't', 'fractional', 's', 'h', false, CURRENT_TIMESTAMP, "
+                          "CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO submissions (id, lab_id, task_id, user_id, course_id, attempt, answer, status, "
+                          "sheet_version, sheet_sha256, variant, created_at, runs, generation) VALUES ('s1', 'a', "
+                          "'t', 1, 1, 1, '{}', 'graded', '1', 'h', '{}', CURRENT_TIMESTAMP, 1, 0)"))
+        conn.execute(text("INSERT INTO grade_overrides (submission_id, old_points, new_points, reason, created_at) "
+                          "VALUES ('s1', 2.0, 4.5, 'units misread', CURRENT_TIMESTAMP)"))
+    database.migrate()
+    with database.engine.begin() as conn:
+        assert conn.execute(text("SELECT kind, new_points, generation FROM grade_overrides")).all() == \
+            [("override", 4.5, None)]
+        conn.execute(text("INSERT INTO grade_overrides (submission_id, kind, old_points, reason, generation, "
+                          "created_at) VALUES ('s1', 'regrade', 4.5, 'sheet fixed', 1, CURRENT_TIMESTAMP)"))
+    database.downgrade("0005")
+    with database.engine.connect() as conn:
+        assert conn.execute(text("SELECT new_points, reason FROM grade_overrides")).all() == [(4.5, "units misread")]

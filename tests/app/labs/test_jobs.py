@@ -12,8 +12,9 @@ from sqlalchemy import create_engine, select, text
 
 from app import bootstrap
 from app.db import Database
-from app.grading import gradebook, jobs, service, sheets
-from app.models import Course, Submission
+from app.errors import Conflict
+from app.grading import jobs, regrades, service, sheets, trail
+from app.models import Course, GradeOverride, Submission, User
 
 PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 PI = {"setup": {"controller": {"pid": {"kp": 8.0, "ki": 40.0, "kd": 0.0}}}}
@@ -54,6 +55,15 @@ def _submission(db: Database) -> str:
         return row.id
 
 
+def _instructor(s) -> User:
+    return bootstrap.add_user(s, f"t-{uuid.uuid4().hex[:6]}", "password-1", "instructor", "jobs")
+
+
+def _trail(db: Database, sid: str) -> list[GradeOverride]:
+    with db.session() as s:
+        return trail.entries(s, [sid]).get(sid, [])
+
+
 def _row(db: Database, sid: str) -> Submission:
     with db.session() as s:
         return s.get(Submission, sid)
@@ -85,14 +95,52 @@ def test_a_run_from_before_a_regrade_cannot_write_over_it(db):
     sid = _submission(db)
     stale = jobs.claim(db, sid, "before", lease_s=60.0)
     assert jobs._finish(db, sid, stale, KEY) is True
-    course_id = _row(db, sid).course_id
     with db.session() as s:
-        assert sid in gradebook.regrade(s, "pid_tuning", course_id, KEY)
+        assert sid in regrades.of_lab(s, _instructor(s), "pid_tuning", KEY)
     assert _row(db, sid).status == "queued" and _row(db, sid).generation == stale + 1
     assert jobs._finish(db, sid, stale, KEY) is False  # the old generation's write is refused
     assert jobs.grade_submission(db, sid, "after", key=KEY) is True
     row = _row(db, sid)
     assert row.status == "graded" and row.worker == "after"
+
+
+def test_a_regrade_keeps_the_overridden_grade_in_the_trail_and_posts_the_new_one_once(db):
+    """An instructor overrides a grade, then regrades the submission: the trail keeps both, the regrade's entry
+    the points it replaced (the override's) and, once graded, the new grade's — posted by the one run that
+    wrote it; a redelivered job writes nothing and posts nothing."""
+    sid = _submission(db)
+    assert jobs.grade_submission(db, sid, "w1", key=KEY) is True
+    first = _row(db, sid)
+    with db.session() as s:
+        teacher = _instructor(s)
+        service.override(s, teacher, sid, 1.5, "a typo in the sheet cost points")
+    with db.session() as s:
+        assert regrades.of_submission(s, teacher, s.get(Submission, sid), KEY, "sheet fixed") == [sid]
+    pending = _trail(db, sid)
+    assert [(e.kind, e.old_points, e.new_points) for e in pending] == [("override", first.points, 1.5),
+                                                                        ("regrade", 1.5, None)]
+    assert pending[1].reason == "sheet fixed" and pending[1].generation == first.generation + 1
+    assert jobs.grade_submission(db, sid, "w2", key=KEY) is True
+    assert jobs.grade_submission(db, sid, "w3", key=KEY) is False  # the job delivered twice
+    row = _row(db, sid)
+    assert row.status == "graded" and row.worker == "w2" and row.runs == 2
+    done = _trail(db, sid)
+    assert [(e.kind, e.old_points, e.new_points) for e in done] == [("override", first.points, 1.5),
+                                                                     ("regrade", 1.5, row.points)]
+    # The regrade's grade counts now, not the override from before it.
+    with db.session() as s:
+        assert trail.latest_override(s, sid) is None
+        assert trail.effective(row, done) == (row.points, False)
+
+
+def test_a_format_error_or_a_queued_submission_is_not_regraded(db):
+    sid = _submission(db)
+    with db.session() as s:
+        teacher = _instructor(s)
+        with pytest.raises(Conflict) as refused:
+            regrades.of_submission(s, teacher, s.get(Submission, sid), KEY)
+    assert refused.value.code == "not_regradable" and "queued" in str(refused.value)
+    assert _trail(db, sid) == []
 
 
 def test_grade_next_takes_the_oldest_due_row_until_none_is_due(db):
