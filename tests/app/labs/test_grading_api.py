@@ -183,11 +183,14 @@ def test_gradebook_csv_parses_back_with_the_right_numbers_and_overrides_count(co
             if points is not None:
                 assert float(parsed[key]) == pytest.approx(points)
         assert float(parsed["total"]) == pytest.approx(row["total"])
+        assert parsed["overridden"].split() == row["overridden"]
     # alice: the reference gains on speed_step several times, one overridden to 7.5 — the best (her variant's
     # offline grade, 7.5 only if that were lower) counts.
     best = max(labs.grade(_sheet(course), "speed_step", alice, H.PI_SPEED,
                           variant_source=_source(course, alice)).points, 7.5)
     assert float(by_student[alice][f"{lab}/speed_step"]) == pytest.approx(best)
+    # The override is marked where it is the points that count.
+    assert (f"{lab}/speed_step" in by_student[alice]["overridden"].split()) == (best == 7.5)
     assert course["alice"][1].post(f"/submissions/{sid}/override",
                                    json={"points": 10, "reason": "me"}).status_code == 403
     assert teacher.post(f"/submissions/{sid}/override", json={"points": 99, "reason": "too many"}).status_code == 422
@@ -321,3 +324,102 @@ def test_a_wrong_answer_is_told_it_is_wrong_not_what_is_right(course):
     assert f"{truth:.3g}" not in str(seen)
     full = course["teacher"].get(f"/submissions/{r.json()['id']}").json()
     assert full["checks"][0]["target"] == pytest.approx(truth) and f"{truth:.3g}" in full["checks"][0]["feedback"]
+
+
+def test_what_was_sent_is_shown_to_its_student_and_instructor_with_units_not_to_another_student(course):
+    """The instructor sees the K = 1.2 that was sent, not only what the grader measured; alice sees her own
+    setup in her attempt list; bob sees neither."""
+    alice, a = course["alice"]
+    bob, b = course["bob"]
+    teacher = course["teacher"]
+    assert teacher.post("/labs/system_id/publish", json={"course": course["course"]}).status_code == 200
+    motor = H.submit(a, "system_id", "motor", {"K": 1.2, "tau": {"value": 0.35, "unit": "s"}}).json()["id"]
+    lab_id = H.upload_and_publish(teacher, H.copy_of("pid_tuning", cooldown_s=0)[1], course["course"])
+    setup = H.submit(a, lab_id, "speed_step", H.PI_SPEED).json()["id"]
+    sent = H.wait_graded(a, motor)["answer"]
+    assert sent["kind"] == "answer" and sent["raw"] == {"K": 1.2, "tau": {"value": 0.35, "unit": "s"}}
+    assert [(v["name"], v["value"], v["unit"]) for v in sent["values"]] == [("K", 1.2, "(rad/s)/V"), ("tau", 0.35, "s")]
+    assert sent["values"][0]["label"] == "Motor gain K"
+    as_teacher = teacher.get(f"/submissions/{motor}").json()
+    assert as_teacher["answer"] == sent and as_teacher["trail"] == []
+    assert H.wait_graded(a, motor)["trail"] is None  # the trail is the instructors' record
+    listed = a.get(f"/courses/{course['course']}/students/{alice}/submissions").json()["data"]
+    mine = next(s for s in listed if s["id"] == setup)
+    gains = {v["name"]: v for v in mine["answer"]["values"]}
+    assert mine["answer"]["kind"] == "setup" and gains["controller.pid.kp"]["value"] == H.PI_SPEED["setup"][
+        "controller"]["pid"]["kp"]
+    # A speed loop's gain is volts per rad/s: the unit follows the loop the lab fixes.
+    assert gains["controller.pid.kp"]["unit"] == "V/(rad/s)", gains["controller.pid.kp"]
+    taught = teacher.get(f"/courses/{course['course']}/students/{alice}/submissions").json()["data"]
+    assert next(s for s in taught if s["id"] == setup)["answer"] == mine["answer"]
+    for sid in (motor, setup):
+        r = b.get(f"/submissions/{sid}")
+        assert r.status_code == 404 and "answer" not in r.text
+    assert b.get(f"/courses/{course['course']}/students/{alice}/submissions").status_code == 403
+
+
+def _trail(course, sid):
+    return [(e["kind"], e["old_points"], e["new_points"]) for e in course["teacher"].get(f"/submissions/{sid}").json()
+            ["trail"]]
+
+
+def _runs(course, sid):
+    from app.models import Submission
+
+    with course["live"].app.state.db.session() as s:
+        return s.get(Submission, sid).runs
+
+
+def test_regrading_one_submission_and_then_its_task_keeps_each_old_grade_in_the_trail(live_server, course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0)
+    teacher, c = course["teacher"], course["course"]
+    H.upload_and_publish(teacher, source, c)
+    alice, a = course["alice"]
+    bob, b = course["bob"]
+    sid = H.submit(a, lab_id, "position_step", H.PI_WEAK).json()["id"]
+    other = H.submit(b, lab_id, "position_step", H.PI_WEAK).json()["id"]
+    first, first_other = H.wait_graded(a, sid), H.wait_graded(b, other)
+    assert first["points"] < 9.0
+    # The instructor overrides alice's grade; the CSV marks it (her only submission: it is her best).
+    assert teacher.post(f"/submissions/{sid}/override", json={"points": 9.0, "reason": "generous"}).status_code == 200
+    rows = {r[0]: r for r in csv.reader(io.StringIO(teacher.get(f"/courses/{c}/gradebook?format=csv").text))}
+    header = rows["student"]
+    assert header[-2:] == ["overridden", "total"]
+    assert f"{lab_id}/position_step" in rows[alice][header.index("overridden")].split()
+    assert f"{lab_id}/position_step" not in rows[bob][header.index("overridden")].split()
+    book = {r["student"]: r for r in teacher.get(f"/courses/{c}/gradebook").json()["rows"]}
+    assert f"{lab_id}/position_step" in book[alice]["overridden"]
+
+    # Students cannot regrade, nor an instructor of another course see the submission to.
+    assert a.post(f"/submissions/{sid}/regrade").status_code == 403
+    assert a.post(f"/courses/{c}/labs/{lab_id}/tasks/position_step/regrade").status_code == 403
+    _, stranger = live_server.user_client("instructor", "elsewhere", "stranger")
+    with stranger:
+        assert stranger.post(f"/submissions/{sid}/regrade").status_code == 404
+        assert stranger.post(f"/courses/{c}/labs/{lab_id}/tasks/position_step/regrade").status_code == 403
+    assert _trail(course, sid) == [("override", first["points"], 9.0)]
+
+    # One submission again: the override's 9 is kept in the trail, the grader's grade counts again.
+    r = teacher.post(f"/submissions/{sid}/regrade", json={"reason": "checking the override"})
+    assert r.status_code == 202 and r.json() == {"queued": 1}
+    again = H.wait_graded(teacher, sid)
+    assert again["points"] == first["points"] and again["override"] is None
+    assert _trail(course, sid) == [("override", first["points"], 9.0), ("regrade", 9.0, first["points"])]
+    assert again["trail"][-1]["reason"] == "checking the override" and again["trail"][-1]["by"]
+    assert _runs(course, sid) == 2  # one run graded it again, and posted its grade once
+    rows = {r[0]: r for r in csv.reader(io.StringIO(teacher.get(f"/courses/{c}/gradebook?format=csv").text))}
+    assert f"{lab_id}/position_step" not in rows[alice][header.index("overridden")].split()
+
+    # The sheet fixed (a settling limit of 10 s), the whole task again: both students', each kept.
+    fixed = source.replace("band_pct: 5}, at_most: 4.0,", "band_pct: 5}, at_most: 10.0,", 1)
+    assert teacher.put(f"/labs/{lab_id}", json={"source": fixed}).status_code == 200
+    r = teacher.post(f"/courses/{c}/labs/{lab_id}/tasks/position_step/regrade")
+    assert r.status_code == 202 and r.json() == {"queued": 2}
+    after, other_after = H.wait_graded(teacher, sid), H.wait_graded(teacher, other)
+    assert next(ch for ch in after["checks"] if ch["name"] == "settling")["high"] == 10.0
+    assert _trail(course, sid)[-1] == ("regrade", first["points"], after["points"])
+    assert len(_trail(course, sid)) == 3 and _runs(course, sid) == 3
+    assert _trail(course, other) == [("regrade", first_other["points"], other_after["points"])]
+    assert teacher.post(f"/courses/{c}/labs/{lab_id}/tasks/no_such_task/regrade").status_code == 404
+    # What alice reads: her grade, and no trail (the instructor's record).
+    assert H.wait_graded(a, sid)["trail"] is None
