@@ -1,4 +1,4 @@
-// A grade as its reader may see it: the score, each check's measured value
+// A grade as its reader may see it: the score, what was sent beside each check's measured value
 // against what was asked with its sentence, and each graded run plotted
 // against the specification's envelope (the grade's plot data) with uPlot.
 // What the sheet lets a student see (all, the score only, nothing before the
@@ -6,6 +6,7 @@
 
 import { faultBlock } from "./codeeditor.js";
 import { el, when } from "./page.js";
+import { sentBlock } from "./sent.js";
 import { fmt } from "./units.js";
 
 const COLOURS = ["#1f6feb", "#9aa4b2", "#e8590c", "#2f9e44", "#ae3ec9"];
@@ -124,7 +125,10 @@ export async function renderSubmission(container, sub, units = {}) {
   container.replaceChildren();
   container.dataset.status = sub.status;
   container.append(el("p", { class: `sub-status ${sub.status}`, text: statusLine(sub) }));
-  if (sub.checks && sub.checks.length) container.append(checksTable(sub.checks));
+  // What was sent beside what the grader measured: "Measured 25.1 %" reads with the K = 1.2 behind it.
+  const sent = sentBlock(sub.answer);
+  const checks = sub.checks && sub.checks.length ? checksTable(sub.checks) : null;
+  if (sent || checks) container.append(el("div", { class: "sub-body" }, sent, checks));
   const code = faultBlock(sub.fault, sub.output);
   if (code) container.append(code);
   const plots = sub.plots ?? [];
@@ -139,4 +143,14 @@ export async function renderSubmission(container, sub, units = {}) {
     container.append(el("p", { class: "hint", text: `Grade set to ${pts(sub.override.points)} points by ` +
       `${sub.override.by ?? "the instructor"}: “${sub.override.reason}”.` }));
   }
+  if (sub.trail?.length) container.append(trailList(sub.trail));
+}
+
+/** The grade trail (instructors only get one): each override and regrade, the points before and after. */
+function trailList(trail) {
+  return el("details", { class: "trail", open: true }, el("summary", { text: `Grade trail (${trail.length})` }),
+    el("ol", {}, ...trail.map((e) => el("li", { "data-kind": e.kind },
+      `${when(e.at)} · ${e.kind === "regrade" ? "regraded" : "overridden"} by ${e.by ?? "—"}: ` +
+      `${pts(e.old_points)} → ${e.new_points === null && e.kind === "regrade" ? "grading…" : pts(e.new_points)} points`,
+      e.reason ? el("small", { text: ` — “${e.reason}”` }) : null))));
 }

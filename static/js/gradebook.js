@@ -1,7 +1,9 @@
 // The instructor's gradebook: best points per student and task (after
-// overrides) with each task's average; for one task the distribution of its
-// points and each check's average and pass rate; any submission with its
-// plots, and a grade override with its reason (kept in the audit log).
+// overrides, which are marked) with each task's average; for one task the
+// distribution of its points and each check's average and pass rate; any
+// submission with what it sent and its plots, a grade override with its
+// reason, and a regrade of it or of its whole task (both kept in the grade
+// trail, with the grade they replaced).
 
 import { describe, get, post } from "./api.js";
 import { loadUPlot, pts, renderSubmission } from "./feedback.js";
@@ -10,7 +12,9 @@ import { parseNumber } from "./schema.js";
 import { fmt } from "./units.js";
 
 const BINS = 10;
-const state = { course: null, book: null, units: {}, chosen: null, subs: new Map(), dist: null };
+/** How long a regrade is waited for before the page shows what there is (the workers may be busy). */
+const REGRADE_WAIT_MS = 120_000;
+const state = { course: null, book: null, units: {}, chosen: null, subs: new Map(), dist: null, renders: 0 };
 export const gradebookState = state;
 window.__gradebook = state;
 
@@ -33,7 +37,9 @@ function renderBook() {
   const body = rows.map((r) => el("tr", { "data-student": r.student }, el("td", { text: r.student }),
     ...tasks.map((t) => {
       const v = r.points[keyOf(t)];
-      return el("td", { class: `num${v === null || v === undefined ? "" : " cell"}`, "data-key": keyOf(t),
+      const overridden = (r.overridden ?? []).includes(keyOf(t));
+      return el("td", { class: `num${v === null || v === undefined ? "" : " cell"}${overridden ? " overridden" : ""}`,
+        "data-key": keyOf(t), title: overridden ? "overridden by an instructor" : undefined,
         text: pts(v),
         onclick: v === null || v === undefined ? undefined : () => openSubmissions(r.student, t) });
     }),
@@ -74,12 +80,16 @@ async function renderTask() {
   const key = $("dist-task").value;
   const task = state.book.tasks.find((t) => keyOf(t) === key);
   if (!task) return;
+  // A render started before a newer one (a task picked, then an override refreshing the book) must not
+  // write its older submissions over the newer table: only the latest render draws.
+  const mine = ++state.renders;
   const got = state.book.rows.map((r) => r.points[key]).filter((v) => v !== null && v !== undefined);
   const width = task.max_points / BINS;
   const counts = Array(BINS).fill(0);
   for (const p of got) counts[Math.min(BINS - 1, Math.floor(p / width))] += 1;
   const x = counts.map((_, i) => (i + 0.5) * width);
   const uPlot = await loadUPlot();
+  if (mine !== state.renders) return;
   const box = $("dist-plot");
   box.replaceChildren(el("p", { class: "hint", text: `${got.length} graded of ${state.book.rows.length} students; ` +
     `average ${got.length ? pts(mean(got)) : "—"} of ${pts(task.max_points)} points.` }));
@@ -95,6 +105,7 @@ async function renderTask() {
     }, [x, counts], box);
   }
   const graded = await latestGraded(task);
+  if (mine !== state.renders) return;
   const byCheck = new Map();
   for (const sub of graded) {
     for (const c of sub.checks ?? []) {
@@ -119,6 +130,11 @@ async function openSubmissions(student, task, chosen = null) {
   const subs = (await studentSubs(student)).filter((s) => s.lab === task.lab && s.task === task.task);
   subs.sort((a, b) => b.attempt - a.attempt);
   $("sub-who").textContent = `${student} · ${task.lab} / ${task.task}`;
+  // The per-check table follows the task looked at, so an override here refreshes the table it changes.
+  if ($("dist-task").value !== keyOf(task) && state.book.tasks.some((t) => keyOf(t) === keyOf(task))) {
+    $("dist-task").value = keyOf(task);
+    renderTask().catch((e) => showMessage(describe(e)));
+  }
   const list = $("sub-list");
   list.replaceChildren(...subs.map((s) => el("option", { value: s.id,
     text: `Attempt ${s.attempt} · ${s.status}${s.score !== null && s.score !== undefined ? ` · ${pts(s.points)} points` : ""}` })));
@@ -133,6 +149,59 @@ async function showSubmission(id) {
   await renderSubmission($("sub-box"), sub, state.units);
   $("override-form").hidden = sub.status !== "graded";
   $("ov-points").value = sub.points ?? "";
+  // A grade, or our own failure, can be graded again; a format error spent no attempt and stays one.
+  $("regrade-one").hidden = !(sub.status === "graded" || (sub.status === "error" && sub.error?.code !== "submission_format"));
+}
+
+/** Wait for `ids` to be graded again (the queue's workers), then show the book and the submission anew. */
+async function afterRegrade(ids, student, task, chosen) {
+  const until = Date.now() + REGRADE_WAIT_MS;
+  const pending = new Set(ids);
+  while (pending.size && Date.now() < until) {
+    for (const id of [...pending]) {
+      const sub = await get(`/submissions/${encodeURIComponent(id)}`);
+      if (sub.status === "graded" || sub.status === "error") pending.delete(id);
+    }
+    if (pending.size) await new Promise((r) => setTimeout(r, 500));
+  }
+  await refreshGradebook();
+  if (student) await openSubmissions(student, task, chosen);
+  return pending.size;
+}
+
+async function regradeOne() {
+  const sub = state.chosen;
+  if (!sub) return;
+  try {
+    await post(`/submissions/${encodeURIComponent(sub.id)}/regrade`, {});
+    showMessage(`${sub.student}'s attempt ${sub.attempt} is being graded again; its old grade stays in the trail.`, "info");
+    const left = await afterRegrade([sub.id], sub.student, { lab: sub.lab, task: sub.task }, sub.id);
+    if (!left) showMessage(`${sub.student}'s attempt ${sub.attempt} is graded again.`, "info");
+  } catch (error) {
+    showMessage(describe(error));
+  }
+}
+
+async function regradeTask() {
+  const task = state.book.tasks.find((t) => keyOf(t) === $("dist-task").value);
+  if (!task) return;
+  if (!window.confirm(`Grade every submission to ${task.lab} / ${task.task} again with its sheet as it is now? ` +
+    "The new grades replace the old ones and any overrides; the grade trail keeps them.")) return;
+  try {
+    const path = `/courses/${encodeURIComponent(state.course)}/labs/${encodeURIComponent(task.lab)}/tasks/${encodeURIComponent(task.task)}/regrade`;
+    const { queued } = await post(path, {});
+    showMessage(`${queued} submission(s) to ${task.lab} / ${task.task} queued to be graded again.`, "info");
+    const ids = [];
+    for (const r of state.book.rows) {
+      for (const s of await studentSubs(r.student)) if (s.lab === task.lab && s.task === task.task) ids.push(s.id);
+    }
+    const sub = state.chosen;
+    const same = sub && sub.lab === task.lab && sub.task === task.task;
+    await afterRegrade(ids, same ? sub.student : null, task, same ? sub.id : null);
+    showMessage(`${queued} submission(s) to ${task.lab} / ${task.task} graded again.`, "info");
+  } catch (error) {
+    showMessage(describe(error));
+  }
 }
 
 async function override(event) {
@@ -166,4 +235,6 @@ export async function initGradebook(user, units) {
   $("dist-task").addEventListener("change", () => renderTask().catch((e) => showMessage(describe(e))));
   $("sub-list").addEventListener("change", (e) => showSubmission(e.target.value).catch((err) => showMessage(describe(err))));
   $("override-form").addEventListener("submit", override);
+  $("regrade-one").addEventListener("click", regradeOne);
+  $("regrade-task").addEventListener("click", regradeTask);
 }

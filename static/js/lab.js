@@ -164,8 +164,11 @@ async function loadSubmissions() {
     entry.submissions = subs.filter((s) => (s.lab ?? s.lab_id) === labId && (s.task ?? s.task_id) === entry.task.id)
       .sort((a, b) => (b.attempt ?? 0) - (a.attempt ?? 0));
     if (entry.submissions.length) {
-      renderHistory(entry, entry.submissions[0].id);
-      await showSubmission(entry, entry.submissions[0].id);
+      const newest = entry.submissions[0];
+      renderHistory(entry, newest.id);
+      // Still being graded (sent from another tab, or just before a reload): followed until it is.
+      if (newest.status === "queued" || newest.status === "running") follow(entry, newest.id).catch((e) => showMessage(describe(e)));
+      else await showSubmission(entry, newest.id);
     }
   }
 }
