@@ -41,6 +41,8 @@ def test_the_api_publishes_the_routes_the_issue_names(sqlite_server):
                      ("POST", "/api/v1/labs/{lab_id}/tasks/{task_id}/submissions"),
                      ("GET", "/api/v1/submissions/{submission_id}"),
                      ("POST", "/api/v1/submissions/{submission_id}/override"),
+                     ("POST", "/api/v1/submissions/{submission_id}/regrade"),
+                     ("POST", "/api/v1/courses/{course}/labs/{lab_id}/tasks/{task_id}/regrade"),
                      ("GET", "/api/v1/courses/{course}/gradebook"),
                      ("GET", "/api/v1/courses/{course}/students/{username}/submissions")]:
         assert expected in seen

@@ -158,3 +158,42 @@ def test_two_dynolab_workers_share_a_surge_through_procrastinate(postgres_url, m
         for f in files:
             f.close()
 
+
+
+def test_a_regrade_goes_through_procrastinate_to_a_dynolab_worker_and_is_graded_once(postgres_url, make_settings,
+                                                                                     start_live, tmp_path, wait_for):
+    """The instructor's regrade of a task is deferred like a submission: another machine's worker grades it
+    again, once, and the trail keeps the grade it had."""
+    live = start_live(make_settings(tmp_path, postgres_url, grading_queue="procrastinate", grading_workers=0))
+    _, teacher = live.user_client("instructor", "again", "t2")
+    alice, a = live.user_client("student", "again", "al")
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0)
+    H.upload_and_publish(teacher, source, "again")
+    env = P._env(tmp_path / "w", DYNOLAB_DATABASE_URL=postgres_url,
+                 DYNOLAB_VARIANT_KEY=live.settings.variants_key.decode())
+    log = tmp_path / "worker.log"
+    with open(log, "w") as out:
+        worker = _worker(env, out)
+        try:
+            wait_for(lambda: "Starting worker" in log.read_text(), timeout=90)
+            sid = H.submit(a, lab_id, "position_step", H.PI_WEAK).json()["id"]
+            first = H.wait_graded(a, sid)
+            r = teacher.post(f"/courses/again/labs/{lab_id}/tasks/position_step/regrade")
+            assert r.status_code == 202 and r.json() == {"queued": 1}
+            db = live.app.state.db
+            wait_for(lambda: _row(db, sid).status == "graded" and _row(db, sid).runs == 2, timeout=90, interval=0.25)
+            time.sleep(1.0)  # a second delivery of the job, if there were one, would have run by now
+            row = _row(db, sid)
+            assert row.runs == 2 and row.generation == 1 and row.worker.startswith("procrastinate-")
+            trail = teacher.get(f"/submissions/{sid}").json()["trail"]
+            assert [(e["kind"], e["old_points"], e["new_points"]) for e in trail] == \
+                [("regrade", first["points"], row.points)]
+        finally:
+            worker.send_signal(signal.SIGTERM)
+            try:
+                worker.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+                worker.wait()
+            teacher.close()
+            a.close()
