@@ -102,6 +102,16 @@ def test_the_answer_sent_shows_in_the_students_attempts_and_the_instructors_subm
         page.locator("#sub-box").scroll_into_view_if_needed()
         shots(page, "instructor-submission-shows-what-was-sent", full_page=True)
 
+        # The whole task again (asked to confirm): a second regrade in the trail, the answer still beside it.
+        page.once("dialog", lambda dialog: dialog.accept())
+        page.click("#regrade-task")
+        page.wait_for_function("() => document.querySelectorAll('#sub-box .trail li[data-kind=regrade]').length === 2 && "
+                               "![...document.querySelectorAll('#sub-box .trail li')].some(li => li.textContent.includes('grading…'))",
+                               timeout=GRADE_MS)
+        assert sent_rows(page, "#sub-box") == {"Motor gain K": "1.2 (rad/s)/V", "Time constant τ": "0.35 s"}
+        page.wait_for_selector("#check-table tbody tr", timeout=TIMEOUT_MS)
+        assert page.inner_text("#check-table tbody tr td:first-child") == "model"
+
         code_cell = "#gradebook tr[data-student=student] td[data-key='pid_tuning/speed_code']"
         for _ in range(90):
             if page.inner_text(code_cell) != "—":
