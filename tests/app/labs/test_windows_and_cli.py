@@ -60,6 +60,11 @@ def test_a_tap_window_of_the_students_lab_session_is_graded_from_the_servers_rec
     # the ring frequency the grader measured nor the truth is in their copy.
     assert seen["passed"] and seen["value"] is None and seen["target"] is None
     assert seen["feedback"] == "Ring frequency: within 3 % of the true value"
+    # What was sent comes back as the window it named, with the times the server read at its first and last
+    # samples (the recording's own t, evenly sampled from 0: samples 200 and 2999).
+    sent = graded["answer"]["window"]
+    assert {k: sent[k] for k in window} == window and graded["answer"]["kind"] == "recording"
+    assert 0 < sent["start_s"] < sent["end_s"] and sent["end_s"] / sent["start_s"] == pytest.approx(2999 / 200)
     # The instructor's copy: the ringing measured in the window is the student's own cell's (the grader's
     # truth) within the 3 % asked.
     ring = people["teacher"].get(f"/submissions/{r.json()['id']}").json()["checks"][0]
