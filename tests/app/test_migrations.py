@@ -124,3 +124,30 @@ def test_the_migrations_are_one_line_of_history_numbered_in_order():
     script = ScriptDirectory.from_config(alembic_config())
     revisions = [r.revision for r in script.walk_revisions()][::-1]
     assert revisions == [f"{i:04d}" for i in range(1, len(revisions) + 1)] and revisions[-1] == HEAD
+
+
+def test_the_grade_trail_keeps_every_earlier_override_as_one(database: Database):
+    """0006 on a database with an override: it is kind "override" after the upgrade (its points still count);
+    a regrade's entry, which has no override to become, goes on the way down."""
+    database.migrate("0005")
+    with database.engine.begin() as conn:
+        conn.execute(text("INSERT INTO courses (id, name, created_at) VALUES (1, 'c', CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO users (id, username, password_hash, role, course_id, created_at) "
+                          "VALUES (1, 'ann', 'x', 'student', 1, CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO lab_sheets (id, version, title, rig, source, sha256, builtin, created_at, "
+                          "updated_at) VALUES ('a', '1', 't', 'fractional', 's', 'h', false, CURRENT_TIMESTAMP, "
+                          "CURRENT_TIMESTAMP)"))
+        conn.execute(text("INSERT INTO submissions (id, lab_id, task_id, user_id, course_id, attempt, answer, status, "
+                          "sheet_version, sheet_sha256, variant, created_at, runs, generation) VALUES ('s1', 'a', "
+                          "'t', 1, 1, 1, '{}', 'graded', '1', 'h', '{}', CURRENT_TIMESTAMP, 1, 0)"))
+        conn.execute(text("INSERT INTO grade_overrides (submission_id, old_points, new_points, reason, created_at) "
+                          "VALUES ('s1', 2.0, 4.5, 'units misread', CURRENT_TIMESTAMP)"))
+    database.migrate()
+    with database.engine.begin() as conn:
+        assert conn.execute(text("SELECT kind, new_points, generation FROM grade_overrides")).all() == \
+            [("override", 4.5, None)]
+        conn.execute(text("INSERT INTO grade_overrides (submission_id, kind, old_points, reason, generation, "
+                          "created_at) VALUES ('s1', 'regrade', 4.5, 'sheet fixed', 1, CURRENT_TIMESTAMP)"))
+    database.downgrade("0005")
+    with database.engine.connect() as conn:
+        assert conn.execute(text("SELECT new_points, reason FROM grade_overrides")).all() == [(4.5, "units misread")]
