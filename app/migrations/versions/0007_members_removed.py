@@ -16,10 +16,10 @@ depends_on = None
 
 
 def upgrade() -> None:
-    with op.batch_alter_table("users") as batch:
-        batch.add_column(sa.Column("removed_at", sa.DateTime(timezone=True), nullable=True))
+    op.add_column("users", sa.Column("removed_at", sa.DateTime(timezone=True), nullable=True))
 
 
 def downgrade() -> None:
-    with op.batch_alter_table("users") as batch:
-        batch.drop_column("removed_at")
+    # Not a batch (copy, drop, rename) on SQLite: dropping ``users`` would cascade through every table that
+    # refers to it, submissions and grades included. SQLite ≥ 3.35 and PostgreSQL drop a column in place.
+    op.execute("ALTER TABLE users DROP COLUMN removed_at")
