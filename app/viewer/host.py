@@ -60,7 +60,9 @@ RELAY_HEADER = "X-DynoLab-Relay"
 # The only columns the scene reads: the app sends these and nothing more.
 # From the front and the encoder's end: the disc faces the camera, with the motor, the keyed shaft,
 # the brake and its arm on the load cell behind it (from the brake's end the motor hid the disc).
-CAMERA_POSITION = (-0.40, -0.44, 0.28)
+# Far enough back that the whole bench fits the page's narrow (portrait) view: nearer, the encoder disc's
+# label at the motor's far end was cut at the left edge ("…coder disc").
+CAMERA_POSITION = (-0.51, -0.54, 0.33)
 CAMERA_LOOK_AT = (0.03, -0.04, 0.09)
 SAMPLE_COLUMNS = ("t", "position", "theta", "loadcell_force", "coil_current", "load_current", "gap")
 

@@ -71,11 +71,23 @@ export function statusLine(sub) {
   return `${attempt}: ${pts(sub.points)} of ${pts(sub.max_points)} points, ${pct(sub.score)}${override}${at}`;
 }
 
+/**
+ * What the check measured; a check against a value the student must find keeps its measure back (the error
+ * in K would give K away) and says so, rather than a bare "—" beside a pass.
+ */
+function measured(check) {
+  if ((check.value === null || check.value === undefined) && check.asked) {
+    return el("td", { class: "num withheld", text: "kept back",
+      title: "The number would give away your rig's own value; the mark says whether you are within it." });
+  }
+  return el("td", { class: "num", text: num(check.value, check.unit) });
+}
+
 function checksTable(checks) {
   const body = checks.map((c) => el("tr", { class: c.passed ? "pass" : "fail" },
     el("td", { text: c.passed ? "✓" : "✗", class: "mark", "aria-label": c.passed ? "passed" : "failed" }),
     el("td", {}, el("strong", { text: c.name }), c.scenario ? el("small", { text: ` · ${c.scenario}` }) : null),
-    el("td", { class: "num", text: num(c.value, c.unit) }),
+    measured(c),
     el("td", { class: "num", text: asked(c) }),
     el("td", { class: "num", text: `${pts(c.points)} / ${pts(c.max_points)}` }),
     el("td", { text: c.feedback ?? "" })));

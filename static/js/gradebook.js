@@ -32,7 +32,7 @@ function renderBook() {
   }
   const head = [el("tr", {}, el("th", { rowspan: "2", text: "Student" }),
     ...labs.map((l) => el("th", { colspan: String(l.n), class: "lab-head", text: l.lab })),
-    el("th", { rowspan: "2", class: "num", text: "Total" })),
+    el("th", { rowspan: "2", class: "num total", text: "Total" })),
   el("tr", {}, ...tasks.map((t) => el("th", { class: "num", title: `${t.lab} / ${t.task}`, text: `${t.task} (${pts(t.max_points)})` })))];
   const body = rows.map((r) => el("tr", { "data-student": r.student }, el("td", { text: r.student }),
     ...tasks.map((t) => {
@@ -43,12 +43,12 @@ function renderBook() {
         text: pts(v),
         onclick: v === null || v === undefined ? undefined : () => openSubmissions(r.student, t) });
     }),
-    el("td", { class: "num", text: pts(r.total) })));
+    el("td", { class: "num total", text: pts(r.total) })));
   const avg = el("tr", {}, el("td", { text: "Average", title: "over the students graded (how many in brackets)" }), ...tasks.map((t) => {
     const got = rows.map((r) => r.points[keyOf(t)]).filter((v) => v !== null && v !== undefined);
     const m = mean(got);
     return el("td", { class: "num", text: m === null ? "—" : `${pts(m)} (${got.length})` });
-  }), el("td", { class: "num", text: pts(mean(rows.map((r) => r.total)) ?? 0) }));
+  }), el("td", { class: "num total", text: pts(mean(rows.map((r) => r.total)) ?? 0) }));
   const table = el("table", { class: "grid", id: "gradebook" }, el("thead", {}, ...head), el("tbody", {}, ...body), el("tfoot", {}, avg));
   $("gradebook-box").replaceChildren(rows.length ? el("div", { class: "scroll-x" }, table) : el("p", { class: "hint", text: "No students in the course yet." }));
   const sel = $("dist-task");

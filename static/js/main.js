@@ -362,8 +362,14 @@ function showView(session) {
   $("view").hidden = !on;
   $("view-off").hidden = on;
   $("view-open").href = view;
-  if (!on) $("view").removeAttribute("src");
-  else if ($("view").getAttribute("src") !== view) $("view").src = view;
+  if (!on) {
+    $("view").removeAttribute("src");
+    $("view-loading").hidden = true;
+  } else if ($("view").getAttribute("src") !== view) {
+    // Drawn in software (no graphics card), the view takes seconds to appear: say so rather than show a blank.
+    $("view-loading").hidden = false;
+    $("view").src = view;
+  }
 }
 
 
@@ -507,6 +513,7 @@ function wire() {
     showLogin("You are logged out.");
   }));
   $("new-session").addEventListener("click", () => guarded(newSession));
+  $("view").addEventListener("load", () => { $("view-loading").hidden = true; });
   $("backend").addEventListener("change", () => guarded(() => chooseBackend()));
   $("session-list").addEventListener("change", (e) => guarded(() => selectSession(e.target.value)));
   $("run").addEventListener("click", () => act("run"));

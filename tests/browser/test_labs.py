@@ -228,6 +228,10 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         assert "of 10 points" in text, text
         names = page.eval_on_selector_all(f"{task} table.checks tbody td:nth-child(2)", "els => els.map(e => e.textContent)")
         assert names == [c.name for c in MOTOR.checks], names
+        # A check against the rig's own K says its measure is kept back (the error would give K away).
+        measured = page.eval_on_selector_all(f"{task} table.checks tbody td:nth-child(3)",
+                                             "els => els.map(e => e.textContent)")
+        assert "—" not in measured and "kept back" in measured, measured
         page.wait_for_function("([t, left]) => document.querySelector(t + ' .meta').textContent.includes(left)",
                                arg=[task, f"{n - 1} of {n} attempts left"], timeout=TIMEOUT_MS)
         shots(page, "student-answer-graded")
@@ -406,6 +410,9 @@ def test_the_gradebook_shows_the_grade_and_exports_csv(browser, lab_server, shot
         shown = page.inner_text(cell)
         assert shown != "—", shown
         assert "Average" in page.inner_text("#gradebook tfoot")
+        # However many tasks scroll under it, the Total column stays in sight (it was off-screen at 1400 px).
+        right = page.eval_on_selector("#gradebook thead th.total", "e => e.getBoundingClientRect().right")
+        assert right <= page.viewport_size["width"], right
 
         # The distribution of the task's points, its checks, and the submission with an override.
         page.select_option("#dist-task", "system_id/brake")
