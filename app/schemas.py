@@ -108,6 +108,9 @@ class SessionCreate(StrictModel):
                             "from your variant and the settings the lab fixes cannot be changed.")
     hardware: int | None = Field(None, ge=1, le=2**31 - 1, description="Run it on this registered hardware rig (GET "
                                  "/hardware), in a slot you have booked; null: the simulator.")
+    recording: bool | None = Field(None, description="Write the rig's samples to disk while it runs; null: a lab "
+                                   "session records (its tasks read the recording), a bench session not until "
+                                   "asked (PATCH recording: true).")
 
 
 class SessionUpdate(StrictModel):
@@ -116,12 +119,18 @@ class SessionUpdate(StrictModel):
     name: SessionName | None = Field(None, max_length=100)
     setup: dict[str, Any] | None = _setup_field()
     action: Literal["run", "stop", "reset"] | None = None
+    recording: bool | None = Field(None, description="Record (true) or stop recording (false) from the next "
+                                   "samples on; the rig and its plots go on either way.")
 
 
 class StoragePublic(BaseModel):
     used_bytes: int = Field(description="Recorded samples your sessions keep on the server's disk.")
     quota_bytes: int | None = Field(description="The most a student's recordings may take; null: no quota.")
     disk_ok: bool = Field(description="False while the server's disk is (nearly) full and no rig may start.")
+    recording_bytes_per_s: float = Field(description="How fast your running, recording sessions fill the disk "
+                                         "(B/s; 0: none records).")
+    minutes_left: float | None = Field(description="Minutes of recording at that rate until your quota is "
+                                       "reached (min); null: nothing records, or no quota.")
 
 
 class OwnerPublic(BaseModel):
@@ -146,7 +155,13 @@ class SessionPublic(BaseModel):
     updated_at: datetime
     sample_period_s: float = Field(description="The rig's control period, rig.sample_period_s (s).")
     setup: dict[str, Any] = Field(json_schema_extra=_setup_ref)
-    samples: int = Field(description="Samples recorded so far (indices 0..samples-1).")
+    samples: int = Field(description="Samples the rig has made so far (indices 0..samples-1), recorded or not.")
+    recording: bool = Field(description="The rig writes its samples to disk (Record is on).")
+    recorded_samples: int = Field(description="Samples written to disk: those of the stretches Record was on.")
+    recorded_bytes: int = Field(description="What the recording takes on disk (B).")
+    recorded_columns: list[str] = Field(description="The columns the recording keeps (the CSV's to choose from).")
+    recording_bytes_per_s: float = Field(description="What recording takes on disk per second of running (B/s): "
+                                         "8 B × recorded columns / sample period.")
     t_s: float | None = Field(description="The rig's time at the newest sample (s).")
     seed: int = Field(description="Seed of the rig's sensor noise.")
     columns: list[str]
@@ -172,7 +187,9 @@ class SessionPublic(BaseModel):
         return cls(id=s.id, name=s.name, rig=s.rig, owner=OwnerPublic(id=s.owner_id, username=s.owner_name),
                    course=s.course_name, status=s.status, message=s.message, created_at=s.created_at,
                    updated_at=s.updated_at, sample_period_s=s.sample_period_s, setup=s.setup_json(for_student=student),
-                   samples=s.samples, t_s=s.t_s,
+                   samples=s.samples, recording=s.recording_on, recorded_samples=s.recording.count,
+                   recorded_bytes=s.recording.nbytes, recorded_columns=list(s.recording.columns),
+                   recording_bytes_per_s=s.recording_bytes_per_s, t_s=s.t_s,
                    seed=s.seed, columns=list(s.columns), units=s.units, watchers=s.subscribers,
                    lab=s.lab.lab_id if s.lab else None,
                    hardware=HardwareRef(id=s.hardware.rig_id, name=s.hardware.rig_name) if s.hardware else None,

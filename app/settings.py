@@ -46,6 +46,10 @@ class Settings(BaseSettings):
     max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
                                    "simulated time (1 h of the fractional rig: 0.58 GB at 1 kHz, 5.8 GB at "
                                    "10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
+    history_s: float = Field(30.0, gt=0, description="Newest samples each session keeps in memory for its plots "
+                             "and streams, recording or not (the bench's longest plot window is 30 s).")
+    history_max_bytes: int = Field(8 * 1024**2, ge=1024, description="At most this much of them per session "
+                                   "(1 kHz, 21 columns: 30 s is 5 MB; at 10 kHz the history is shorter).")
     storage_quota_per_student_bytes: int = Field(2 * 1024**3, ge=0, description="Recorded bytes one student "
                                                  "may keep (0: no quota); 200 students fit a 500 GB disk.")
     disk_free_floor_bytes: int = Field(1024**3, ge=0, description="No rig may start while the data directory's "

@@ -65,9 +65,14 @@ def window_recording(session: LiveSession, lab_id: str, answer: dict[str, Any],
             raise _refuse("to_index", f"the setup changed at sample {index}, inside the window")
     if setup is None:
         raise _refuse("session_id", "the recording has no setup before the window")
+    if not session.recording.covers(start, stop):
+        held = ", ".join(f"{p.index}–{p.index + p.count}" for p in session.recording.stretches) or "none"
+        raise _refuse("from_index", f"samples {start}–{stop} were not all recorded (Record was off for some of "
+                                    f"them; recorded: {held}): record the window, then submit it")
     rows = session.recording.read(start, stop)
-    recording = labs.Recording(samples=rows.copy(), columns=tuple(session.columns), setup=flatten(setup))
-    t = rows[:, session.columns.index("t")]
+    columns = tuple(session.recording.columns)
+    recording = labs.Recording(samples=rows.copy(), columns=columns, setup=flatten(setup))
+    t = rows[:, columns.index("t")]
     graded = {"session_id": session.id, "from_index": start, "to_index": stop,
               "window": {"start_s": float(t[0]), "end_s": float(t[-1])}}
     return recording, graded

@@ -22,7 +22,8 @@ from typing import Any
 from sim.errors import SettingError
 from sim.settings import masked
 
-from .recording import csv_lines
+from ..errors import InvalidInput
+from .recording import CsvView, csv_lines
 from .session import LiveSession
 
 
@@ -112,19 +113,75 @@ def header_units(segs: list[Segment], columns: tuple[str, ...]) -> dict[str, str
     return out
 
 
-def recording_csv(session: LiveSession, for_student: bool = False) -> Iterator[bytes]:
-    """The recording so far as CSV: the ``#`` preamble, a header row with each column's unit, the samples.
+@dataclass(frozen=True)
+class CsvQuery:
+    """What a download asks for: a segment (its number) and/or a span of ``t`` (s), and columns (None: all
+    recorded)."""
 
-    Reads the event log, so call it on a worker thread; the rows are read as the lines are taken.
+    segment: int | None = None
+    from_s: float | None = None
+    to_s: float | None = None
+    columns: tuple[str, ...] | None = None
+
+
+def csv_columns(session: LiveSession, wanted: tuple[str, ...] | None) -> tuple[str, ...]:
+    """The recorded columns asked for, in the order asked; a 422 naming the first the recording lacks."""
+    recorded = session.recording.columns
+    if not wanted:
+        return recorded
+    for c in wanted:
+        if c not in recorded:
+            why = (f"not recorded in this session (it records {', '.join(recorded)})" if c in session.columns
+                   else f"unknown column; this recording has {', '.join(recorded)}")
+            raise InvalidInput(f"columns: {c}: {why}", field="columns")
+    return tuple(dict.fromkeys(wanted))
+
+
+def t_decimals(session: LiveSession) -> int:
+    """Digits after the point that every sample period the recording ran at needs (1 ms: 3)."""
+    periods = {session.sample_period_s}
+    for event in session.recording.events():
+        setup = event.get("setup")
+        if isinstance(setup, dict) and isinstance(setup.get("rig"), dict):
+            dt = setup["rig"].get("sample_period_s")
+            if isinstance(dt, int | float) and dt > 0:
+                periods.add(float(dt))
+    return max(_digits(dt) for dt in periods)
+
+
+def _digits(dt: float) -> int:
+    for d in range(16):
+        if abs(round(dt, d) - dt) <= 1e-9 * dt:
+            return d
+    return 15
+
+
+def recording_csv(session: LiveSession, for_student: bool = False, query: CsvQuery = CsvQuery()) -> Iterator[bytes]:
+    """The recording so far (or the part ``query`` asks for) as CSV: the ``#`` preamble, a header row with
+    each column's unit, the samples; ``t`` rounded to the sample period.
+
+    Reads the event log, so call it on a worker thread; the rows are read as the lines are taken. A 422
+    for a segment it does not have or a column it does not record.
     """
     stop = session.samples
     segs = segments(session, stop)
-    preamble = csv_preamble(session, stop, segs, for_student)
-    return csv_lines(session.recording, preamble, header_units(segs, session.columns), stop,
+    start, end = 0, stop
+    if query.segment is not None:
+        if not 0 <= query.segment < len(segs):
+            raise InvalidInput(f"segment: this recording has segments 0..{len(segs) - 1}, not {query.segment}",
+                               field="segment")
+        start, end = segs[query.segment].start, segs[query.segment].stop
+    if query.from_s is not None and query.to_s is not None and query.to_s < query.from_s:
+        raise InvalidInput(f"to_s: must be at least from_s ({query.from_s:g} s), got {query.to_s:g} s",
+                           field="to_s")
+    view = CsvView(start, end, csv_columns(session, query.columns), t_decimals(session), query.from_s, query.to_s)
+    preamble = csv_preamble(session, stop, segs, for_student, view)
+    return csv_lines(session.recording, preamble, header_units(segs, view.columns), view,
                      [seg.start for seg in segs])
 
 
-def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_student: bool = False) -> list[str]:
+def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_student: bool = False,
+                 view: CsvView | None = None) -> list[str]:
     rig = rig_parameters(session, for_student)
     header = session.recording.header()
     # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
@@ -135,7 +192,9 @@ def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_stude
                                       if session.hardware else " (simulated)"),
              f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
              f"created: {header.get('created_at', session.created_at.isoformat())}",
-             f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
+             f"samples: {session.recording.count} recorded of {stop} run (index 0..{stop - 1}; the rig records "
+             f"only while Record is on); noise seed {session.seed}",
+             f"this file: {_view_line(view, segs)}",
              "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
              "(it restarts at 0 on a reset); 'segment' numbers the stretches with one t and one set of units",
              f"rig settings: {json.dumps(rig, **compact)}"]
@@ -156,3 +215,17 @@ def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_stude
         span = f"samples {seg.start}..{seg.stop - 1}" if seg.stop > seg.start else "no samples yet"
         lines.append(f"segment {k}: {span}, from {seg.why}{units}")
     return [spreadsheet_safe(line) for line in lines]
+
+
+def _view_line(view: CsvView | None, segs: list[Segment]) -> str:
+    if view is None:
+        return "every recorded sample"
+    parts = [f"indices {view.start}..{view.stop - 1}" if (view.start, view.stop) != (0, segs[-1].stop)
+             else "every recorded sample"]
+    if view.t_from_s is not None or view.t_to_s is not None:
+        lo = "" if view.t_from_s is None else f"{view.t_from_s:g} s ≤ "
+        hi = "" if view.t_to_s is None else f" ≤ {view.t_to_s:g} s"
+        parts.append(f"where {lo}t{hi}")
+    if view.t_decimals is not None:
+        parts.append(f"t rounded to {view.t_decimals} decimals (the sample period's)")
+    return "; ".join(parts) + f"; columns {', '.join(view.columns)}"

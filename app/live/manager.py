@@ -34,10 +34,10 @@ from .boards import HardwareBind
 from .code import CodeBatch
 from .disk import DiskGuard, megabytes
 from .hardware import HardwareBinding
-from .quota import StorageQuota, stored_bytes
+from .quota import StorageQuota, storage_rate, stored_bytes
 from .recording import Recording
 from .runner import Runner
-from .session import LabBench, LiveSession, Status
+from .session import LabBench, LiveSession, Status, recorded_columns
 from .store import SessionStore
 
 log = logging.getLogger(__name__)
@@ -123,14 +123,20 @@ class LiveManager:
         except SettingError as exc:
             setup = kind.settings.defaults()
             message = f"The stored setup is no longer valid ({exc}); the defaults were put back."
-        recording = Recording(self.settings.recordings_dir / rec.id, kind.columns)
+        directory = self.settings.recordings_dir / rec.id
+        columns = tuple(Recording.header_of(directory).get("columns") or kind.columns)
+        if not set(columns) <= set(kind.columns):  # a rig whose columns were renamed since: read it as before
+            columns = kind.columns
+        recording = Recording(directory, columns)
         status: Status = "faulted" if rec.status == "faulted" else "stopped"
         binding = HardwareBinding(rig.id, rig.name, rig.address) if rig is not None else None
         session = LiveSession(id=rec.id, owner_id=rec.owner_id, owner_name=owner_name, course_id=rec.course_id,
                               course_name=course_name, name=rec.name, kind=kind, setup=setup, seed=rec.seed,
                               status=status, message=message, created_at=rec.created_at,
                               updated_at=rec.updated_at, recording=recording,
-                              backend=self.runner.backend_for(binding))
+                              backend=self.runner.backend_for(binding), recording_on=recording.was_recording(),
+                              history_s=self.settings.history_s,
+                              history_max_bytes=self.settings.history_max_bytes)
         if rec.status == "running":
             session.message = (f"The server stopped while this rig ran; its recording is kept "
                                f"({recording.count} samples). Run starts the rig again from rest.")
@@ -161,7 +167,7 @@ class LiveManager:
         except InsufficientStorage:
             disk_ok = False
         return {"used_bytes": stored_bytes(self.sessions.values(), user.id), "quota_bytes": self.quota.of(user),
-                "disk_ok": disk_ok}
+                "disk_ok": disk_ok, **storage_rate(self.sessions.values(), user.id, self.quota.of(user))}
 
     def kind(self, rig: str) -> RigKind:
         kind = self.kinds.get(rig)
@@ -184,8 +190,10 @@ class LiveManager:
 
     # Commands.
 
+
     async def create(self, user: User, rig: str, name: str, changes: dict[str, Any], run: bool,
-                     lab: LabBench | None = None, hardware: HardwareBinding | None = None) -> LiveSession:
+                     lab: LabBench | None = None, hardware: HardwareBinding | None = None,
+                     recording: bool | None = None) -> LiveSession:
         kind = self.kind(rig)
         # No await between the count and the reservation: the event loop makes them one step.
         if user.role == "student":
@@ -205,13 +213,15 @@ class LiveManager:
                     del self._creating[user.id]
 
         try:
-            return await self._create(user, kind, name, changes, run, lab, hardware, release)
+            # A lab session records from the start (its tasks read the recording); a bench only on Record.
+            record = recording if recording is not None else lab is not None
+            return await self._create(user, kind, name, changes, run, lab, hardware, release, record)
         finally:
             release()
 
     async def _create(self, user: User, kind: RigKind, name: str, changes: dict[str, Any], run: bool,
                       lab: LabBench | None, hardware: HardwareBinding | None,
-                      release: Callable[[], None]) -> LiveSession:
+                      release: Callable[[], None], record: bool) -> LiveSession:
         rig = kind.name
         setup = self._validated(kind, changes, lab.base if lab else None)
         if lab is not None:
@@ -224,18 +234,23 @@ class LiveManager:
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
                   "created_at": _now().isoformat(), "seed": seed,
                   **({"hardware": hardware.rig_name} if hardware else {})}
+        if record:
+            self.runner.check_can_record(user)
         recording = await asyncio.to_thread(Recording.create, self.settings.recordings_dir / session_id,
-                                            kind.columns, header)
+                                            recorded_columns(kind, setup), header)
         now = _now()
         session = LiveSession(id=session_id, owner_id=user.id, owner_name=user.username, course_id=user.course_id,
                               course_name=user.course_name, name=name, kind=kind, setup=setup, seed=seed,
                               status="stopped", message="", created_at=now, updated_at=now, recording=recording,
-                              backend=self.runner.backend_for(hardware))
+                              backend=self.runner.backend_for(hardware), history_s=self.settings.history_s,
+                              history_max_bytes=self.settings.history_max_bytes)
         session.config = config
         session.hardware = hardware
         session.lab = lab
         await session.backend.ready(session)
         session.log("setup", setup=session.setup_json())
+        if record:
+            await self.runner.set_recording(session, True)
         self.sessions[session_id] = session
         release()  # counted in self.sessions now, not twice while it starts and saves
         if run:
@@ -252,7 +267,7 @@ class LiveManager:
         return self._turns.setdefault(session.id, asyncio.Lock())
 
     async def update(self, session: LiveSession, user: User, changes: dict[str, Any] | None, name: str | None,
-                     action: str | None) -> LiveSession:
+                     action: str | None, recording: bool | None = None) -> LiveSession:
         async with self._turn(session):
             if session.deleted:
                 raise NotFound(f"No session {session.id}.")
@@ -262,11 +277,15 @@ class LiveManager:
             prepared = await self._prepare(session, changes) if changes is not None else None
             if action == "run" and session.status != "running":
                 self.runner.limits.check(user)
+            if recording and not session.recording_on:
+                self.runner.check_can_record(user)
             try:
                 if name is not None:
                     session.name = name
                 if prepared is not None:
                     await self.runner.configure(session, *prepared)
+                if recording is not None:
+                    await self.runner.set_recording(session, recording)
                 if action == "run":
                     await self.runner.run(session, user)
                 elif action == "stop" and session.status == "running":

@@ -21,6 +21,18 @@ def stored_bytes(sessions: Iterable[LiveSession], owner_id: int) -> int:
     return sum(s.recording.nbytes for s in sessions if s.owner_id == owner_id)
 
 
+def storage_rate(sessions: Iterable[LiveSession], owner_id: int, quota_bytes: int | None) -> dict[str, float | None]:
+    """How fast the owner's running, recording sessions fill the disk (bytes/s: each one's row at its sample
+    period, in real time), and the minutes of it the quota has left (None: nothing records, or no quota)."""
+    sessions = list(sessions)
+    rate = sum(s.recording_bytes_per_s for s in sessions
+               if s.owner_id == owner_id and s.recording_on and s.status == "running")
+    left = None
+    if quota_bytes is not None and rate > 0:
+        left = max(0.0, quota_bytes - stored_bytes(sessions, owner_id)) / rate / 60
+    return {"recording_bytes_per_s": rate, "minutes_left": left}
+
+
 class StorageQuota:
     def __init__(self, quota_bytes: int):
         self.quota_bytes = quota_bytes

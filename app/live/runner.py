@@ -113,6 +113,18 @@ class Runner:
             session.status, session.message = "running", ""
             session.log("run", **run)
 
+    def check_can_record(self, user: User) -> None:
+        """A 507 if recording would go to a user past their quota or to a full disk."""
+        self.quota.check_can_run(user, self.sessions.values())
+        self.disk.check_can_run()
+
+    async def set_recording(self, session: LiveSession, on: bool) -> None:
+        """Record (or stop recording) from the next tick on; the event log says from which sample."""
+        async with self.scheduler.lock:  # a tick writes all of its rows or none
+            if session.recording_on != on:
+                session.recording_on = on
+                session.log("record", on=on)
+
     async def stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
         async with self.scheduler.lock:
             self.halt(session, status, message, event)

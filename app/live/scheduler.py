@@ -265,7 +265,7 @@ class Scheduler:
 
 
 def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
-    """On the engine thread: step each group, write every member's new rows to its recording."""
+    """On the engine thread: step each group, write the new rows of every member recording to its file."""
     results = []
     for group, n in plan:
         first = group.steps
@@ -283,10 +283,12 @@ def _advance(plan: list[tuple[Group, int]]) -> list[StepResult]:
             if broken[i]:
                 # Keep what came before the first non-finite sample; the manager stops the session.
                 mine = mine[: int(np.argmin(finite[i]))]
-            try:
-                session.recording.append(mine)  # one file per session: this loop is its writes
-            except OSError:  # a full disk: nothing of this tick was kept; the manager stops the rigs
-                mine = mine[:0]
+            if session.recording_on:
+                try:
+                    # One file per session: this loop is its writes. session.samples is this tick's first index.
+                    session.recording.append(mine[:, session.recorded_index], session.samples)
+                except OSError:  # a full disk: nothing of this tick was kept; the manager stops the rigs
+                    mine = mine[:0]
             rows.append(mine)
         results.append(StepResult(group, first, rows, bad, time.time()))
     return results

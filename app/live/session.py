@@ -2,10 +2,13 @@
 sample-index mechanics the streams use. Where its rig's state lives is the
 scheduler's business.
 
-Samples are numbered from 0 in the order they were recorded; the index
-never restarts (a reset restarts the rig's time ``t``, not the index). A
-stream keeps only a cursor into the recording, so however many streams
-watch and however slow they are, the session holds nothing for them.
+Samples are numbered from 0 in the order the rig made them; the index
+never restarts (a reset restarts the rig's time ``t``, not the index). The
+newest are kept in memory (:mod:`.history`) for the plots and streams; the
+rig writes them to disk only while ``recording`` is on (Record on the
+bench; a lab session records from its start). A stream keeps only a cursor
+into the history, so however many streams watch and however slow they
+are, the session holds nothing for them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from sim.settings import Values, masked, nest
 
 from ..models import User
 from .hardware import HardwareBinding
+from .history import History
 from .recording import Recording
 
 Status = Literal["running", "stopped", "faulted"]
@@ -42,6 +46,13 @@ class LabBench:
     locked: frozenset[str]
     #: The student's own (randomised) parameters, what they are asked to measure: shown to them as null.
     hidden: frozenset[str] = frozenset()
+
+
+def recorded_columns(kind: RigKind, setup: Values) -> tuple[str, ...]:
+    """What a new session records: the rig's signals and the internal signals of the law it opened with
+    (``afc.theta1`` …), not those of the five laws that are not running (all 0 there, 40 % of the bytes)."""
+    law = f"{setup.get('controller.kind')}."
+    return tuple(c for c in kind.columns if "." not in c or c.startswith(law))
 
 
 def _keep(estop: bool) -> None:
@@ -101,7 +112,8 @@ class LiveSession:
     def __init__(self, *, id: str, owner_id: int, owner_name: str, course_id: int | None,
                  course_name: str | None, name: str, kind: RigKind, setup: Values, seed: int, status: Status,
                  message: str, created_at: datetime, updated_at: datetime, recording: Recording,
-                 backend: Backend):
+                 backend: Backend, history_s: float = 30.0, history_max_bytes: float = 8 * 1024**2,
+                 recording_on: bool = False):
         self.id = id
         self.owner_id = owner_id
         self.owner_name = owner_name
@@ -128,9 +140,16 @@ class LiveSession:
         self.hardware: HardwareBinding | None = None
         #: Its board link's latest figures (state, fault, jitter, missed deadlines), while it has run.
         self.link: dict[str, Any] | None = None
+        self._history_s, self._history_max_bytes = history_s, history_max_bytes
         self.set_setup(setup)
-        #: Samples published to streams (all of them are in the recording file).
-        self.samples = recording.count
+        #: Samples published to streams; those made while recording_on are in the recording file too.
+        self.samples = max(recording.end_index, recording.last_index())
+        #: The newest samples (every column), for the plots and streams.
+        self.history = History(len(self.columns), self._history_samples(), self.samples)
+        #: The rig writes its samples to disk (changed only under the scheduler's lock: a tick sees one value).
+        self.recording_on = recording_on
+        #: Where each recorded column is in a row of ``columns``.
+        self.recorded_index = np.array([self.columns.index(c) for c in recording.columns], dtype=np.intp)
         #: Index of the first sample of the newest published chunk: where a lagging stream skips to.
         self.last_chunk_start = self.samples
         #: Wall-clock (Unix) time at which the newest sample was due in real time.
@@ -158,6 +177,13 @@ class LiveSession:
         self.setup = setup
         self.sample_period_s = self.kind.sample_period_s(setup)
         self.units = self.kind.column_units(setup)
+        if hasattr(self, "history"):
+            self.history.max_samples = self._history_samples()
+
+    def _history_samples(self) -> int:
+        """``history_s`` of samples at the sample period, at most ``history_max_bytes`` of them."""
+        return max(1, int(min(self._history_s / self.sample_period_s,
+                              self._history_max_bytes / (8 * len(self.columns)))))
 
     def setup_json(self, for_student: bool = False) -> dict[str, Any]:
         """The setup, nested; for the student working a lab, their own parameters as null."""
@@ -184,12 +210,18 @@ class LiveSession:
         self.last_activity = time.monotonic()
 
     def read(self, start: int, stop: int) -> np.ndarray:
-        """Recorded rows ``start..stop-1``, at most up to what has been published."""
-        return self.recording.read(start, min(stop, self.samples))
+        """Rows ``max(start, history.start)..stop-1`` from memory, at most up to what has been published."""
+        return self.history.read(start, min(stop, self.samples))
+
+    @property
+    def recording_bytes_per_s(self) -> float:
+        """What recording this session takes on disk per second of its run (real time: rig time)."""
+        return self.recording.row_bytes / self.sample_period_s
 
     def publish(self, start: int, rows: np.ndarray, last_due_s: float) -> None:
-        """Rows ``start..`` are in the recording file; wake the streams."""
+        """Rows ``start..`` are made (and, while recording, in the file); wake the streams."""
         if len(rows):
+            self.history.append(start, rows)
             self._last_row = rows[-1].copy()
             self.last_chunk_start = start
             self.samples = start + len(rows)
@@ -197,8 +229,12 @@ class LiveSession:
         self.notify()
 
     def load_last_row(self) -> None:
-        if self.samples:
-            self._last_row = self.recording.read(self.samples - 1, self.samples)[0].copy()
+        """After a restart: the newest recorded sample is the newest known (the columns not recorded NaN)."""
+        end = self.recording.end_index
+        if end:
+            row = np.full(len(self.columns), np.nan)
+            row[self.recorded_index] = self.recording.read(end - 1, end)[0]
+            self._last_row = row
 
     def changed(self) -> None:
         """Status or setup changed: streams send a status frame."""
@@ -226,7 +262,8 @@ class LiveSession:
     def status_frame(self) -> dict[str, Any]:
         return {"type": "status", "status": "deleted" if self.deleted else self.status, "message": self.message,
                 "samples": self.samples, "sample_period_s": self.sample_period_s, "columns": list(self.columns),
-                "units": self.units, "link": self.link}
+                "units": self.units, "link": self.link, "recording": self.recording_on,
+                "recorded_samples": self.recording.count}
 
     def snapshot(self) -> dict[str, Any]:
         """What the database keeps of this session."""

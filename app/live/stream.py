@@ -7,12 +7,14 @@ client's last one, columnar::
      "gap": 0, "due_s": 1767.25}
 
 ``start`` is the index of the first sample; ``gap`` the number of samples
-skipped since the previous frame (0 unless the client fell behind);
+skipped since the previous frame (0 unless the client fell behind, or asked
+for samples older than the history holds);
 ``due_s`` the wall-clock (Unix) time the frame's last sample was due in
 real time. Status frames (``{"type": "status", "status", "message", ...}``)
 come first and whenever the status or setup changes.
 
-The stream keeps nothing but a cursor into the recording. ``send`` waits
+The stream keeps nothing but a cursor into the session's history (its
+newest samples in memory, recorded to disk or not). ``send`` waits
 while the socket's buffer is full, so a slow client holds up only itself;
 once it is more than ``stream_max_lag_s`` behind a running rig, it skips to
 the newest chunk and the frame says how much it skipped. A client that
@@ -144,6 +146,11 @@ class Stream:
             target = max(self.cursor, min(s.last_chunk_start, end - 1))
             gap, self.cursor = target - self.cursor, target
             self.skipped += gap
+        oldest = s.history.start
+        if self.cursor < oldest:  # older than the memory holds (a long reconnect): from its oldest, said as a gap
+            gap += oldest - self.cursor
+            self.skipped += oldest - self.cursor
+            self.cursor = oldest
         stop = min(end, self.cursor + self.frame_max)
         rows = s.read(self.cursor, stop)
         if not len(rows):

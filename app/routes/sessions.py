@@ -14,7 +14,7 @@ from ..errors import InvalidInput
 from ..grading.benches import lab_bench
 from ..hardware_rigs.service import HARDWARE_KINDS
 from ..hardware_rigs.service import bind as bind_hardware
-from ..live.export import recording_csv
+from ..live.export import CsvQuery, recording_csv
 from ..live.stream import Stream, parse_columns
 from ..schemas import SessionCreate, SessionPublic, SessionsPublic, SessionUpdate
 
@@ -33,7 +33,7 @@ async def create_session(body: SessionCreate, user: CurrentUser, live: Live, req
         board = await asyncio.to_thread(bind_hardware, request.app.state.db, body.hardware, user)
         if body.rig not in HARDWARE_KINDS:
             raise InvalidInput(f"rig: a hardware rig is a {', '.join(HARDWARE_KINDS)} rig", field="rig")
-    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench, board)
+    session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench, board, body.recording)
     return SessionPublic.of(session, user)
 
 
@@ -55,9 +55,9 @@ async def read_session(session_id: str, user: CurrentUser, live: Live) -> Sessio
 
 @router.patch("/{session_id}", response_model=SessionPublic)
 async def update_session(session_id: str, body: SessionUpdate, user: CurrentUser, live: Live) -> SessionPublic:
-    """Change the name or the setup (the settings sent, merged), then run, stop or reset."""
+    """Change the name, the setup (the settings sent, merged) or whether it records, then run, stop or reset."""
     session = owned_session(live, session_id, user, write=True)
-    await live.update(session, user, body.setup, body.name, body.action)
+    await live.update(session, user, body.setup, body.name, body.action, body.recording)
     return SessionPublic.of(session, user)
 
 
@@ -83,10 +83,20 @@ async def latest_sample(session_id: str, user: CurrentUser, live: Live) -> dict:
 
 @router.get("/{session_id}/recording.csv", response_class=StreamingResponse,
             responses={200: {"content": {"text/csv": {}}, "description": "The recording with a # header."}})
-async def download_recording(session_id: str, user: CurrentUser, live: Live) -> StreamingResponse:
-    """The recording so far as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples."""
+async def download_recording(
+        session_id: str, user: CurrentUser, live: Live,
+        segment: Annotated[int | None, Query(ge=0, description="Only this segment (numbered in the preamble).")] = None,
+        from_s: Annotated[float | None, Query(allow_inf_nan=False, description="Only rows with t ≥ this (s).")] = None,
+        to_s: Annotated[float | None, Query(allow_inf_nan=False, description="Only rows with t ≤ this (s).")] = None,
+        columns: Annotated[str | None, Query(max_length=1000, description="Comma-separated recorded columns "
+                                                                          "(default: all it records).")] = None,
+) -> StreamingResponse:
+    """The recording as CSV: a ``#`` header (rig, units, controller, parameters, events), then the samples
+    (``index``, ``segment``, the columns; ``t`` rounded to the sample period), of a segment or a span of t."""
     session = owned_session(live, session_id, user)
-    lines = await asyncio.to_thread(recording_csv, session, for_student=user.role == "student")
+    wanted = tuple(c.strip() for c in columns.split(",") if c.strip()) if columns else None
+    query = CsvQuery(segment=segment, from_s=from_s, to_s=to_s, columns=wanted)
+    lines = await asyncio.to_thread(recording_csv, session, user.role == "student", query)
     headers = {"Content-Disposition": f'attachment; filename="dynolab-{session.id}.csv"'}
     return StreamingResponse(lines, media_type="text/csv", headers=headers)
 

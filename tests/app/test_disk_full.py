@@ -16,12 +16,14 @@ import numpy as np
 import pytest
 
 from app.live.recording import Recording
+from app.live.session import recorded_columns
 from sim.rigs import RIGS
 
 from .conftest import make_settings, start_server, stop_server
 
 MB = 1_000_000
-ROW_BYTES = {"fractional": 8 * len(RIGS["fractional"].columns)}
+FRACTIONAL = RIGS["fractional"]
+ROW_BYTES = {"fractional": 8 * len(recorded_columns(FRACTIONAL, FRACTIONAL.settings.defaults()))}
 
 
 @pytest.fixture
@@ -100,7 +102,8 @@ def test_a_full_disk_stops_the_rigs_with_a_message_and_the_server_goes_on(disk):
         assert (disk / "disk-reserve").stat().st_size == 4 * MB
         (a_name, a), (_b_name, b) = live.user_client(name="a"), live.user_client(name="b")
         filler = fill(disk, 9 * MB)
-        fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}  # 1.12 MB/s each
+        # 1.04 MB/s each, recording from the start.
+        fast = {"rig": "fractional", "run": True, "recording": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
         sessions = [(a, a.post("/sessions", json=fast).json()["id"]) for _ in range(2)]
         sessions.append((b, b.post("/sessions", json=fast).json()["id"]))  # another student's rig
 
@@ -166,7 +169,7 @@ def test_below_the_free_space_floor_new_runs_are_refused_with_507(disk):
         assert r.status_code == 507, r.text
         error = r.json()["error"]
         assert error["code"] == "disk_full" and error["field"] == "action" and "nearly full" in error["message"]
-        r = c.post("/sessions", json={"rig": "fractional", "run": True})
+        r = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True})
         assert r.status_code == 507 and c.get("/sessions").json()["count"] == 1
         assert c.get("/storage").json()["disk_ok"] is False
         assert live.bearer(name)  # logins go on

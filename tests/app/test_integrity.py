@@ -54,7 +54,7 @@ def test_session_names_are_one_line(student, name):
 
 def test_no_preamble_cell_starts_a_formula(student):
     evil = 'x",=HYPERLINK("http://evil.example","click"),+1,-2,@SUM(A1)'
-    sid = student.post("/sessions", json={"rig": "fractional", "name": evil}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "name": evil, "recording": True}).json()["id"]
     text = student.get(f"/sessions/{sid}/recording.csv").text
     preamble = [line for line in text.splitlines() if line.startswith("#")]
     assert preamble and evil.split(",")[0] in preamble[0]

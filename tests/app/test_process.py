@@ -158,7 +158,7 @@ def served_with_student(tmp_path):
 def test_a_client_that_stops_reading_does_not_grow_the_server(served_with_student):
     served, _ = served_with_student
     with served.client("sam") as c:
-        fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
+        fast = {"rig": "fractional", "run": True, "recording": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
         sid = c.post("/sessions", json=fast).json()["id"]
         token = c.headers["Authorization"].split()[1]
         sock = socket.socket()
@@ -186,7 +186,8 @@ def test_a_client_that_stops_reading_does_not_grow_the_server(served_with_studen
 def test_sigkill_during_a_recording_loses_at_most_the_last_second(served_with_student):
     served, data = served_with_student
     with served.client("sam") as c:
-        sid = c.post("/sessions", json={"rig": "fractional", "name": "crash", "run": True}).json()["id"]
+        sid = c.post("/sessions", json={"rig": "fractional", "name": "crash", "run": True,
+                                        "recording": True}).json()["id"]
         started = time.monotonic()
         time.sleep(3.0)
         seen = c.get(f"/sessions/{sid}").json()["samples"]

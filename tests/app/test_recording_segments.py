@@ -27,7 +27,7 @@ def _read(text):
 
 
 def test_each_segment_says_its_units_and_a_reset_starts_one(student, wait_for):
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     get = lambda: student.get(f"/sessions/{sid}").json()  # noqa: E731
     wait_for(lambda: get()["samples"] >= 200)
     first = get()
@@ -64,7 +64,7 @@ def test_each_segment_says_its_units_and_a_reset_starts_one(student, wait_for):
 
 
 def test_one_setup_one_segment_with_units_in_the_header(student, wait_for):
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 100)
     student.patch(f"/sessions/{sid}", json={"action": "stop"})
     comments, header, rows = _read(student.get(f"/sessions/{sid}/recording.csv").text)
@@ -74,7 +74,7 @@ def test_one_setup_one_segment_with_units_in_the_header(student, wait_for):
 
 
 def test_latest_gives_the_index_once_as_an_integer(student, wait_for):
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 10)
     latest = student.get(f"/sessions/{sid}/latest").json()
     student.patch(f"/sessions/{sid}", json={"action": "stop"})

@@ -16,7 +16,7 @@ def people(live_server):
     bob, b = live_server.user_client(name="bob")
     _, teacher = live_server.user_client(role="instructor", name="teach")
     _, stranger = live_server.user_client(role="instructor", course="c2", name="other")
-    r = a.post("/sessions", json={"rig": "fractional", "name": "alice's rig", "run": True})
+    r = a.post("/sessions", json={"rig": "fractional", "name": "alice's rig", "run": True, "recording": True})
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     yield {"alice": a, "bob": b, "teacher": teacher, "stranger": stranger, "sid": sid, "live": live_server}

@@ -79,7 +79,7 @@ def test_patch_takes_settings_by_their_dotted_paths_as_the_page_sends_them(stude
 
 
 def test_run_stop_keeps_the_data_and_reset_restarts_time(student, wait_for):
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     assert student.get(f"/sessions/{sid}").json()["status"] == "running"
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 300)
     stopped = student.patch(f"/sessions/{sid}", json={"action": "stop"}).json()
@@ -115,7 +115,7 @@ def test_two_live_rigs_a_student(student):
 
 def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running(student, wait_for):
     good = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    bad = student.post("/sessions", json={"run": True, **DIVERGING}).json()["id"]
+    bad = student.post("/sessions", json={"run": True, "recording": True, **DIVERGING}).json()["id"]
     faulted = wait_for(lambda: (s := student.get(f"/sessions/{bad}").json())["status"] == "faulted" and s)
     assert "diverged" in faulted["message"] and "t = " in faulted["message"]
     before = student.get(f"/sessions/{good}").json()
@@ -133,7 +133,7 @@ def test_diverging_session_is_stopped_with_a_message_and_the_other_keeps_running
 
 
 def test_changing_the_sample_period_of_a_running_rig(student, wait_for):
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] >= 200)
     r = student.patch(f"/sessions/{sid}", json={"setup": {"rig": {"sample_period_s": 5e-4}}}).json()
     assert r["status"] == "running" and r["sample_period_s"] == 5e-4
@@ -180,7 +180,7 @@ def test_rigs_lists_schema_and_defaults(student):
 
 
 def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
-    r = student.post("/sessions", json={"rig": "dynamic", "run": True,
+    r = student.post("/sessions", json={"rig": "dynamic", "run": True, "recording": True,
                                         "setup": {"load": {"kind": "backlash", "backlash": {"backlash_rad": 0.05}}}})
     assert r.status_code == 201, r.text
     s = r.json()

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import time
 
+from app.live.session import recorded_columns
 from sim.rigs import RIGS
 
-ROW = 8 * len(RIGS["fractional"].columns)  # bytes a fractional sample takes on disk
+FRACTIONAL = RIGS["fractional"]
+# Bytes a recorded sample of the default (PID) rig takes: its 13 signals, not the other laws' internals.
+ROW = 8 * len(recorded_columns(FRACTIONAL, FRACTIONAL.settings.defaults()))
 
-QUOTA = 300_000  # ~2.7 s of the fractional rig at 1 kHz (112 B a sample)
+QUOTA = 300_000  # ~2.9 s of the fractional rig at 1 kHz (104 B a sample)
 SERVER_SETTINGS = {"storage_quota_per_student_bytes": QUOTA, "disk_free_floor_bytes": 0}
 
 
@@ -25,12 +28,13 @@ def wait_for(predicate, timeout_s: float = 15.0):
 
 def test_a_student_over_the_quota_is_stopped_refused_and_freed_by_a_delete(sqlite_server):
     _, c = sqlite_server.user_client()
-    assert c.get("/storage").json() == {"used_bytes": 0, "quota_bytes": QUOTA, "disk_ok": True}
-    sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    assert c.get("/storage").json() == {"used_bytes": 0, "quota_bytes": QUOTA, "disk_ok": True,
+                                        "recording_bytes_per_s": 0.0, "minutes_left": None}
+    sid = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     stopped = wait_for(lambda: (s := c.get(f"/sessions/{sid}").json())["status"] == "stopped" and s)
     assert "storage quota of 0.3 MB" in stopped["message"] and "kept" in stopped["message"]
     used = c.get("/storage").json()["used_bytes"]
-    assert used == stopped["samples"] * ROW
+    assert used == stopped["recorded_samples"] * ROW == stopped["recorded_bytes"]
     # Checked each second: at most about a second of recording past the quota.
     assert QUOTA <= used <= QUOTA + ROW * 1500
     r = c.patch(f"/sessions/{sid}", json={"action": "run"})

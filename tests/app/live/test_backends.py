@@ -48,9 +48,9 @@ class Backend:
     def open(self, body: dict[str, Any]) -> httpx.Response:
         """POST the session (its run, for the code backend, once the controller is loaded): the session."""
         if self.code is None:
-            return self.student.post("/sessions", json={**body, **self.extra})
+            return self.student.post("/sessions", json={"recording": True, **body, **self.extra})
         run = body.get("run", False)
-        r = self.student.post("/sessions", json={**body, "run": False})
+        r = self.student.post("/sessions", json={"recording": True, **body, "run": False})
         if r.status_code != 201:
             return r
         loaded = self.student.put(f"/sessions/{r.json()['id']}/controller", json={"code": self.code, "run": run})
@@ -171,7 +171,8 @@ def _assert_safe(backend: Backend, timeout_s: float = 3.0) -> None:
 def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(board, sqlite_server, collect_frames,
                                                                         wait_for):
     backend = board
-    sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, **backend.extra}).json()["id"]
+    sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
+                                                  **backend.extra}).json()["id"]
     url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={backend.token}"
     asyncio.run(collect_frames(url, seconds=0.5))  # a page watched it, then went
 
@@ -206,7 +207,8 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
         sqlite_server, emulators, request, wait_for):
     emulator = emulators()
     with _backend("board", request, sqlite_server, emulator) as b:
-        sid = b.student.post("/sessions", json={"rig": "fractional", "run": True, **b.extra}).json()["id"]
+        sid = b.student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
+                                                **b.extra}).json()["id"]
 
         def status() -> dict:
             b.student.get(f"/sessions/{sid}")  # a page polling it: not "gone"
@@ -227,7 +229,8 @@ def test_a_cable_pulled_mid_run_faults_with_a_message_keeps_the_recording_and_re
 
 
 def test_a_rig_removed_mid_run_stops_its_session_which_keeps_its_recording(board, wait_for):
-    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
+    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
+                                                **board.extra}).json()["id"]
     wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=30)
     assert board.teacher.delete(f"/hardware/{board.rig_id}").status_code == 204
     s = board.student.get(f"/sessions/{sid}").json()
@@ -240,7 +243,7 @@ def test_a_rig_removed_mid_run_stops_its_session_which_keeps_its_recording(board
 
 
 def test_one_board_one_session_even_when_two_start_at_once_and_an_e_stop_while_it_opens(board, wait_for):
-    a, b = (board.student.post("/sessions", json={"rig": "fractional", **board.extra}).json()["id"]
+    a, b = (board.student.post("/sessions", json={"rig": "fractional", "recording": True, **board.extra}).json()["id"]
             for _ in range(2))
     answers: dict[str, httpx.Response] = {}
 
@@ -270,7 +273,8 @@ def test_one_board_one_session_even_when_two_start_at_once_and_an_e_stop_while_i
 
 
 def test_cancelling_the_booking_on_now_stops_the_session_it_let_run(board, wait_for):
-    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, **board.extra}).json()["id"]
+    sid = board.student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
+                                                **board.extra}).json()["id"]
     wait_for(lambda: board.student.get(f"/sessions/{sid}").json()["samples"] > 100, timeout=30)
     mine = next(r for r in board.student.get("/hardware").json()["data"] if r["id"] == board.rig_id)
     assert mine["current"]["mine"] and mine["in_use"]

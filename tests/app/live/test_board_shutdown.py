@@ -17,7 +17,8 @@ def test_a_server_shut_down_mid_run_leaves_the_rig_stopped(start_live, make_sett
     now = datetime.now(UTC).timestamp()
     slot = datetime.fromtimestamp(now - now % rig["slot_s"], UTC).isoformat()
     assert teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": slot, "student": username}).is_success
-    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "hardware": rig["id"]}).json()["id"]
+    sid = student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
+                                          "hardware": rig["id"]}).json()["id"]
     wait_for(lambda: student.get(f"/sessions/{sid}").json()["samples"] > 300, timeout=30)
     assert rig_emulator.outputs()["motor_v"] != 0  # the step's command is on the motor
     student.close()

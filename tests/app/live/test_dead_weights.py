@@ -32,7 +32,7 @@ def bench(sqlite_server):
     _, c = sqlite_server.user_client()
     setup = {"controller": {"kind": "open_loop"}, "reference": {"kind": "constant", "amplitude": 0.0},
              "rig": {"loadcell": CELL, "calibration": {"arm_m": ARM_M}}}
-    r = c.post("/sessions", json={"rig": "fractional", "setup": setup})
+    r = c.post("/sessions", json={"rig": "fractional", "setup": setup, "recording": True})
     assert r.status_code in (200, 201), r.text
     sid = r.json()["id"]
     yield c, sid

@@ -17,8 +17,8 @@ def _status(client, sid: str) -> dict:
 
 def test_idle_rig_stops_and_keeps_its_data_while_a_watched_one_runs_on(sqlite_server, wait_for):
     name, c = sqlite_server.user_client()
-    idle = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    watched = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+    idle = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
+    watched = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
     url = f"{sqlite_server.ws_api}/sessions/{watched}/stream?token={sqlite_server.token(name)}"
 
     async def watch_for(seconds: float) -> None:

@@ -21,7 +21,7 @@ SERVER_SETTINGS = {"stream_max_lag_s": 0.5, "max_live_per_student": 4}
 def rig(sqlite_server):
     """A student's client and a stopped session."""
     name, c = sqlite_server.user_client()
-    sid = c.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    sid = c.post("/sessions", json={"rig": "fractional", "recording": True}).json()["id"]
     url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={sqlite_server.token(name)}"
     yield c, sid, url
     c.delete(f"/sessions/{sid}")
@@ -67,9 +67,13 @@ def test_stream_is_lossless_and_matches_the_recording(rig, collect_frames):
     c.patch(f"/sessions/{sid}", json={"action": "stop"})
     recorded = _csv_columns(c.get(f"/sessions/{sid}/recording.csv").text)
     assert np.array_equal(recorded["index"][:end], np.arange(end))
-    for name in samples[0]["columns"]:
+    assert "afc.theta1" in samples[0]["columns"] and "afc.theta1" not in recorded  # the PID rig records its own
+    for name in (c for c in samples[0]["columns"] if c in recorded):
         streamed = np.concatenate([f["data"][name] for f in samples])
-        assert np.array_equal(streamed, recorded[name][:end]), name
+        if name == "t":  # the CSV's t is rounded to the sample period (1 ms), the stream's is the rig's sum
+            assert np.allclose(streamed, recorded[name][:end], rtol=0, atol=1e-12)
+        else:
+            assert np.array_equal(streamed, recorded[name][:end]), name
     # Control-rate lossless: one sample per period of the rig's time.
     t = recorded["t"][:end]
     assert np.allclose(np.diff(t), 1e-3, atol=1e-9)
