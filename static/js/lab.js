@@ -243,9 +243,15 @@ async function start() {
     if (session.hardware) setInterval(() => refreshLink(session.id).catch(() => {}), 2000);
     $("view-open").href = `/sessions/${encodeURIComponent(session.id)}/view/`;
     $("view-open").hidden = false;
+    // A lab session records from its start (the server's rule): say why, and for a graded window, what it needs.
+    const graded = state.lab.tasks.some((t) => t.kind === "recording");
+    const why = graded ? "A task of this lab grades a window of your recording: this session records from its " +
+      "start, and a window is gradable only where Record was on." : "A lab session records from its start, for " +
+      "your analysis (its CSV).";
     state.panel = new RigPanel({ status: $("status"), run: $("run"), stop: $("stop"), reset: $("reset"),
-      apply: $("apply-state"), form: $("settings"), plots: $("plot-area"), recordings: $("recordings") },
-    state.rig, session, Object.keys(fixedOf(state.lab)), uPlot, state.lab.randomised ?? []);
+      record: $("record"), recordState: $("record-state"), apply: $("apply-state"), form: $("settings"),
+      plots: $("plot-area"), recordings: $("recordings") },
+    state.rig, session, Object.keys(fixedOf(state.lab)), uPlot, state.lab.randomised ?? [], why);
     state.panel.onRecordings = () => { for (const e of state.tasks.values()) e.answer.refresh(); };
     const windowTask = [...state.tasks.values()].find((e) => e.answer.kind === "window");
     if (windowTask) {

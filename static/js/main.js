@@ -1,5 +1,5 @@
 // The lab bench: log in, pick or open a rig session, set it up, run it, watch
-// it (plots + 3D view) and download its recording.
+// it (plots + 3D view), record what is worth keeping (Record) and download it.
 
 import { del, describe, get, logIn, patch, post } from "./api.js";
 import { bookedNow, linkLine, loadHardware, renderSlots, rigLabel } from "./booking.js";
@@ -7,6 +7,7 @@ import { SettingsForm } from "./controls.js";
 import { CodePanel } from "./mycode.js";
 import { LivePlots } from "./plots.js";
 import { clearMessages, renderNav, showMessage, topBar } from "./page.js";
+import { RecordToggle, minutes, rate } from "./record.js";
 import { OVERLAYS } from "./rigs.js";
 import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
@@ -38,6 +39,15 @@ const codePanel = new CodePanel($("my-code"), {
       "back to it (the loop still says what the reference is)." : null),
 });
 state.code = codePanel;
+// Record / Stop recording: the rig plots either way; only a recording is kept (and counts on the quota).
+const recordToggle = new RecordToggle($("record"), $("record-state"), {
+  session: () => state.session,
+  onChange: (session) => {
+    state.session = { ...state.session, ...session };
+    refreshSessions().catch(() => {});
+  },
+});
+state.record = recordToggle;
 
 /** A rig's short name as GET /rigs gives it ("Motor + brake": sim's RigKind.short_name). */
 const rigName = (rig) => state.rigs[rig]?.name ?? rig;
@@ -200,6 +210,8 @@ async function refreshSessions() {
     state.session.name = current.name;
     state.session.status = current.status;
     state.session.link = current.link;
+    state.session.recording = current.recording;
+    state.session.recorded_samples = current.recorded_samples;
     renderLink(state.session);
   }
   const list = $("session-list");
@@ -217,7 +229,9 @@ async function refreshSessions() {
   if (state.session) list.value = state.session.id;
   renderSessionName();
   renderRecordings();
-  renderStorage(await get("/storage"));
+  const storage = await get("/storage");
+  renderStorage(storage);
+  recordToggle.show(state.session, storage);
 }
 
 async function newSession() {
@@ -243,6 +257,7 @@ function renderSessionName() {
   $("rename").hidden = $("delete").hidden = none;
   $("reset").disabled = none;
   if (none) $("run").disabled = $("stop").disabled = true;
+  if (none) recordToggle.show(null);
 }
 
 function startRename() {
@@ -275,7 +290,7 @@ async function saveRename(event) {
 async function deleteSession() {
   const s = state.session;
   if (!s) return;
-  const span = s.samples ? ` and its ${(s.samples * s.sample_period_s).toFixed(1)} s recording` : "";
+  const span = s.recorded_samples ? ` and its ${(s.recorded_samples * s.sample_period_s).toFixed(1)} s recording` : "";
   if (!window.confirm(`Delete “${sessionLabel(s)}”${span}? This cannot be undone.`)) return;
   await guarded(async () => {
     await del(`/sessions/${encodeURIComponent(s.id)}`);
@@ -376,6 +391,7 @@ function renderStatus(session) {
   const running = session.status === "running";
   $("run").disabled = running;
   $("stop").disabled = !running;
+  recordToggle.show(session);
 }
 
 /** A hardware session's board link: jitter and missed deadlines of the run, shown with it. */
@@ -405,8 +421,9 @@ async function act(action) {
     state.session = session ?? state.session;
     if (action === "reset") {
       state.plots?.reset(state.session.sample_period_s);
-      showMessage("Reset: the rig is at rest at t = 0 (the recording goes on; its CSV starts a new segment).",
-        "info");
+      showMessage(state.session.recording
+        ? "Reset: the rig is at rest at t = 0 (the recording goes on; its CSV starts a new segment)."
+        : "Reset: the rig is at rest at t = 0.", "info");
     }
     renderStatus(state.session);
     await refreshSessions();
@@ -420,9 +437,9 @@ function renderRecordings() {
     if (s.id === state.session?.id) li.className = "current";
     const label = document.createElement("span");
     const when = s.created_at ? ` · ${new Date(s.created_at).toLocaleString()}` : "";
-    // The session on screen counts what its stream has brought; the others what the list said.
-    const samples = s.id === state.session?.id ? Math.max(s.samples, state.samples) : s.samples;
-    const span = samples ? ` · ${(samples * s.sample_period_s).toFixed(1)} s recorded` : " · empty";
+    // What is on disk (only while Record was on), as the list said at its last refresh.
+    const samples = s.recorded_samples;
+    const span = samples ? ` · ${(samples * s.sample_period_s).toFixed(1)} s recorded` : " · nothing recorded";
     label.textContent = `${sessionLabel(s)}${when}${span}`;
     label.dataset.samples = String(samples);
     const link = document.createElement("a");
@@ -446,6 +463,9 @@ function renderStorage(storage) {
     ? `Storage: ${megabytes(used)} of ${megabytes(quota)} used (${pct.toFixed(pct < 10 ? 1 : 0)} %)`
     : `Storage: ${megabytes(used)} used`;
   if (quota && used >= quota) text += " — full: delete sessions you no longer need to run again.";
+  else if (storage.minutes_left !== null && storage.minutes_left !== undefined) {
+    text += ` — recording ${rate(storage.recording_bytes_per_s)}: ${minutes(storage.minutes_left)} left`;
+  }
   if (!diskOk) text += " The server's disk is full: no rig may start for now.";
   el.textContent = text;
   el.classList.toggle("full", !diskOk || Boolean(quota && used >= 0.9 * quota));

@@ -1,5 +1,5 @@
 // The student's own rig for one lab, beside its sheet: run / stop / reset,
-// the live plots, the settings form (the sheet's fixed settings shown but
+// Record / Stop recording (a lab session records from its start), the live plots, the settings form (the sheet's fixed settings shown but
 // not editable) and the session's recordings. The same parts as the bench
 // (controls.js, plots.js, stream.js), one session.
 
@@ -7,13 +7,15 @@ import { describe, get, patch } from "./api.js";
 import { SettingsForm } from "./controls.js";
 import { el, showMessage } from "./page.js";
 import { LivePlots } from "./plots.js";
+import { RecordToggle } from "./record.js";
 import { flatten, groupsFor } from "./schema.js";
 import { SampleStream } from "./stream.js";
 
 
 export class RigPanel {
-  /** `parts`: {status, run, stop, reset, apply, form, plots, recordings}; `fixed`: the sheet's paths; `own`: its randomised ones. */
-  constructor(parts, rigInfo, session, fixed, uPlot, own = []) {
+  /** `parts`: {status, run, stop, reset, record, recordState, apply, form, plots, recordings}; `fixed`: the sheet's
+   * paths; `own`: its randomised ones; `recordNote`: why this session records, said beside Record. */
+  constructor(parts, rigInfo, session, fixed, uPlot, own = [], recordNote = "") {
     this.parts = parts;
     this.rigInfo = rigInfo;
     this.session = session;
@@ -41,6 +43,12 @@ export class RigPanel {
     parts.run.onclick = () => this.act("run");
     parts.stop.onclick = () => this.act("stop");
     parts.reset.onclick = () => this.act("reset");
+    this.record = parts.record ? new RecordToggle(parts.record, parts.recordState, {
+      session: () => this.session, note: recordNote,
+      onChange: (s) => {
+        this.session = s;
+        this.refreshRecordings().catch(() => {});
+      } }) : null;
     this.renderStatus(session);
     this.open();
   }
@@ -74,6 +82,7 @@ export class RigPanel {
     const running = session.status === "running";
     this.parts.run.disabled = running;
     this.parts.stop.disabled = !running;
+    this.record?.show(session);
   }
 
   applied(session, keys) {
@@ -104,9 +113,12 @@ export class RigPanel {
     mine.sort((a, b) => (b.id === this.session.id) - (a.id === this.session.id));
     const here = mine.find((s) => s.id === this.session.id);
     if (here) here.samples = Math.max(here.samples, this.samples);
+    if (here) this.session = { ...this.session, recording: here.recording, recorded_samples: here.recorded_samples };
     this.sessions = mine;
+    if (this.record) this.record.show(this.session, await get("/storage"));
     this.parts.recordings.replaceChildren(...mine.map((s) => el("li", { class: s.id === this.session.id ? "current" : undefined },
-      el("span", { text: `${s.name || s.id.slice(0, 6)}${s.lab ? "" : " (bench)"} · ${(s.samples * s.sample_period_s).toFixed(1)} s` }),
+      el("span", { text: `${s.name || s.id.slice(0, 6)}${s.lab ? "" : " (bench)"} · ${s.recorded_samples
+        ? `${(s.recorded_samples * s.sample_period_s).toFixed(1)} s recorded` : "nothing recorded"}` }),
       this.onSubmitWindow && s.lab === this.session.lab
         ? el("button", { type: "button", class: "quiet submit-window", text: "submit a window…",
           title: "Choose this recording in the task that grades a recording window",

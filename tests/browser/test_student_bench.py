@@ -188,8 +188,9 @@ def test_sessions_renamed_deleted_and_the_recordings_list_keeps_up(browser, benc
                                timeout=TIMEOUT_MS)
         assert "Step test, Kp 12" in page.inner_text("#recordings li.current")
 
-        # The list counts the running rig's recording as it grows, without a refresh button.
+        # The list counts the running rig's recording as it grows (Record on), without a refresh button.
         run(page)
+        page.click("#record")
         seconds = "() => Number(document.querySelector('#recordings li.current span').dataset.samples)"
         page.wait_for_function(f"() => ({seconds})() > 500", timeout=TIMEOUT_MS)
         first = page.evaluate(seconds)
