@@ -142,3 +142,35 @@ def test_a_stream_asking_for_older_samples_than_memory_holds_is_told_the_gap(mak
         first = next(f for f in frames if f["type"] == "samples")
         assert first["start"] >= 1500 and first["gap"] == first["start"]
         c.delete(f"/sessions/{sid}")
+
+
+def test_record_on_off_and_its_stretches_survive_a_restart(make_settings, start_live, tmp_path, wait_for):
+    settings = make_settings(tmp_path)
+    live = start_live(settings)
+    name = live.add_user("s")
+    with live.client() as c:
+        c.headers.update(live.bearer(name))
+        sid = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
+        get = lambda: c.get(f"/sessions/{sid}").json()  # noqa: E731
+        wait_for(lambda: get()["recorded_samples"] >= 200)
+        off_at = c.patch(f"/sessions/{sid}", json={"recording": False}).json()["samples"]
+        wait_for(lambda: get()["samples"] >= off_at + 300)
+        on_at = c.patch(f"/sessions/{sid}", json={"recording": True}).json()["samples"]
+        wait_for(lambda: get()["samples"] >= on_at + 200)
+        c.patch(f"/sessions/{sid}", json={"action": "stop"})
+        before = get()
+        csv_before = c.get(f"/sessions/{sid}/recording.csv").text
+    live.shut_down()
+
+    again = start_live(settings)
+    with again.client() as c:
+        c.headers.update(again.bearer(name))
+        after = c.get(f"/sessions/{sid}").json()
+        assert (after["recording"], after["recorded_samples"]) == (True, before["recorded_samples"])
+        assert after["samples"] >= before["samples"]  # the index never goes back
+        _, _, rows = _read(c.get(f"/sessions/{sid}/recording.csv").text)
+        assert [r[:3] for r in rows] == [r[:3] for r in _read(csv_before)[2]]
+        index = [int(r[0]) for r in rows]
+        gaps = [(a, b) for a, b in zip(index, index[1:]) if b != a + 1]
+        # One hole: the samples made while Record was off, between the two PATCHes (a tick either side).
+        assert len(gaps) == 1 and off_at - 100 <= gaps[0][0] + 1 <= off_at + 100 and gaps[0][1] >= on_at - 100

@@ -93,6 +93,22 @@ def test_a_window_across_a_setup_change_is_refused(people, wait_for):
     assert "setup changed" in r.json()["error"]["message"]
 
 
+def test_a_lab_session_records_from_its_start_and_a_window_where_record_was_off_is_refused(people, wait_for):
+    _, s = people["student"]
+    session = _recorded(s, wait_for, 1000, lab="loadcell_calibration")
+    assert session["recording"] is True and session["recorded_samples"] == session["samples"]
+    sid = session["id"]
+    off_at = s.patch(f"/sessions/{sid}", json={"recording": False, "action": "run"}).json()["samples"]
+    wait_for(lambda: s.get(f"/sessions/{sid}").json()["samples"] >= off_at + 500, timeout=30)
+    s.patch(f"/sessions/{sid}", json={"action": "stop"})
+    r = H.submit(s, "loadcell_calibration", "tap", {"session_id": sid, "from_index": off_at - 200,
+                                                    "to_index": off_at + 300})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "from_index", r.text
+    assert "not all recorded" in r.json()["error"]["message"] and "Record was off" in r.json()["error"]["message"]
+    tap = next(t for t in s.get("/labs/loadcell_calibration").json()["tasks"] if t["id"] == "tap")
+    assert tap["attempts_used"] == 0  # a window the server never kept costs no attempt
+
+
 def _submit_cli(server, token: str, answer_file: Path, task: str = "position_step") -> subprocess.CompletedProcess:
     return subprocess.run([*DYNOLAB, "submit", "--server", server.base_url, "--token", token, "--lab", "pid_tuning",
                            "--task", task, str(answer_file)], capture_output=True, text=True, cwd=ROOT,
