@@ -275,9 +275,17 @@ def test_a_student_works_labs_beside_the_rig_and_reads_the_feedback(browser, lab
         page.wait_for_function("() => window.__lab && window.__lab.ready", timeout=TIMEOUT_MS)
         # Version 3 calibrates with dead weights: the hung mass is the student's to set beside the sheet.
         assert page.is_enabled("#rig-rig-calibration-mass_kg")
+        # A task grades a window of the recording: the page says so, and the lab session records from its start.
+        assert page.inner_text("#record") == "■ Stop recording"
+        assert "grades a window of your recording" in page.inner_text("#record-state")
         page.click("#run")
         # The tap task asks for at least 0.15 s from 0.01 s on: 0.25 s of the sheet's 10 kHz.
         page.wait_for_function("() => window.__lab.panel.samples > 2500", timeout=TIMEOUT_MS)
+        page.evaluate("() => window.__lab.panel.refreshRecordings()")
+        page.wait_for_function("() => document.getElementById('record-state').textContent.includes("
+                               "'Recording to disk at')", timeout=TIMEOUT_MS)
+        page.locator("#record").scroll_into_view_if_needed()
+        shots(page, "student-lab-recording")
         page.click("#stop")
         page.wait_for_function("() => window.__lab.panel.session.status === 'stopped'", timeout=TIMEOUT_MS)
         page.evaluate("() => window.__lab.panel.refreshRecordings()")
