@@ -30,16 +30,17 @@ def test_every_file_is_private_whatever_the_umask(tmp_path, umask, start_live, m
         live = start_live(make_settings(data, demo=True))
         _, c = live.user_client()
         with c:
-            sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
+            sid = c.post("/sessions", json={"rig": "fractional", "run": True, "recording": True}).json()["id"]
             live_dir = live.settings.recordings_dir / sid
             assert c.get(f"/sessions/{sid}/latest").status_code == 200
-            wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] > 0)  # a sample is on disk
+            wait_for(lambda: c.get(f"/sessions/{sid}").json()["recorded_samples"] > 0)  # a sample is on disk
             c.patch(f"/sessions/{sid}", json={"action": "stop"})
     finally:
         os.umask(old)
     modes = _modes(data)
     assert {"dynolab.sqlite3", "secret_key", "demo-accounts.txt", f"recordings/{sid}/samples.f64",
-            f"recordings/{sid}/header.json", f"recordings/{sid}/events.jsonl"} <= set(modes), sorted(modes)
+            f"recordings/{sid}/header.json", f"recordings/{sid}/events.jsonl",
+            f"recordings/{sid}/stretches.jsonl"} <= set(modes), sorted(modes)
     assert any(p.endswith("-wal") for p in modes)  # SQLite's own files are checked too
     assert (live_dir / "samples.f64").stat().st_size > 0
     wrong = {p: oct(m) for p, m in modes.items()
