@@ -234,8 +234,6 @@ class LiveManager:
         header = {"session": session_id, "rig": rig, "owner": user.username, "course": user.course_name,
                   "created_at": _now().isoformat(), "seed": seed,
                   **({"hardware": hardware.rig_name} if hardware else {})}
-        if record:
-            self.runner.check_can_record(user)
         recording = await asyncio.to_thread(Recording.create, self.settings.recordings_dir / session_id,
                                             recorded_columns(kind, setup), header)
         now = _now()

@@ -21,6 +21,7 @@ from sim.batch import RigBatch
 from sim.rigs import RigKind
 from sim.settings import Values
 
+from ..errors import InsufficientStorage
 from ..models import User
 from ..settings import Settings
 from . import stops
@@ -114,9 +115,12 @@ class Runner:
             session.log("run", **run)
 
     def check_can_record(self, user: User) -> None:
-        """A 507 if recording would go to a user past their quota or to a full disk."""
-        self.quota.check_can_run(user, self.sessions.values())
-        self.disk.check_can_run()
+        """A 507 (field ``recording``) if recording would go to a user past their quota or to a full disk."""
+        try:
+            self.quota.check_can_run(user, self.sessions.values())
+            self.disk.check_can_run()
+        except InsufficientStorage as exc:
+            raise InsufficientStorage(exc.message, field="recording", code=exc.code) from exc
 
     async def set_recording(self, session: LiveSession, on: bool) -> None:
         """Record (or stop recording) from the next tick on; the event log says from which sample."""

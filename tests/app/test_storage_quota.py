@@ -39,6 +39,12 @@ def test_a_student_over_the_quota_is_stopped_refused_and_freed_by_a_delete(sqlit
     assert QUOTA <= used <= QUOTA + ROW * 1500
     r = c.patch(f"/sessions/{sid}", json={"action": "run"})
     assert r.status_code == 507 and r.json()["error"]["code"] == "quota", r.text
+    # Record switched off and on again: no room for it, said on the field that asked.
+    assert c.patch(f"/sessions/{sid}", json={"recording": False}).json()["recording"] is False
+    r = c.patch(f"/sessions/{sid}", json={"recording": True})
+    assert r.status_code == 507 and r.json()["error"] | {"message": ""} == {"code": "quota", "field": "recording",
+                                                                           "message": ""}, r.text
+    assert c.get(f"/sessions/{sid}").json()["recording"] is False
     other = c.post("/sessions", json={"rig": "fractional", "run": True})
     assert other.status_code == 507
     assert c.delete(f"/sessions/{sid}").status_code == 204
