@@ -101,12 +101,14 @@ def test_a_lab_session_records_from_its_start_and_a_window_where_record_was_off_
     off_at = s.patch(f"/sessions/{sid}", json={"recording": False, "action": "run"}).json()["samples"]
     wait_for(lambda: s.get(f"/sessions/{sid}").json()["samples"] >= off_at + 500, timeout=30)
     s.patch(f"/sessions/{sid}", json={"action": "stop"})
+    used = lambda: next(t for t in s.get("/labs/loadcell_calibration").json()["tasks"]  # noqa: E731
+                        if t["id"] == "tap")["attempts_used"]
+    before = used()
     r = H.submit(s, "loadcell_calibration", "tap", {"session_id": sid, "from_index": off_at - 200,
                                                     "to_index": off_at + 300})
     assert r.status_code == 422 and r.json()["error"]["field"] == "from_index", r.text
     assert "not all recorded" in r.json()["error"]["message"] and "Record was off" in r.json()["error"]["message"]
-    tap = next(t for t in s.get("/labs/loadcell_calibration").json()["tasks"] if t["id"] == "tap")
-    assert tap["attempts_used"] == 0  # a window the server never kept costs no attempt
+    assert used() == before  # a window the server never kept costs no attempt
 
 
 def _submit_cli(server, token: str, answer_file: Path, task: str = "position_step") -> subprocess.CompletedProcess:
