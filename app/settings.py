@@ -43,9 +43,9 @@ class Settings(BaseSettings):
     max_sessions_per_student: int = Field(20, ge=1, description="Sessions (running or not) one student may keep.")
     max_live_per_instructor: int = Field(20, ge=0, description="Running rigs one instructor may have at once.")
     max_live_total: int = Field(400, ge=1, description="Running rigs the whole server accepts.")
-    max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its recording spans this much "
-                                   "simulated time (1 h of the fractional rig: 0.58 GB at 1 kHz, 5.8 GB at "
-                                   "10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
+    max_recording_s: float = Field(3600.0, gt=0, description="A rig stops once its session has run this much "
+                                   "simulated time, recorded or not (1 h recorded, the fractional rig: 0.37 GB at "
+                                   "1 kHz, 3.7 GB at 10 kHz; the dynamic rig: 4.9 GB at 10 kHz).")
     history_s: float = Field(30.0, gt=0, description="Newest samples each session keeps in memory for its plots "
                              "and streams, recording or not (the bench's longest plot window is 30 s).")
     history_max_bytes: int = Field(8 * 1024**2, ge=1024, description="At most this much of them per session "
