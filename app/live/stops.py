@@ -35,8 +35,8 @@ def after_tick(results: list[StepResult], limit_s: float) -> tuple[list[Halt], b
             if bad:
                 halts.append((session, "faulted", session.backend.fault(session, rows), "fault"))
             elif session.samples * group.dt >= limit_s:
-                halts.append((session, "stopped", f"Stopped: the recording reached {limit_s:g} s, the most one "
-                                                  f"session keeps.", "limit"))
+                halts.append((session, "stopped", f"Stopped: the rig has run {limit_s:g} s in this session, the "
+                                                  f"most one session runs; what it recorded is kept.", "limit"))
     return halts, disk_full
 
 
