@@ -140,12 +140,12 @@ class LiveSession:
         self.hardware: HardwareBinding | None = None
         #: Its board link's latest figures (state, fault, jitter, missed deadlines), while it has run.
         self.link: dict[str, Any] | None = None
-        self._history_s, self._history_max_bytes = history_s, history_max_bytes
-        self.set_setup(setup)
         #: Samples published to streams; those made while recording_on are in the recording file too.
         self.samples = max(recording.end_index, recording.last_index())
-        #: The newest samples (every column), for the plots and streams.
-        self.history = History(len(self.columns), self._history_samples(), self.samples)
+        #: The newest samples (every column), for the plots and streams; set_setup sizes it.
+        self.history = History(len(self.columns), 1, self.samples)
+        self._history_s, self._history_max_bytes = history_s, history_max_bytes
+        self.set_setup(setup)
         #: The rig writes its samples to disk (changed only under the scheduler's lock: a tick sees one value).
         self.recording_on = recording_on
         #: Where each recorded column is in a row of ``columns``.
@@ -177,8 +177,7 @@ class LiveSession:
         self.setup = setup
         self.sample_period_s = self.kind.sample_period_s(setup)
         self.units = self.kind.column_units(setup)
-        if hasattr(self, "history"):
-            self.history.max_samples = self._history_samples()
+        self.history.max_samples = self._history_samples()  # the same seconds at the new sample period
 
     def _history_samples(self) -> int:
         """``history_s`` of samples at the sample period, at most ``history_max_bytes`` of them."""
