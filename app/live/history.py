@@ -50,6 +50,10 @@ class History:
         start, stop = max(start, self.start), min(stop, self.end)
         if stop <= start:
             return np.empty((0, self.width))
-        parts = [rows[max(0, start - first): stop - first] for first, rows in self._chunks
-                 if first < stop and first + len(rows) > start]
-        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+        parts = []
+        for first, rows in reversed(self._chunks):  # from the newest: a live stream reads the last few
+            if first + len(rows) <= start:
+                break
+            if first < stop:
+                parts.append(rows[max(0, start - first): stop - first])
+        return parts[0] if len(parts) == 1 else np.concatenate(parts[::-1])
