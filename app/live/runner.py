@@ -21,6 +21,7 @@ from sim.batch import RigBatch
 from sim.rigs import RigKind
 from sim.settings import Values
 
+from ..errors import InsufficientStorage
 from ..models import User
 from ..settings import Settings
 from . import stops
@@ -112,6 +113,21 @@ class Runner:
                 return
             session.status, session.message = "running", ""
             session.log("run", **run)
+
+    def check_can_record(self, user: User) -> None:
+        """A 507 (field ``recording``) if recording would go to a user past their quota or to a full disk."""
+        try:
+            self.quota.check_can_run(user, self.sessions.values())
+            self.disk.check_can_run()
+        except InsufficientStorage as exc:
+            raise InsufficientStorage(exc.message, field="recording", code=exc.code) from exc
+
+    async def set_recording(self, session: LiveSession, on: bool) -> None:
+        """Record (or stop recording) from the next tick on; the event log says from which sample."""
+        async with self.scheduler.lock:  # a tick writes all of its rows or none
+            if session.recording_on != on:
+                session.recording_on = on
+                session.log("record", on=on)
 
     async def stop(self, session: LiveSession, status: Status, message: str, event: str) -> None:
         async with self.scheduler.lock:
