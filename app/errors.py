@@ -21,7 +21,7 @@ from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.websockets import WebSocket, WebSocketState
 
-from sandbox import SandboxUnavailable
+from sandbox import SandboxBusy, SandboxUnavailable
 from sim.errors import SettingError
 
 log = logging.getLogger(__name__)
@@ -248,11 +248,33 @@ async def _sandbox_unavailable(request: Request, exc: SandboxUnavailable) -> JSO
     return envelope(503, "sandbox_unavailable", str(exc), "code")
 
 
+#: When a student may try for a sandbox again: a grading job holds its slot for seconds, an idle bench one is
+#: reclaimed at once, so what is left is running rigs; half a minute is about when a person would retry anyway.
+SANDBOX_RETRY_S = 30.0
+
+
+class SandboxesInUse(ServerBusy):
+    """Every sandbox the bench may use drives a running rig (or the whole machine's are taken): 503."""
+
+    code = "sandbox_busy"
+
+    def __init__(self, message: str, *, retry_after_s: float = SANDBOX_RETRY_S):
+        super().__init__(message, retry_after_s=retry_after_s, field="code")
+
+
+async def _sandbox_busy(request: Request, exc: SandboxBusy) -> JSONResponse | None:
+    """Every slot of the machine taken (the bench's and grading's together): load, said so, with when to retry."""
+    return await _app_error(request, SandboxesInUse(
+        f"All {exc.slots} sandboxes of this server are in use (students' controllers and grading); none came "
+        f"free within {exc.waited_s:g} s. Try again in {SANDBOX_RETRY_S:g} s, or use the built-in controller."))
+
+
 def install(app: FastAPI) -> None:
     """Register the handlers; the only place errors become responses."""
     app.add_exception_handler(AppError, _app_error)  # type: ignore[arg-type]
     app.add_exception_handler(SettingError, _setting_error)  # type: ignore[arg-type]
     app.add_exception_handler(SandboxUnavailable, _sandbox_unavailable)  # type: ignore[arg-type]
+    app.add_exception_handler(SandboxBusy, _sandbox_busy)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, _request_validation)  # type: ignore[arg-type]
     app.add_exception_handler(WebSocketRequestValidationError, _websocket_validation)  # type: ignore[arg-type]
     app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]

@@ -74,6 +74,21 @@ class Settings(BaseSettings):
     recording_fsync_s: float = Field(0.0, ge=0, description="fsync recordings this often (0: never; the OS "
                                      "keeps what was written if only the server dies).")
 
+    # Students' own controllers: each loaded one is a sandboxed interpreter (~30 MB with numpy) on a slot,
+    # a host uid of its own; a stopped rig's gives its slot back, and its code starts again on Run.
+    sandbox_slots: int = Field(256, ge=1, le=4096, description="Sandboxes the machine runs at once (grading's "
+                               "and the bench's), each as its own host uid from sandbox_uid_base on.")
+    sandbox_uid_base: int = Field(60000, ge=1000, le=2**31 - 5000, description="Host uid of the first sandbox "
+                                  "slot; no one else may run as these uids (their processes are killed).")
+    sandbox_lock_dir: Path | None = Field(None, description="The slots' lock files (default: dynolab-sandbox-"
+                                          "slots in the temp directory); servers sharing the uids share it.")
+    bench_sandboxes: int = Field(64, ge=0, description="Students' own controllers holding a sandbox at once; "
+                                 "the other slots are left to grading.")
+    max_sandboxes_per_student: int = Field(3, ge=1, description="Sandboxes one student's controllers hold at "
+                                           "once; loading or running one more lets go of their longest-stopped.")
+    sandbox_idle_s: float = Field(120.0, gt=0, description="A stopped rig's controller gives its sandbox back "
+                                  "after this; its code stays loaded and starts afresh on Run.")
+
     # Hardware rigs: half-hour slots on a fixed grid (a lab's usual stretch at the bench).
     rig_slot_s: float = Field(1800.0, ge=1.0, le=86400.0, description="Length of one booking slot of a "
                               "hardware rig; slots start at whole multiples of it (UTC).")

@@ -12,9 +12,9 @@ Uses numpy only; knows nothing of ``sim``, ``labs`` or the web app.
 
 from ._child import CLASS_NAME, FIELDS, Measurements
 from .controller import MAX_CODE_BYTES, SandboxedController, TrustedController, check_code, probe
-from .errors import ControllerFault, SandboxUnavailable
+from .errors import ControllerFault, SandboxBusy, SandboxUnavailable
 from .launcher import Limits, SandboxConfig, check_host, default_config
 
 __all__ = ["CLASS_NAME", "FIELDS", "MAX_CODE_BYTES", "ControllerFault", "Limits", "Measurements", "SandboxConfig",
-           "SandboxUnavailable", "SandboxedController", "TrustedController", "check_code", "check_host",
+           "SandboxBusy", "SandboxUnavailable", "SandboxedController", "TrustedController", "check_code", "check_host",
            "default_config", "probe"]

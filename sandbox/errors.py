@@ -28,6 +28,15 @@ class SandboxUnavailable(RuntimeError):
         self.reason = reason
 
 
+class SandboxBusy(SandboxUnavailable):
+    """Every one of the ``slots`` sandbox slots stayed in use for the wait allowed (a subclass: a caller that
+    only knows :class:`SandboxUnavailable` still refuses the code, as before)."""
+
+    def __init__(self, slots: int, waited_s: float):
+        super().__init__(f"all {slots} sandbox slots stayed busy for {waited_s:g} s")
+        self.slots, self.waited_s = slots, waited_s
+
+
 class ControllerFault(Exception):
     """The student's controller failed; everything here is theirs to read."""
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import _child
-from .errors import SandboxUnavailable
+from .errors import SandboxBusy, SandboxUnavailable
 
 MIB = 1024 * 1024
 #: How long a runner may take to exit once its input is closed.
@@ -84,6 +84,9 @@ class SandboxConfig:
     #: Each side watches the shared page for the other's answer before sleeping on its pipe (x86 only: see
     #: ``_child``); off, every message rings the other side's doorbell.
     watch: bool = _child.WATCH
+    #: How long a launch waits for a free slot before :class:`SandboxBusy` (a grading job can wait its turn;
+    #: a student at the bench is better told at once, or given a slot another holds idle).
+    slot_wait_s: float = 30.0
 
 
 def reachable_by_anyone(path: str) -> bool:
@@ -238,7 +241,7 @@ def take_slot(config: SandboxConfig, wait_s: float = 30.0) -> Slot:
             kill_uid(slot.uid)  # left by a server that died mid-run
             return slot
         if _now() > deadline:
-            raise SandboxUnavailable(f"all {config.slots} sandbox slots stayed busy for {wait_s:g} s")
+            raise SandboxBusy(config.slots, wait_s)
         threading.Event().wait(0.05)
 
 
@@ -341,7 +344,7 @@ def launch(config: SandboxConfig, limits: Limits, shared_bytes: int) -> Launched
     """Start the runner in a fresh sandbox on a free slot, sharing ``shared_bytes`` of memory with it; the
     caller speaks the protocol and calls ``finish``."""
     check_host(config)
-    slot = take_slot(config)
+    slot = take_slot(config, config.slot_wait_s)
     to_r, to_w = os.pipe()
     from_r, from_w = os.pipe()
     out_r, out_w = os.pipe()

@@ -10,14 +10,20 @@ other rows). Its ``advance`` keeps to a budget: a controller that cannot
 keep real time (on average over a second, or at all within the per-step
 deadline) faults its own rig with a sentence saying so; the other rigs lose
 at most that one deadline once.
+
+A sandbox is a slot of a small pool (a host uid each), so a stopped rig does
+not keep one: :class:`Controllers` lets it go after ``sandbox_idle_s``, or at
+once when another student needs a slot and none is free, and starts the
+code afresh on the next Run; the student's code stays loaded all along.
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -26,10 +32,12 @@ from labs.code_runs import controller_params, step_code
 from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 from sim.rigs.fractional.stepwise import FractionalStepper
 
-from ..errors import InvalidInput, LimitReached
+from ..errors import InvalidInput, LimitReached, SandboxesInUse
+from ..models import User
+from ..settings import Settings
 from .backend import Closer, Simulated
 from .scheduler import Scheduler
-from .session import LiveSession
+from .session import LiveSession, Opening
 
 #: Rigs a student's controller can drive: those with a stepper that keeps the plant here.
 CODE_RIGS = ("fractional",)
@@ -44,9 +52,11 @@ AVERAGE_S = 1.0
 SLACK_S = 0.1
 #: CPU seconds a live controller may spend in all (a rig runs at most ``max_recording_s``, at this share).
 CPU_S = 600
-#: Students' controllers loaded at once on the server (each a sandboxed interpreter, ~30 MB with numpy);
-#: the sandbox's other slots are the grading workers'.
-MAX_LOADED = 64
+#: How long a bench launch waits for a slot of the machine's: a student is better told at once (or given a
+#: slot one of ours holds idle) than held 30 s as a grading job is.
+SLOT_WAIT_S = 1.0
+
+T = TypeVar("T")
 
 
 def live_limits() -> sandbox.Limits:
@@ -56,11 +66,19 @@ def live_limits() -> sandbox.Limits:
 class CodeBatch:
     """One row: the student's controller on their rig. Build with :meth:`start` (off the event loop)."""
 
-    def __init__(self, config: SessionConfig, rng: np.random.Generator, controller: sandbox.SandboxedController):
+    def __init__(self, config: SessionConfig, rng: np.random.Generator, controller: sandbox.SandboxedController,
+                 sandbox_config: sandbox.SandboxConfig | None = None):
         self.configs: list[SessionConfig] = [config]
         self.code = controller.code
         self._stepper = FractionalStepper([config], rng)
         self._controller = controller
+        self._sandbox_config = sandbox_config
+        #: The sandbox was let go while the rig stood stopped (:meth:`release`); the next run starts a new one.
+        self.released = False
+        #: A run is being opened on it: not to be let go until it joins (or does not).
+        self.pinned = False
+        #: Since when it has stood stopped (monotonic s): the longest-stopped is let go first.
+        self.idle_since = time.monotonic()
         self.fault: sandbox.ControllerFault | None = None
         #: Seconds spent and periods stepped in the current averaging window.
         self._spent_s, self._stepped = 0.0, 0
@@ -68,16 +86,30 @@ class CodeBatch:
         self._stepped_once = False
 
     @classmethod
-    def start(cls, config: SessionConfig, rng: np.random.Generator, code: str) -> CodeBatch:
+    def start(cls, config: SessionConfig, rng: np.random.Generator, code: str,
+              sandbox_config: sandbox.SandboxConfig | None = None) -> CodeBatch:
         """Launch the sandbox and load the code (raises :class:`sandbox.ControllerFault` if it does not load)."""
-        dac = config.rig.daq.dac_range_v
         # The stepper's compiled parts loaded here, not in the first tick's budget (82 ms, measured).
         warm = FractionalStepper([config], np.random.default_rng(0))
         warm.actuate(np.zeros(1))
-        params = controller_params(config.rig.sample_period_s, dac)
-        controller = sandbox.SandboxedController(code, [params], (-dac, dac), live_limits())
-        controller.start()
-        return cls(config, rng, controller)
+        return cls(config, rng, _launch(config, code, sandbox_config), sandbox_config)
+
+    @property
+    def holds_sandbox(self) -> bool:
+        return not self.released and self._controller.running
+
+    def release(self) -> sandbox.SandboxedController:
+        """Let the sandbox go (the rig stands stopped); the controller to close off the loop."""
+        self.released = True
+        return self._controller
+
+    def relaunch(self, sandbox_config: sandbox.SandboxConfig) -> sandbox.SandboxedController:
+        """A new sandbox with the code loaded, for :meth:`resume` (blocking: on a thread)."""
+        return _launch(self.configs[0], self.code, sandbox_config)
+
+    def resume(self, controller: sandbox.SandboxedController) -> None:
+        """Drive the rig with the new sandbox's controller, built and reset afresh; the rig stays where it is."""
+        self._controller, self.released, self._stepped_once = controller, False, False
 
     @property
     def n_sessions(self) -> int:
@@ -101,7 +133,7 @@ class CodeBatch:
         """The rig at rest at t = 0 and the student's controller built and reset afresh."""
         self._stepper.reset(i)
         self._stepped_once = False
-        if self.fault is None:
+        if self.fault is None and not self.released:  # a released one is built afresh when it runs
             try:
                 self._controller.reset()
             except sandbox.ControllerFault as fault:
@@ -168,6 +200,20 @@ class CodeBatch:
         return self._controller.close()
 
 
+def _launch(config: SessionConfig, code: str, sandbox_config: sandbox.SandboxConfig | None
+            ) -> sandbox.SandboxedController:
+    dac = config.rig.daq.dac_range_v
+    params = controller_params(config.rig.sample_period_s, dac)
+    controller = sandbox.SandboxedController(code, [params], (-dac, dac), live_limits(), sandbox_config)
+    controller.start()
+    return controller
+
+
+def _close_all(controllers: list[sandbox.SandboxedController]) -> None:
+    for c in controllers:
+        c.close()
+
+
 class Controllers(Simulated):
     """The student-code backend: the simulator's rig with the student's controller in place of its law.
 
@@ -175,21 +221,32 @@ class Controllers(Simulated):
     it if asked (the manager's :meth:`~app.live.manager.LiveManager.load_code`); unloading gives the rig
     back its built-in law, at rest too. A controller is not kept across a server restart: the session
     comes back with its built-in law.
+
+    Sandboxes are held by running rigs, and by stopped ones only until they are needed: a stopped rig's goes
+    after ``sandbox_idle_s``, or when a launch finds the bench's share (``bench_sandboxes``), the student's
+    own (``max_sandboxes_per_student``) or the machine's slots all taken; the longest-stopped goes first.
+    With none to let go the launch is refused at once (503, or 409 for the student's own limit).
     """
 
     #: A rig driven by a student's code steps alone: its batch is one sandboxed controller.
     group_tag: str | None = "code"
 
-    def __init__(self, scheduler: Scheduler, closer: Closer):
+    def __init__(self, settings: Settings, scheduler: Scheduler, closer: Closer):
         super().__init__(scheduler)
+        self.settings = settings
         self.closer = closer
         self.batches: dict[str, CodeBatch] = {}
+        #: The session of each batch (its owner, whether it runs).
+        self._sessions: dict[str, LiveSession] = {}
+        #: Sandboxes being started, by session id → owner id: counted as held from the check on.
+        self._launching: dict[str, int] = {}
+        self._config: sandbox.SandboxConfig | None = None
 
     def of(self, session: LiveSession) -> CodeBatch | None:
         return self.batches.get(session.id)
 
     def check(self, session: LiveSession, code: str) -> str:
-        """The code as it will run, or the 422 that refuses it (or a 409: the server holds as many as it can)."""
+        """The code as it will run, or the 422 that refuses it."""
         if session.rig not in CODE_RIGS:
             raise InvalidInput(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
                                field="code")
@@ -201,19 +258,56 @@ class Controllers(Simulated):
 
     async def start(self, session: LiveSession, code: str) -> CodeBatch:
         """The student's controller launched on a rig at rest (not yet in the scheduler): 422 if it fails to load."""
-        if session.id not in self.batches and len(self.batches) >= MAX_LOADED:
-            raise LimitReached(f"The server runs {MAX_LOADED} students' own controllers already, as many as "
-                               f"it can; try again later or use the built-in controller.", field="code")
-        await asyncio.to_thread(sandbox.probe)
         if session.config is None:
             session.config = await asyncio.to_thread(session.kind.config, session.setup)
-        rng = np.random.default_rng(session.seed)
+        config, rng = session.config, np.random.default_rng(session.seed)
         try:
-            batch = await asyncio.to_thread(CodeBatch.start, session.config, rng, code)
+            batch = await self._launch(session, lambda sc: CodeBatch.start(config, rng, code, sc))
         except sandbox.ControllerFault as fault:
             raise InvalidInput(f"code: {fault.report()}", field="code") from None
         self.batches[session.id] = batch
+        self._sessions[session.id] = session
         return batch
+
+    async def open(self, session: LiveSession, user: User) -> Opening:
+        """A rig whose sandbox was let go gets a new one (the code loaded afresh) before it runs."""
+        batch = self.of(session)
+        if batch is None:
+            return await super().open(session, user)
+        batch.pinned = True
+        try:
+            if batch.released and batch.fault is None:
+                try:
+                    controller = await self._launch(session, batch.relaunch)
+                except sandbox.ControllerFault as fault:
+                    batch.fault = fault  # the rig faults on its first tick, with the reason
+                else:
+                    if self.of(session) is batch:
+                        batch.resume(controller)
+                    else:  # unloaded or deleted meanwhile
+                        self.closer.later(controller.close)
+            opening = await super().open(session, user)
+        except BaseException:
+            batch.pinned = False
+            raise
+
+        def discard(estop: bool) -> None:
+            batch.pinned = False
+            opening.discard(estop)
+
+        return dataclasses.replace(opening, discard=discard)
+
+    def join(self, session: LiveSession, opening: Opening) -> dict[str, Any] | None:
+        batch = self.of(session)
+        if batch is not None:
+            batch.pinned = False
+        return super().join(session, opening)
+
+    def park(self, session: LiveSession, *, estop: bool = False) -> None:
+        super().park(session, estop=estop)
+        batch = self.of(session)
+        if batch is not None:
+            batch.idle_since = time.monotonic()
 
     def close(self, session: LiveSession) -> None:
         """The rig taken out; its sandbox ends (off the loop)."""
@@ -221,9 +315,88 @@ class Controllers(Simulated):
         if isinstance(batch, CodeBatch):
             if self.batches.get(session.id) is batch:
                 del self.batches[session.id]
+                self._sessions.pop(session.id, None)
             self.closer.later(batch.close)
 
     def fault(self, session: LiveSession, rows: np.ndarray) -> str:
         batch = self.of(session)
         message = batch.fault_message if batch is not None else None
         return message or super().fault(session, rows)
+
+    # The sandboxes.
+
+    def held(self) -> dict[str, int]:
+        """Sessions whose controller holds a sandbox (or is being given one) → their owner's id."""
+        held = {sid: self._sessions[sid].owner_id for sid, b in self.batches.items() if b.holds_sandbox}
+        return held | self._launching
+
+    def release_idle(self, now: float) -> int:
+        """Let go of the sandboxes of rigs stopped for ``sandbox_idle_s`` (each second); how many went."""
+        idle = [sid for sid in self.held() if self._stopped_since(sid) <= now - self.settings.sandbox_idle_s]
+        for sid in idle:
+            self.closer.later(self.batches[sid].release().close)
+        return len(idle)
+
+    def _stopped_since(self, sid: str) -> float:
+        """When the rig of ``sid`` stopped, if its sandbox may be let go now; +inf if not (it runs, or opens)."""
+        batch = self.batches.get(sid)
+        if batch is None or not batch.holds_sandbox or batch.pinned or self.scheduler.is_running(self._sessions[sid]):
+            return float("inf")
+        return batch.idle_since
+
+    def _longest_stopped(self, among: Sequence[str]) -> str | None:
+        since, sid = min(((self._stopped_since(s), s) for s in among), default=(float("inf"), None))
+        return sid if since < float("inf") else None
+
+    def _make_room(self, session: LiveSession) -> list[sandbox.SandboxedController]:
+        """Count a sandbox as ``session``'s from now, letting go of stopped rigs' as the limits need; the
+        controllers let go, to close before the launch. No await in here: the count and the claim are one step."""
+        s = self.settings
+        held = {sid: owner for sid, owner in self.held().items() if sid != session.id}
+        freed = []
+        mine = [sid for sid, owner in held.items() if owner == session.owner_id]
+        if len(mine) >= s.max_sandboxes_per_student:
+            sid = self._longest_stopped(mine)
+            if sid is None:
+                raise LimitReached(f"Your own controllers hold {len(mine)} sandboxes, driving running rigs: the "
+                                   f"most one student may. Stop one of those rigs first.", field="code")
+            freed.append(self.batches[sid].release())
+            del held[sid]
+        if len(held) >= s.bench_sandboxes:
+            sid = self._longest_stopped(list(held))
+            if sid is None:
+                raise SandboxesInUse(f"All {s.bench_sandboxes} sandboxes for students' own controllers are driving "
+                                     f"running rigs. Try again in half a minute, or use the built-in controller.")
+            freed.append(self.batches[sid].release())
+        self._launching[session.id] = session.owner_id
+        return freed
+
+    def _sandbox_config(self) -> sandbox.SandboxConfig:
+        """The machine's sandbox, on this server's slots (blocking the first time: it may copy numpy)."""
+        if self._config is None:
+            s, base = self.settings, sandbox.default_config()
+            self._config = dataclasses.replace(
+                base, slots=s.sandbox_slots, uid_base=s.sandbox_uid_base, slot_wait_s=SLOT_WAIT_S,
+                lock_dir=str(s.sandbox_lock_dir) if s.sandbox_lock_dir is not None else base.lock_dir)
+        return self._config
+
+    async def _launch(self, session: LiveSession, make: Callable[[sandbox.SandboxConfig], T]) -> T:
+        """``make(config)`` on a thread once a sandbox may be ``session``'s: :class:`sandbox.SandboxBusy` (503)
+        if the machine's slots stay taken after one stopped rig of ours let its own go."""
+        freed = self._make_room(session)
+        try:
+            await asyncio.to_thread(_close_all, freed)
+            config = await asyncio.to_thread(self._sandbox_config)
+            for attempt in range(2):
+                try:
+                    await asyncio.to_thread(sandbox.probe, config)
+                    return await asyncio.to_thread(make, config)
+                except sandbox.SandboxBusy:
+                    # The slots are the machine's (grading takes them too): ours are the ones we can free.
+                    sid = self._longest_stopped(list(self.held()))
+                    if attempt or sid is None:
+                        raise
+                    await asyncio.to_thread(self.batches[sid].release().close)
+            raise AssertionError("unreachable")
+        finally:
+            self._launching.pop(session.id, None)

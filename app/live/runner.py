@@ -53,7 +53,7 @@ class Runner:
         self.simulator = Simulated(self.scheduler)
         self.boards = Boards(settings, self.scheduler, sessions, hardware_bind, self.closer, estop_kind)
         #: Sessions driven by a student's own controller (sandboxed).
-        self.controllers = Controllers(self.scheduler, self.closer)
+        self.controllers = Controllers(settings, self.scheduler, self.closer)
         self._last_sync = time.monotonic()
 
     def backend_for(self, hardware: HardwareBinding | None) -> Backend:
@@ -204,6 +204,7 @@ class Runner:
             self._halt_all(stops.idle(self.sessions.values(), now, self.settings.idle_timeout_s))
             self._halt_all(self.boards.watch(now))
             self._halt_all(stops.over_quota(self.quota, self.sessions.values()))
+            self.controllers.release_idle(now)
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)
         every = self.settings.recording_fsync_s
