@@ -265,8 +265,13 @@ class SandboxesInUse(ServerBusy):
 async def _sandbox_busy(request: Request, exc: SandboxBusy) -> JSONResponse | None:
     """Every slot of the machine taken (the bench's and grading's together): load, said so, with when to retry."""
     return await _app_error(request, SandboxesInUse(
-        f"All {exc.slots} sandboxes of this server are in use (students' controllers and grading); none came "
-        f"free within {exc.waited_s:g} s. Try again in {SANDBOX_RETRY_S:g} s, or use the built-in controller."))
+        f"{every_sandbox(exc.slots, 'of this server')} in use (students' controllers and grading). Try again "
+        f"in {SANDBOX_RETRY_S:g} s, or use the built-in controller."))
+
+
+def every_sandbox(n: int, which: str) -> str:
+    """"All 4 sandboxes ``which`` are", "The one sandbox ``which`` is": a sentence's start, saying what is short."""
+    return f"The one sandbox {which} is" if n == 1 else f"All {n} sandboxes {which} are"
 
 
 def install(app: FastAPI) -> None:

@@ -32,7 +32,7 @@ from labs.code_runs import controller_params, step_code
 from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 from sim.rigs.fractional.stepwise import FractionalStepper
 
-from ..errors import InvalidInput, LimitReached, SandboxesInUse
+from ..errors import SANDBOX_RETRY_S, InvalidInput, LimitReached, SandboxesInUse, every_sandbox
 from ..models import User
 from ..settings import Settings
 from .backend import Closer, Simulated
@@ -365,8 +365,9 @@ class Controllers(Simulated):
         if len(held) >= s.bench_sandboxes:
             sid = self._longest_stopped(list(held))
             if sid is None:
-                raise SandboxesInUse(f"All {s.bench_sandboxes} sandboxes for students' own controllers are driving "
-                                     f"running rigs. Try again in half a minute, or use the built-in controller.")
+                short = every_sandbox(s.bench_sandboxes, "for students' own controllers")
+                raise SandboxesInUse(f"{short} driving running rigs. Try again in {SANDBOX_RETRY_S:g} s, or use "
+                                     f"the built-in controller.")
             freed.append(self.batches[sid].release())
         self._launching[session.id] = session.owner_id
         return freed

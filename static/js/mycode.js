@@ -90,6 +90,16 @@ export class CodePanel {
       this.render(c);
       await this.onChange();
     } catch (error) {
+      // Every sandbox in use (503 sandbox_busy) or the student's own share of them (409 limit): load, not their
+      // code's fault; said as a sentence, with when to try again, and no line of theirs marked.
+      if (error instanceof ApiError && (error.code === "sandbox_busy" || error.code === "limit")) {
+        const when = error.retryAfterS && !/try again/i.test(error.message) ? ` Try again in ${error.retryAfterS} s.` : "";
+        this.note.textContent = "Not loaded just now: the rig keeps its controller.";
+        const said = el("p", { class: "sandbox-busy", role: "status", text: error.message + when });
+        this.report.replaceChildren(said);
+        said.scrollIntoView({ block: "nearest" }); // under the editor, in a panel that scrolls: brought into sight
+        return;
+      }
       // A syntax error, a failing reset(): 422 with the line in the message; no sandbox here: 503.
       const text = error instanceof ApiError ? error.message : describe(error);
       this.note.textContent = "Not loaded: the rig keeps its controller.";

@@ -50,10 +50,10 @@ class Bench:
 
 
 @contextmanager
-def serve(data: Path, port: int = 0) -> Iterator[Bench]:
+def serve(data: Path, port: int = 0, **settings: object) -> Iterator[Bench]:
     """The app with the demo accounts on a real uvicorn on loopback (a free port unless given; a given one
-    lets a test start it again where the page is), for as long as the block runs."""
-    app = create_app(Settings(data_dir=data, demo=True, tick_s=0.02))
+    lets a test start it again where the page is), for as long as the block runs; ``settings`` override."""
+    app = create_app(Settings(**{"data_dir": data, "demo": True, "tick_s": 0.02, **settings}))
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind(("127.0.0.1", port))

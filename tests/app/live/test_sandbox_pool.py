@@ -145,7 +145,7 @@ def test_one_student_holds_at_most_their_own_share_of_sandboxes(pool_server, wai
 
 @pytest.mark.parametrize(("short", "words"), [
     ({"sandbox_slots": 2}, "All 2 sandboxes of this server are in use"),
-    ({"sandbox_slots": 8, "bench_sandboxes": 2}, "All 2 sandboxes for students' own controllers"),
+    ({"sandbox_slots": 8, "bench_sandboxes": 2}, "All 2 sandboxes for students' own controllers are driving"),
 ])
 def test_with_every_sandbox_driving_a_rig_the_next_student_is_told_at_once(pool_server, short, words):
     live = pool_server(sandbox_idle_s=600.0, **short)
