@@ -12,9 +12,9 @@ deadline) faults its own rig with a sentence saying so; the other rigs lose
 at most that one deadline once.
 
 A sandbox is a slot of a small pool (a host uid each), so a stopped rig does
-not keep one: :class:`Controllers` lets it go after ``sandbox_idle_s``, or at
-once when another student needs a slot and none is free, and starts the
-code afresh on the next Run; the student's code stays loaded all along.
+not keep one (:mod:`.sandboxes` says when it goes); the code starts afresh in
+a new one on the next Run, and stays loaded all along as far as the student
+can tell.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -32,10 +32,11 @@ from labs.code_runs import controller_params, step_code
 from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 from sim.rigs.fractional.stepwise import FractionalStepper
 
-from ..errors import SANDBOX_RETRY_S, InvalidInput, LimitReached, SandboxesInUse, every_sandbox
+from ..errors import InvalidInput
 from ..models import User
 from ..settings import Settings
 from .backend import Closer, Simulated
+from .sandboxes import BenchSandboxes
 from .scheduler import Scheduler
 from .session import LiveSession, Opening
 
@@ -52,11 +53,6 @@ AVERAGE_S = 1.0
 SLACK_S = 0.1
 #: CPU seconds a live controller may spend in all (a rig runs at most ``max_recording_s``, at this share).
 CPU_S = 600
-#: How long a bench launch waits for a slot of the machine's: a student is better told at once (or given a
-#: slot one of ours holds idle) than held 30 s as a grading job is.
-SLOT_WAIT_S = 1.0
-
-T = TypeVar("T")
 
 
 def live_limits() -> sandbox.Limits:
@@ -66,13 +62,11 @@ def live_limits() -> sandbox.Limits:
 class CodeBatch:
     """One row: the student's controller on their rig. Build with :meth:`start` (off the event loop)."""
 
-    def __init__(self, config: SessionConfig, rng: np.random.Generator, controller: sandbox.SandboxedController,
-                 sandbox_config: sandbox.SandboxConfig | None = None):
+    def __init__(self, config: SessionConfig, rng: np.random.Generator, controller: sandbox.SandboxedController):
         self.configs: list[SessionConfig] = [config]
         self.code = controller.code
         self._stepper = FractionalStepper([config], rng)
         self._controller = controller
-        self._sandbox_config = sandbox_config
         #: The sandbox was let go while the rig stood stopped (:meth:`release`); the next run starts a new one.
         self.released = False
         #: A run is being opened on it: not to be let go until it joins (or does not).
@@ -92,7 +86,7 @@ class CodeBatch:
         # The stepper's compiled parts loaded here, not in the first tick's budget (82 ms, measured).
         warm = FractionalStepper([config], np.random.default_rng(0))
         warm.actuate(np.zeros(1))
-        return cls(config, rng, _launch(config, code, sandbox_config), sandbox_config)
+        return cls(config, rng, _launch(config, code, sandbox_config))
 
     @property
     def holds_sandbox(self) -> bool:
@@ -209,11 +203,6 @@ def _launch(config: SessionConfig, code: str, sandbox_config: sandbox.SandboxCon
     return controller
 
 
-def _close_all(controllers: list[sandbox.SandboxedController]) -> None:
-    for c in controllers:
-        c.close()
-
-
 class Controllers(Simulated):
     """The student-code backend: the simulator's rig with the student's controller in place of its law.
 
@@ -222,10 +211,8 @@ class Controllers(Simulated):
     back its built-in law, at rest too. A controller is not kept across a server restart: the session
     comes back with its built-in law.
 
-    Sandboxes are held by running rigs, and by stopped ones only until they are needed: a stopped rig's goes
-    after ``sandbox_idle_s``, or when a launch finds the bench's share (``bench_sandboxes``), the student's
-    own (``max_sandboxes_per_student``) or the machine's slots all taken; the longest-stopped goes first.
-    With none to let go the launch is refused at once (503, or 409 for the student's own limit).
+    A stopped rig's sandbox may be let go (:class:`~app.live.sandboxes.BenchSandboxes`); Run gives it a new
+    one, the code loaded afresh, before the rig joins the scheduler.
     """
 
     #: A rig driven by a student's code steps alone: its batch is one sandboxed controller.
@@ -233,14 +220,11 @@ class Controllers(Simulated):
 
     def __init__(self, settings: Settings, scheduler: Scheduler, closer: Closer):
         super().__init__(scheduler)
-        self.settings = settings
         self.closer = closer
         self.batches: dict[str, CodeBatch] = {}
         #: The session of each batch (its owner, whether it runs).
         self._sessions: dict[str, LiveSession] = {}
-        #: Sandboxes being started, by session id → owner id: counted as held from the check on.
-        self._launching: dict[str, int] = {}
-        self._config: sandbox.SandboxConfig | None = None
+        self.sandboxes = BenchSandboxes(settings, scheduler, closer, self.batches, self._sessions)
 
     def of(self, session: LiveSession) -> CodeBatch | None:
         return self.batches.get(session.id)
@@ -262,7 +246,7 @@ class Controllers(Simulated):
             session.config = await asyncio.to_thread(session.kind.config, session.setup)
         config, rng = session.config, np.random.default_rng(session.seed)
         try:
-            batch = await self._launch(session, lambda sc: CodeBatch.start(config, rng, code, sc))
+            batch = await self.sandboxes.launch(session, lambda sc: CodeBatch.start(config, rng, code, sc))
         except sandbox.ControllerFault as fault:
             raise InvalidInput(f"code: {fault.report()}", field="code") from None
         self.batches[session.id] = batch
@@ -278,7 +262,7 @@ class Controllers(Simulated):
         try:
             if batch.released and batch.fault is None:
                 try:
-                    controller = await self._launch(session, batch.relaunch)
+                    controller = await self.sandboxes.launch(session, batch.relaunch)
                 except sandbox.ControllerFault as fault:
                     batch.fault = fault  # the rig faults on its first tick, with the reason
                 else:
@@ -322,82 +306,3 @@ class Controllers(Simulated):
         batch = self.of(session)
         message = batch.fault_message if batch is not None else None
         return message or super().fault(session, rows)
-
-    # The sandboxes.
-
-    def held(self) -> dict[str, int]:
-        """Sessions whose controller holds a sandbox (or is being given one) → their owner's id."""
-        held = {sid: self._sessions[sid].owner_id for sid, b in self.batches.items() if b.holds_sandbox}
-        return held | self._launching
-
-    def release_idle(self, now: float) -> int:
-        """Let go of the sandboxes of rigs stopped for ``sandbox_idle_s`` (each second); how many went."""
-        idle = [sid for sid in self.held() if self._stopped_since(sid) <= now - self.settings.sandbox_idle_s]
-        for sid in idle:
-            self.closer.later(self.batches[sid].release().close)
-        return len(idle)
-
-    def _stopped_since(self, sid: str) -> float:
-        """When the rig of ``sid`` stopped, if its sandbox may be let go now; +inf if not (it runs, or opens)."""
-        batch = self.batches.get(sid)
-        if batch is None or not batch.holds_sandbox or batch.pinned or self.scheduler.is_running(self._sessions[sid]):
-            return float("inf")
-        return batch.idle_since
-
-    def _longest_stopped(self, among: Sequence[str]) -> str | None:
-        since, sid = min(((self._stopped_since(s), s) for s in among), default=(float("inf"), None))
-        return sid if since < float("inf") else None
-
-    def _make_room(self, session: LiveSession) -> list[sandbox.SandboxedController]:
-        """Count a sandbox as ``session``'s from now, letting go of stopped rigs' as the limits need; the
-        controllers let go, to close before the launch. No await in here: the count and the claim are one step."""
-        s = self.settings
-        held = {sid: owner for sid, owner in self.held().items() if sid != session.id}
-        freed = []
-        mine = [sid for sid, owner in held.items() if owner == session.owner_id]
-        if len(mine) >= s.max_sandboxes_per_student:
-            sid = self._longest_stopped(mine)
-            if sid is None:
-                raise LimitReached(f"Your own controllers hold {len(mine)} sandboxes, driving running rigs: the "
-                                   f"most one student may. Stop one of those rigs first.", field="code")
-            freed.append(self.batches[sid].release())
-            del held[sid]
-        if len(held) >= s.bench_sandboxes:
-            sid = self._longest_stopped(list(held))
-            if sid is None:
-                short = every_sandbox(s.bench_sandboxes, "for students' own controllers")
-                raise SandboxesInUse(f"{short} driving running rigs. Try again in {SANDBOX_RETRY_S:g} s, or use "
-                                     f"the built-in controller.")
-            freed.append(self.batches[sid].release())
-        self._launching[session.id] = session.owner_id
-        return freed
-
-    def _sandbox_config(self) -> sandbox.SandboxConfig:
-        """The machine's sandbox, on this server's slots (blocking the first time: it may copy numpy)."""
-        if self._config is None:
-            s, base = self.settings, sandbox.default_config()
-            self._config = dataclasses.replace(
-                base, slots=s.sandbox_slots, uid_base=s.sandbox_uid_base, slot_wait_s=SLOT_WAIT_S,
-                lock_dir=str(s.sandbox_lock_dir) if s.sandbox_lock_dir is not None else base.lock_dir)
-        return self._config
-
-    async def _launch(self, session: LiveSession, make: Callable[[sandbox.SandboxConfig], T]) -> T:
-        """``make(config)`` on a thread once a sandbox may be ``session``'s: :class:`sandbox.SandboxBusy` (503)
-        if the machine's slots stay taken after one stopped rig of ours let its own go."""
-        freed = self._make_room(session)
-        try:
-            await asyncio.to_thread(_close_all, freed)
-            config = await asyncio.to_thread(self._sandbox_config)
-            for attempt in range(2):
-                try:
-                    await asyncio.to_thread(sandbox.probe, config)
-                    return await asyncio.to_thread(make, config)
-                except sandbox.SandboxBusy:
-                    # The slots are the machine's (grading takes them too): ours are the ones we can free.
-                    sid = self._longest_stopped(list(self.held()))
-                    if attempt or sid is None:
-                        raise
-                    await asyncio.to_thread(self.batches[sid].release().close)
-            raise AssertionError("unreachable")
-        finally:
-            self._launching.pop(session.id, None)

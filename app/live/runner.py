@@ -204,7 +204,7 @@ class Runner:
             self._halt_all(stops.idle(self.sessions.values(), now, self.settings.idle_timeout_s))
             self._halt_all(self.boards.watch(now))
             self._halt_all(stops.over_quota(self.quota, self.sessions.values()))
-            self.controllers.release_idle(now)
+            self.controllers.sandboxes.release_idle(now)
         if self.disk.spent:
             await asyncio.to_thread(self.disk.take_reserve)
         every = self.settings.recording_fsync_s

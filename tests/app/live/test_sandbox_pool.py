@@ -149,13 +149,15 @@ def test_one_student_holds_at_most_their_own_share_of_sandboxes(pool_server, wai
 ])
 def test_with_every_sandbox_driving_a_rig_the_next_student_is_told_at_once(pool_server, short, words):
     live = pool_server(sandbox_idle_s=600.0, **short)
+    _, late = live.user_client(name="comes-late")
+    (loaded,) = stopped_sessions_with_code(late, 1)  # loaded first, then left stopped: its sandbox goes below
     clients = []
     for name in ("runs-a", "runs-b"):
         _, c = live.user_client(name=name)
         (sid,) = stopped_sessions_with_code(c, 1)
         assert c.patch(f"/sessions/{sid}", json={"action": "run"}).status_code == 200
         clients.append((c, sid))
-    _, late = live.user_client(name="comes-late")
+    assert len(held(live)) == 2
     sid = late.post("/sessions", json={"rig": "fractional", "setup": STEP}).json()["id"]
     began = time.monotonic()
     r = late.put(f"/sessions/{sid}/controller", json={"code": PI_CODE, "run": True})
@@ -166,6 +168,11 @@ def test_with_every_sandbox_driving_a_rig_the_next_student_is_told_at_once(pool_
     error = r.json()["error"]
     assert error["code"] == "sandbox_busy" and error["field"] == "code" and words in error["message"]
     assert late.get(f"/sessions/{sid}/controller").json()["active"] is False
+    # Run on the rig whose sandbox went: the same answer; its code stays loaded for later.
+    r = late.patch(f"/sessions/{loaded}", json={"action": "run"})
+    assert r.status_code == 503 and r.json()["error"]["code"] == "sandbox_busy", r.text
+    assert late.get(f"/sessions/{loaded}").json()["status"] == "stopped"
+    assert late.get(f"/sessions/{loaded}/controller").json()["active"] is True
     for c, s in clients:  # the running rigs were not touched
         assert c.get(f"/sessions/{s}").json()["status"] == "running"
         c.patch(f"/sessions/{s}", json={"action": "stop"})
