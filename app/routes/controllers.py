@@ -20,8 +20,9 @@ def _public(batch: CodeBatch | None) -> ControllerPublic:
 
 
 @router.put("/{session_id}/controller", response_model=ControllerPublic,
-            responses={503: {"description": "No sandbox on this server: student code is refused, never run "
-                                            "unsandboxed."}})
+            responses={503: {"description": "No sandbox on this server (sandbox_unavailable: student code is "
+                                            "refused, never run unsandboxed), or none free now (sandbox_busy, "
+                                            "with Retry-After)."}})
 async def load_controller(session_id: str, body: ControllerLoad, user: CurrentUser, live: Live) -> ControllerPublic:
     """Drive the rig with your own code from rest (a syntax error or a failing reset is a 422 at its line)."""
     session = owned_session(live, session_id, user, write=True)
