@@ -76,8 +76,9 @@ class Settings(BaseSettings):
 
     # Students' own controllers: each loaded one is a sandboxed interpreter (~30 MB with numpy) on a slot,
     # a host uid of its own; a stopped rig's gives its slot back, and its code starts again on Run.
-    sandbox_slots: int = Field(256, ge=1, le=4096, description="Sandboxes the machine runs at once (grading's "
-                               "and the bench's), each as its own host uid from sandbox_uid_base on.")
+    sandbox_slots: int = Field(256, ge=1, le=4096, description="Sandbox slots the live bench draws on, each its "
+                               "own host uid from sandbox_uid_base on; grading uses the launcher's own (256 from "
+                               "uid 60000, same lock directory): one pool unless these three change.")
     sandbox_uid_base: int = Field(60000, ge=1000, le=2**31 - 5000, description="Host uid of the first sandbox "
                                   "slot; no one else may run as these uids (their processes are killed).")
     sandbox_lock_dir: Path | None = Field(None, description="The slots' lock files (default: dynolab-sandbox-"

@@ -178,3 +178,22 @@ def test_with_every_sandbox_driving_a_rig_the_next_student_is_told_at_once(pool_
         c.patch(f"/sessions/{s}", json={"action": "stop"})
         c.close()
     late.close()
+
+
+def test_two_students_asking_at_once_for_the_last_sandbox_get_one_each_answer(pool_server):
+    """The count and the claim are one step: two loads at the same moment cannot both take the last sandbox."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    live = pool_server(sandbox_slots=8, bench_sandboxes=1, sandbox_idle_s=600.0)
+    asks = []
+    for name in ("asks-a", "asks-b"):
+        _, c = live.user_client(name=name)
+        asks.append((c, c.post("/sessions", json={"rig": "fractional", "setup": STEP}).json()["id"]))
+    with ThreadPoolExecutor(2) as pool:
+        answers = list(pool.map(lambda a: a[0].put(f"/sessions/{a[1]}/controller",
+                                                   json={"code": PI_CODE, "run": True}), asks))
+    assert sorted(r.status_code for r in answers) == [200, 503], [r.text for r in answers]
+    assert len(held(live)) == 1
+    for c, sid in asks:
+        c.patch(f"/sessions/{sid}", json={"action": "stop"})
+        c.close()
