@@ -21,7 +21,8 @@ function cookie(name) {
 /** A sentence for a student out of whatever the server or the network said. */
 export function describe(error) {
   if (error instanceof ApiError) {
-    const where = error.field ? ` (${error.field})` : "";
+    // The field a 4xx blames; a 5xx (the server busy, or without a sandbox) blames nothing the user typed.
+    const where = error.field && error.status < 500 ? ` (${error.field})` : "";
     if (error.status === 401) return "You are not logged in (or your login expired). Please log in again.";
     if (error.status === 403 && error.code === "csrf") return "The page's security token is stale: reload the page.";
     return `${error.message}${where}`;

@@ -67,3 +67,54 @@ def test_a_student_is_told_at_once_when_no_sandbox_is_free(browser, serve, tmp_p
             context.close()
             other.patch(f"/sessions/{sid}", json={"action": "stop"})
             other.close()
+
+
+def test_start_on_a_rig_whose_sandbox_another_student_took_says_why(browser, serve, tmp_path, shots):
+    """The student ran their code and stopped; another student's run took the one sandbox. Start is refused
+    at once with the reason; the student's code is still the rig's controller, for when one is free."""
+    require_sandbox()
+    base = random.randrange(63000, 64900, 16)
+    with serve(tmp_path / "data", sandbox_slots=1, sandbox_uid_base=base, sandbox_lock_dir=tmp_path / "slots",
+               sandbox_idle_s=600.0) as bench:
+        context = browser.new_context(viewport={"width": 1400, "height": 1000})
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        other = httpx.Client(base_url=bench.base_url + "/api/v1", timeout=30.0)
+        sid = None
+        try:
+            bench.log_in(page)
+            page.wait_for_selector("#my-code", state="visible", timeout=TIMEOUT_MS)
+            page.click("#my-code-details summary")
+            page.fill("#my-code-text", PI_CODE)
+            page.click("#my-code-run")
+            page.wait_for_function("() => window.__bench.session.status === 'running'", timeout=TIMEOUT_MS)
+            page.click("#stop")
+            page.wait_for_function("() => window.__bench.session.status === 'stopped'", timeout=TIMEOUT_MS)
+
+            with bench.app.state.db.session() as db:  # type: ignore[attr-defined]
+                bootstrap.add_user(db, "other-student", PASSWORD, "student", "c1")
+            token = other.post("/auth/token", data={"username": "other-student", "password": PASSWORD})
+            other.headers["Authorization"] = f"Bearer {token.json()['access_token']}"
+            sid = other.post("/sessions", json={"rig": "fractional"}).json()["id"]
+            # Our student's rig stands stopped: its sandbox goes to the other student's run at once.
+            r = other.put(f"/sessions/{sid}/controller", json={"code": PI_CODE, "run": True})
+            assert r.status_code == 200, r.text
+
+            page.click("#run")
+            page.wait_for_function("() => /sandbox/.test(document.getElementById('messages').textContent)",
+                                   timeout=TIMEOUT_MS)
+            said = page.inner_text("#messages .message")
+            assert "The one sandbox of this server is in use" in said and "Try again in 30 s" in said
+            assert "(code)" not in said  # nothing the student typed is at fault
+            assert page.evaluate("() => window.__bench.session.status") == "stopped"
+            mine = page.evaluate("async () => (await fetch('/api/v1/sessions/' + window.__bench.session.id"
+                                 " + '/controller')).json()")
+            assert mine["active"] is True and mine["code"] == PI_CODE
+            shots(page, "bench-start-no-sandbox-free")
+            assert not errors, errors
+        finally:
+            context.close()
+            if sid is not None:
+                other.patch(f"/sessions/{sid}", json={"action": "stop"})
+            other.close()
