@@ -283,8 +283,10 @@ def public(db: Session, row: Submission, viewer: User) -> SubmissionPublic:
             doc = labs.student_view(doc, task, deadline_of(task, publication_for(db, row.lab_id, viewer)), utcnow())
         else:  # the lab or the task is gone: nothing but the score (labs.feedback cannot judge the rest)
             doc = {k: doc.get(k) for k in ("score", "points", "max_points")}
+    # An override is a score: held back with the score where the sheet holds the feedback until the deadline.
+    shown_override = override if viewer.is_instructor or doc.get("score") is not None else None
     out.update(score=doc.get("score"), points=doc.get("points"), max_points=doc.get("max_points"),
-               feedback_after=doc.get("feedback_after"), override=override)
+               feedback_after=doc.get("feedback_after"), override=shown_override)
     if "checks" in doc:
         out["checks"] = [CheckPublic(**c) for c in doc["checks"]]
         out["plots"] = doc.get("plots")

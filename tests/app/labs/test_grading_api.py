@@ -279,6 +279,21 @@ def test_feedback_score_only_hides_the_checks_from_the_student_not_the_instructo
     assert full["checks"] and full["score"] == seen["score"]
 
 
+def test_an_override_is_held_back_with_the_score_until_the_deadline(course):
+    lab_id, source = H.copy_of("pid_tuning", cooldown_s=0, feedback="after_deadline")
+    H.upload_and_publish(course["teacher"], source, course["course"], deadline="2031-06-30T17:00:00Z")
+    _, a = course["alice"]
+    sid = H.submit(a, lab_id, "speed_step", H.PI_SPEED).json()["id"]
+    seen = H.wait_graded(a, sid)
+    assert seen["score"] is None
+    r = course["teacher"].post(f"/submissions/{sid}/override", json={"points": 7.5, "reason": "well argued"})
+    assert r.status_code == 200, r.text
+    seen = a.get(f"/submissions/{sid}").json()
+    assert seen["score"] is None and seen["points"] is None and seen["override"] is None, seen
+    assert not seen.get("trail")  # the grade trail is the instructors'
+    assert course["teacher"].get(f"/submissions/{sid}").json()["override"]["points"] == 7.5
+
+
 def test_after_the_deadline_no_submission_is_taken(course):
     lab_id, source = H.copy_of("pid_tuning", cooldown_s=0)
     H.upload_and_publish(course["teacher"], source, course["course"], deadline="2020-01-01T00:00:00Z")
