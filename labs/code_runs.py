@@ -17,6 +17,7 @@ in the fused kernel on the same noise.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -86,15 +87,18 @@ def step_code(controller: Controller, stepper: FractionalStepper, n_steps: int, 
     return out
 
 
-def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario, Values]],
-             noise_seed: int, trusted: bool = False) -> tuple[list[ScenarioRun], str]:
-    """Every scenario driven by the student's code; (runs, what the code printed).
+@dataclass(frozen=True)
+class _Plant:
+    """A code task's scenarios ready to be driven: the stepper, each row's ``reset`` parameters, the run's length."""
 
-    Raises :class:`sandbox.ControllerFault` when the code fails (the caller
-    says how that is graded) and :class:`sandbox.SandboxUnavailable` where it
-    cannot run. ``trusted`` runs it in this process: the instructor's
-    reference code only.
-    """
+    stepper: FractionalStepper
+    params: list[dict[str, Any]]
+    dac_v: float
+    n_steps: int
+    seeds: list[int]
+
+
+def _plant(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]], noise_seed: int) -> _Plant:
     assert task.run is not None
     rig = RIGS[sheet.rig]
     configs = [rig.config(v) for _, v in setups]
@@ -103,24 +107,42 @@ def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario
     if len(periods) != 1 or len(ranges) != 1:
         raise GraderError(f"{sheet.id}/{task.id}: scenarios must share one control period and output range")
     dt, dac = periods.pop(), ranges.pop()
-    n_steps = int(round(task.run.duration_s / dt))
     seeds = [noise_seed, *(sc.seed for sc, _ in setups)]
     # The same generator as a setup task's run: a law that is the built-in's gets the built-in's grade.
     stepper = FractionalStepper(configs, np.random.default_rng(seeds))
-    params = [reset_params(task, v, dac) for _, v in setups]
+    return _Plant(stepper, [reset_params(task, v, dac) for _, v in setups], dac,
+                  int(round(task.run.duration_s / dt)), seeds)
+
+
+def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario, Values]],
+             noise_seed: int, trusted: bool = False) -> tuple[list[ScenarioRun], str]:
+    """Every scenario driven by the student's code; (runs, what the code printed).
+
+    Raises :class:`sandbox.ControllerFault` when the code fails (the caller
+    says how that is graded) and :class:`sandbox.SandboxUnavailable` where it
+    cannot run. ``trusted`` runs it in this process: the instructor's
+    reference code only. Sandboxed code runs within :func:`code_limits`.
+    """
+    assert task.run is not None
+    rig = RIGS[sheet.rig]
+    plant = _plant(sheet, task, setups, noise_seed)
+    n_steps, dac = plant.n_steps, plant.dac_v
     controller: sandbox.TrustedController | sandbox.SandboxedController
     if trusted:
-        controller = sandbox.TrustedController(code, params, (-dac, dac))
+        controller = sandbox.TrustedController(code, plant.params, (-dac, dac))
     else:
-        controller = sandbox.SandboxedController(code, params, (-dac, dac), limits_for(n_steps, len(setups)))
+        from .code_budget import code_limits  # it drives a reference through this module
+
+        limits = code_limits(sheet, task, setups, noise_seed, n_steps)
+        controller = sandbox.SandboxedController(code, plant.params, (-dac, dac), limits)
     with controller:
-        out = step_code(controller, stepper, n_steps)
+        out = step_code(controller, plant.stepper, n_steps)
     units = dict(rig.units)
     traces = _traces(out, rig.columns, units)
     baselines: list[Trace | None] = [None] * len(setups)
     if task.run.baseline:
         rows = [rig.settings.validate(dict(task.run.baseline), base=v) for _, v in setups]
-        batch = rig.batch([rig.config(v) for v in rows], np.random.default_rng(seeds))
+        batch = rig.batch([rig.config(v) for v in rows], np.random.default_rng(plant.seeds))
         baselines = list(_traces(batch.advance(n_steps), rig.columns, units))
     runs = [ScenarioRun(sc, values, traces[i], baselines[i]) for i, (sc, values) in enumerate(setups)]
     return runs, controller.output

@@ -91,6 +91,11 @@ class SandboxedController:
         self._ready = False
         self._sent: np.ndarray | None = None
         self._runner_schedstat = ""
+        #: Seconds spent waiting for ``step()``'s answers (a busy machine's waits included: see :meth:`code_s`).
+        self.answered_s = 0.0
+        # When ``answered_s`` passes this, the answer budget is looked at (reading /proc only then, not per step).
+        self._answer_until = self.limits.answer_s or math.inf
+        self._queued_at_ready = 0.0
 
     def __enter__(self) -> SandboxedController:
         self.start()
@@ -119,6 +124,7 @@ class SandboxedController:
         self._ready = True
         runner = L.children_of(run.proc.pid)  # bwrap's child: the sandbox's pid 1, the runner
         self._runner_schedstat = f"/proc/{runner[0]}/schedstat" if runner else ""
+        self._queued_at_ready = self._runner_queued_s()
 
     def queued_s(self) -> float:
         """Seconds the runner and the calling thread have waited for a CPU so far: a busy machine's time,
@@ -132,10 +138,33 @@ class SandboxedController:
         self._sent = measurements
         self._meas[...] = measurements
         self._send(C.STEP_KIND)
+        began = L._now()
         self._answer(self.limits.step_s, "step()")
+        self.answered_s += L._now() - began
+        if self.answered_s > self._answer_until:
+            self._check_answer_budget()
         self.steps += 1
         # Copied out once, then checked: the runner may write its page again while we look.
         return _check_volts(self._volts(self._run.shared, self._volts_at), measurements, self.limits_v)
+
+    def code_s(self) -> float:
+        """Seconds the code has taken answering ``step()`` since it was ready, the runner's waits for a CPU
+        left out (ours are not: this thread waits on the pipe, and is queued while it steps the plant)."""
+        return max(0.0, self.answered_s - (self._runner_queued_s() - self._queued_at_ready))
+
+    def _runner_queued_s(self) -> float:
+        return L.queued_s(self._runner_schedstat) if self._runner_schedstat else 0.0
+
+    def _check_answer_budget(self) -> None:
+        budget, spent = self.limits.answer_s, self.code_s()
+        if spent > budget:
+            assert self._run is not None
+            L.kill(self._run, "budget")
+            self._fault("timeout", f"your controller took {spent:.1f} s answering step() by t = {self._t:.4f} s, "
+                                   f"more than the {budget:.1f} s this task allows (a few times what its reference "
+                                   f"controller takes); does step() sleep or wait?")
+        # Under budget once the busy machine's share is left out: look again when the rest could be spent.
+        self._answer_until = self.answered_s + (budget - spent)
 
     def reset(self) -> None:
         """Every scenario's controller built and reset afresh (the rig was reset), in the same sandbox."""

@@ -59,6 +59,9 @@ class Limits:
     step_s: float = 1.0
     #: Whole run, wall clock; 0: twice the CPU budget plus the start allowance.
     wall_s: float = 0.0
+    #: The code's own time answering ``step()`` over the run, the machine's waits for a CPU left out; 0: none
+    #: but the wall clock. A ``step()`` that sleeps spends it without spending CPU.
+    answer_s: float = 0.0
     #: The student's stdout and stderr kept (the rest is counted, not kept).
     output_bytes: int = 16 * 1024
 

@@ -18,7 +18,8 @@ from datetime import timedelta
 from typing import Any
 
 import numpy as np
-from sqlalchemy import and_, or_, select, update
+from sqlalchemy import and_, case, func, or_, select, update
+from sqlalchemy.orm import aliased
 
 import labs
 
@@ -127,14 +128,31 @@ def grade_submission(db: Database, submission_id: str, worker: str = "inline",
 
 
 def due(db: Database, limit: int = 8) -> list[str]:
-    """Submissions waiting for a worker (queued, or leased by one that has died), oldest first."""
+    """Submissions waiting for a worker (queued, or leased by one that has died), in :func:`turns` order."""
+    now = utcnow()
     with db.session() as s:
-        return list(s.scalars(select(Submission.id).where(_claimable(utcnow()))
-                              .order_by(Submission.created_at).limit(limit)))
+        return list(s.scalars(select(Submission.id).where(_claimable(now)).order_by(*turns(now)).limit(limit)))
+
+
+def turns(now: Any) -> tuple[Any, ...]:
+    """The order students are served in: whoever was served least recently goes first.
+
+    A row's turn is the later of when it was sent and when its student's last grade was written; a
+    student with a grade running waits behind everyone else. So Mallory's second submission queues
+    behind every one sent while her first ran, and Bea waits for at most one of Mallory's runs however
+    many Mallory has queued (issue 20: three sleeping controllers held Bea's setup for 97 s).
+    """
+    theirs = aliased(Submission)
+    last_done = (select(func.max(theirs.graded_at)).where(theirs.user_id == Submission.user_id)
+                 .scalar_subquery())
+    running = (select(theirs.id).where(theirs.user_id == Submission.user_id, theirs.status == "running",
+                                       theirs.lease_until >= now).exists())
+    turn = case((last_done > Submission.created_at, last_done), else_=Submission.created_at)
+    return case((running, 1), else_=0), turn, Submission.created_at
 
 
 def grade_next(db: Database, worker: str, lease_s: float = DEFAULT_LEASE_S, *, key: bytes) -> bool:
-    """Grade the oldest submission no other worker holds; False if there was none."""
+    """Grade the due submission whose student's turn it is (:func:`turns`); False if there was none."""
     for submission_id in due(db):
         generation = claim(db, submission_id, worker, lease_s)
         if generation is not None:

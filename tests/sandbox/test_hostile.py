@@ -179,6 +179,22 @@ def test_spinning_forever_in_step_is_a_timeout_and_the_process_is_gone():
     assert_slot_empty(r.uid)
 
 
+def test_a_step_that_sleeps_spends_its_answer_budget_and_is_stopped_there():
+    """Issue 20: sleeping spends no CPU, so only the time the code takes to answer stops it, and soon: the
+    budget's seconds, not the whole run's wall clock. A PID on the same budget runs to the end."""
+    import sandbox
+
+    limits = sandbox.Limits(cpu_s=10, start_s=20.0, step_s=1.0, answer_s=0.5)
+    t0 = time.monotonic()
+    r = run(wrap("import time", "time.sleep(0.05)\nreturn 0.0"), steps=1000, limits=limits)
+    assert r.fault is not None and r.fault.kind == "timeout", r.fault
+    assert "more than the 0.5 s this task allows" in r.fault.message
+    assert len(r.volts) < 20 and time.monotonic() - t0 < 15
+    assert_slot_empty(r.uid)
+    honest = run(PID, steps=1000, limits=limits)
+    assert honest.fault is None and len(honest.volts) == 1000
+
+
 def test_spinning_while_loading_is_a_timeout_too():
     import sandbox
 

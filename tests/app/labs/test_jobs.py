@@ -152,6 +152,24 @@ def test_grade_next_takes_the_oldest_due_row_until_none_is_due(db):
     assert jobs.due(db) == []
 
 
+def test_grade_next_serves_students_in_turn_not_in_the_order_they_sent(db):
+    """Issue 20: Mallory sends three submissions, then Bea one. Bea's is graded second, right after the one of
+    Mallory's that was first: Mallory's others wait their turn behind her."""
+    with db.session() as s:
+        sheets.ensure_builtins(s)
+        course = s.scalar(select(Course).where(Course.name == "jobs"))
+        bootstrap.publish_builtins(s, course, ["pid_tuning"])
+        mallory, bea = (bootstrap.add_user(s, f"{n}-{uuid.uuid4().hex[:6]}", "password-1", "student", "jobs")
+                        for n in ("mallory", "bea"))
+        hers = [service.submit(s, mallory, "pid_tuning", "position_step", PI, None, key=KEY)[0].id for _ in range(3)]
+        s.flush()
+        theirs = service.submit(s, bea, "pid_tuning", "position_step", PI, None, key=KEY)[0].id
+    while jobs.grade_next(db, "n1", key=KEY):
+        pass
+    order = sorted([*hers, theirs], key=lambda sid: _row(db, sid).graded_at)
+    assert order == [hers[0], theirs, hers[1], hers[2]]
+
+
 def test_a_worker_with_another_variant_key_refuses_to_grade_rather_than_grade_another_variant(db):
     """A `dynolab worker` started without the server's DYNOLAB_VARIANT_KEY would draw other variants than the
     students' benches ran: it writes a grader error (ours, no attempt spent), never a grade."""
