@@ -13,7 +13,7 @@ from typing import Any
 from ..db import Database
 from ..settings import Settings
 from .embedded import WorkerPool
-from .jobs import due
+from .jobs import due, own_ahead
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +51,14 @@ class Grading:
             return
         from . import pq
 
+        try:
+            ahead = await asyncio.to_thread(own_ahead, self.db, submission_ids)
+        except Exception:  # the rows are queued all the same: the sweeper defers them again
+            log.exception("could not place the grading jobs of %s", submission_ids)
+            return
         for sid in submission_ids:
             try:
-                await pq.defer(self.queue, sid)
+                await pq.defer(self.queue, sid, ahead.get(sid, 0))
             except Exception:  # the row is queued all the same: the sweeper defers it again
                 log.exception("could not defer the grading job of %s", sid)
 
@@ -64,8 +69,9 @@ class Grading:
             await asyncio.sleep(SWEEP_S)
             try:
                 ids = await asyncio.to_thread(due, self.db, 500)
+                ahead = await asyncio.to_thread(own_ahead, self.db, ids)
                 for sid in ids:
-                    await pq.defer(self.queue, sid)
+                    await pq.defer(self.queue, sid, ahead.get(sid, 0))
             except Exception:
                 log.exception("grading sweeper")
 

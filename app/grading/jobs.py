@@ -151,6 +151,23 @@ def turns(now: Any) -> tuple[Any, ...]:
     return case((running, 1), else_=0), turn, Submission.created_at
 
 
+def own_ahead(db: Database, submission_ids: list[str]) -> dict[str, int]:
+    """How many of its own student's submissions wait or run ahead of each of ``submission_ids``.
+
+    Procrastinate's jobs carry ``-own_ahead`` as their priority (:mod:`.pq`): the first submission of a
+    student with nothing waiting goes before the second of one with three queued, whenever each was sent.
+    """
+    if not submission_ids:
+        return {}
+    theirs = aliased(Submission)
+    ahead = (select(func.count(theirs.id))
+             .where(theirs.user_id == Submission.user_id, theirs.created_at < Submission.created_at,
+                    theirs.status.in_(("queued", "running"))).scalar_subquery())
+    with db.session() as s:
+        return {sid: int(n) for sid, n in s.execute(select(Submission.id, ahead)
+                                                    .where(Submission.id.in_(submission_ids)))}
+
+
 def grade_next(db: Database, worker: str, lease_s: float = DEFAULT_LEASE_S, *, key: bytes) -> bool:
     """Grade the due submission whose student's turn it is (:func:`turns`); False if there was none."""
     for submission_id in due(db):

@@ -6,7 +6,8 @@ job only says "grade row X"; :func:`.jobs.grade_submission` claims, grades
 and writes once, so a job delivered twice or re-deferred by the sweeper
 writes one grade. The job is deferred right after the submission commits;
 a server that dies between the two leaves a queued row, which the sweeper
-(:mod:`.backend`) defers again (``queueing_lock``: one waiting job per row).
+(:mod:`.backend`) defers again (``queueing_lock``: one waiting job per row). Each job's priority
+serves students in turn (:func:`defer`).
 """
 
 from __future__ import annotations
@@ -51,10 +52,17 @@ def make_app(database_url: str, lease_s: float, key: bytes) -> procrastinate.App
     return app
 
 
-async def defer(app: procrastinate.App, submission_id: str) -> None:
-    """One waiting job per submission: a second defer while one waits is a no-op."""
+async def defer(app: procrastinate.App, submission_id: str, own_ahead: int = 0) -> None:
+    """One waiting job per submission: a second defer while one waits is a no-op.
+
+    ``own_ahead``: the student's own submissions waiting or running ahead of this one
+    (:func:`.jobs.own_ahead`). Procrastinate takes the highest priority first, then the oldest; a priority
+    of minus that count serves students in turn (issue 20): Mallory's fourth queued submission waits behind
+    Bea's first, which waits for at most the one of Mallory's already running.
+    """
     try:
-        await app.configure_task(TASK, queueing_lock=submission_id).defer_async(submission_id=submission_id)
+        await (app.configure_task(TASK, queueing_lock=submission_id, priority=-own_ahead)
+               .defer_async(submission_id=submission_id))
     except AlreadyEnqueued:
         pass
 

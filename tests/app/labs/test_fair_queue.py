@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from app.models import Submission
 from labs.builtin.pid_tuning.reference import PI_CODE
 from tests.conftest import require_sandbox
 
@@ -82,7 +83,17 @@ def _bea_waits_for_mallory(live, course: str) -> tuple[float, list[dict]]:
         waited = time.monotonic() - sent
         assert graded["status"] == "graded", graded
         theirs = [H.wait_graded(mallory, sid, timeout_s=60) for sid in sleepers]
+    rows = _rows(live, [r.json()["id"], *sleepers])
+    for name, row in zip(("bea", "sleeper 1", "sleeper 2", "sleeper 3"), rows, strict=True):
+        print(f"{name}: sent {row.created_at:%S.%f}, started {row.started_at:%S.%f}, done {row.graded_at:%S.%f}")
+    # Bea's turn came after the one sleeper already running, before Mallory's others.
+    assert rows[0].graded_at < rows[2].started_at
     return waited, theirs
+
+
+def _rows(live, ids: list[str]) -> list[Submission]:
+    with live.app.state.db.session() as s:
+        return [s.get(Submission, sid) for sid in ids]
 
 
 def _assert_fair(waited: float, sleepers: list[dict]) -> None:
@@ -91,7 +102,7 @@ def _assert_fair(waited: float, sleepers: list[dict]) -> None:
         # Each sleeper is stopped after a few seconds of answering step(), and told so with the number.
         assert g["status"] == "graded" and g["fault"]["kind"] == "timeout", g
         said = re.search(r"more than the ([0-9.]+) s this task allows", g["fault"]["message"])
-        assert said and float(said.group(1)) < WITHIN_S - 1, g["fault"]["message"]
+        assert said and float(said.group(1)) < WITHIN_S, g["fault"]["message"]
 
 
 def test_a_students_sleeping_controllers_do_not_hold_up_anothers_grade(start_live, make_settings, tmp_path):

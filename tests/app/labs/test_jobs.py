@@ -164,10 +164,13 @@ def test_grade_next_serves_students_in_turn_not_in_the_order_they_sent(db):
         hers = [service.submit(s, mallory, "pid_tuning", "position_step", PI, None, key=KEY)[0].id for _ in range(3)]
         s.flush()
         theirs = service.submit(s, bea, "pid_tuning", "position_step", PI, None, key=KEY)[0].id
+    assert jobs.own_ahead(db, [*hers, theirs]) == {hers[0]: 0, hers[1]: 1, hers[2]: 2, theirs: 0}
     while jobs.grade_next(db, "n1", key=KEY):
         pass
     order = sorted([*hers, theirs], key=lambda sid: _row(db, sid).graded_at)
     assert order == [hers[0], theirs, hers[1], hers[2]]
+    # Graded, they hold no one up: nothing of theirs is ahead of anything any more.
+    assert jobs.own_ahead(db, [*hers, theirs]) == dict.fromkeys([*hers, theirs], 0)
 
 
 def test_a_worker_with_another_variant_key_refuses_to_grade_rather_than_grade_another_variant(db):
