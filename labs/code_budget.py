@@ -25,9 +25,11 @@ import time
 from dataclasses import dataclass
 
 import sandbox
+from sim.rigs import RIGS
 from sim.settings import Values
 
 from .code_runs import _plant, limits_for, step_code
+from .errors import GraderError
 from .sheet import LabSheet, Scenario, Task
 
 #: The stand-in reference: a P law with the output clipped, what the cheapest honest controller does per step.
@@ -50,6 +52,9 @@ ANSWER_FLOOR_S = 1.0
 WALL_PER_REFERENCE = 3.0
 #: ... and at least this long.
 WALL_FLOOR_S = 5.0
+#: A code task's cooldown when its sheet gives none: even budgeted, one student queueing all their attempts at
+#: once would hold the grading worker the class shares for a while.
+CODE_COOLDOWN_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -76,20 +81,25 @@ def _measure(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]],
     plant = _plant(sheet, task, setups, noise_seed)
     n = min(plant.n_steps, PROBE_STEPS)
     began = time.monotonic()
-    with sandbox.SandboxedController(REFERENCE_CODE, plant.params, (-plant.dac_v, plant.dac_v),
-                                     limits_for(n, len(setups))) as reference:
-        ready = time.monotonic()
-        step_code(reference, plant.stepper, n)
-        answer_s = reference.code_s()
+    try:
+        with sandbox.SandboxedController(REFERENCE_CODE, plant.params, (-plant.dac_v, plant.dac_v),
+                                         limits_for(n, len(setups))) as reference:
+            ready = time.monotonic()
+            step_code(reference, plant.stepper, n)
+            answer_s = reference.code_s()
+    except sandbox.ControllerFault as fault:  # ours, not the student's: their code has not run yet
+        raise GraderError(f"{sheet.id}/{task.id}: the reference controller failed: {fault.message}") from fault
     stepping_s = time.monotonic() - ready
     scale = plant.n_steps / n
     return ReferenceCost(wall_s=(ready - began) + stepping_s * scale, answer_s=answer_s * scale)
 
 
-def code_limits(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]], noise_seed: int,
-                n_steps: int) -> sandbox.Limits:
-    """The sandbox's limits for a student's code on ``setups`` for ``n_steps`` periods: the CPU budget as
-    ever, the time budgets from the reference's cost."""
+def code_limits(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]],
+                noise_seed: int) -> sandbox.Limits:
+    """The sandbox's limits for a student's code on ``setups``: the CPU budget as ever, the time budgets
+    from the reference's cost."""
+    assert task.run is not None and setups
+    n_steps = int(round(task.run.duration_s / RIGS[sheet.rig].sample_period_s(setups[0][1])))
     base = limits_for(n_steps, len(setups))
     cost = reference_cost(sheet, task, setups, noise_seed)
     wall_s = min(base.wall_limit_s, max(WALL_FLOOR_S, WALL_PER_REFERENCE * cost.wall_s))

@@ -115,13 +115,15 @@ def _plant(sheet: LabSheet, task: Task, setups: list[tuple[Scenario, Values]], n
 
 
 def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario, Values]],
-             noise_seed: int, trusted: bool = False) -> tuple[list[ScenarioRun], str]:
+             noise_seed: int, trusted: bool = False,
+             limits: sandbox.Limits | None = None) -> tuple[list[ScenarioRun], str]:
     """Every scenario driven by the student's code; (runs, what the code printed).
 
     Raises :class:`sandbox.ControllerFault` when the code fails (the caller
     says how that is graded) and :class:`sandbox.SandboxUnavailable` where it
     cannot run. ``trusted`` runs it in this process: the instructor's
-    reference code only. Sandboxed code runs within :func:`code_limits`.
+    reference code only. ``limits``: the sandbox's (a grade's come from
+    :func:`.code_budget.code_limits`); by default the CPU budget of :func:`limits_for`.
     """
     assert task.run is not None
     rig = RIGS[sheet.rig]
@@ -131,10 +133,8 @@ def run_code(sheet: LabSheet, task: Task, code: str, setups: list[tuple[Scenario
     if trusted:
         controller = sandbox.TrustedController(code, plant.params, (-dac, dac))
     else:
-        from .code_budget import code_limits  # it drives a reference through this module
-
-        limits = code_limits(sheet, task, setups, noise_seed, n_steps)
-        controller = sandbox.SandboxedController(code, plant.params, (-dac, dac), limits)
+        controller = sandbox.SandboxedController(code, plant.params, (-dac, dac),
+                                                 limits or limits_for(n_steps, len(setups)))
     with controller:
         out = step_code(controller, plant.stepper, n_steps)
     units = dict(rig.units)

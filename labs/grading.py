@@ -230,11 +230,16 @@ def _grade_code(sheet: LabSheet, task: Task, code: str, variant: Mapping[str, An
     spent. Code that fails while running (an exception, a timeout, a NaN) is graded: every check fails
     with the reason, since the run it should have produced does not exist.
     """
+    from .code_budget import code_limits
     from .code_runs import run_code
 
     setups = scenario_setups(sheet, task, variant, specs)
     try:
-        runs, output = run_code(sheet, task, code, setups, noise_seed)
+        limits = code_limits(sheet, task, setups, noise_seed)  # outside the student's try: a failure is ours
+    except sandbox.SandboxUnavailable as exc:
+        raise GraderError(str(exc)) from exc
+    try:
+        runs, output = run_code(sheet, task, code, setups, noise_seed, limits=limits)
     except sandbox.ControllerFault as fault:
         if fault.before_running:
             raise SubmissionFormatError("code", fault.report()) from None

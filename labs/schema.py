@@ -15,6 +15,7 @@ import re
 from datetime import datetime
 from typing import Any
 
+from . import code_budget as B
 from . import metrics as MX
 from . import schema_rules as R
 from .schema_settings import Column, Randomisations, RigName, SettingPath, Settings
@@ -245,7 +246,14 @@ RECORDING = Model("recording submission", "The student submits a window of one o
     Key("min_duration_s", Number(0, why="must be a number of seconds ≥ 0"), "The window's shortest length, s.",
         default=0.0),
 ))
-CODE = Model("code submission", "The student submits a Python controller, run in the sandbox.", (
+CODE = Model("code submission", "The student submits a Python controller, run in the sandbox. Its time is "
+                                 "budgeted from a reference controller timed on the task's own scenarios: "
+                                 f"`step()` may take {B.ANSWER_PER_REFERENCE:g}× the reference's time "
+                                 f"answering (at least {B.ANSWER_FLOOR_S:g} s in all), the run "
+                                 f"{B.WALL_PER_REFERENCE:g}× its wall clock (at least {B.WALL_FLOOR_S:g} s); "
+                                 "a `step()` that sleeps or waits is stopped there with a timeout. A code task "
+                                 f"without a `cooldown_s` gets {B.CODE_COOLDOWN_S:g} s: one student's code does "
+                                 "not hold the grading worker the class shares.", (
     Key("params", ListOf(Text(), why="list the setting paths the code's reset(params) receives"),
         "Settings `reset(params)` receives besides the sample period and the limits (never a load).", default=[]),
 ), rules=(R.code_params_handed,))
@@ -316,7 +324,10 @@ SPEC = Model("spec", "One number of the task's specification, drawn per student 
 ), rules=(R.one_draw, R.spec_fits_its_setting))
 
 def _task(**fields: Any) -> Task:
-    """A task; a check against a spec and without a unit of its own (an answer's) says the spec's."""
+    """A task; a check against a spec and without a unit of its own (an answer's) says the spec's; a code task
+    without a cooldown gets :data:`.code_budget.CODE_COOLDOWN_S`."""
+    if fields.get("cooldown_s") is None:
+        fields["cooldown_s"] = B.CODE_COOLDOWN_S if fields.get("kind") == "code" else 0.0
     units = {s.name: s.unit for s in fields.get("specs") or ()}
     fields["checks"] = tuple(dataclasses.replace(c, unit=units[c.spec]) if c.spec in units and not c.unit else c
                              for c in fields["checks"])
@@ -335,7 +346,8 @@ TASK = Model("task", "One graded part of the lab.", (
         required=True, missing="a task needs a list of at least one check"),
     Key("attempts", Number(1, whole=True, why="must be a whole number ≥ 1 (leave it out for no limit)"),
         "Attempts allowed.", default_text="no limit"),
-    Key("cooldown_s", Number(0, why="must be a number of seconds ≥ 0"), "Seconds between attempts.", default=0),
+    Key("cooldown_s", Number(0, why="must be a number of seconds ≥ 0"), "Seconds between attempts.",
+        default_text=f"0; {B.CODE_COOLDOWN_S:g} for a code task"),
     Key("deadline", Deadline(), "When submissions close (and `after_deadline` feedback opens).",
         default_text="none"),
     Key("feedback", OneOf(FEEDBACK_MEANINGS), "What the student reads of a grade, and when.", default="immediately"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -66,6 +67,17 @@ def test_a_good_sheet_loads_with_its_fixes_and_ranges(tmp_path):
     # ±10 % of the declared default 1.52 (rad/s)/V.
     assert (r.low, r.high) == pytest.approx((1.368, 1.672))
     assert sheet.task("k").fields[0].unit == "(rad/s)/V"
+
+
+def test_a_code_task_has_a_cooldown_unless_its_sheet_says_otherwise():
+    """Issue 20: a student's controller holds a grading worker the class shares, so a code task without a
+    ``cooldown_s`` gets 30 s between attempts; a sheet's own value (0 too) stands, other tasks keep none."""
+    sheet = labs.builtin_sheet("pid_tuning")
+    assert sheet.task("speed_code").kind == "code" and sheet.task("speed_code").cooldown_s == 30.0
+    assert sheet.task("position_step").cooldown_s == 0.0
+    source = Path(sheet.file).read_text(encoding="utf-8").replace("  - id: speed_code\n",
+                                                                  "  - id: speed_code\n    cooldown_s: 0\n")
+    assert labs.parse_sheet(source).task("speed_code").cooldown_s == 0.0
 
 
 def test_every_error_of_a_broken_sheet_has_its_file_line_and_field(tmp_path):

@@ -37,10 +37,12 @@ def copy_of(lab_id: str, *, attempts: int | None = None, cooldown_s: float | Non
         if attempts is not None and stripped.startswith("attempts:"):
             line = f"{indent}attempts: {attempts}\n"
         elif cooldown_s is not None and stripped.startswith("cooldown_s:"):
-            line = f"{indent}cooldown_s: {cooldown_s}\n"
+            continue  # set on every task below, those without one too (a code task's default is not 0)
         elif feedback is not None and stripped.startswith("feedback: ") and not stripped.startswith("feedback: \""):
             line = f"{indent}feedback: {feedback}\n"
         lines.append(line)
+        if cooldown_s is not None and line.startswith("  - id: "):
+            lines.append(f"    cooldown_s: {cooldown_s}\n")
     source = "".join(lines)
     assert labs.parse_sheet(source).id == new_id
     return new_id, source

@@ -51,21 +51,14 @@ class Controller:
 WITHIN_S = 5.0
 
 
-def _sheet_without_cooldown() -> tuple[str, str]:
-    """The PID lab as an instructor who lets code be resubmitted at once (``cooldown_s: 0``) publishes it."""
-    lab_id, source = H.copy_of("pid_tuning", attempts=10)
-    marker = "  - id: speed_code\n"
-    assert marker in source
-    return lab_id, source.replace(marker, marker + "    cooldown_s: 0\n", 1)
-
-
 def _bea_waits_for_mallory(live, course: str) -> tuple[float, list[dict]]:
     """(seconds Bea waited for her grade, Mallory's three grades)."""
     _, teacher = live.user_client("instructor", course, "teacher")
     _, mallory = live.user_client("student", course, "mallory")
     _, bea = live.user_client("student", course, "bea")
     with teacher, mallory, bea:
-        lab_id, source = _sheet_without_cooldown()
+        # An instructor who lets code be resubmitted at once (a code task's default cooldown is 30 s).
+        lab_id, source = H.copy_of("pid_tuning", attempts=10, cooldown_s=0)
         H.upload_and_publish(teacher, source, course)
         # The lab has been in use: Mallory's honest PI was graded first (the worker is warm).
         honest = H.submit(mallory, lab_id, "speed_code", {"code": PI_CODE})
