@@ -172,3 +172,23 @@ def test_the_one_step_loop_stops_where_its_hook_or_a_fault_says_and_leaves_the_r
         step_code(_FaultsAt(10), _stepper(2), 40, out)
     np.testing.assert_array_equal(out[:, :10], full[:, :10])
     assert np.isnan(out[:, 10:]).all()
+
+
+def test_a_code_tasks_time_budget_is_a_few_times_its_references_not_half_a_minute():
+    """Issue 20: the budgets follow from the reference timed on the task's own scenarios. On speed_code the
+    old wall clock was 34 s (twice the CPU budget plus the start allowance); the reference PI of the lab
+    still runs to the end within the new one."""
+    from labs import code_budget as B
+    from labs.code_runs import limits_for
+
+    sheet = labs.builtin_sheet("pid_tuning")
+    task = sheet.task("speed_code")
+    setups = scenario_setups(sheet, task, variant_setup(sheet, "ada"))
+    limits = B.code_limits(sheet, task, setups, 1)
+    cost = B.reference_cost(sheet, task, setups, 1)  # measured once: the limits' own
+    assert limits.wall_s == max(B.WALL_FLOOR_S, B.WALL_PER_REFERENCE * cost.wall_s)
+    assert limits.answer_s == max(B.ANSWER_FLOOR_S, B.ANSWER_PER_REFERENCE * cost.answer_s)
+    old = limits_for(4000, len(setups)).wall_limit_s
+    assert old == 34.0 and limits.wall_s < old / 2 and limits.answer_s < 5.0
+    runs, _ = run_code(sheet, task, pid_ref.PI_CODE, setups, 1, limits=limits)
+    assert all(np.isfinite(r.trace["velocity"]).all() for r in runs)
