@@ -10,6 +10,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from ..models import LabSheetRecord, Publication, Submission, User
+from ..spreadsheet import safe_cell
 from . import sheets, trail
 from .schemas import GradebookPublic, GradebookRow, GradebookTask
 
@@ -55,12 +56,12 @@ def as_csv(book: GradebookPublic) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     keys = [f"{t.lab}/{t.task}" for t in book.tasks]
-    writer.writerow(["student", *keys, "overridden", "total"])
+    writer.writerow(["student", *map(safe_cell, keys), "overridden", "total"])
     writer.writerow(["max_points", *(f"{t.max_points:g}" for t in book.tasks), "",
                      f"{sum(t.max_points for t in book.tasks):g}"])
     for row in book.rows:
         cells = ["" if row.points[k] is None else f"{row.points[k]:.6g}" for k in keys]
-        # Names are letters, digits and . _ @ -: one starting with - or @ must not become a formula.
-        name = "'" + row.student if row.student.startswith(("-", "@", "=", "+")) else row.student
-        writer.writerow([name, *cells, " ".join(row.overridden), f"{row.total:.6g}"])
+        # Names are letters, digits and . _ @ -: one starting with - or @ must not become a formula. Every
+        # text cell goes through the guard (the keys too); the numbers are ours.
+        writer.writerow([safe_cell(row.student), *cells, safe_cell(" ".join(row.overridden)), f"{row.total:.6g}"])
     return out.getvalue()

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 from sim.errors import SettingError
 from sim.settings import masked
 
+from ..spreadsheet import preamble_line
 from .recording import csv_lines
 from .session import LiveSession
 
@@ -33,18 +33,6 @@ def rig_parameters(session: LiveSession, for_student: bool = False) -> dict[str,
     """
     shown = masked(session.setup, session.hidden) if for_student else session.setup
     return {s.path: {"value": shown[s.path], "unit": s.unit} for s in session.kind.settings.under("rig")}
-
-
-# What a spreadsheet reads as a formula at the start of a cell.
-_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]")
-
-
-def spreadsheet_safe(line: str) -> str:
-    """One preamble line that no spreadsheet splits into a formula: control characters become
-    spaces, and a cell (between commas) that would start a formula gets a leading ``'``."""
-    cells = _CONTROL.sub(" ", line).split(",")
-    return ",".join(c if i == 0 or not c.startswith(_FORMULA_START) else "'" + c for i, c in enumerate(cells))
 
 
 @dataclass(frozen=True)
@@ -125,34 +113,36 @@ def recording_csv(session: LiveSession, for_student: bool = False) -> Iterator[b
 
 
 def csv_preamble(session: LiveSession, stop: int, segs: list[Segment], for_student: bool = False) -> list[str]:
+    """The ``#`` lines, each a CSV row: our label first, then the values (names, JSON) as cells of their own."""
     rig = rig_parameters(session, for_student)
     header = session.recording.header()
-    # ", " keeps every cell a spreadsheet makes of the JSON starting with a space, never a "-".
-    compact: dict[str, Any] = {"separators": (", ", ":")}
-    lines = [f"DynoLab recording of session {session.id}" + (f" ({session.name})" if session.name else ""),
-             f"rig: {session.rig}" + (f" on the hardware rig {session.hardware.rig_name} (the board's samples; "
-                                      f"each run's loop jitter and missed deadlines logged below)"
-                                      if session.hardware else " (simulated)"),
-             f"owner: {session.owner_name}" + (f", course {session.course_name}" if session.course_name else ""),
-             f"created: {header.get('created_at', session.created_at.isoformat())}",
-             f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}",
-             "units: SI; each column's unit is in brackets; 'index' is the sample number, 't' the rig's time "
-             "(it restarts at 0 on a reset); 'segment' numbers the stretches with one t and one set of units",
-             f"rig settings: {json.dumps(rig, **compact)}"]
+    hardware = session.hardware
+    lines = [preamble_line(f"DynoLab recording of session {session.id}",
+                           *([f"({session.name})"] if session.name else [])),
+             preamble_line(f"rig: {session.rig} on the hardware rig", hardware.rig_name,
+                           "the board's samples; each run's loop jitter and missed deadlines logged below")
+             if hardware else preamble_line(f"rig: {session.rig} (simulated)"),
+             preamble_line("owner", session.owner_name, *([f"course {session.course_name}"]
+                                                            if session.course_name else [])),
+             preamble_line(f"created: {header.get('created_at', session.created_at.isoformat())}"),
+             preamble_line(f"samples: {stop} (index 0..{stop - 1}); noise seed {session.seed}"),
+             preamble_line("units: SI; each column's unit is in brackets; 'index' is the sample number; 't' the "
+                           "rig's time (it restarts at 0 on a reset); 'segment' numbers the stretches with one t "
+                           "and one set of units"),
+             preamble_line("rig settings", json.dumps(rig))]
     for event in session.recording.events():
         if event.get("index", 0) > stop:
             break
-        detail = ""
+        label = f"at sample {int(event.get('index', 0))} ({event.get('wall', '')}): {event.get('event', '?')}"
         if "setup" in event:
             shown = masked(event["setup"], session.hidden) if for_student else event["setup"]
-            detail = " " + json.dumps(shown, **compact)
-        elif event.get("message"):
-            detail = " — " + event["message"]
-        lines.append(f"at sample {event.get('index', 0)} ({event.get('wall', '')}): {event.get('event', '?')}{detail}")
+            lines.append(preamble_line(label, json.dumps(shown)))
+        else:
+            lines.append(preamble_line(label, *([str(event["message"])] if event.get("message") else [])))
     varying = [c for c, u in header_units(segs, session.columns).items() if u == "per segment"]
     for k, seg in enumerate(segs):
-        units = ("; units " + ", ".join(f"{c} [{seg.units.get(c, '')}]" for c in varying)) if varying else \
-            "; units as in the header row"
+        units = ("units " + "; ".join(f"{c} [{seg.units.get(c, '')}]" for c in varying)) if varying else \
+            "units as in the header row"
         span = f"samples {seg.start}..{seg.stop - 1}" if seg.stop > seg.start else "no samples yet"
-        lines.append(f"segment {k}: {span}, from {seg.why}{units}")
-    return [spreadsheet_safe(line) for line in lines]
+        lines.append(preamble_line(f"segment {k}: {span}", f"from {seg.why}", units))
+    return lines

@@ -171,14 +171,14 @@ class Recording:
 
 def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], stop: int,
               segment_starts: Sequence[int] = (0,)) -> Iterator[bytes]:
-    """The recording up to row ``stop`` as CSV: ``#`` preamble lines, a header
+    """The recording up to row ``stop`` as CSV: the ``#`` preamble lines (written whole), a header
     row of ``name [unit]``, then ``index,segment,`` and the row's values
     (``segment_starts``: the first index of each segment, increasing).
 
     Runs on a worker thread, so it reads through a file of its own: the
     session's descriptor belongs to the event loop, which may close it.
     """
-    head = "".join(f"# {line}\n" for line in preamble)
+    head = "".join(f"{line}\n" for line in preamble)
     names = ["index", "segment"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in recording.columns]
     yield (head + ",".join(names) + "\n").encode()
     width = len(recording.columns)

@@ -62,5 +62,5 @@ def test_no_preamble_cell_starts_a_formula(student):
         for cell in row:
             assert not cell.startswith(FORMULA_START), (cell, row)
     # The JSON in the preamble is still JSON.
-    params = next(line for line in preamble if line.startswith("# rig settings: "))
-    assert isinstance(json.loads(params.removeprefix("# rig settings: ")), dict)
+    params = next(row for row in csv.reader(preamble) if row[0] == "# rig settings")
+    assert isinstance(json.loads(params[1]), dict)

@@ -70,7 +70,7 @@ def test_one_setup_one_segment_with_units_in_the_header(student, wait_for):
     comments, header, rows = _read(student.get(f"/sessions/{sid}/recording.csv").text)
     assert "reference [rad/s]" in header and {r[1] for r in rows} == {"0"}
     assert [c for c in comments if c.startswith("segment ")] == [
-        f"segment 0: samples 0..{len(rows) - 1}, from the start; units as in the header row"]
+        f"segment 0: samples 0..{len(rows) - 1},from the start,units as in the header row"]
 
 
 def test_latest_gives_the_index_once_as_an_integer(student, wait_for):

@@ -6,6 +6,7 @@ preamble and `dynolab experiment --params`.
 
 from __future__ import annotations
 
+import csv as csv_module
 import dataclasses
 import json
 import subprocess
@@ -53,9 +54,9 @@ def test_a_made_up_setting_arrives_in_the_api_the_page_the_csv_and_the_cli(brows
         made = c.post("/sessions", json={"rig": "fractional", "setup": {"rig": {"motor": {"brush_drop_v": 0.7}}}})
         assert made.status_code == 201 and made.json()["setup"]["rig"]["motor"]["brush_drop_v"] == 0.7
         csv = c.get(f"/sessions/{made.json()['id']}/recording.csv").text
-        line = next(ln for ln in csv.splitlines() if ln.startswith("# rig settings: "))
-        assert json.loads(line.removeprefix("# rig settings: "))["rig.motor.brush_drop_v"] == {"value": 0.7,
-                                                                                             "unit": "V"}
+        # A preamble line is a CSV row: its label, then the settings' JSON as one cell.
+        line = next(row for row in csv_module.reader(csv.splitlines()) if row and row[0] == "# rig settings")
+        assert json.loads(line[1])["rig.motor.brush_drop_v"] == {"value": 0.7, "unit": "V"}
 
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     page = context.new_page()
