@@ -19,6 +19,7 @@ from sqlalchemy import create_engine, event, inspect
 from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from .errors import DiskFull, is_disk_full
 from .files import touch_private
 
 MIGRATIONS = Path(__file__).parent / "migrations"
@@ -72,13 +73,15 @@ class Database:
 
     @contextmanager
     def session(self) -> Iterator[Session]:
-        """A session that commits on success and rolls back on error."""
+        """A session that commits on success and rolls back on error; a full disk is :class:`DiskFull`."""
         with self.sessionmaker() as db:
             try:
                 yield db
                 db.commit()
-            except BaseException:
+            except BaseException as exc:
                 db.rollback()
+                if isinstance(exc, Exception) and not isinstance(exc, DiskFull) and is_disk_full(exc):
+                    raise DiskFull(exc) from exc
                 raise
 
     def dispose(self) -> None:

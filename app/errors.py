@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import logging
 import math
+import sqlite3
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,6 +26,26 @@ from sandbox import SandboxUnavailable
 from sim.errors import SettingError
 
 log = logging.getLogger(__name__)
+
+DISK_FULL_MESSAGE = ("The server's disk is full; recordings and logins are kept, but nothing new can be "
+                     "stored until space is freed. Tell your instructor.")
+#: What a write on a full disk raises (EFBIG: a file-size limit, which looks the same to a recording).
+FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+# PostgreSQL's SQLSTATE for disk_full.
+_PG_DISK_FULL = "53100"
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """A write that met a full disk: ENOSPC/EDQUOT, SQLite's SQLITE_FULL or PostgreSQL's disk_full
+    (SQLAlchemy keeps the driver's error in ``orig``)."""
+    for e in (exc, exc.__cause__, getattr(exc, "orig", None)):
+        if isinstance(e, OSError) and e.errno in FULL_ERRNOS:
+            return True
+        if isinstance(e, sqlite3.Error) and e.sqlite_errorcode == sqlite3.SQLITE_FULL:
+            return True
+        if getattr(e, "sqlstate", None) == _PG_DISK_FULL:
+            return True
+    return False
 
 
 class AppError(Exception):
@@ -85,6 +106,19 @@ class InsufficientStorage(AppError):
 
     status = 507
     code = "disk_full"
+
+
+class DiskFull(InsufficientStorage):
+    """A write that met a full disk (a file, or the database's "database or disk is full"): 507, one log line.
+
+    Raised where the write failed, so it reaches the handler as our own error:
+    Starlette re-raises what only the catch-all handler saw, and the server then
+    logs a traceback for a disk that is merely full.
+    """
+
+    def __init__(self, cause: BaseException):
+        super().__init__(DISK_FULL_MESSAGE)
+        self.cause = cause
 
 
 class InvalidInput(AppError, ValueError):
@@ -170,6 +204,10 @@ async def _close_websocket(websocket: WebSocket, code: int, reason: str) -> None
 
 
 async def _app_error(conn: Request | WebSocket, exc: AppError) -> JSONResponse | None:
+    if isinstance(exc, DiskFull):
+        # The driver's words ("database or disk is full"), not SQLAlchemy's SQL and link lines.
+        log.error("disk full on %s %s: %s", getattr(conn, "method", "WS"), conn.url.path,
+                  getattr(exc.cause, "orig", None) or exc.cause)
     if isinstance(conn, WebSocket):
         await _close_websocket(conn, exc.ws_close_code, exc.message)
         return None
@@ -220,24 +258,17 @@ async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResp
     return envelope(exc.status_code, code, message, headers=getattr(exc, "headers", None))
 
 
-_DISK_FULL_MESSAGE = ("The server's disk is full; recordings and logins are kept, but nothing new can be "
-                      "stored until space is freed. Tell your instructor.")
-
-
-def _disk_full(exc: BaseException) -> bool:
-    """A write that met a full disk: ENOSPC/EDQUOT, or SQLite's SQLITE_FULL under SQLAlchemy."""
-    for e in (exc, exc.__cause__, getattr(exc, "orig", None)):
-        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
-            return True
-        if e is not None and "database or disk is full" in str(e):
-            return True
-    return False
+async def _os_error(conn: Request | WebSocket, exc: OSError) -> JSONResponse | None:
+    """A file write on a full disk is a 507 like the database's; any other OSError is a bug of ours."""
+    if is_disk_full(exc):
+        return await _app_error(conn, DiskFull(exc))
+    raise exc
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
-    if _disk_full(exc):
+    if is_disk_full(exc):  # one that reached us wrapped in another error
         log.error("disk full on %s %s: %s", request.method, request.url.path, exc)
-        return envelope(507, "disk_full", _DISK_FULL_MESSAGE)
+        return envelope(507, "disk_full", DISK_FULL_MESSAGE)
     log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
     return envelope(500, "internal", "Something went wrong on our side; it has been logged.")
 
@@ -252,6 +283,7 @@ def install(app: FastAPI) -> None:
     """Register the handlers; the only place errors become responses."""
     app.add_exception_handler(AppError, _app_error)  # type: ignore[arg-type]
     app.add_exception_handler(SettingError, _setting_error)  # type: ignore[arg-type]
+    app.add_exception_handler(OSError, _os_error)  # type: ignore[arg-type]
     app.add_exception_handler(SandboxUnavailable, _sandbox_unavailable)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, _request_validation)  # type: ignore[arg-type]
     app.add_exception_handler(WebSocketRequestValidationError, _websocket_validation)  # type: ignore[arg-type]

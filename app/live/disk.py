@@ -12,24 +12,17 @@ refused (507) while the free space is below ``disk_free_floor_bytes``.
 
 from __future__ import annotations
 
-import errno
 import logging
 import os
 from pathlib import Path
 
-from ..errors import InsufficientStorage
+from ..errors import FULL_ERRNOS, InsufficientStorage, is_disk_full
+
+__all__ = ["FULL_ERRNOS", "DiskGuard", "is_disk_full", "megabytes"]
 
 log = logging.getLogger(__name__)
 
 RESERVE_FILE = "disk-reserve"
-#: What a write on a full disk raises (EFBIG: a file-size limit, which looks the same to a recording).
-FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
-
-
-def is_disk_full(exc: BaseException) -> bool:
-    return isinstance(exc, OSError) and exc.errno in FULL_ERRNOS
-
-
 def megabytes(n: float) -> str:
     """A size for a message: ``0.3 MB``, ``412 MB``, ``2.1 GB``."""
     if n >= 1e9:

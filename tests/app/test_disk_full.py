@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import errno
 import io
+import logging
 import os
 import re
 import subprocess
@@ -172,4 +173,48 @@ def test_below_the_free_space_floor_new_runs_are_refused_with_507(disk):
         assert live.bearer(name)  # logins go on
         c.close()
     finally:
+        stop_server(server, thread)
+
+
+class _Lines(logging.Handler):
+    """Every record the server logs, as the lines a log file would get (traceback included)."""
+
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.setFormatter(logging.Formatter("%(name)s %(levelname)s %(message)s"))
+        self.lines: list[str] = []
+
+    def emit(self, record):
+        self.lines += self.format(record).splitlines()
+
+
+def test_a_database_that_meets_a_full_disk_answers_507_and_logs_one_line(disk):
+    # No reserve and no floor: SQLite itself meets the full disk ("database or disk is full").
+    settings = make_settings(disk, disk_free_floor_bytes=0, disk_reserve_bytes=0)
+    live, server, thread = start_server(settings)
+    lines = _Lines()
+    loggers = [logging.getLogger(n) for n in ("uvicorn", "uvicorn.error", "app", "fastapi", "starlette")]
+    try:
+        name, c = live.user_client()
+        for logger in loggers:
+            logger.addHandler(lines)
+        filler = fill(disk, 0)
+        answers = [c.post("/sessions", json={"rig": "fractional", "name": "x" * 60}) for _ in range(3)]
+        with live.client() as anon:  # a login writes only to the database
+            answers += [anon.post("/auth/token", data={"username": name, "password": live.password})
+                        for _ in range(3)]
+        refused = [r for r in answers if r.status_code == 507]
+        assert refused, [r.status_code for r in answers]
+        for r in refused:
+            assert r.json()["error"]["code"] == "disk_full" and "disk is full" in r.json()["error"]["message"]
+        # One line each, no traceback: the client was told, and the operator needs the fact, not a stack.
+        assert not [ln for ln in lines.lines if "Traceback" in ln or "Exception in ASGI" in ln], lines.lines
+        assert len(lines.lines) == len(refused) and all("disk full on POST" in ln for ln in lines.lines), lines.lines
+        assert any(ln.endswith("database or disk is full") for ln in lines.lines), "SQLite's own error was met"
+        filler.unlink()
+        assert c.post("/sessions", json={"rig": "fractional"}).status_code == 201
+        c.close()
+    finally:
+        for logger in loggers:
+            logger.removeHandler(lines)
         stop_server(server, thread)
