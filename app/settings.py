@@ -15,6 +15,7 @@ from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from .files import private_dir, write_private
+from .hardware_rigs.addresses import parse_entry
 
 SECRET_FILE = "secret_key"
 #: Kept apart from the token key: rotating that one (logging everyone out) must not redraw every variant.
@@ -88,6 +89,12 @@ class Settings(BaseSettings):
     rig_link_timeout_s: float | None = Field(None, gt=0, le=5.0, description="A silence on a board's link this "
                                              "long, either way, stops the rig: the board's watchdog (no command) "
                                              "and the server's timeout (no sensor frame). Unset: 50 ms and 100 ms.")
+    # Empty: USB serial boards and the emulator's pty only. pyserial would open anything it is given (the
+    # server's own port, :22, /dev/tty), so a socket is accepted only where the operator says a board is.
+    rig_allowed_addresses: Annotated[list[str], NoDecode] = Field(
+        [], description="Where else a hardware rig's board may be (comma-separated): `host:port`, "
+        "`host:low-high` or a device path; USB serial devices (/dev/serial/by-id/…, /dev/ttyUSB*, "
+        "/dev/ttyACM*) and the emulator's --pty link are accepted without it.")
 
     # One process per core is the most that helps; the default leaves the other core to the live rigs.
     grading_workers: int = Field(1, ge=0, description="Grading processes the server starts (embedded queue); "
@@ -118,11 +125,18 @@ class Settings(BaseSettings):
     login_max_failures_per_address: int = Field(50, ge=1, description="Failed logins from one client address "
                                                 "in a window before it answers 429.")
 
-    @field_validator("allowed_hosts", mode="before")
+    @field_validator("allowed_hosts", "rig_allowed_addresses", mode="before")
     @classmethod
     def _split_hosts(cls, value: object) -> object:
         if isinstance(value, str):
             return [h.strip() for h in value.split(",") if h.strip()]
+        return value
+
+    @field_validator("rig_allowed_addresses")
+    @classmethod
+    def _rig_addresses(cls, value: list[str]) -> list[str]:
+        for entry in value:
+            parse_entry(entry)  # its ValueError says what an entry looks like
         return value
 
     @property

@@ -13,9 +13,7 @@ addresses), books and cancels their own slots.
 from __future__ import annotations
 
 import math
-import os
-import re
-import stat
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -29,37 +27,10 @@ from sim.rigs import RIGS
 from ..errors import Conflict, Forbidden, InvalidInput, LimitReached, NotFound
 from ..live.hardware import HardwareBinding
 from ..models import Booking, HardwareRig, User, utcnow
+from .addresses import check_address
 
 #: The rigs a board can drive (the protocol carries the fractional rig's instruments).
 HARDWARE_KINDS = ("fractional",)
-
-# A serial device, or the emulator's TCP port on loopback: never a host elsewhere on the network.
-_SERIAL = re.compile(r"^/dev/[A-Za-z0-9._/+-]{1,200}$")
-_SOCKET = re.compile(r"^socket://(127\.0\.0\.1|localhost|\[::1\]):(\d{1,5})$")
-
-
-def _is_terminal(path: str) -> bool:
-    try:
-        return stat.S_ISCHR(os.stat(path).st_mode)
-    except OSError:
-        return False
-
-
-def check_address(address: str) -> str:
-    """A board's address as pyserial opens it: ``/dev/…`` (plugged in or not), another path that is a
-    terminal device now (the emulator's ``--pty`` link), or ``socket://127.0.0.1:PORT``."""
-    address = address.strip()
-    if _SERIAL.match(address) and ".." not in address.split("/"):
-        return address
-    if address.startswith("/") and len(address) <= 300 and _is_terminal(address):
-        return address
-    m = _SOCKET.match(address)
-    if m and 0 < int(m.group(2)) < 65536:
-        return address
-    raise InvalidInput("address: a serial port (/dev/ttyUSB0, /dev/serial/by-id/…), a terminal device's path "
-                       "(the emulator's --pty) or the emulator on this machine (socket://127.0.0.1:PORT); other "
-                       "network hosts and files are refused", field="address")
-
 
 def as_utc(value: datetime) -> datetime:
     """SQLite gives datetimes back without their zone; they were stored in UTC."""
@@ -94,13 +65,15 @@ def get_rig(db: Session, rig_id: int, user: User) -> HardwareRig:
     return rig
 
 
-def register(db: Session, user: User, name: str, kind: str, address: str) -> HardwareRig:
+def register(db: Session, user: User, name: str, kind: str, address: str,
+             allowed_addresses: Sequence[str] = ()) -> HardwareRig:
+    """A rig of the instructor's course; its address must be one :func:`check_address` allows."""
     if not user.is_instructor or user.course_id is None:
         raise Forbidden("Only an instructor with a course may register a rig.")
     if kind not in HARDWARE_KINDS or kind not in RIGS:
         raise InvalidInput(f"kind: a board drives the {', '.join(HARDWARE_KINDS)} rig", field="kind")
-    rig = HardwareRig(name=name.strip(), kind=kind, address=check_address(address), course_id=user.course_id,
-                      created_by=user.id)
+    rig = HardwareRig(name=name.strip(), kind=kind, address=check_address(address, allowed_addresses),
+                      course_id=user.course_id, created_by=user.id)
     try:
         with db.begin_nested():
             db.add(rig)

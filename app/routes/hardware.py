@@ -91,7 +91,7 @@ async def register_hardware(body: HardwareRigCreate, request: Request, user: Cur
                             settings: SettingsDep) -> HardwareRigPublic:
     """Register a rig for your course (instructors): its name, kind and board address."""
     def write(db):
-        rig = service.register(db, user, body.name, body.kind, body.address)
+        rig = service.register(db, user, body.name, body.kind, body.address, settings.rig_allowed_addresses)
         db.flush()
         return _public(db, rig, user, live, settings)
     return await _in_db(request, write)

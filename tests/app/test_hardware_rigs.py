@@ -5,12 +5,17 @@ from __future__ import annotations
 
 import os
 import socket
+import tempfile
 import threading
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 
 import pytest
 
 SLOT_S = 1800.0
+# Port 1 and the kernel's choice of a port nobody listens on (the unplugged board): loopback sockets this
+# module registers; tests/app/test_rig_addresses.py is where the list itself is tested.
+SERVER_SETTINGS = {"rig_allowed_addresses": ["127.0.0.1:1", "127.0.0.1:1024-65535"]}
 
 
 def _course_on(server, prefix: str):
@@ -230,7 +235,7 @@ def test_the_emulators_pty_link_registers_and_a_plain_file_does_not(course, tmp_
     _, teacher, _ = course
     master, slave = os.openpty()
     try:
-        link = tmp_path / "board"
+        link = Path(tempfile.mkdtemp(prefix="dynolab-rig-")) / "board"  # where hardware.emulator puts it
         link.symlink_to(os.ttyname(slave))
         rig = _register(teacher, "Pty", str(link))
         assert rig["address"] == str(link)
@@ -238,6 +243,8 @@ def test_the_emulators_pty_link_registers_and_a_plain_file_does_not(course, tmp_
     finally:
         os.close(master)
         os.close(slave)
+        link.unlink()
+        link.parent.rmdir()
     plain = tmp_path / "notes.txt"
     plain.write_text("not a port")
     r = teacher.post("/hardware", json={"name": "File", "address": str(plain)})

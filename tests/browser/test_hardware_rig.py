@@ -23,6 +23,7 @@ def rig_server(serve, tmp_path_factory) -> Iterator[object]:
     # a 100 ms pause of its process is the machine, not a board gone.
     with pytest.MonkeyPatch.context() as env:
         env.setenv("DYNOLAB_RIG_LINK_TIMEOUT_S", "0.5")
+        env.setenv("DYNOLAB_RIG_ALLOWED_ADDRESSES", "127.0.0.1:1024-65535")  # the emulator's port: the kernel's
         with serve(data) as bench:
             bench.accounts = dict(line.split() for line in (data / DEMO_FILE).read_text().splitlines())
             yield bench

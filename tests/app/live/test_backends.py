@@ -29,7 +29,7 @@ from hardware.emulator import EmulatorProcess
 from labs.builtin.pid_tuning.reference import PI_CODE
 
 #: Quick to stop a board whose page went (the settings' default is 30 s).
-SERVER_SETTINGS = {"rig_unwatched_stop_s": 2.0}
+SERVER_SETTINGS = {"rig_allowed_addresses": ["127.0.0.1:1024-65535"], "rig_unwatched_stop_s": 2.0}
 STEP_RAD_S = 10.0  # the default reference: a 10 rad/s step at t = 0.5 s
 
 

@@ -6,10 +6,13 @@ from __future__ import annotations
 import time
 from datetime import UTC, datetime
 
+# The emulator listens on loopback at the kernel's choice of port.
+EMULATOR_PORTS = ["127.0.0.1:1024-65535"]
+
 
 def test_a_server_shut_down_mid_run_leaves_the_rig_stopped(start_live, make_settings, tmp_path, rig_emulator,
                                                             wait_for):
-    settings = make_settings(tmp_path)
+    settings = make_settings(tmp_path, rig_allowed_addresses=EMULATOR_PORTS)
     live = start_live(settings)
     username, student = live.user_client("student", "down", "sd")
     _, teacher = live.user_client("instructor", "down", "td")

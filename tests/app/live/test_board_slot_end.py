@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from datetime import UTC, datetime
 
-SERVER_SETTINGS = {"rig_slot_s": 3.0}
+SERVER_SETTINGS = {"rig_allowed_addresses": ["127.0.0.1:1024-65535"], "rig_slot_s": 3.0}
 
 
 def test_the_rig_stops_when_the_booked_slot_ends(sqlite_server, rig_emulator, wait_for):
