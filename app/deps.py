@@ -25,6 +25,7 @@ from .live.session import LiveSession
 from .logins import Logins
 from .models import AuthToken, User
 from .settings import Settings
+from .urlsecrets import credential_keys
 
 _oauth2 = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
@@ -63,7 +64,7 @@ Live = Annotated[LiveManager, Depends(get_live)]
 class Login:
     user: User
     token: str
-    via: str  # security.KIND_COOKIE or KIND_BEARER
+    via: str  # security.KIND_COOKIE, KIND_BEARER or (a WebSocket) KIND_TICKET
     record: AuthToken
 
     @property
@@ -133,22 +134,38 @@ def _same_origin(conn: HTTPConnection) -> bool:
 
 
 async def websocket_login(websocket: WebSocket) -> Login:
-    """The same check for WebSockets: ``?token=``, an Authorization bearer header, or the cookie.
+    """The same check for WebSockets: a one-use ``?ticket=``, an Authorization bearer header, or the cookie.
 
-    A cookie-authenticated socket must come from this site's own pages
-    (browsers send cookies on cross-site WebSockets; Origin tells them apart).
+    Never a bearer in the URL: URLs are logged by every server and proxy on the way. A query key that names
+    a credential once decoded (``token``, ``tok%65n``, ``TOKEN``, ``token%00``, …) is refused, valid or not.
+    A cookie-authenticated socket must come from this site's own pages (browsers send cookies on cross-site
+    WebSockets; Origin tells them apart); a ticket is no ambient credential, so it may come from anywhere.
     Failing, the socket is closed with 4401 (or 4403) by the error handler.
     """
-    token = websocket.query_params.get("token")
+    query = websocket.scope.get("query_string", b"").decode("latin-1")
+    if credential_keys(query):
+        raise NotAuthenticated("A WebSocket takes no token in its URL (it would be logged): get a one-use ticket "
+                               "from POST /api/v1/auth/ws-ticket and send ?ticket=, or send an Authorization: "
+                               "Bearer header.")
+    app = websocket.app
+    ticket = websocket.query_params.get("ticket")
+    if ticket:
+        def redeem() -> Login:
+            with app.state.db.session() as db:
+                found = security.redeem_ticket(db, ticket, app.state.settings.secret)
+            if found is None:
+                raise NotAuthenticated("This WebSocket ticket is used, expired or not valid: get a new one "
+                                       "(POST /api/v1/auth/ws-ticket) just before connecting.")
+            return Login(user=found[0], token="", via=security.KIND_TICKET, record=found[1])
+
+        return await asyncio.to_thread(redeem)
     header = websocket.headers.get("authorization", "")
-    if not token and header.lower().startswith("bearer "):
-        token = header[7:].strip()
+    token = header[7:].strip() if header.lower().startswith("bearer ") else None
     creds = _credentials(websocket, token)
     if creds is None:
         raise NotAuthenticated(_LOG_IN)
     if creds[1] == security.KIND_COOKIE and not _same_origin(websocket):
         raise Forbidden("Cross-site WebSocket refused.")
-    app = websocket.app
 
     def lookup() -> Login:
         with app.state.db.session() as db:

@@ -1,8 +1,11 @@
-"""Keep bearer tokens out of the server's logs.
+"""Keep credentials out of the server's logs.
 
-uvicorn logs every request and WebSocket with its query string, and scripts
-may authenticate a WebSocket with ``?token=``; this filter blanks the token
-in the record's arguments, keeping their shape: uvicorn's access formatter
+uvicorn logs every request and WebSocket with its query string. A socket
+takes no bearer in its URL (it is refused: app.deps.websocket_login), but a
+client that sends one anyway, as ``?token=``, ``?tok%65n=`` or ``?TOKEN=``,
+must not leave it in the log: this filter masks the value of every key that
+names a credential once decoded (app.urlsecrets), and any token-shaped
+value. It keeps the record's arguments' shape: uvicorn's access formatter
 unpacks them (client, method, path, version, status), so a record whose
 arguments were merged into its message would fail to format.
 """
@@ -13,12 +16,17 @@ import logging
 import re
 from typing import Any
 
-_TOKEN = re.compile(r"(token=)[^&\s\"']+")
+from .urlsecrets import redact_query
+
+# A query string inside a logged line: from "?" to the first space or quote.
+_QUERY = re.compile(r"\?([^\s\"']*)")
 LOGGERS = ("uvicorn.access", "uvicorn.error")
 
 
 def redact(value: Any) -> Any:
-    return _TOKEN.sub(r"\1***", value) if isinstance(value, str) and "token=" in value else value
+    if not isinstance(value, str) or "?" not in value:
+        return value
+    return _QUERY.sub(lambda m: "?" + redact_query(m.group(1)), value)
 
 
 class RedactTokens(logging.Filter):

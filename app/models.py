@@ -93,6 +93,23 @@ class AuthToken(Base):
     expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
 
 
+class WsTicket(Base):
+    """A one-use, short-lived pass for one WebSocket, issued to a login.
+
+    A WebSocket from a script cannot always send a header, and a bearer in
+    its URL lands in every log and proxy on the way; a ticket there is worth
+    nothing once used or after a few seconds. In the database, so any worker
+    takes it, and the one ``DELETE … RETURNING`` that consumes it lets only one
+    socket in, however many race. Logging out (deleting the login) drops it.
+    """
+
+    __tablename__ = "ws_tickets"
+
+    ticket_hash: Mapped[str] = mapped_column(String(64), primary_key=True)
+    token_hash: Mapped[str] = mapped_column(ForeignKey("auth_tokens.token_hash", ondelete="CASCADE"), index=True)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), index=True)
+
+
 class LoginFailures(Base):
     """Failed logins of one account or one client address in the current window.
 

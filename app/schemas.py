@@ -109,6 +109,13 @@ class LoginPublic(BaseModel):
     csrf_token: str = Field(description="Send it back as the X-CSRF-Token header on POST, PATCH and DELETE.")
 
 
+class TicketPublic(BaseModel):
+    """A one-use WebSocket ticket: ``?ticket=`` on the socket's URL, within ``expires_in`` seconds."""
+
+    ticket: str
+    expires_in: float
+
+
 class TokenPublic(BaseModel):
     """OAuth2 token response (RFC 6749 names; ``expires_in`` is in seconds)."""
 

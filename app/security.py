@@ -23,7 +23,7 @@ from pwdlib import PasswordHash
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from .models import AuthToken, User
+from .models import AuthToken, User, WsTicket
 
 SESSION_COOKIE = "dynolab_session"
 CSRF_COOKIE = "dynolab_csrf"
@@ -31,6 +31,7 @@ CSRF_HEADER = "X-CSRF-Token"
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 KIND_COOKIE = "cookie"
 KIND_BEARER = "bearer"
+KIND_TICKET = "ticket"  # a WebSocket let in by a one-use ticket of a cookie or bearer login
 
 _hasher = PasswordHash.recommended()
 #: Threads one argon2 check keeps busy (its lanes): 4 with pwdlib's recommended parameters.
@@ -94,6 +95,33 @@ def revoke_token(db: Session, token: str, secret: str) -> str:
     token_hash = digest(secret, token)
     db.execute(delete(AuthToken).where(AuthToken.token_hash == token_hash))
     return token_hash
+
+
+def issue_ticket(db: Session, login: AuthToken, secret: str, ttl_s: float) -> str:
+    """A one-use WebSocket ticket of ``login``, valid ``ttl_s``; stored only as its keyed hash."""
+    ticket = secrets.token_urlsafe(32)
+    now = datetime.now(UTC)
+    db.add(WsTicket(ticket_hash=digest(secret, ticket), token_hash=login.token_hash,
+                    expires_at=now + timedelta(seconds=ttl_s)))
+    db.execute(delete(WsTicket).where(WsTicket.expires_at < now))  # swept as new ones are made
+    return ticket
+
+
+def redeem_ticket(db: Session, ticket: str, secret: str) -> tuple[User, AuthToken] | None:
+    """The login a ticket was issued to, if the ticket is unused and unexpired; used up either way.
+
+    One ``DELETE … RETURNING``: of two sockets racing with one ticket, only one gets the row.
+    """
+    now = datetime.now(UTC)
+    taken = db.execute(delete(WsTicket).where(WsTicket.ticket_hash == digest(secret, ticket))
+                       .returning(WsTicket.token_hash, WsTicket.expires_at)).first()
+    if taken is None or _aware(taken.expires_at) < now:
+        return None
+    row = db.get(AuthToken, taken.token_hash)
+    if row is None or _aware(row.expires_at) < now:
+        return None
+    user = db.get(User, row.user_id)
+    return (user, row) if user is not None else None
 
 
 def csrf_matches(expected_hash: str | None, sent: str | None, secret: str) -> bool:

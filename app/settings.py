@@ -107,6 +107,9 @@ class Settings(BaseSettings):
     grading_poll_s: float = Field(0.1, gt=0, description="How often an idle embedded worker looks for work.")
 
     token_ttl_s: float = Field(8 * 3600.0, gt=0, description="Lifetime of a login cookie or bearer token.")
+    ws_ticket_ttl_s: float = Field(30.0, gt=0, le=300.0, description="Lifetime of a one-use WebSocket ticket "
+                                   "(POST /api/v1/auth/ws-ticket), the way a script's socket authenticates "
+                                   "without its bearer in the URL.")
     cookie_secure: bool = Field(False, description="Mark cookies Secure (set when served over HTTPS).")
     allowed_hosts: Annotated[list[str], NoDecode] = Field(
         ["localhost", "127.0.0.1", "::1"], description="Host header values (comma-separated, port ignored) the "

@@ -169,8 +169,15 @@ async def run_level(server: Server, tokens: list[str], watcher: str, n: int, sec
         stop = asyncio.Event()
         stats = [StreamStats(dt) for _ in made]
         ws_base = server.base.replace("http://", "ws://") + "/api/v1"
-        clients = [asyncio.create_task(_client(f"{ws_base}/sessions/{sid}/stream?token={tok}", st, stop))
-                   for (sid, tok), st in zip(made, stats)]
+
+        async def ticket(token: str) -> str:  # a socket takes a one-use ticket, never the bearer, in its URL
+            r = await http.post("/auth/ws-ticket", headers={"Authorization": f"Bearer {token}"})
+            r.raise_for_status()
+            return r.json()["ticket"]
+
+        tickets = await asyncio.gather(*(ticket(tok) for _, tok in made))
+        clients = [asyncio.create_task(_client(f"{ws_base}/sessions/{sid}/stream?ticket={t}", st, stop))
+                   for (sid, _), t, st in zip(made, tickets, stats)]
         viewer_note = None
         viewer_ctx = contextlib.nullcontext()
         if viewers:

@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 from .. import security
 from ..deps import CurrentLogin, CurrentUser, LoginFlow, SettingsDep
 from ..errors import ErrorEnvelope
-from ..schemas import LoginPublic, LoginRequest, TokenPublic, UserPublic
+from ..schemas import LoginPublic, LoginRequest, TicketPublic, TokenPublic, UserPublic
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 
@@ -45,6 +45,22 @@ async def token(form: Annotated[OAuth2PasswordRequestForm, Depends()], request: 
     """OAuth2 password flow for scripts: send it as ``Authorization: Bearer <token>``."""
     _, access, _ = await logins.log_in(form.username, form.password, _address(request), security.KIND_BEARER)
     return TokenPublic(access_token=access, expires_in=int(settings.token_ttl_s))
+
+
+@router.post("/ws-ticket", response_model=TicketPublic, status_code=201)
+async def ws_ticket(login: CurrentLogin, request: Request, settings: SettingsDep) -> TicketPublic:
+    """A one-use ticket for one WebSocket (``?ticket=``), valid ``DYNOLAB_WS_TICKET_TTL_S`` (30 s).
+
+    A socket never takes the bearer in its URL: URLs are logged by every server and proxy on the way.
+    The socket lives as long as this login; logging out closes it.
+    """
+    secret, ttl_s = settings.secret, settings.ws_ticket_ttl_s
+
+    def issue() -> str:
+        with request.app.state.db.session() as db:
+            return security.issue_ticket(db, login.record, secret, ttl_s)
+
+    return TicketPublic(ticket=await run_in_threadpool(issue), expires_in=ttl_s)
 
 
 @router.post("/logout", status_code=204)

@@ -91,7 +91,11 @@ export async function logIn(username, password, onWait = () => {}) {
   }
 }
 
+/** A WebSocket URL on this site. The session cookie authenticates the socket (the server checks its Origin):
+ * never put a token in `path`'s query — the server refuses one, and URLs end up in logs. A script without
+ * the cookie asks POST /api/v1/auth/ws-ticket for a one-use `?ticket=`. */
 export function socketUrl(path) {
+  if (/[?&][^=&]*(tok|%74|%54)/i.test(path)) throw new Error("socketUrl: no token in a WebSocket URL");
   const scheme = location.protocol === "https:" ? "wss" : "ws";
   return `${scheme}://${location.host}${API}${path}`;
 }

@@ -89,6 +89,17 @@ class LiveServer:
     def token(self, name: str) -> str:
         return self.bearer(name)["Authorization"].split(" ", 1)[1]
 
+    def ticket(self, token: str) -> str:
+        """A one-use WebSocket ticket of the login of bearer ``token`` (what a script sends as ``?ticket=``)."""
+        with self.client() as c:
+            r = c.post("/auth/ws-ticket", headers={"Authorization": f"Bearer {token}"})
+            assert r.status_code == 201, r.text
+            return r.json()["ticket"]
+
+    def stream_url(self, sid: str, token: str, query: str = "") -> str:
+        """Session ``sid``'s stream with a fresh ticket of ``token``'s login: one URL opens one socket."""
+        return f"{self.ws_api}/sessions/{sid}/stream?ticket={self.ticket(token)}" + (f"&{query}" if query else "")
+
     def user_client(self, role: str = "student", course: str | None = "c1",
                     name: str = "u") -> tuple[str, httpx.Client]:
         """A new user and an httpx client authenticated as them by bearer token."""

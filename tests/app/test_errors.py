@@ -128,7 +128,7 @@ def test_a_websocket_with_another_host_name_is_refused(sqlite_server, student):
 
     sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
     token = student.headers["Authorization"].split(" ", 1)[1]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={token}"
+    url = sqlite_server.stream_url(sid, token)
 
     async def attempt() -> int:
         try:

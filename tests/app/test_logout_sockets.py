@@ -37,8 +37,8 @@ def test_logout_closes_the_logins_stream_and_view_sockets_only(sqlite_server):
 
     async def scenario() -> tuple[dict[str, int | None], dict[str, list[float]], float]:
         arrivals: dict[str, list[float]] = {"stream": [], "view": [], "other": []}
-        async with connect(f"{stream}?token={ending}", max_size=None) as s_end, \
-                connect(f"{stream}?token={staying}", max_size=None) as s_stay, \
+        async with connect(f"{stream}?ticket={live.ticket(ending)}", max_size=None) as s_end, \
+                connect(stream, max_size=None, additional_headers={"Authorization": f"Bearer {staying}"}) as s_stay, \
                 connect(view, subprotocols=[SUBPROTOCOL], max_size=None,
                         additional_headers={"Authorization": f"Bearer {ending}"}) as v_end:
             readers = {key: asyncio.create_task(_read(ws, arrivals[key]))

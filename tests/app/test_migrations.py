@@ -20,7 +20,7 @@ from app.models import Base
 
 PG_ADMIN_URL = os.environ.get("DYNOLAB_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 TABLES = {"courses", "users", "auth_tokens", "live_sessions", "login_failures", "lab_sheets", "lab_publications",
-          "lab_variants", "submissions", "grade_overrides", "hardware_rigs", "rig_bookings"}
+          "lab_variants", "submissions", "grade_overrides", "hardware_rigs", "rig_bookings", "ws_tickets"}
 #: The newest revision, as the migrations themselves say (one line of history, no branches).
 HEAD = ScriptDirectory.from_config(alembic_config()).get_current_head()
 

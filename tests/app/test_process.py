@@ -179,13 +179,13 @@ def test_a_client_that_stops_reading_does_not_grow_the_server(served_with_studen
     with served.client("sam") as c:
         fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
         sid = c.post("/sessions", json=fast).json()["id"]
-        token = c.headers["Authorization"].split()[1]
+        ticket = c.post("/auth/ws-ticket").json()["ticket"]
         sock = socket.socket()
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         sock.connect(("127.0.0.1", served.port))
 
         async def stall() -> tuple[int, int, int]:
-            url = f"ws://127.0.0.1:{served.port}/api/v1/sessions/{sid}/stream?token={token}"
+            url = f"ws://127.0.0.1:{served.port}/api/v1/sessions/{sid}/stream?ticket={ticket}"
             async with connect(url, sock=sock, max_queue=1, compression=None, close_timeout=1) as ws:
                 await ws.recv()
                 await asyncio.sleep(1.0)

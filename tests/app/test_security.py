@@ -27,7 +27,7 @@ def people(live_server):
 
 def _ws_close_code(live, sid: str, token: str) -> int | str:
     async def go():
-        async with connect(f"{live.ws_api}/sessions/{sid}/stream?token={token}") as ws:
+        async with connect(live.stream_url(sid, token)) as ws:
             try:
                 return await asyncio.wait_for(ws.recv(), 5)
             except ConnectionClosed as exc:

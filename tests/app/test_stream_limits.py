@@ -34,7 +34,7 @@ def student(sqlite_server):
 
 
 def _url(server, name: str, sid: str) -> str:
-    return f"{server.ws_api}/sessions/{sid}/stream?token={server.token(name)}"
+    return server.stream_url(sid, server.token(name))
 
 
 async def _closed_with(ws) -> tuple[int, str]:
@@ -77,7 +77,8 @@ def test_the_next_stream_of_a_session_and_of_a_user_is_refused_with_4429(student
 def test_a_large_incoming_message_closes_the_stream_and_the_view_with_1009(student):
     server, name, c = student
     sid = c.post("/sessions", json={"rig": "fractional"}).json()["id"]
-    view = f"{server.base_url.replace('http', 'ws', 1)}/sessions/{sid}/view?token={server.token(name)}"
+    ticket = server.ticket(server.token(name))
+    view = f"{server.base_url.replace('http', 'ws', 1)}/sessions/{sid}/view?ticket={ticket}"
 
     async def go(url, **kw):
         async with connect(url, max_size=None, **kw) as ws:
@@ -128,7 +129,8 @@ def test_a_client_that_never_reads_is_dropped_soon_and_holds_little(student):
     sids = [c.post("/sessions", json=fast).json()["id"]
             for _ in range(2)]
     token = server.token(name)  # one login, before: the clients must all start stalling together
-    socks = [_raw_ws(port, f"/api/v1/sessions/{sid}/stream?token={token}") for sid in sids for _ in range(2)]
+    tickets = [server.ticket(token) for _ in range(2 * len(sids))]
+    socks = [_raw_ws(port, f"/api/v1/sessions/{sid}/stream?ticket={tickets.pop()}") for sid in sids for _ in range(2)]
     mine = {s.getsockname()[1] for s in socks}
     live = server.app.state.live
     try:

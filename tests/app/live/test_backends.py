@@ -118,7 +118,7 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
     s = r.json()
     assert s["status"] == "running"
     assert (s["hardware"] is not None) == (backend.name == "board")
-    url = f"{sqlite_server.ws_api}/sessions/{s['id']}/stream?from=0&columns=t,reference,velocity&token={backend.token}"
+    url = sqlite_server.stream_url(s["id"], backend.token, "from=0&columns=t,reference,velocity")
     frames = asyncio.run(collect_frames(url, until_samples=3200, seconds=8.0))
     data = _columns(frames, ("t", "reference", "velocity"))
     starts = [f["start"] for f in frames if f["type"] == "samples"]
@@ -172,7 +172,7 @@ def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(
                                                                         wait_for):
     backend = board
     sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, **backend.extra}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={backend.token}"
+    url = sqlite_server.stream_url(sid, backend.token)
     asyncio.run(collect_frames(url, seconds=0.5))  # a page watched it, then went
 
     def status() -> dict:

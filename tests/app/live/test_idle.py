@@ -19,10 +19,10 @@ def test_idle_rig_stops_and_keeps_its_data_while_a_watched_one_runs_on(sqlite_se
     name, c = sqlite_server.user_client()
     idle = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
     watched = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{watched}/stream?token={sqlite_server.token(name)}"
+    token = sqlite_server.token(name)
 
     async def watch_for(seconds: float) -> None:
-        async with connect(url) as ws:
+        async with connect(sqlite_server.stream_url(watched, token)) as ws:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 await asyncio.wait_for(ws.recv(), 2)

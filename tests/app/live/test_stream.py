@@ -22,8 +22,9 @@ def rig(sqlite_server):
     """A student's client and a stopped session."""
     name, c = sqlite_server.user_client()
     sid = c.post("/sessions", json={"rig": "fractional"}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={sqlite_server.token(name)}"
-    yield c, sid, url
+    token = sqlite_server.token(name)
+    # A fresh ticket for each socket: url("from=0") is the stream's URL with that query.
+    yield c, sid, lambda query="": sqlite_server.stream_url(sid, token, query)
     c.delete(f"/sessions/{sid}")
     c.close()
 
@@ -54,7 +55,7 @@ def test_stream_is_lossless_and_matches_the_recording(rig, collect_frames):
     c, sid, url = rig
 
     async def go():
-        task = asyncio.create_task(collect_frames(url + "&from=0", until_samples=2500, seconds=10))
+        task = asyncio.create_task(collect_frames(url("from=0"), until_samples=2500, seconds=10))
         await asyncio.sleep(0.2)
         c.patch(f"/sessions/{sid}", json={"action": "run"})
         return await task
@@ -81,7 +82,7 @@ def test_frames_arrive_soon_after_their_samples_were_due(rig):
 
     async def go():
         lat = []
-        async with connect(url) as ws:
+        async with connect(url()) as ws:
             end = time.monotonic() + 1.5
             while time.monotonic() < end:
                 f = orjson.loads(await ws.recv())
@@ -97,10 +98,10 @@ def test_frames_arrive_soon_after_their_samples_were_due(rig):
 def test_reconnect_resumes_from_the_last_index(rig, frames_of):
     c, sid, url = rig
     c.patch(f"/sessions/{sid}", json={"action": "run"})
-    first = sample_frames(frames_of(url + "&from=0", until_samples=500, seconds=5))
+    first = sample_frames(frames_of(url("from=0"), until_samples=500, seconds=5))
     have = _contiguous(first)
     time.sleep(0.5)  # samples go on being recorded while we are away
-    second = sample_frames(frames_of(f"{url}&from={have}", until_samples=800, seconds=5))
+    second = sample_frames(frames_of(url(f"from={have}"), until_samples=800, seconds=5))
     assert second[0]["start"] == have
     _contiguous(second, have)
     c.patch(f"/sessions/{sid}", json={"action": "stop"})
@@ -111,7 +112,7 @@ def test_status_frames_follow_the_samples_before_them(rig):
     c.patch(f"/sessions/{sid}", json={"action": "run"})
 
     async def go():
-        async with connect(url + "&from=0") as ws:
+        async with connect(url("from=0")) as ws:
             frames = []
             await asyncio.sleep(0.3)
             c.patch(f"/sessions/{sid}", json={"action": "stop"})
@@ -129,7 +130,7 @@ def test_status_frames_follow_the_samples_before_them(rig):
 def test_column_subset_and_bad_columns(rig, frames_of):
     c, sid, url = rig
     c.patch(f"/sessions/{sid}", json={"action": "run"})
-    every = frames_of(url + "&columns=t,omega", until_samples=50)
+    every = frames_of(url("columns=t,omega"), until_samples=50)
     frames = sample_frames(every)
     assert frames and set(frames[0]["data"]) == {"t", "omega"} and frames[0]["columns"] == ["t", "omega"]
     # The status frame describes what this stream sends, not every column of the rig.
@@ -137,7 +138,7 @@ def test_column_subset_and_bad_columns(rig, frames_of):
     assert status["columns"] == ["t", "omega"] and status["units"] == {"t": "s", "omega": "rad/s"}
 
     async def refused(columns):
-        async with connect(url + "&columns=" + columns) as ws:
+        async with connect(url("columns=" + columns)) as ws:
             try:
                 await asyncio.wait_for(ws.recv(), 5)
             except ConnectionClosed as exc:
@@ -154,7 +155,7 @@ def test_column_subset_and_bad_columns(rig, frames_of):
 def test_deleting_a_session_ends_its_streams(sqlite_server):
     name, c = sqlite_server.user_client()
     sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={sqlite_server.token(name)}"
+    url = sqlite_server.stream_url(sid, sqlite_server.token(name))
 
     async def go():
         async with connect(url) as ws:
@@ -176,7 +177,7 @@ def test_slow_client_skips_ahead_with_a_visible_gap_and_slows_nobody(sqlite_serv
     fast = {"rig": "fractional", "run": True, "setup": {"rig": {"sample_period_s": 1e-4}}}
     sid = c.post("/sessions", json=fast).json()["id"]
     other = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={sqlite_server.token(name)}"
+    url = sqlite_server.stream_url(sid, sqlite_server.token(name))
 
     # A small receive window and no client-side queue: what the client does not read stays on the server.
     sock = socket.socket()
