@@ -43,7 +43,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = (settings or Settings()).resolved()
     db = Database(settings.db_url)
     live = LiveManager(settings, db, lab_locks=lambda lab_id: benches.lab_locks(db, lab_id),
-                       hardware_bind=lambda rig_id, user: bind_hardware(db, rig_id, user))
+                       hardware_bind=lambda rig_id, user: bind_hardware(db, rig_id, user,
+                                                                        settings.rig_allowed_addresses))
     grading = Grading(settings, db)
 
     @asynccontextmanager

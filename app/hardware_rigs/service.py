@@ -66,7 +66,7 @@ def get_rig(db: Session, rig_id: int, user: User) -> HardwareRig:
 
 
 def register(db: Session, user: User, name: str, kind: str, address: str,
-             allowed_addresses: Sequence[str] = ()) -> HardwareRig:
+             allowed_addresses: Sequence[str]) -> HardwareRig:
     """A rig of the instructor's course; its address must be one :func:`check_address` allows."""
     if not user.is_instructor or user.course_id is None:
         raise Forbidden("Only an instructor with a course may register a rig.")
@@ -199,8 +199,12 @@ def usernames(db: Session, ids: set[int]) -> dict[int, str]:
     return {uid: name for uid, name in db.execute(select(User.id, User.username).where(User.id.in_(ids)))}
 
 
-def bind(database: Any, rig_id: int, user: User) -> HardwareBinding:
-    """The rig and ``user``'s booking on now, for a session to run on it; the 4xx that refuses otherwise."""
+def bind(database: Any, rig_id: int, user: User, allowed_addresses: Sequence[str]) -> HardwareBinding:
+    """The rig and ``user``'s booking on now, for a session to run on it; the 4xx that refuses otherwise.
+
+    The address is checked again: a rig registered before the allow-list (or before the operator took an
+    entry off it) is not opened.
+    """
     with database.session() as db:
         rig = get_rig(db, rig_id, user)
         now = utcnow()
@@ -212,4 +216,9 @@ def bind(database: Any, rig_id: int, user: User) -> HardwareBinding:
             taken = " Someone else has booked the slot that is on now." if booking is not None else ""
             raise Conflict(f"You have no booking of {rig.name} now.{taken}{later}", field="hardware",
                            code="not_booked")
+        try:
+            check_address(rig.address, allowed_addresses)
+        except InvalidInput:  # the student never sees the address, only whom to ask
+            raise Conflict(f"{rig.name} is registered at an address this server no longer accepts; ask your "
+                           f"instructor to register it again.", field="hardware", code="rig_address") from None
         return HardwareBinding(rig.id, rig.name, rig.address, booking.id, as_utc(booking.ends_at))

@@ -30,7 +30,8 @@ async def create_session(body: SessionCreate, user: CurrentUser, live: Live, req
         if body.lab else None
     board = None
     if body.hardware is not None:
-        board = await asyncio.to_thread(bind_hardware, request.app.state.db, body.hardware, user)
+        board = await asyncio.to_thread(bind_hardware, request.app.state.db, body.hardware, user,
+                                        request.app.state.settings.rig_allowed_addresses)
         if body.rig not in HARDWARE_KINDS:
             raise InvalidInput(f"rig: a hardware rig is a {', '.join(HARDWARE_KINDS)} rig", field="rig")
     session = await live.create(user, body.rig, body.name, body.setup or {}, body.run, bench, board)

@@ -8,6 +8,7 @@ host:port pairs the operator lists in DYNOLAB_RIG_ALLOWED_ADDRESSES.
 from __future__ import annotations
 
 import os
+from datetime import UTC, datetime
 from urllib.parse import urlsplit
 
 import pytest
@@ -62,3 +63,26 @@ def test_usb_boards_the_emulators_pty_and_listed_sockets_register(teacher):
             r = _register(teacher, address)
             assert r.status_code == 201, (address, r.text)
             assert r.json()["address"] == address
+
+
+def test_a_rig_whose_address_left_the_list_is_not_opened(start_live, make_settings, tmp_path):
+    """Registered while the operator listed its port; after a restart without it, a session refuses the rig."""
+    live = start_live(make_settings(tmp_path, rig_allowed_addresses=["127.0.0.1:5557"]))
+    student_name, student = live.user_client("student", "gone", "sg")
+    _, teacher = live.user_client("instructor", "gone", "tg")
+    rig = teacher.post("/hardware", json={"name": "Gone", "address": "socket://127.0.0.1:5557"}).json()
+    now = datetime.now(UTC).timestamp()
+    slot = datetime.fromtimestamp(now - now % rig["slot_s"], UTC).isoformat()
+    assert teacher.post(f"/hardware/{rig['id']}/bookings", json={"starts_at": slot, "student": student_name}).is_success
+    headers = dict(student.headers)
+    student.close()
+    teacher.close()
+    live.shut_down()
+    again = start_live(make_settings(tmp_path))
+    with again.client() as c:
+        c.headers.update(headers)
+        r = c.post("/sessions", json={"rig": "fractional", "hardware": rig["id"]})
+    assert r.status_code == 409, r.text
+    error = r.json()["error"]
+    assert (error["code"], error["field"]) == ("rig_address", "hardware") and "Gone" in error["message"]
+    assert "5557" not in error["message"], "a student never sees the address"
