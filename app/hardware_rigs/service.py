@@ -13,9 +13,7 @@ addresses), books and cancels their own slots.
 from __future__ import annotations
 
 import math
-import os
-import re
-import stat
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -29,37 +27,10 @@ from sim.rigs import RIGS
 from ..errors import Conflict, Forbidden, InvalidInput, LimitReached, NotFound
 from ..live.hardware import HardwareBinding
 from ..models import Booking, HardwareRig, User, utcnow
+from .addresses import check_address
 
 #: The rigs a board can drive (the protocol carries the fractional rig's instruments).
 HARDWARE_KINDS = ("fractional",)
-
-# A serial device, or the emulator's TCP port on loopback: never a host elsewhere on the network.
-_SERIAL = re.compile(r"^/dev/[A-Za-z0-9._/+-]{1,200}$")
-_SOCKET = re.compile(r"^socket://(127\.0\.0\.1|localhost|\[::1\]):(\d{1,5})$")
-
-
-def _is_terminal(path: str) -> bool:
-    try:
-        return stat.S_ISCHR(os.stat(path).st_mode)
-    except OSError:
-        return False
-
-
-def check_address(address: str) -> str:
-    """A board's address as pyserial opens it: ``/dev/…`` (plugged in or not), another path that is a
-    terminal device now (the emulator's ``--pty`` link), or ``socket://127.0.0.1:PORT``."""
-    address = address.strip()
-    if _SERIAL.match(address) and ".." not in address.split("/"):
-        return address
-    if address.startswith("/") and len(address) <= 300 and _is_terminal(address):
-        return address
-    m = _SOCKET.match(address)
-    if m and 0 < int(m.group(2)) < 65536:
-        return address
-    raise InvalidInput("address: a serial port (/dev/ttyUSB0, /dev/serial/by-id/…), a terminal device's path "
-                       "(the emulator's --pty) or the emulator on this machine (socket://127.0.0.1:PORT); other "
-                       "network hosts and files are refused", field="address")
-
 
 def as_utc(value: datetime) -> datetime:
     """SQLite gives datetimes back without their zone; they were stored in UTC."""
@@ -94,13 +65,15 @@ def get_rig(db: Session, rig_id: int, user: User) -> HardwareRig:
     return rig
 
 
-def register(db: Session, user: User, name: str, kind: str, address: str) -> HardwareRig:
+def register(db: Session, user: User, name: str, kind: str, address: str,
+             allowed_addresses: Sequence[str]) -> HardwareRig:
+    """A rig of the instructor's course; its address must be one :func:`check_address` allows."""
     if not user.is_instructor or user.course_id is None:
         raise Forbidden("Only an instructor with a course may register a rig.")
     if kind not in HARDWARE_KINDS or kind not in RIGS:
         raise InvalidInput(f"kind: a board drives the {', '.join(HARDWARE_KINDS)} rig", field="kind")
-    rig = HardwareRig(name=name.strip(), kind=kind, address=check_address(address), course_id=user.course_id,
-                      created_by=user.id)
+    rig = HardwareRig(name=name.strip(), kind=kind, address=check_address(address, allowed_addresses),
+                      course_id=user.course_id, created_by=user.id)
     try:
         with db.begin_nested():
             db.add(rig)
@@ -226,8 +199,12 @@ def usernames(db: Session, ids: set[int]) -> dict[int, str]:
     return {uid: name for uid, name in db.execute(select(User.id, User.username).where(User.id.in_(ids)))}
 
 
-def bind(database: Any, rig_id: int, user: User) -> HardwareBinding:
-    """The rig and ``user``'s booking on now, for a session to run on it; the 4xx that refuses otherwise."""
+def bind(database: Any, rig_id: int, user: User, allowed_addresses: Sequence[str]) -> HardwareBinding:
+    """The rig and ``user``'s booking on now, for a session to run on it; the 4xx that refuses otherwise.
+
+    The address is checked again: a rig registered before the allow-list (or before the operator took an
+    entry off it) is not opened.
+    """
     with database.session() as db:
         rig = get_rig(db, rig_id, user)
         now = utcnow()
@@ -239,4 +216,9 @@ def bind(database: Any, rig_id: int, user: User) -> HardwareBinding:
             taken = " Someone else has booked the slot that is on now." if booking is not None else ""
             raise Conflict(f"You have no booking of {rig.name} now.{taken}{later}", field="hardware",
                            code="not_booked")
+        try:
+            check_address(rig.address, allowed_addresses)
+        except InvalidInput:  # the student never sees the address, only whom to ask
+            raise Conflict(f"{rig.name} is registered at an address this server no longer accepts; ask your "
+                           f"instructor to register it again.", field="hardware", code="rig_address") from None
         return HardwareBinding(rig.id, rig.name, rig.address, booking.id, as_utc(booking.ends_at))

@@ -279,14 +279,14 @@ class CsvView:
 
 def csv_lines(recording: Recording, preamble: list[str], units: dict[str, str], view: CsvView,
               segment_starts: Sequence[int] = (0,)) -> Iterator[bytes]:
-    """The recording's samples of ``view`` as CSV: ``#`` preamble lines, a header row of ``name [unit]``,
-    then ``index,segment,`` and the row's values (``segment_starts``: the first index of each segment,
-    increasing).
+    """The recording's samples of ``view`` as CSV: the ``#`` preamble lines (written whole), a header row of
+    ``name [unit]``, then ``index,segment,`` and the row's values (``segment_starts``: the first index of each
+    segment, increasing).
 
     Runs on a worker thread, so it reads through a file of its own: the
     session's descriptor belongs to the event loop, which may close it.
     """
-    head = "".join(f"# {line}\n" for line in preamble)
+    head = "".join(f"{line}\n" for line in preamble)
     names = ["index", "segment"] + [f"{c} [{units[c]}]" if units.get(c) else c for c in view.columns]
     yield (head + ",".join(names) + "\n").encode()
     width = len(recording.columns)

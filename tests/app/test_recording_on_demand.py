@@ -48,8 +48,7 @@ def test_a_bench_session_writes_to_disk_only_while_record_is_on(sqlite_server, w
     get = lambda: student.get(f"/sessions/{sid}").json()  # noqa: E731
     assert created["recording"] is False
     # Off: the rig runs and streams, and nothing reaches the disk.
-    frames = asyncio.run(collect_frames(f"{sqlite_server.ws_api}/sessions/{sid}/stream?columns=t&from=0"
-                                        f"&token={sqlite_server.token(name)}",
+    frames = asyncio.run(collect_frames(sqlite_server.stream_url(sid, sqlite_server.token(name), "columns=t&from=0"),
                                         until_samples=300))
     assert sum(len(f["data"]["t"]) for f in frames if f["type"] == "samples") >= 300
     off = wait_for(lambda: (s := get())["samples"] >= 300 and s)
@@ -137,8 +136,8 @@ def test_a_stream_asking_for_older_samples_than_memory_holds_is_told_the_gap(mak
         c.headers.update(live.bearer(name))
         sid = c.post("/sessions", json={"rig": "fractional", "run": True}).json()["id"]
         wait_for(lambda: c.get(f"/sessions/{sid}").json()["samples"] >= 2000)
-        frames = asyncio.run(collect_frames(f"{live.ws_api}/sessions/{sid}/stream?columns=t&from=0"
-                                            f"&token={live.token(name)}", until_samples=10))
+        frames = asyncio.run(collect_frames(live.stream_url(sid, live.token(name), "columns=t&from=0"),
+                                            until_samples=10))
         first = next(f for f in frames if f["type"] == "samples")
         assert first["start"] >= 1500 and first["gap"] == first["start"]
         c.delete(f"/sessions/{sid}")

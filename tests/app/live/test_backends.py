@@ -29,7 +29,7 @@ from hardware.emulator import EmulatorProcess
 from labs.builtin.pid_tuning.reference import PI_CODE
 
 #: Quick to stop a board whose page went (the settings' default is 30 s).
-SERVER_SETTINGS = {"rig_unwatched_stop_s": 2.0}
+SERVER_SETTINGS = {"rig_allowed_addresses": ["127.0.0.1:1024-65535"], "rig_unwatched_stop_s": 2.0}
 STEP_RAD_S = 10.0  # the default reference: a 10 rad/s step at t = 0.5 s
 
 
@@ -118,7 +118,7 @@ def test_a_session_streams_records_tracks_its_step_and_stops(backend, sqlite_ser
     s = r.json()
     assert s["status"] == "running"
     assert (s["hardware"] is not None) == (backend.name == "board")
-    url = f"{sqlite_server.ws_api}/sessions/{s['id']}/stream?from=0&columns=t,reference,velocity&token={backend.token}"
+    url = sqlite_server.stream_url(s["id"], backend.token, "from=0&columns=t,reference,velocity")
     frames = asyncio.run(collect_frames(url, until_samples=3200, seconds=8.0))
     data = _columns(frames, ("t", "reference", "velocity"))
     starts = [f["start"] for f in frames if f["type"] == "samples"]
@@ -173,7 +173,7 @@ def test_a_board_session_stops_when_its_page_goes_on_e_stop_and_when_pre_empted(
     backend = board
     sid = backend.student.post("/sessions", json={"rig": "fractional", "run": True, "recording": True,
                                                   **backend.extra}).json()["id"]
-    url = f"{sqlite_server.ws_api}/sessions/{sid}/stream?token={backend.token}"
+    url = sqlite_server.stream_url(sid, backend.token)
     asyncio.run(collect_frames(url, seconds=0.5))  # a page watched it, then went
 
     def status() -> dict:
