@@ -80,6 +80,12 @@ def test_an_instructor_types_a_sheet_sees_its_error_at_its_line_and_opens_the_fo
         assert sheet_editor.text(page) == SHEET
 
         # Highlighted: the front matter's keys are drawn unlike the Markdown's heading and unlike its prose.
+        # (CodeMirror parses in idle time: on a busy machine the spans come a moment after the text.)
+        page.wait_for_function("""() => {
+            const lines = [...document.querySelectorAll('#editor .cm-line')];
+            return [...document.querySelectorAll('#editor .cm-line span')].some((e) => e.textContent === 'title')
+                && lines.some((e) => e.textContent.startsWith('# The') && e.querySelector('span'))
+                && lines.some((e) => e.textContent.startsWith('Step the')); }""", timeout=TIMEOUT_MS)
         key = page.evaluate("() => getComputedStyle([...document.querySelectorAll('#editor .cm-line span')]"
                             ".find((e) => e.textContent === 'title')).color")
         heading = page.evaluate("() => getComputedStyle([...document.querySelectorAll('#editor .cm-line')]"
