@@ -19,6 +19,7 @@ from fastapi.exceptions import RequestValidationError, WebSocketRequestValidatio
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match, Route
 from starlette.websockets import WebSocket, WebSocketState
 
 from sandbox import SandboxUnavailable
@@ -124,13 +125,39 @@ class ErrorEnvelope(BaseModel):
     error: ErrorBody
 
 
-#: Every error the API answers, in the OpenAPI document, with the one envelope.
-RESPONSES: dict[int | str, dict[str, Any]] = {
-    status: {"model": ErrorEnvelope, "description": text}
-    for status, text in ((400, "Bad request"), (401, "Not logged in"), (403, "Not allowed (or CSRF refused)"),
-                         (404, "No such resource (or not yours)"), (409, "Conflict or a limit reached"),
-                         (415, "Not JSON"),
-                         (422, "A field is invalid: `field` names it (a setting by its dotted path)"))}
+#: What each status means to the caller. The statuses documented on every operation are derived:
+#: those of the error types (AppError's subclasses, wherever defined) and of the handlers below.
+STATUS_TEXT: dict[int, str] = {
+    400: "Bad request", 401: "Not logged in", 403: "Not allowed, or CSRF refused",
+    404: "No such resource, or not yours", 409: "Conflict with the resource's state, or a limit reached",
+    413: "Too large", 415: "Not JSON",
+    422: "A field is invalid: `field` names it (a setting by its dotted path)",
+    429: "Too many at once; `Retry-After` says when to retry, if it passes",
+    503: "Not available now (busy, a rig unreachable, no sandbox); `Retry-After` when it passes",
+    507: "No room on the server's disk or in your storage quota",
+}
+
+#: Statuses the handlers here answer without an AppError: validation (422, 415), Starlette's own (400, 413),
+#: SandboxUnavailable (503) and a full disk (507), with the codes they carry.
+_HANDLER_CODES: dict[int, set[str]] = {400: {"bad_request"}, 413: {"too_large"},
+                                       415: {"unsupported_media_type"}, 422: {"validation"},
+                                       503: {"sandbox_unavailable"}, 507: {"disk_full"}}
+
+
+def _error_types(cls: type[AppError] = AppError) -> list[type[AppError]]:
+    found = []
+    for sub in cls.__subclasses__():
+        found += [sub, *_error_types(sub)]
+    return found
+
+
+def error_codes() -> dict[int, set[str]]:
+    """Each 4xx/5xx status the API can answer with the envelope, and the ``code``s it carries there."""
+    codes: dict[int, set[str]] = {s: set(c) for s, c in _HANDLER_CODES.items()}
+    for cls in _error_types():
+        if 400 <= cls.status < 500 or cls.status in (503, 507):  # a 500 is our bug, not a documented answer
+            codes.setdefault(cls.status, set()).add(cls.code)
+    return dict(sorted(codes.items()))
 
 
 def envelope(status: int, code: str, message: str, field: str | None = None,
@@ -212,12 +239,26 @@ async def _websocket_validation(websocket: WebSocket, exc: WebSocketRequestValid
     await _close_websocket(websocket, 4422, message)
 
 
+def _allowed_methods(request: Request) -> list[str]:
+    """Every method some route answers at this path (Starlette's 405 names only the first route's)."""
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        if isinstance(route, Route) and route.methods and route.matches(request.scope)[0] is not Match.NONE:
+            methods |= route.methods
+    return sorted(methods)
+
+
 async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     code = _HTTP_CODES.get(exc.status_code, "http_error")
     message = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+    headers = getattr(exc, "headers", None)
     if exc.status_code == 404 and message == "Not Found":
         message = f"No such resource: {request.url.path}"
-    return envelope(exc.status_code, code, message, headers=getattr(exc, "headers", None))
+    if exc.status_code == 405:
+        allowed = _allowed_methods(request)
+        headers = {**(headers or {}), "Allow": ", ".join(allowed)}
+        message = f"{request.method} is not allowed here (allowed: {', '.join(allowed)})."
+    return envelope(exc.status_code, code, message, headers=headers)
 
 
 _DISK_FULL_MESSAGE = ("The server's disk is full; recordings and logins are kept, but nothing new can be "

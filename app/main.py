@@ -86,7 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(SecurityHeaders)
     app.add_middleware(AllowedHosts, allowed=settings.allowed_hosts)  # outermost: checked first
 
-    api = APIRouter(prefix=API_PREFIX, responses=errors.RESPONSES)
+    api = APIRouter(prefix=API_PREFIX)
     for module in (auth, users, rigs, hardware, sessions, controllers, server, storage, lab_tools, labs,
                    submissions, courses):
         api.include_router(module.router)

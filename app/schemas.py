@@ -8,7 +8,7 @@ same with defaults, units and slider ranges).
 
 from __future__ import annotations
 
-import unicodedata
+import re
 from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
@@ -40,19 +40,29 @@ def _setup_field(description: str | None = None) -> Any:
     return Field(None, json_schema_extra=_setup_ref, description=description)
 
 
+#: Control characters (newline, tab, escape, ...: Unicode's Cc, Zl, Zp) would forge lines in the CSV preamble
+#: and the page. One regex class (escapes both Python's re and JSON Schema's ECMA regex read) is the validator's
+#: rule and the pattern the OpenAPI document publishes, so a name the schema admits is a name the API takes.
+_CONTROL_CHARS = r"\u0000-\u001f\u007f-\u009f\u2028\u2029"
+_CONTROL = re.compile(f"[{_CONTROL_CHARS}]")
+
+
 def _single_line(value: str) -> str:
-    # Control characters (newline, tab, escape, ...) would forge lines in the CSV preamble and the page.
-    bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Zl", "Zp")), None)
+    bad = _CONTROL.search(value)
     if bad is not None:
-        raise ValueError(f"a session name is one line of text: no control characters (found U+{ord(bad):04X})")
+        raise ValueError(f"a session name is one line of text: no control characters (found U+{ord(bad[0]):04X})")
     return value
 
 
-SessionName = Annotated[str, AfterValidator(_single_line)]
+#: The friendly message is the validator's; the pattern is only published (pydantic's would say it less well).
+SessionName = Annotated[str, AfterValidator(_single_line),
+                        Field(json_schema_extra={"pattern": f"^[^{_CONTROL_CHARS}]*$"})]
 
 
 #: The longest controller source accepted, in characters (sandbox.MAX_CODE_BYTES is the byte limit).
 MAX_CODE_CHARS = MAX_CODE_BYTES
+#: The OpenAPI string format of a controller's source: Python defining ``Controller`` (reset(params), step(t, m)).
+CONTROLLER_FORMAT = "dynolab-controller"
 
 
 class StrictModel(BaseModel):
@@ -225,7 +235,9 @@ class RigsPublic(BaseModel):
 class ControllerLoad(StrictModel):
     """Your own controller's Python source (a class ``Controller`` with ``reset(params)`` and ``step(t, m)``)."""
 
-    code: str = Field(min_length=1, max_length=MAX_CODE_CHARS,
+    # Python's grammar and the Controller protocol are no JSON Schema's: the format names them, so a client, or a
+    # fuzzer with a generator for it, knows other text is refused (422 at its line).
+    code: str = Field(min_length=1, max_length=MAX_CODE_CHARS, json_schema_extra={"format": CONTROLLER_FORMAT},
                       description="The source; it runs in a sandbox, reads the rig's sensors and returns volts.")
     run: bool = Field(False, description="Run the rig with it at once (it starts at rest either way).")
 

@@ -73,8 +73,9 @@ class Waveform:
             if not 1 <= len(self.table) <= MAX_TABLE:
                 raise SettingError("points", f"table waveform needs 1..{MAX_TABLE} points")
             times = [p[0] for p in self.table]
-            if any(b <= a for a, b in zip(times, times[1:])):
-                raise SettingError("points", "table times must increase strictly")
+            # Equal times are a jump: value() never interpolates across a zero-length interval.
+            if any(b < a for a, b in zip(times, times[1:])):
+                raise SettingError("points", "table times must not decrease")
 
     @classmethod
     def constant(cls, value: float) -> Waveform:

@@ -9,6 +9,9 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from ..schemas import StrictModel
 
+#: The OpenAPI string format of a lab sheet's text.
+LAB_SHEET_FORMAT = "dynolab-lab-sheet"
+
 SubmissionStatus = Literal["queued", "running", "graded", "error"]
 
 
@@ -23,7 +26,10 @@ Utc = Annotated[datetime, AfterValidator(_utc)]
 class LabUpload(StrictModel):
     """A lab sheet: Markdown with YAML front matter, as ``dynolab lab validate`` reads it."""
 
-    source: str = Field(max_length=200_000, description="The sheet's text.",
+    # A lab sheet's rules are no JSON Schema's: the format names them (docs/lab-sheets.md), so a client, or a
+    # fuzzer with a generator for it, knows a string that is not a sheet is refused (422 at its line).
+    source: str = Field(max_length=200_000, json_schema_extra={"format": LAB_SHEET_FORMAT},
+                        description="The sheet's text: a lab sheet (YAML front matter, then Markdown).",
                         examples=["---\nid: my_lab\ntitle: …\nversion: 1\nrig: fractional\n…\n---\n# My lab\n"])
 
 

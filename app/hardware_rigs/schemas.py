@@ -17,11 +17,23 @@ class _Utc(BaseModel):
         return value if value is None or value.tzinfo is not None else value.replace(tzinfo=UTC)
 
 
+# A serial device, or the emulator's TCP port on loopback: never a host elsewhere on the network. One regex,
+# the service's rule (beside a terminal device's other path, which only the machine can tell) and the
+# pattern the document publishes; escapes and a lookahead that Python's re and ECMA regex read alike.
+_PORT = r"(?:[1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}|655[0-2][0-9]|6553[0-5])"
+_SERIAL = r"/dev/(?!(?:.*/)?\.\.(?:/|$))[A-Za-z0-9._/+-]{1,200}"
+_SOCKET = rf"socket://(?:127\.0\.0\.1|localhost|\[::1\]):{_PORT}"
+ADDRESS_PATTERN = rf"^(?:{_SERIAL}|{_SOCKET})$"
+
+
 class HardwareRigCreate(StrictModel):
     name: SessionName = Field(min_length=1, max_length=64, description="What students see in the rig chooser.")
     kind: Literal["fractional"] = Field("fractional", description="The rig the board carries.")
-    address: str = Field(min_length=1, max_length=300, description="The board's serial port (/dev/ttyUSB0, "
-                         "/dev/serial/by-id/…), the emulator's --pty path, or its socket://127.0.0.1:PORT.")
+    # The pattern is only published: the service's message says more than pydantic's, and also takes the
+    # emulator's --pty path (a terminal device now), which the document cannot know.
+    address: str = Field(min_length=1, max_length=300, json_schema_extra={"pattern": ADDRESS_PATTERN},
+                         description="The board's serial port (/dev/ttyUSB0, /dev/serial/by-id/…) or the "
+                         "emulator's socket://127.0.0.1:PORT; also the emulator's --pty path (a terminal device).")
 
 
 class LinkPublic(BaseModel):

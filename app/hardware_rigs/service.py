@@ -29,13 +29,12 @@ from sim.rigs import RIGS
 from ..errors import Conflict, Forbidden, InvalidInput, LimitReached, NotFound
 from ..live.hardware import HardwareBinding
 from ..models import Booking, HardwareRig, User, utcnow
+from .schemas import ADDRESS_PATTERN
 
 #: The rigs a board can drive (the protocol carries the fractional rig's instruments).
 HARDWARE_KINDS = ("fractional",)
 
-# A serial device, or the emulator's TCP port on loopback: never a host elsewhere on the network.
-_SERIAL = re.compile(r"^/dev/[A-Za-z0-9._/+-]{1,200}$")
-_SOCKET = re.compile(r"^socket://(127\.0\.0\.1|localhost|\[::1\]):(\d{1,5})$")
+_ADDRESS = re.compile(ADDRESS_PATTERN)
 
 
 def _is_terminal(path: str) -> bool:
@@ -49,12 +48,7 @@ def check_address(address: str) -> str:
     """A board's address as pyserial opens it: ``/dev/…`` (plugged in or not), another path that is a
     terminal device now (the emulator's ``--pty`` link), or ``socket://127.0.0.1:PORT``."""
     address = address.strip()
-    if _SERIAL.match(address) and ".." not in address.split("/"):
-        return address
-    if address.startswith("/") and len(address) <= 300 and _is_terminal(address):
-        return address
-    m = _SOCKET.match(address)
-    if m and 0 < int(m.group(2)) < 65536:
+    if _ADDRESS.match(address) or (address.startswith("/") and len(address) <= 300 and _is_terminal(address)):
         return address
     raise InvalidInput("address: a serial port (/dev/ttyUSB0, /dev/serial/by-id/…), a terminal device's path "
                        "(the emulator's --pty) or the emulator on this machine (socket://127.0.0.1:PORT); other "

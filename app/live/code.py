@@ -26,7 +26,7 @@ from labs.code_runs import controller_params, step_code
 from sim.rigs.fractional.batch import COLUMNS, SessionConfig
 from sim.rigs.fractional.stepwise import FractionalStepper
 
-from ..errors import InvalidInput, LimitReached
+from ..errors import Conflict, InvalidInput, LimitReached
 from .backend import Closer, Simulated
 from .scheduler import Scheduler
 from .session import LiveSession
@@ -189,9 +189,10 @@ class Controllers(Simulated):
         return self.batches.get(session.id)
 
     def check(self, session: LiveSession, code: str) -> str:
-        """The code as it will run, or the 422 that refuses it (or a 409: the server holds as many as it can)."""
+        """The code as it will run, or the 422 that refuses it (or a 409: the server holds as many as it can, or
+        the session's rig takes no code of its own: the session's state refuses it, not the request's form)."""
         if session.rig not in CODE_RIGS:
-            raise InvalidInput(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
+            raise Conflict(f"code: a controller of your own drives the {', '.join(CODE_RIGS)} rig only",
                                field="code")
         try:
             code = sandbox.check_code(code)

@@ -26,7 +26,7 @@ from sim.rigs import RIGS, RigKind
 from sim.settings import Values
 
 from ..db import Database
-from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
+from ..errors import Conflict, InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
@@ -322,8 +322,8 @@ class LiveManager:
 
     async def load_code(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
         """Stop the rig and put the student's controller in place of its law, at rest; run it if asked."""
-        if session.hardware is not None:
-            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
+        if session.hardware is not None:  # 409: the session's state (its rig), not the request, refuses it
+            raise Conflict("code: a controller of your own drives a simulated rig only (a board runs its own "
                                "loop)", field="code")
         code = self.runner.controllers.check(session, code)
         async with self._turn(session):
@@ -356,7 +356,15 @@ class LiveManager:
 
     def _validated(self, kind: RigKind, changes: dict[str, Any], base: Values | None) -> Values:
         """Sim's rule for the rig, then what a live server adds; errors name the setting's path."""
-        setup = kind.validate(changes, base)
+        try:
+            setup = kind.validate(changes, base)
+        except SettingError as exc:
+            other = next((k.name for k in RIGS.values() if exc.path in k.settings.paths), None)
+            if exc.path not in kind.settings.paths and other is not None:
+                # The document admits any rig's setup in a PATCH; the session's rig (its state) decides which.
+                raise Conflict(f"{exc.path}: a setting of the {other} rig, and this session's rig is the "
+                               f"{kind.name} rig", field=exc.path) from None
+            raise
         dt = kind.sample_period_s(setup)
         if dt < self.settings.min_sample_period_s:
             raise InvalidInput(f"rig.sample_period_s: must be at least {self.settings.min_sample_period_s:g} s on "

@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from sim.settings import nest
 
-from ..deps import CurrentUser, Live
+from ..deps import CurrentUser, Live, SettingsDep
 from ..live.setup_schema import setup_schema
 from ..schemas import RigPublic, RigsPublic, setup_component
 
@@ -14,7 +14,7 @@ router = APIRouter(prefix="/rigs", tags=["rigs"])
 
 
 @router.get("", response_model=RigsPublic)
-async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
+async def list_rigs(user: CurrentUser, live: Live, settings: SettingsDep) -> RigsPublic:
     """Each rig: its names, its columns and units, its settings (defaults, ranges, units, labels, when each applies)."""
     data = []
     for kind in live.kinds.values():
@@ -25,5 +25,6 @@ async def list_rigs(user: CurrentUser, live: Live) -> RigsPublic:
                               column_units=dict(kind.units),
                               defaults=nest(defaults), settings=[s.describe(loop) for s in kind.settings],
                               loop_unit=kind.settings.loop_unit.describe(),
-                              setup_schema=setup_schema(kind, setup_component(kind.name))))
+                              setup_schema=setup_schema(kind, setup_component(kind.name),
+                                                         settings.min_sample_period_s)))
     return RigsPublic(data=data, count=len(data))

@@ -166,10 +166,10 @@ class Setting:
             t, v = float(pair[0]), float(pair[1])
             if t < 0:
                 raise SettingError(f"{p}.{k}", f"time must be ≥ 0 s, got {t!r}")
-            if points and t <= points[-1][0]:
-                raise SettingError(f"{p}.{k}", "times must increase strictly")
             points.append((t, v))
-        return tuple(points)
+        # A table is its points in time order, whatever order they came in (JSON Schema cannot ask for one);
+        # the sort is stable, so two points at one time are a jump there, from the first value to the second.
+        return tuple(sorted(points, key=lambda point: point[0]))
 
     def describe(self, loop_unit: str = "") -> dict[str, Any]:
         """This declaration as JSON: what the page's form and ``--params`` show."""
@@ -222,7 +222,8 @@ class Setting:
         else:
             out["type"] = "array"
             out["maxItems"] = self.max_items
-            out["items"] = {"type": "array", "minItems": 2, "maxItems": 2, "items": {"type": "number"}}
+            out["items"] = {"type": "array", "minItems": 2, "maxItems": 2,
+                            "prefixItems": [{"type": "number", "minimum": 0}, {"type": "number"}]}
         if d["unit"]:
             out["x-unit"] = d["unit"]
         if "unit_template" in d:
@@ -304,6 +305,14 @@ class SettingSet:
         ``changes`` is nested (``{"controller": {"pid": {"kp": 1}}}``) or flat
         (``{"controller.pid.kp": 1}``); an unknown path is an error, never ignored.
         """
+        values = self.merge(changes, base)
+        for check in self.checks:
+            check(values)
+        return values
+
+    def merge(self, changes: Mapping[str, Any], base: Mapping[str, Value] | None = None) -> Values:
+        """``base`` with ``changes`` applied, each value checked on its own, not yet against the others: the part
+        of :meth:`validate` a JSON Schema can state (the API's document does; ``checks`` it cannot)."""
         values: Values = dict(self.defaults() if base is None else base)
         by_path = {s.path: s for s in self.settings}
         for path, raw in flatten(changes, by_path).items():
@@ -311,8 +320,6 @@ class SettingSet:
             if setting is None:
                 raise SettingError(path, f"not a setting of this rig{_hint(path, by_path)}")
             values[path] = setting.check(raw)
-        for check in self.checks:
-            check(values)
         return values
 
     def loop_unit_of(self, values: Mapping[str, Value]) -> str:

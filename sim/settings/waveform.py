@@ -77,8 +77,9 @@ def signal_settings(prefix: str, unit: str, name: str, d: SignalDefaults) -> tup
                 0.0, BIG, exclusive_minimum=True, slider=(0.5, 120.0), when=shape("chirp")),
         Setting(f"{prefix}.slope_per_s", "float", d.slope_per_s, "Slope", "Ramp slope.", rate_unit, -big, big,
                 slider=(-10.0, 10.0), when=shape("ramp")),
-        Setting(f"{prefix}.points", "points", (), "Points", f"[t_s, value] pairs, times strictly increasing "
-                f"(value in {unit or 'the signal unit'}).", unit, when=shape("table"), max_items=MAX_TABLE),
+        Setting(f"{prefix}.points", "points", (), "Points", f"[t_s, value] pairs, t_s ≥ 0, in any order (taken in "
+                f"time order; two at one time are a jump) (value in {unit or 'the signal unit'}).", unit,
+                when=shape("table"), max_items=MAX_TABLE),
     )
 
 

@@ -36,8 +36,12 @@ def leaf(schema: dict, path: str) -> dict:
     return node
 
 
-def check_schema_leaf(node: dict, s: Setting, unit: str) -> None:
+def check_schema_leaf(node: dict, s: Setting, unit: str, min_sample_period_s: float = 0.0) -> None:
+    """``min_sample_period_s``: a live server's floor on the period, published where above sim's minimum."""
     assert node["title"] == s.label and s.description in node["description"]
+    if s.path == "rig.sample_period_s" and min_sample_period_s > (s.minimum or 0):
+        assert node["minimum"] == min_sample_period_s and node["maximum"] == s.maximum
+        return
     default = [list(p) for p in s.default] if isinstance(s.default, tuple) else s.default
     assert node["default"] == default
     if unit:
@@ -62,7 +66,8 @@ def test_every_setting_is_in_the_openapi_and_the_rigs_listing_with_its_default_u
         listed = {r["rig"]: r for r in c.get("/rigs").json()["data"]}[rig]
     component = openapi["components"]["schemas"][f"{rig.capitalize()}Setup"]
     # The request and response bodies point at it, so /docs shows it.
-    for body in ("SessionCreate", "SessionUpdate", "SessionPublic"):
+    # A new session's body is one per rig (oneOf on `rig`), its setup that rig's.
+    for body in (f"{rig.capitalize()}SessionCreate", "SessionUpdate", "SessionPublic"):
         setup = openapi["components"]["schemas"][body]["properties"]["setup"]
         assert {"$ref": f"#/components/schemas/{rig.capitalize()}Setup"} in setup["anyOf"], body
     loop = kind.settings.loop_unit_of(kind.settings.defaults())
@@ -70,8 +75,9 @@ def test_every_setting_is_in_the_openapi_and_the_rigs_listing_with_its_default_u
     assert list(described) == list(kind.settings.paths)
     for s in kind.settings:
         unit = s.unit_in(loop)
-        check_schema_leaf(leaf(component, s.path), s, unit)
-        check_schema_leaf(leaf(listed["setup_schema"], s.path), s, unit)
+        floor = sqlite_server.settings.min_sample_period_s
+        check_schema_leaf(leaf(component, s.path), s, unit, floor)
+        check_schema_leaf(leaf(listed["setup_schema"], s.path), s, unit, floor)
         assert described[s.path] == s.describe(loop)
 
 

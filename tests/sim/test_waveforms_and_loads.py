@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sim import ControllerSpec, Friction, LoadSpec, Pendulum, SessionConfig, StatePeriodic, Waveform, simulate
+from sim.rigs import RIGS
 from sim.rigs.fractional.loads import state_load
 from sim.waveforms import MAX_SINES
 
@@ -54,6 +55,14 @@ def test_chirp_sweeps_its_instantaneous_frequency_and_then_holds():
 def test_table_holds_its_end_values():
     wave = Waveform.from_table([(1.0, 3.0), (2.0, 5.0)])
     np.testing.assert_array_equal(wave(np.array([-1.0, 1.0, 1.5, 2.0, 9.0])), [3.0, 3.0, 4.0, 5.0, 5.0])
+
+
+def test_a_table_setting_takes_its_points_in_time_order_and_two_at_one_time_are_a_jump():
+    # The API's schema cannot ask for ordered times, so the setting orders them (stably: a jump keeps its sense).
+    points = RIGS["fractional"].settings["reference.points"].check([[2.0, 5.0], [1.0, 0.0], [1.0, 4.0]])
+    assert points == ((1.0, 0.0), (1.0, 4.0), (2.0, 5.0))
+    wave = Waveform.from_table(list(points))
+    np.testing.assert_array_equal(wave(np.array([0.5, 1.0, 1.5, 2.0])), [0.0, 0.0, 4.5, 5.0])
 
 
 def test_the_run_uses_the_same_reference(quiet_rig):
@@ -123,7 +132,7 @@ def test_the_run_applies_the_load_of_the_measured_state(open_loop, quiet_rig):
     (lambda: Waveform.chirp(1.0, 1.0, 2.0, duration_s=0.0), "duration_s"),
     (lambda: Waveform.sum_of_sines([(1.0, 1.0, 0.0)] * (MAX_SINES + 1)), "sine"),
     (lambda: Waveform.from_table([]), "table"),
-    (lambda: Waveform.from_table([(0.0, 1.0), (0.0, 2.0)]), "table times"),
+    (lambda: Waveform.from_table([(1.0, 1.0), (0.0, 2.0)]), "table times"),
     (lambda: Friction("viscous"), "friction.kind"),
     (lambda: Friction("stribeck", stribeck_velocity_rad_s=0.0), "stribeck_velocity_rad_s"),
 ], ids=["wave-kind", "square-period", "square-duty", "chirp-duration", "too-many-sines", "empty-table",
