@@ -42,7 +42,8 @@ SERVER_SETTINGS = {"max_sessions_per_student": 50, "max_live_per_student": 50}
 #: Logging out would end the token the rest of the run uses; deleting the session would leave the rest 404s.
 SKIP = {("POST", "/api/v1/auth/logout")}
 UNPINNED = {("DELETE", "/api/v1/sessions/{session_id}")}
-EXAMPLES = 5
+#: Cases an operation and a role: valid ones (the checks' weight is there), invalid ones.
+EXAMPLES = {GenerationMode.POSITIVE: 5, GenerationMode.NEGATIVE: 3}
 REFUSED_BEFORE = {"PATCH /api/v1/sessions/{session_id}", "POST /api/v1/hardware", "POST /api/v1/labs",
                   "POST /api/v1/labs/validate", "POST /api/v1/sessions", "PUT /api/v1/sessions/{session_id}/controller"}
 #: The whole run's budget (s), both roles; the suite's share of two shared cores.
@@ -95,6 +96,15 @@ class Run:
         #: Each role's session's setup as last answered: what a PATCH's setup is merged over.
         self.setups: dict[str, dict] = {}
 
+    def summary(self) -> str:
+        """Each failure code, how many operations (by role) it struck, and a few of them with the answer."""
+        lines = []
+        for code, found in sorted(self.failures.items()):
+            struck = sorted({(role, op) for role, op, _, _ in found})
+            lines.append(f"{code}: {len(struck)} operation(s) by role: {struck}")
+            lines += [f"    {role} {op} → {status} {text}" for role, op, status, text in sorted(found)[:3]]
+        return "\n".join(lines)
+
     def sendable(self, case, role: str) -> bool:
         body = case.body if isinstance(case.body, dict) else {}
         if case.method == "POST" and case.path == "/api/v1/sessions":
@@ -122,7 +132,7 @@ class Run:
         cases = op.as_strategy(generation_mode=mode, path_parameters=pins or None)
 
         @given(cases.filter(lambda case: self.sendable(case, role)) if positive else cases)
-        @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+        @settings(max_examples=EXAMPLES[mode], deadline=None, derandomize=True, database=None,
                   suppress_health_check=list(HealthCheck))
         def run(case):
             self.check(case, role, headers, checks)
@@ -167,11 +177,11 @@ def test_what_the_document_admits_is_accepted_and_every_answer_is_documented(sql
             pinned = "{session_id}" in op.path and (op.method.upper(), op.path) not in UNPINNED
             pins = {"session_id": session_id} if pinned else {}
             tried += run.fuzz(op, GenerationMode.POSITIVE, role, headers, pins)
-            run.fuzz(op, GenerationMode.NEGATIVE, role, headers, pins)
+            # Invalid cases on ids of nobody's: their 404s must be documented too.
+            run.fuzz(op, GenerationMode.NEGATIVE, role, headers, {})
             run.other_methods(schema, op, role, headers, pins)
 
-    report = {code: sorted(found)[:4] for code, found in run.failures.items()}
-    assert not report, {code: len(found) for code, found in run.failures.items()} | report
+    assert not run.failures, run.summary()
     assert tried >= 40
     # Not refused for the want of a session or a valid sheet: the operations the red team saw refuse valid
     # requests (issue 20) each took some.
