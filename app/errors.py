@@ -17,9 +17,10 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError, WebSocketRequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import iter_route_contexts
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Match, Route
+from starlette.routing import Match
 from starlette.websockets import WebSocket, WebSocketState
 
 from sandbox import SandboxUnavailable
@@ -240,12 +241,15 @@ async def _websocket_validation(websocket: WebSocket, exc: WebSocketRequestValid
 
 
 def _allowed_methods(request: Request) -> list[str]:
-    """Every method some route answers at this path (Starlette's 405 names only the first route's)."""
-    methods: set[str] = set()
-    for route in request.app.router.routes:
-        if isinstance(route, Route) and route.methods and route.matches(request.scope)[0] is not Match.NONE:
-            methods |= route.methods
-    return sorted(methods)
+    """Every method some route answers at this path (Starlette's 405 names only the first route's). A literal
+    path (``/labs/validate``) names its own methods, as the document does, not those of a template that also
+    matches it (``/labs/{lab_id}``)."""
+    literal: set[str] = set()
+    templated: set[str] = set()
+    for route in iter_route_contexts(request.app.router.routes):  # through FastAPI's included routers
+        if route.methods and route.matches(request.scope)[0] is not Match.NONE:
+            (templated if "{" in (route.path or "") else literal).update(route.methods)
+    return sorted(literal or templated)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:

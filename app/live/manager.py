@@ -63,6 +63,15 @@ def _no_labs(lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
     return frozenset(), frozenset()
 
 
+def _admits(kind: RigKind, changes: dict[str, Any]) -> bool:
+    """Whether each of ``changes`` is a value of one of ``kind``'s settings (checks between them aside)."""
+    try:
+        kind.settings.merge(changes)
+    except SettingError:
+        return False
+    return True
+
+
 class LiveManager:
     def __init__(self, settings: Settings, db: Database, *, lab_locks: LabLocks = _no_labs,
                  hardware_bind: HardwareBind | None = None):
@@ -356,15 +365,7 @@ class LiveManager:
 
     def _validated(self, kind: RigKind, changes: dict[str, Any], base: Values | None) -> Values:
         """Sim's rule for the rig, then what a live server adds; errors name the setting's path."""
-        try:
-            setup = kind.validate(changes, base)
-        except SettingError as exc:
-            other = next((k.name for k in RIGS.values() if exc.path in k.settings.paths), None)
-            if exc.path not in kind.settings.paths and other is not None:
-                # The document admits any rig's setup in a PATCH; the session's rig (its state) decides which.
-                raise Conflict(f"{exc.path}: a setting of the {other} rig, and this session's rig is the "
-                               f"{kind.name} rig", field=exc.path) from None
-            raise
+        setup = kind.validate(changes, base)
         dt = kind.sample_period_s(setup)
         if dt < self.settings.min_sample_period_s:
             raise InvalidInput(f"rig.sample_period_s: must be at least {self.settings.min_sample_period_s:g} s on "
@@ -379,7 +380,17 @@ class LiveManager:
 
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
-        setup = self._validated(session.kind, changes, session.setup)
+        kind = session.kind
+        try:
+            setup = self._validated(kind, changes, session.setup)
+        except SettingError as exc:
+            # The document admits any rig's setup in a PATCH; the session's rig (its state) decides which. A
+            # setup another rig would take, each value on its own, is refused by the session (409), not the form.
+            other = next((k.name for k in RIGS.values() if k.name != kind.name and _admits(k, changes)), None)
+            if other is not None:
+                raise Conflict(f"{exc}: this is a setup of the {other} rig, and this session's rig is the "
+                               f"{kind.name} rig", field=exc.path) from None
+            raise
         if session.lab is not None:
             _check_locked(session.lab, session.setup, setup)
         return setup, await asyncio.to_thread(session.kind.config, setup)

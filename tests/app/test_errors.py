@@ -30,6 +30,27 @@ def test_unknown_routes_and_methods(sqlite_server, student):
     assert _envelope(student.put("/sessions"), 405)["code"] == "method_not_allowed"
 
 
+def test_a_method_a_path_does_not_take_is_a_405_naming_every_method_it_does(student):
+    # Two routes share /sessions (GET lists, POST creates): Starlette's own 405 named only the first's.
+    for method in ("PUT", "OPTIONS"):
+        r = student.request(method, "/sessions")
+        assert _envelope(r, 405)["code"] == "method_not_allowed"
+        assert r.headers["allow"] == "GET, POST"
+    r = student.request("OPTIONS", "/sessions/no-such-session")
+    assert r.status_code == 405 and r.headers["allow"] == "DELETE, GET, PATCH"
+
+
+def test_every_error_status_the_api_answers_is_in_the_document_of_every_operation(sqlite_server):
+    with sqlite_server.client() as anon:
+        spec = anon.get(sqlite_server.base_url + "/openapi.json").json()
+    statuses = {"400", "401", "403", "404", "409", "413", "415", "422", "429", "503", "507"}
+    for path, item in spec["paths"].items():
+        for method, op in item.items():
+            assert statuses <= set(op["responses"]), (method, path, statuses - set(op["responses"]))
+            assert op["responses"]["422"]["content"]["application/json"]["schema"] == {
+                "$ref": "#/components/schemas/ErrorEnvelope"}, (method, path)
+
+
 def test_body_validation_names_the_field(student):
     err = _envelope(student.post("/sessions", json={"rig": "steam-engine"}), 422)
     assert err["field"] == "rig"

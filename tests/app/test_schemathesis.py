@@ -49,6 +49,7 @@ REFUSED_BEFORE = {"PATCH /api/v1/sessions/{session_id}", "POST /api/v1/hardware"
 #: The whole run's budget (s), both roles; the suite's share of two shared cores.
 BUDGET_S = 120
 
+METHOD_NAMES = ("DELETE", "GET", "HEAD", "OPTIONS", "PATCH", "POST", "PUT", "TRACE")
 VALID = [not_a_server_error, positive_data_acceptance, status_code_conformance]
 INVALID = [not_a_server_error, status_code_conformance]
 METHODS = [not_a_server_error, unsupported_method, allow_header_conformance]
@@ -117,6 +118,12 @@ class Run:
         response = case.call(base_url=self.base_url, headers=headers, timeout=30)
         if response.status_code < 300:
             self.accepted.add(case.operation.label)
+        if response.status_code == 405:
+            # schemathesis takes an empty `Allow` for one (ST204) and reads it only on OPTIONS (ST205).
+            documented = {m.upper() for m in case.operation.schema[case.operation.path]} & set(METHOD_NAMES)
+            allow = {m.strip() for value in response.headers.get("allow", []) for m in value.split(",") if m.strip()}
+            if allow - {"HEAD"} != documented:
+                self.failures["Allow"].add((role, case.operation.label, 405, f"Allow: {sorted(allow)}"))
         if case.method == "PATCH" and response.status_code == 200:
             self.setups[role] = response.json()["setup"]
         try:
@@ -126,13 +133,14 @@ class Run:
             for failure in group.exceptions:
                 self.failures[failure.code].add((role, failure.operation, response.status_code, response.text[:160]))
 
-    def fuzz(self, op, mode: GenerationMode, role: str, headers: dict[str, str], pins: dict[str, str]) -> bool:
+    def fuzz(self, op, mode: GenerationMode, role: str, headers: dict[str, str], pins: dict[str, str],
+             examples: int | None = None) -> bool:
         positive = mode is GenerationMode.POSITIVE
         checks = VALID if positive else INVALID
         cases = op.as_strategy(generation_mode=mode, path_parameters=pins or None)
 
         @given(cases.filter(lambda case: self.sendable(case, role)) if positive else cases)
-        @settings(max_examples=EXAMPLES[mode], deadline=None, derandomize=True, database=None,
+        @settings(max_examples=examples or EXAMPLES[mode], deadline=None, derandomize=True, database=None,
                   suppress_health_check=list(HealthCheck))
         def run(case):
             self.check(case, role, headers, checks)
@@ -177,7 +185,9 @@ def test_what_the_document_admits_is_accepted_and_every_answer_is_documented(sql
             pinned = "{session_id}" in op.path and (op.method.upper(), op.path) not in UNPINNED
             pins = {"session_id": session_id} if pinned else {}
             tried += run.fuzz(op, GenerationMode.POSITIVE, role, headers, pins)
-            # Invalid cases on ids of nobody's: their 404s must be documented too.
+            # Cases on ids of nobody's too: their 404s must be documented as well.
+            if pins:
+                run.fuzz(op, GenerationMode.POSITIVE, role, headers, {}, examples=2)
             run.fuzz(op, GenerationMode.NEGATIVE, role, headers, {})
             run.other_methods(schema, op, role, headers, pins)
 

@@ -200,3 +200,15 @@ def test_dynamic_rig_runs_its_own_columns_at_10_khz(student, wait_for):
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "load.stiction.coulomb_torque_nm"
     bad = student.patch(f"/sessions/{s['id']}", json={"setup": {"controller": {"kp": 1}}})
     assert bad.status_code == 422 and bad.json()["error"]["field"] == "controller.kp"
+
+
+def test_a_setup_of_the_other_rig_is_a_409_that_says_whose_it_is(student):
+    # The document admits either rig's setup in a PATCH: the session's rig, not the request's form, refuses it.
+    sid = student.post("/sessions", json={"rig": "fractional"}).json()["id"]
+    r = student.patch(f"/sessions/{sid}", json={"setup": {"controller": {"kind": "lv"}}})
+    assert r.status_code == 409, r.text
+    error = r.json()["error"]
+    assert error["field"] == "controller.kind" and "dynamic rig" in error["message"], error
+    assert student.get(f"/sessions/{sid}").json()["setup"]["controller"]["kind"] == "pid"
+    # A value no rig takes is still the form's fault.
+    assert student.patch(f"/sessions/{sid}", json={"setup": {"controller": {"kind": "fuzzy"}}}).status_code == 422
