@@ -90,7 +90,8 @@ export class CodePanel {
       this.render(c);
       await this.onChange();
     } catch (error) {
-      // A syntax error, a failing reset(): 422 with the line in the message; no sandbox here: 503.
+      // A syntax error, a failing reset(): 422 with the line in the message; a rig that takes no code: 409;
+      // no sandbox here: 503.
       const text = error instanceof ApiError ? error.message : describe(error);
       this.note.textContent = "Not loaded: the rig keeps its controller.";
       this.report.replaceChildren(el("pre", { class: "code-trace", text }));
