@@ -39,8 +39,9 @@ from sim.errors import SettingError
 from sim.rigs import RIGS
 
 SERVER_SETTINGS = {"max_sessions_per_student": 50, "max_live_per_student": 50}
-#: Logging out would end the token the rest of the run uses; deleting the session would leave the rest 404s.
+#: Logging out would end the token the rest of the run uses.
 SKIP = {("POST", "/api/v1/auth/logout")}
+#: Deleting the role's session would leave the rest of its operations 404s: this one gets ids of nobody's.
 UNPINNED = {("DELETE", "/api/v1/sessions/{session_id}")}
 #: Cases an operation and a role: valid ones (the checks' weight is there), invalid ones.
 EXAMPLES = {GenerationMode.POSITIVE: 5, GenerationMode.NEGATIVE: 3}
