@@ -17,11 +17,24 @@ class _Utc(BaseModel):
         return value if value is None or value.tzinfo is not None else value.replace(tzinfo=UTC)
 
 
+# What the document publishes: a USB serial device, or a TCP port on loopback. The service's allow-list
+# (app/hardware_rigs/addresses.py) decides: a socket only where the operator lists it, and the emulator's pty
+# link, which only the machine can tell. Regexes that Python's re and ECMA regex read alike.
+_PORT = r"(?:[1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}|655[0-2][0-9]|6553[0-5])"
+# The USB serial devices the allow-list takes without the operator's list (app/hardware_rigs/addresses.py).
+_SERIAL = r"/dev/(?:ttyUSB[0-9]{1,3}|ttyACM[0-9]{1,3}|serial/by-id/[A-Za-z0-9._:+-]{1,200})"
+_SOCKET = rf"socket://(?:127\.0\.0\.1|localhost|\[::1\]):{_PORT}"
+ADDRESS_PATTERN = rf"^(?:{_SERIAL}|{_SOCKET})$"
+
+
 class HardwareRigCreate(StrictModel):
     name: SessionName = Field(min_length=1, max_length=64, description="What students see in the rig chooser.")
     kind: Literal["fractional"] = Field("fractional", description="The rig the board carries.")
-    address: str = Field(min_length=1, max_length=300, description="The board's serial port (/dev/ttyUSB0, "
-                         "/dev/serial/by-id/…), the emulator's --pty path, or its socket://127.0.0.1:PORT.")
+    # The pattern is only published: the service's message says more than pydantic's, and also takes the
+    # emulator's --pty path (a terminal device now), which the document cannot know.
+    address: str = Field(min_length=1, max_length=300, json_schema_extra={"pattern": ADDRESS_PATTERN},
+                         description="The board's serial port (/dev/ttyUSB0, /dev/serial/by-id/…) or the "
+                         "emulator's socket://127.0.0.1:PORT; also the emulator's --pty path (a terminal device).")
 
 
 class LinkPublic(BaseModel):

@@ -26,7 +26,7 @@ from sim.rigs import RIGS, RigKind
 from sim.settings import Values
 
 from ..db import Database
-from ..errors import InsufficientStorage, InvalidInput, LimitReached, NotFound
+from ..errors import Conflict, InsufficientStorage, InvalidInput, LimitReached, NotFound
 from ..models import HardwareRig, SessionRecord, User
 from ..settings import Settings
 from ..sockets import SocketLimits
@@ -61,6 +61,15 @@ LabLocks = Callable[[str], tuple[frozenset[str], frozenset[str]]]
 
 def _no_labs(lab_id: str) -> tuple[frozenset[str], frozenset[str]]:
     return frozenset(), frozenset()
+
+
+def _admits(kind: RigKind, changes: dict[str, Any]) -> bool:
+    """Whether each of ``changes`` is a value of one of ``kind``'s settings (checks between them aside)."""
+    try:
+        kind.settings.merge(changes)
+    except SettingError:
+        return False
+    return True
 
 
 class LiveManager:
@@ -339,8 +348,8 @@ class LiveManager:
 
     async def load_code(self, session: LiveSession, user: User, code: str, run: bool) -> CodeBatch:
         """Stop the rig and put the student's controller in place of its law, at rest; run it if asked."""
-        if session.hardware is not None:
-            raise InvalidInput("code: a controller of your own drives a simulated rig only (a board runs its own "
+        if session.hardware is not None:  # 409: the session's state (its rig), not the request, refuses it
+            raise Conflict("code: a controller of your own drives a simulated rig only (a board runs its own "
                                "loop)", field="code")
         code = self.runner.controllers.check(session, code)
         async with self._turn(session):
@@ -388,7 +397,17 @@ class LiveManager:
 
     async def _prepare(self, session: LiveSession, changes: dict[str, Any]) -> tuple[Values, Any]:
         """The new setup and its built rig, or the 422 that refuses them; the session is not touched."""
-        setup = self._validated(session.kind, changes, session.setup)
+        kind = session.kind
+        try:
+            setup = self._validated(kind, changes, session.setup)
+        except SettingError as exc:
+            # The document admits any rig's setup in a PATCH; the session's rig (its state) decides which. A
+            # setup another rig would take, each value on its own, is refused by the session (409), not the form.
+            other = next((k.name for k in RIGS.values() if k.name != kind.name and _admits(k, changes)), None)
+            if other is not None:
+                raise Conflict(f"{exc}: this is a setup of the {other} rig, and this session's rig is the "
+                               f"{kind.name} rig", field=exc.path) from None
+            raise
         if session.lab is not None:
             _check_locked(session.lab, session.setup, setup)
         return setup, await asyncio.to_thread(session.kind.config, setup)
