@@ -21,7 +21,7 @@ from typing import Any
 from sim.errors import SettingError
 from sim.settings import masked
 
-from ..errors import InvalidInput
+from ..errors import InvalidInput, NotFound
 from ..spreadsheet import preamble_line
 from .recording import CsvView, csv_lines
 from .session import LiveSession
@@ -156,7 +156,8 @@ def recording_csv(session: LiveSession, for_student: bool = False, query: CsvQue
     start, end = 0, stop
     if query.segment is not None:
         if not 0 <= query.segment < len(segs):
-            raise InvalidInput(f"segment: this recording has segments 0..{len(segs) - 1}, not {query.segment}",
+            # A segment the recording does not have is a resource that is not there (the request's form is fine).
+            raise NotFound(f"segment: this recording has segments 0..{len(segs) - 1}, not {query.segment}",
                                field="segment")
         start, end = segs[query.segment].start, segs[query.segment].stop
     if query.from_s is not None and query.to_s is not None and query.to_s < query.from_s:

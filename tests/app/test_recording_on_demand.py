@@ -125,7 +125,7 @@ def test_the_csv_takes_a_segment_a_span_of_t_and_columns_with_t_rounded(student,
     internal = student.get(url, params={"columns": "afc.theta1"})  # the rig's, but the PID rig records it not
     assert internal.status_code == 422 and "afc.theta1: not recorded" in internal.json()["error"]["message"]
     no_segment = student.get(url, params={"segment": 7})
-    assert no_segment.status_code == 422 and no_segment.json()["error"]["field"] == "segment"
+    assert no_segment.status_code == 404 and no_segment.json()["error"]["field"] == "segment"
 
 
 def test_a_stream_asking_for_older_samples_than_memory_holds_is_told_the_gap(make_settings, start_live, tmp_path,
