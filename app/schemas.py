@@ -115,6 +115,8 @@ class TokenPublic(BaseModel):
     access_token: str
     token_type: Literal["bearer"] = "bearer"
     expires_in: int
+    device_token: str = Field(description="Send it with the next logins (form field `device_token` or header "
+                              "`X-Device-Token`): they skip the queue and limits anonymous logins wait in.")
 
 
 class SessionCreate(StrictModel):

@@ -111,12 +111,24 @@ class Settings(BaseSettings):
                                                "(default: the machine's cores / the hash's 4 lanes, at least 1).")
     login_queue_max: int = Field(200, ge=0, description="Logins waiting for a password check; one more is "
                                  "answered 503 with Retry-After.")
+    login_queue_max_wait_s: float = Field(30.0, gt=0, description="Longest wait (at the current rate of "
+                                          "checks) a login is let into the queue for; beyond it 503 with "
+                                          "Retry-After, so nobody waits minutes unanswered.")
     login_window_s: float = Field(60.0, gt=0, description="Window of the failed-login limits; the longest a "
                                   "limit holds.")
     login_max_failures_per_account: int = Field(10, ge=1, description="Failed logins of one account in a "
                                                 "window before it answers 429.")
     login_max_failures_per_address: int = Field(50, ge=1, description="Failed logins from one client address "
                                                 "in a window before it answers 429.")
+    # A class's storm mistypes a few dozen passwords; a flood's failures beyond this cost a read, not a check,
+    # so the cores stay with the logged-in and the returning students.
+    login_max_anonymous_failures: int = Field(100, ge=1, description="Failed logins without a device token, "
+                                              "over all accounts and addresses, in a window before every "
+                                              "such login answers 429 (logins with one go on).")
+    login_max_failures_per_device: int = Field(5, ge=1, description="Failed logins with one device token in a "
+                                               "window before it is locked (its logins count as anonymous).")
+    login_device_ttl_s: float = Field(120 * 86400.0, gt=0, description="Lifetime of a device token (a term): "
+                                      "a login with it skips the anonymous queue and limits.")
 
     @field_validator("allowed_hosts", mode="before")
     @classmethod

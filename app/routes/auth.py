@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import APIRouter, Depends, Form, Header, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
 from starlette.concurrency import run_in_threadpool
 
-from .. import security
+from .. import devices, security
 from ..deps import CurrentLogin, CurrentUser, LoginFlow, SettingsDep
 from ..errors import ErrorEnvelope
 from ..schemas import LoginPublic, LoginRequest, TokenPublic, UserPublic
@@ -24,27 +24,40 @@ def _address(request: Request) -> str | None:
     return request.client.host if request.client else None
 
 
+DeviceHeader = Annotated[str | None, Header(alias=devices.DEVICE_HEADER, include_in_schema=True,
+                                            description="A device token from an earlier login (scripts).")]
+
+
 @router.post("/login", response_model=LoginPublic, responses=_BUSY)
 async def login(body: LoginRequest, request: Request, response: Response, logins: LoginFlow,
-                settings: SettingsDep) -> LoginPublic:
+                settings: SettingsDep, device_header: DeviceHeader = None) -> LoginPublic:
     """Log in from the browser: sets the HttpOnly session cookie and the CSRF cookie.
 
     JSON only (a form is 415): a cross-site HTML form cannot send JSON without the browser asking first.
     """
-    user, token, csrf = await logins.log_in(body.username, body.password, _address(request), security.KIND_COOKIE)
+    device = device_header or request.cookies.get(devices.DEVICE_COOKIE)
+    made = await logins.log_in(body.username, body.password, _address(request), security.KIND_COOKIE, device)
     common = {"max_age": int(settings.token_ttl_s), "samesite": "lax", "secure": settings.cookie_secure,
               "path": "/"}
-    response.set_cookie(security.SESSION_COOKIE, token, httponly=True, **common)  # type: ignore[arg-type]
-    response.set_cookie(security.CSRF_COOKIE, csrf or "", httponly=False, **common)  # type: ignore[arg-type]
-    return LoginPublic(user=UserPublic.of(user), csrf_token=csrf or "")
+    response.set_cookie(security.SESSION_COOKIE, made.token, httponly=True, **common)  # type: ignore[arg-type]
+    response.set_cookie(security.CSRF_COOKIE, made.csrf or "", httponly=False, **common)  # type: ignore[arg-type]
+    # Only the login routes read it; it outlives logouts, since it stands for the browser, not the login.
+    response.set_cookie(devices.DEVICE_COOKIE, made.device_token, httponly=True, samesite="strict",
+                        secure=settings.cookie_secure, max_age=int(settings.login_device_ttl_s),
+                        path=request.url.path.rsplit("/", 1)[0])
+    return LoginPublic(user=UserPublic.of(made.user), csrf_token=made.csrf or "")
 
 
 @router.post("/token", response_model=TokenPublic, responses=_BUSY)
 async def token(form: Annotated[OAuth2PasswordRequestForm, Depends()], request: Request, logins: LoginFlow,
-                settings: SettingsDep) -> TokenPublic:
+                settings: SettingsDep, device_header: DeviceHeader = None,
+                device_token: Annotated[str | None, Form(description="A device token from an earlier login.")]
+                = None) -> TokenPublic:
     """OAuth2 password flow for scripts: send it as ``Authorization: Bearer <token>``."""
-    _, access, _ = await logins.log_in(form.username, form.password, _address(request), security.KIND_BEARER)
-    return TokenPublic(access_token=access, expires_in=int(settings.token_ttl_s))
+    made = await logins.log_in(form.username, form.password, _address(request), security.KIND_BEARER,
+                               device_token or device_header)
+    return TokenPublic(access_token=made.token, expires_in=int(settings.token_ttl_s),
+                       device_token=made.device_token)
 
 
 @router.post("/logout", status_code=204)
