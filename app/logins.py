@@ -85,13 +85,20 @@ class HashGate:
         self.waiting = 0
         self.running = 0
         self.mean_s = 0.15  # a first guess; learnt from the checks made
+        self._started: dict[int, float] = {}  # the checks running, by id: when each began
         self._semaphore = asyncio.Semaphore(slots)
         self._threads = ThreadPoolExecutor(max_workers=slots, thread_name_prefix=f"dynolab-argon2-{name}",
                                            initializer=_be_nice, initargs=(niceness,))
 
     def retry_after_s(self) -> float:
-        """How long the queue takes to drain at the current rate."""
-        return (self.waiting + self.running + 1) * self.mean_s / self.slots
+        """How long the queue takes to drain at the current rate.
+
+        A check running longer than the mean so far says more about the rate
+        now (a machine just loaded by a flood) than the mean does.
+        """
+        now = time.perf_counter()
+        per_check = max([self.mean_s, *(now - t for t in self._started.values())])
+        return (self.waiting + self.running + 1) * per_check / self.slots
 
     def refuse_if_full(self) -> None:
         """503 with ``Retry-After`` if a newcomer would not get a slot within ``max_wait_s``.
@@ -123,10 +130,13 @@ class HashGate:
     async def check(self, fn: Callable[..., T], *args: Any) -> T:
         """Run the password check ``fn`` on the gate's threads (call it holding a :meth:`slot`)."""
         start = time.perf_counter()
+        marker = object()
+        self._started[id(marker)] = start
         try:
             return await asyncio.get_running_loop().run_in_executor(self._threads, fn, *args)
         finally:
-            self.mean_s = 0.9 * self.mean_s + 0.1 * (time.perf_counter() - start)
+            del self._started[id(marker)]
+            self.mean_s = 0.7 * self.mean_s + 0.3 * (time.perf_counter() - start)
 
     def close(self) -> None:
         self._threads.shutdown(wait=False, cancel_futures=True)
