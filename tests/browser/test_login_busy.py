@@ -79,3 +79,47 @@ def test_the_page_retries_a_busy_login(browser, busy_server, shots):
         context.close()
     assert statuses[0] == 503 and statuses[-1] == 200, statuses
     assert 200 in busy  # the others were really logging in meanwhile
+
+
+def test_a_browser_that_logged_in_before_is_not_held_up_by_the_storm(browser, busy_server, shots):
+    """Yesterday's browser brings its device cookie: its login has checks of its own, so the storm that
+    fills the (here: zero-length) anonymous queue answers it no 503, and it is kept across the logout."""
+    base, accounts = busy_server
+    context = browser.new_context()
+    page = context.new_page()
+    statuses: list[int] = []
+    page.on("response", lambda r: statuses.append(r.status) if r.url.endswith("/auth/login") else None)
+    stop = threading.Event()
+
+    def keep_logging_in() -> None:  # new devices, every one: each login forgets the cookies of the last
+        with httpx.Client(base_url=base + "/api/v1", timeout=30) as c:
+            while not stop.is_set():
+                c.cookies.clear()
+                c.post("/auth/login", json={"username": "instructor", "password": accounts["instructor"]})
+
+    others = [threading.Thread(target=keep_logging_in, daemon=True) for _ in range(3)]
+    try:
+        page.goto(base + "/")
+        page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
+        page.fill("input[name=username]", "student")
+        page.fill("input[name=password]", accounts["student"])
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#bench", state="visible", timeout=TIMEOUT_MS)
+        device = [c for c in context.cookies() if c["name"] == "dynolab_device"]
+        assert device and device[0]["httpOnly"] and device[0]["path"] == "/api/v1/auth", device
+        page.click("#logout")
+        page.wait_for_selector("#login-form", state="visible", timeout=TIMEOUT_MS)
+        for t in others:
+            t.start()
+        time.sleep(1.0)  # the storm is on
+        page.fill("input[name=username]", "student")
+        page.fill("input[name=password]", accounts["student"])
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#bench", state="visible", timeout=TIMEOUT_MS)
+        shots(page, "login-known-device-in-a-storm")
+    finally:
+        stop.set()
+        for t in others:
+            t.join(timeout=30)
+        context.close()
+    assert statuses == [200, 200], statuses  # no 503 on the way, either time
