@@ -153,7 +153,12 @@ async def _login(client: httpx.AsyncClient, name: str, give_up_s: float = 600.0)
     trace, start = LoginTrace(), time.monotonic()
     while time.monotonic() - start < give_up_s:
         sent = time.perf_counter()
-        r = await client.post("/auth/login", json={"username": name, "password": PASSWORD})
+        try:
+            r = await client.post("/auth/login", json={"username": name, "password": PASSWORD})
+        except httpx.TimeoutException:  # unanswered for the client's whole timeout: counted, and tried again
+            trace.latencies.append(time.perf_counter() - sent)
+            trace.codes["timeout"] = trace.codes.get("timeout", 0) + 1
+            continue
         trace.latencies.append(time.perf_counter() - sent)
         trace.codes[str(r.status_code)] = trace.codes.get(str(r.status_code), 0) + 1
         if r.status_code not in (429, 503):
