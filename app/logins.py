@@ -142,10 +142,12 @@ class HashGate:
         self._threads.shutdown(wait=False, cancel_futures=True)
 
 
-def _be_nice(niceness: int) -> None:
+def _be_nice(increment: int) -> None:
     # Linux: niceness is per thread (a tid is a pid here) and threads started from this one inherit it.
+    # Relative to the server's own: under `nice` an absolute value could put checks above the event loop.
     with contextlib.suppress(OSError, AttributeError):
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), niceness)
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + increment))
 
 
 class FailureLimits:

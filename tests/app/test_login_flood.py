@@ -111,8 +111,8 @@ def test_known_devices_get_in_at_once_during_a_flood_and_a_new_one_within_its_re
     assert sum(codes.values()) >= len(ADDRESSES) and not codes.get(200), codes  # a flood that guessed nothing
     # The returning student and the flooded account's owner, on their known devices, get in every time
     # (before: still queued after 10 s, every time, and the owner refused with 429), typically within 2 s.
-    # The slowest is not asserted under 2 s: on this shared 2-core machine (load average ~20 from other
-    # work) it has taken up to 5 s; the benchmark reports the distribution.
+    # Measured: all eight in 0.37-1.23 s. The slowest is not asserted under 2 s: on this shared 2-core
+    # machine at a load average of ~20 from other work it has taken up to 5 s; the benchmark reports more.
     for tries in (student_tries, owner_tries):
         assert [t.status for t in tries] == [200] * 4, tries
     times = sorted(t.elapsed_s for t in student_tries + owner_tries)
