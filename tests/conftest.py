@@ -3,9 +3,13 @@ own, serving the board protocol on a loopback TCP port at the board's own clock;
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
+import sys
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 from pwdlib import PasswordHash
@@ -15,6 +19,16 @@ import app  # noqa: F401  (first: through sim it sets OpenBLAS to one thread bef
 import sandbox
 from app import security
 from hardware.emulator import EmulatorProcess
+
+
+def load_helper(name: str, path: Path) -> ModuleType:
+    """A helper module that sits beside the tests (no package to import it from), registered as ``name``."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, path
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def require_sandbox() -> None:

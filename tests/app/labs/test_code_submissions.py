@@ -3,8 +3,6 @@ sandbox, the grade the offline grade; a syntax error costs no attempt, an oversi
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,12 +11,9 @@ import labs
 import sandbox
 from labs.builtin.pid_tuning import reference
 from labs.builtin.pid_tuning.reference import PI_CODE
-from tests.conftest import require_sandbox
+from tests.conftest import load_helper, require_sandbox
 
-_spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
-H = importlib.util.module_from_spec(_spec)
-sys.modules["grading_helpers"] = H
-_spec.loader.exec_module(H)
+H = load_helper("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
 
 SERVER_SETTINGS = {"grading_workers": 1}
 

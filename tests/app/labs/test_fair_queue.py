@@ -9,31 +9,21 @@ Procrastinate (PostgreSQL, a `dynolab worker`).
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 from app.models import Submission
 from labs.builtin.pid_tuning.reference import PI_CODE
-from tests.conftest import require_sandbox
+from tests.conftest import load_helper, require_sandbox
 
 HERE = Path(__file__).resolve().parent
 
 
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-H = _load("grading_helpers", HERE / "grading_helpers.py")
-P = _load("process_helpers", HERE.parent / "test_process.py")
+H = load_helper("grading_helpers", HERE / "grading_helpers.py")
+P = load_helper("process_helpers", HERE.parent / "test_process.py")
 
 SLEEPER = '''
 import time

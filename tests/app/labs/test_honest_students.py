@@ -10,10 +10,8 @@ longest) to keep the suite bounded.
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +22,9 @@ from sim.rigs import RIGS
 from sim.settings import flatten
 
 HERE = Path(__file__).resolve().parent
-_spec = importlib.util.spec_from_file_location("grading_helpers", HERE / "grading_helpers.py")
-H = importlib.util.module_from_spec(_spec)
-sys.modules["grading_helpers"] = H
-_spec.loader.exec_module(H)
+from tests.conftest import load_helper  # noqa: E402
+
+H = load_helper("grading_helpers", HERE / "grading_helpers.py")
 
 SERVER_SETTINGS = {"grading_workers": 1}
 LABS = ("system_id", "loadcell_calibration", "sampling")

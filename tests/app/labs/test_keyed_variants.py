@@ -4,7 +4,6 @@ per course offering, stable across attempts, redrawn only before a first submiss
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import stat
 import subprocess
@@ -18,10 +17,9 @@ import labs
 from app.settings import VARIANT_KEY_FILE
 
 HERE = Path(__file__).resolve().parent
-_spec = importlib.util.spec_from_file_location("grading_helpers", HERE / "grading_helpers.py")
-H = importlib.util.module_from_spec(_spec)
-sys.modules["grading_helpers"] = H
-_spec.loader.exec_module(H)
+from tests.conftest import load_helper  # noqa: E402
+
+H = load_helper("grading_helpers", HERE / "grading_helpers.py")
 
 SERVER_SETTINGS = {"grading_workers": 1}
 DYNOLAB = [sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())"]

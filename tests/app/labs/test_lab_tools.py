@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import httpx
 
 import labs
 from labs.builtin import sheet_path
+from tests.conftest import load_helper  # noqa: E402
 
-_spec = importlib.util.spec_from_file_location("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
-H = importlib.util.module_from_spec(_spec)
-sys.modules["grading_helpers"] = H
-_spec.loader.exec_module(H)
+H = load_helper("grading_helpers", Path(__file__).with_name("grading_helpers.py"))
 
 SERVER_SETTINGS = {"grading_workers": 1}
 

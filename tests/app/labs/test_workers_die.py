@@ -3,11 +3,9 @@ and the grade, and two `dynolab worker` processes sharing a surge on PostgreSQL.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,20 +14,13 @@ from sqlalchemy import select
 from app import bootstrap
 from app.db import Database
 from app.models import Course, Submission
+from tests.conftest import load_helper
 
 HERE = Path(__file__).resolve().parent
 
 
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-H = _load("grading_helpers", HERE / "grading_helpers.py")
-P = _load("process_helpers", HERE.parent / "test_process.py")
+H = load_helper("grading_helpers", HERE / "grading_helpers.py")
+P = load_helper("process_helpers", HERE.parent / "test_process.py")
 
 
 def _slow_copy(duration_s: float) -> tuple[str, str]:
