@@ -17,7 +17,9 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 from sandbox import MAX_CODE_BYTES
 from sim.rigs import RIGS
 
-USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]{1,64}$"
+from .bootstrap import MIN_PASSWORD, USERNAME
+
+USERNAME_PATTERN = USERNAME.pattern  # the rule add_user applies, published
 
 RigName = Literal[tuple(RIGS)]  # type: ignore[valid-type]  # the registry's names, not typed again
 
@@ -100,12 +102,12 @@ class UsersPublic(BaseModel):
 
 class UserCreate(StrictModel):
     username: str = Field(pattern=USERNAME_PATTERN)
-    password: str = Field(min_length=8, max_length=256)
+    password: str = Field(min_length=MIN_PASSWORD, max_length=256)
     role: Literal["student", "instructor"] = "student"
 
 
 class PasswordReset(StrictModel):
-    password: str = Field(min_length=8, max_length=256, description="The student's new password (give it to "
+    password: str = Field(min_length=MIN_PASSWORD, max_length=256, description="The student's new password (give it to "
                           "them); their open logins end.")
 
 
